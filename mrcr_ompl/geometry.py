@@ -1,0 +1,209 @@
+"""World geometry: the free space of a scene and fast disc-versus-shape checks.
+
+The free space is the workspace rectangle, the exit gap and the depot rectangle;
+the walls are zero-thickness segments (SPEC section 3). A disc robot of radius r is
+collision-free when its centre lies in the *configuration space* of that radius:
+the free space eroded by r. Everything here is in metres.
+
+Polygon inflation follows one rule: shapely's round buffers put their vertices *on*
+the arc, so their chords cut inside the true Minkowski sum. Every inflated shape
+here is buffered by ``r / cos(pi / (4 q))`` (q segments per quarter circle), which
+makes the polygon circumscribe the disc sum: it over-approximates, never cuts in.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+import shapely
+from shapely.geometry import LineString, MultiLineString, Polygon, box
+
+from mrcr_ompl.scene import Scene
+
+#: Segments per quarter circle in inflated polygons: 16-gon corners, at most
+#: 1 - cos(pi/12) = 3.4 % of the radius of over-approximation.
+QUARTER_SEGMENTS = 3
+
+
+def circumscribed_radius(radius: float, quarter_segments: int = QUARTER_SEGMENTS) -> float:
+    """Buffer distance whose polygonal arcs enclose a true arc of ``radius`` (metres)."""
+    return radius / math.cos(math.pi / (4 * quarter_segments))
+
+
+def inflate(geometry: shapely.Geometry, radius: float) -> Polygon:
+    """Minkowski sum of ``geometry`` with a disc of ``radius``, over-approximated by a
+    polygon that circumscribes it (see the module docstring)."""
+    return geometry.buffer(circumscribed_radius(radius), quad_segs=QUARTER_SEGMENTS)
+
+
+def object_polygon(scene: Scene, index: int) -> Polygon:
+    """Footprint of object ``index`` as a shapely polygon (counter-clockwise)."""
+    return Polygon(scene.objects[index].corners())
+
+
+def wall_segments(scene: Scene) -> list[tuple[tuple[float, float], tuple[float, float]]]:
+    """The walls as zero-thickness segments: the four room walls without the exit gap
+    and the depot's three outer walls (metres)."""
+    width, height = scene.workspace.width, scene.workspace.height
+    (gx0, gy0), (gx1, gy1) = scene.exit_segment()
+    side = scene.exit.side
+    room = {
+        "south": ((0.0, 0.0), (width, 0.0)),
+        "north": ((0.0, height), (width, height)),
+        "west": ((0.0, 0.0), (0.0, height)),
+        "east": ((width, 0.0), (width, height)),
+    }
+    segments = []
+    for wall_side, (start, end) in room.items():
+        if wall_side == side:
+            segments.append((start, (gx0, gy0)))
+            segments.append(((gx1, gy1), end))
+        else:
+            segments.append((start, end))
+    xmin, ymin, xmax, ymax = scene.depot_bounds()
+    depot_corners = {
+        "south": [(xmin, 0.0), (xmin, ymin), (xmax, ymin), (xmax, 0.0)],
+        "north": [(xmin, height), (xmin, ymax), (xmax, ymax), (xmax, height)],
+        "west": [(0.0, ymin), (xmin, ymin), (xmin, ymax), (0.0, ymax)],
+        "east": [(width, ymin), (xmax, ymin), (xmax, ymax), (width, ymax)],
+    }[side]
+    segments += list(zip(depot_corners[:-1], depot_corners[1:]))
+    return [segment for segment in segments if math.dist(*segment) > 0.0]
+
+
+@dataclass(frozen=True)
+class FreeSpace:
+    """The region robots may occupy, and its configuration spaces per radius.
+
+    Parameters
+    ----------
+    scene
+        The scene whose room, exit gap and depot make the free space.
+    """
+
+    scene: Scene
+
+    @cached_property
+    def region(self) -> Polygon:
+        """Workspace and depot rectangles joined (walls not yet cut in)."""
+        width, height = self.scene.workspace.width, self.scene.workspace.height
+        return shapely.union(box(0.0, 0.0, width, height), box(*self.scene.depot_bounds())).buffer(0)
+
+    @cached_property
+    def walls(self) -> MultiLineString:
+        """All walls as one multi-line (zero thickness)."""
+        return MultiLineString([LineString(segment) for segment in wall_segments(self.scene)])
+
+    @cached_property
+    def wall_array(self) -> np.ndarray:
+        """The walls as an (m, 2, 2) array of segment end points."""
+        return np.array(wall_segments(self.scene), dtype=float)
+
+    def configuration_space(self, radius: float) -> Polygon:
+        """Where the centre of a disc of ``radius`` (metres) may be: the region less
+        an inflated band around every wall. The largest connected piece that touches
+        the depot is returned (the part robots can actually use)."""
+        space = self.region.difference(inflate(self.walls, radius))
+        if space.geom_type == "Polygon":
+            return space
+        depot = box(*self.scene.depot_bounds())
+        pieces = sorted(space.geoms, key=lambda piece: -piece.intersection(depot).area)
+        return pieces[0]
+
+    def contains_discs(self, centres: np.ndarray, radius: float, tolerance: float = 1e-9) -> np.ndarray:
+        """Boolean mask of disc centres (m, 2) whose disc of ``radius`` lies in free space."""
+        centres = np.atleast_2d(np.asarray(centres, float))
+        inside = shapely.contains_xy(self.region.buffer(tolerance), centres[:, 0], centres[:, 1])
+        clearance = point_segment_distances(centres, self.wall_array).min(axis=1)
+        return inside & (clearance >= radius - tolerance)
+
+
+def point_segment_distances(points: np.ndarray, segments: np.ndarray) -> np.ndarray:
+    """Distances (m, s) from each of m points to each of s segments (s, 2, 2)."""
+    start, end = segments[:, 0, :], segments[:, 1, :]
+    direction = end - start
+    length_sq = np.maximum((direction ** 2).sum(axis=1), 1e-300)
+    relative = points[:, None, :] - start[None, :, :]
+    fraction = np.clip((relative * direction[None]).sum(axis=2) / length_sq, 0.0, 1.0)
+    closest = start[None] + fraction[..., None] * direction[None]
+    return np.linalg.norm(points[:, None, :] - closest, axis=2)
+
+
+def point_rectangle_distances(points: np.ndarray, centres: np.ndarray, yaws: np.ndarray,
+                              half_extents: np.ndarray) -> np.ndarray:
+    """Distances (m, n) from m points to n oriented rectangles; 0 inside.
+
+    The point is expressed in each rectangle's frame, where the distance to an
+    axis-aligned box of half extents (a, b) is ``|max(|p| - (a, b), 0)|``.
+    """
+    points = np.atleast_2d(points)
+    cos, sin = np.cos(yaws), np.sin(yaws)
+    dx = points[:, None, 0] - centres[None, :, 0]
+    dy = points[:, None, 1] - centres[None, :, 1]
+    local_x = np.abs(cos * dx + sin * dy) - half_extents[:, 0]
+    local_y = np.abs(-sin * dx + cos * dy) - half_extents[:, 1]
+    return np.hypot(np.maximum(local_x, 0.0), np.maximum(local_y, 0.0))
+
+
+@dataclass(frozen=True)
+class ObjectArrays:
+    """The scene's objects as arrays, for vectorized checks (metres, radians)."""
+
+    centres: np.ndarray
+    yaws: np.ndarray
+    half_extents: np.ndarray
+    heights: np.ndarray
+
+    @classmethod
+    def from_scene(cls, scene: Scene) -> "ObjectArrays":
+        objects = scene.objects
+        return cls(
+            centres=np.array([[o.x, o.y] for o in objects], float).reshape(-1, 2),
+            yaws=np.array([o.yaw for o in objects], float),
+            half_extents=np.array([[o.length / 2, o.width / 2] for o in objects], float).reshape(-1, 2),
+            heights=np.array([o.height for o in objects], float),
+        )
+
+    def distances(self, points: np.ndarray) -> np.ndarray:
+        """Distances (m, n) from points to every object footprint (0 inside)."""
+        return point_rectangle_distances(points, self.centres, self.yaws, self.half_extents)
+
+
+def halfplanes(polygon: Polygon, shrink: float = 1e-7) -> tuple[np.ndarray, np.ndarray]:
+    """A convex polygon as outward unit normals (e, 2) and offsets (e,), shrunk by
+    ``shrink`` metres so that touching its boundary does not count as entering."""
+    ring = np.asarray(shapely.orient_polygons(polygon).exterior.coords)[:-1]
+    edges = np.roll(ring, -1, axis=0) - ring
+    keep = np.linalg.norm(edges, axis=1) > 1e-12
+    ring, edges = ring[keep], edges[keep]
+    normals = np.stack([edges[:, 1], -edges[:, 0]], axis=1)
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    offsets = (normals * ring).sum(axis=1) - shrink
+    return normals, offsets
+
+
+def segments_enter_convex(starts: np.ndarray, ends: np.ndarray, normals: np.ndarray,
+                          offsets: np.ndarray) -> np.ndarray:
+    """Which segments (m) pass through the interior of one convex polygon.
+
+    Liang-Barsky clipping of p(t) = a + t (b - a), t in [0, 1], against the
+    half-planes n . p <= c: the segment meets the interior when the entering
+    parameter stays below the leaving one.
+    """
+    direction = ends - starts
+    numerator = offsets[None, :] - starts @ normals.T          # c - n.a
+    denominator = direction @ normals.T                       # n.d
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = numerator / denominator
+    entering = np.where(denominator < 0, ratio, -np.inf).max(axis=1)
+    leaving = np.where(denominator > 0, ratio, np.inf).min(axis=1)
+    parallel_outside = ((denominator == 0) & (numerator <= 0)).any(axis=1)
+    return (np.maximum(entering, 0.0) < np.minimum(leaving, 1.0)) & ~parallel_outside
+
+
+def points_inside_convex(points: np.ndarray, normals: np.ndarray, offsets: np.ndarray) -> np.ndarray:
+    """Which points lie strictly inside a convex polygon given as half-planes."""
+    return (points @ normals.T < offsets[None, :]).all(axis=1)

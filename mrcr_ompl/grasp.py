@@ -1,0 +1,186 @@
+"""Grasp planning: base poses beside each side face and a two-finger top grasp.
+
+A robot picks an object by parking beside one of its four side faces (a *base
+pose*) and closing a parallel two-finger gripper over it from above. A grasp is
+possible when
+
+* some base pose is collision-free (checked with the motion planner's inflated
+  obstacles; see :mod:`mrcr_ompl.motion.roadmap`), within reach (SPEC section 3:
+  the distance from the robot centre to the object's rectangle is at most
+  radius + reach), and reachable from the depot; and
+* the open fingers and the palm, lowered around the object, miss every
+  neighbouring cuboid *in 3D*: a low neighbour under the palm is fine, a tall one
+  beside the finger is not. That check uses python-fcl boxes, because heights
+  matter and a planar footprint test would refuse grasps a real gripper makes.
+
+Everything here depends only on the scene, so it is computed once per scene; the
+masks say which *other* objects, when present, spoil a grasp. Lengths in metres.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+import fcl
+import numpy as np
+
+from mrcr_ompl.scene import Scene, SceneObject
+
+ClosingAxis = Literal["width", "length"]
+
+
+@dataclass(frozen=True)
+class GripperModel:
+    """A parallel two-finger gripper for a top grasp (youBot-like, in metres).
+
+    Attributes
+    ----------
+    max_opening
+        Largest distance between the inner finger faces.
+    clearance
+        How far beyond the object each finger opens before closing.
+    finger_thickness, finger_width
+        Finger size along and across the closing direction.
+    finger_depth
+        How far below the object's top face the fingertips reach.
+    palm_height
+        Height of the gripper body above the object's top face that must be clear.
+    """
+
+    max_opening: float = 0.20
+    clearance: float = 0.015
+    finger_thickness: float = 0.02
+    finger_width: float = 0.04
+    finger_depth: float = 0.04
+    palm_height: float = 0.12
+
+
+@dataclass(frozen=True)
+class TopGrasp:
+    """One way to close the fingers over an object.
+
+    ``conflicts`` is a bit mask over object indices: the grasp is blocked while any
+    of those objects is present. ``possible`` is False when the gripper cannot open
+    wide enough or a finger would pass through a wall.
+    """
+
+    object_index: int
+    closing_axis: ClosingAxis
+    possible: bool
+    conflicts: int
+
+
+@dataclass(frozen=True)
+class BasePose:
+    """A robot position beside a side face: ``xy`` in metres, ``yaw`` facing the
+    object (radians), ``face`` 0..3 counter-clockwise from the +length face."""
+
+    object_index: int
+    face: int
+    xy: tuple[float, float]
+    yaw: float
+
+
+def _box_object(size: tuple[float, float, float], centre: tuple[float, float, float], yaw: float) -> fcl.CollisionObject:
+    rotation = np.array([[math.cos(yaw), -math.sin(yaw), 0.0], [math.sin(yaw), math.cos(yaw), 0.0], [0.0, 0.0, 1.0]])
+    return fcl.CollisionObject(fcl.Box(*size), fcl.Transform(rotation, np.asarray(centre, float)))
+
+
+def _cuboid(scene_object: SceneObject) -> fcl.CollisionObject:
+    return _box_object((scene_object.length, scene_object.width, scene_object.height),
+                       (scene_object.x, scene_object.y, scene_object.height / 2), scene_object.yaw)
+
+
+def _gripper_boxes(scene_object: SceneObject, axis: ClosingAxis, gripper: GripperModel) -> list[tuple[tuple[float, float, float], np.ndarray]]:
+    """Finger and palm boxes (size in the object frame, centre in the world) of an
+    open gripper lowered over ``scene_object``."""
+    span = scene_object.width if axis == "width" else scene_object.length
+    along_closing = np.array([-math.sin(scene_object.yaw), math.cos(scene_object.yaw)]) if axis == "width" \
+        else np.array([math.cos(scene_object.yaw), math.sin(scene_object.yaw)])
+    top = scene_object.height
+    finger_bottom = max(0.002, top - gripper.finger_depth)
+    finger_top = top + gripper.palm_height
+    finger_offset = span / 2 + gripper.clearance + gripper.finger_thickness / 2
+    centre = np.array([scene_object.x, scene_object.y])
+    boxes = []
+    for sign in (-1.0, 1.0):
+        xy = centre + sign * finger_offset * along_closing
+        size = (gripper.finger_width, gripper.finger_thickness) if axis == "width" else (gripper.finger_thickness, gripper.finger_width)
+        boxes.append(((size[0], size[1], finger_top - finger_bottom), np.array([xy[0], xy[1], (finger_bottom + finger_top) / 2])))
+    outer_span = span + 2 * (gripper.clearance + gripper.finger_thickness)
+    palm_size = (gripper.finger_width, outer_span) if axis == "width" else (outer_span, gripper.finger_width)
+    palm_bottom = top + 0.01
+    boxes.append(((palm_size[0], palm_size[1], finger_top - palm_bottom),
+                  np.array([centre[0], centre[1], (palm_bottom + finger_top) / 2])))
+    return boxes
+
+
+def top_grasps(scene: Scene, gripper: GripperModel = GripperModel()) -> list[list[TopGrasp]]:
+    """For each object, its possible top grasps with the neighbours that block them.
+
+    The fingers and palm are fcl boxes in the object's frame; every other object is
+    an fcl box of its true height. Opening wider than ``max_opening`` or a finger
+    outside the room makes a grasp impossible.
+    """
+    cuboids = [_cuboid(scene_object) for scene_object in scene.objects]
+    request = fcl.CollisionRequest()
+    width, height = scene.workspace.width, scene.workspace.height
+    grasps: list[list[TopGrasp]] = []
+    for index, scene_object in enumerate(scene.objects):
+        options = []
+        for axis in ("width", "length"):
+            span = scene_object.width if axis == "width" else scene_object.length
+            possible = span + 2 * gripper.clearance <= gripper.max_opening
+            conflicts = 0
+            if possible:
+                for size, centre in _gripper_boxes(scene_object, axis, gripper):
+                    half_diagonal = math.hypot(size[0], size[1]) / 2
+                    if not (half_diagonal <= centre[0] <= width - half_diagonal
+                            and half_diagonal <= centre[1] <= height - half_diagonal):
+                        # A finger near a wall: test its corners exactly.
+                        corners = _footprint_corners(centre[:2], size[:2], scene_object.yaw)
+                        if (corners < 0).any() or (corners[:, 0] > width).any() or (corners[:, 1] > height).any():
+                            possible = False
+                    box = _box_object(size, tuple(centre), scene_object.yaw)
+                    for other_index, cuboid in enumerate(cuboids):
+                        if other_index == index or conflicts >> other_index & 1:
+                            continue
+                        if fcl.collide(box, cuboid, request, fcl.CollisionResult()):
+                            conflicts |= 1 << other_index
+            options.append(TopGrasp(index, axis, possible, conflicts))
+        grasps.append(options)
+    return grasps
+
+
+def _footprint_corners(centre: np.ndarray, size: tuple[float, float], yaw: float) -> np.ndarray:
+    half = np.array([[1, 1], [-1, 1], [-1, -1], [1, -1]], float) * [size[0] / 2, size[1] / 2]
+    rotation = np.array([[math.cos(yaw), -math.sin(yaw)], [math.sin(yaw), math.cos(yaw)]])
+    return half @ rotation.T + centre
+
+
+def base_poses(scene_object: SceneObject, object_index: int, standoff: float,
+               radius: float, along_fractions: tuple[float, ...] = (0.0, -0.6, 0.6)) -> list[BasePose]:
+    """Base poses beside the four side faces of an object.
+
+    The robot centre sits ``radius + standoff`` metres out along each face's outward
+    normal, at the face centre and at ``along_fractions`` of the face's half length
+    to either side, so its distance to the rectangle is exactly radius + standoff.
+    """
+    c, s = math.cos(scene_object.yaw), math.sin(scene_object.yaw)
+    axis_length = np.array([c, s])
+    axis_width = np.array([-s, c])
+    half_length, half_width = scene_object.length / 2, scene_object.width / 2
+    centre = np.array([scene_object.x, scene_object.y])
+    faces = [(axis_length, half_length, axis_width, half_width),
+             (axis_width, half_width, -axis_length, half_length),
+             (-axis_length, half_length, -axis_width, half_width),
+             (-axis_width, half_width, axis_length, half_length)]
+    poses = []
+    for face, (normal, normal_half, tangent, tangent_half) in enumerate(faces):
+        for fraction in along_fractions:
+            point = centre + normal * (normal_half + radius + standoff) + tangent * (fraction * tangent_half)
+            yaw = math.atan2(-normal[1], -normal[0])
+            poses.append(BasePose(object_index, face, (float(point[0]), float(point[1])), yaw))
+    return poses

@@ -1,0 +1,361 @@
+"""The cost oracle: can robot r retrieve object o from this world, when does the
+retrieval end, and what is its timed trajectory (SPEC section 6).
+
+A *retrieval* (a trip) starts at the robot's parking spot in the depot: drive to a
+grasp pose beside the object, pick (``pick_time``), drive back, drop at the
+parking spot (``drop_time``). Model ``vg`` plans the drive on the masked visibility
+graph (:mod:`mrcr_ompl.motion.roadmap`) with the objects still in the world and the
+other robots' parking spots as obstacles, ignores moving robots, and times it with
+:mod:`mrcr_ompl.timing`. The drive back retraces the drive out, so a trip lasts
+``2 * drive + pick + drop``.
+
+Lookahead (SPEC section 1): objects that other robots are about to lift count as
+gone from their lift time. The robot may then use a path through them, departing
+late enough to reach each such object's footprint only after its lift.
+
+Caching. Answers are exact and cached at three levels: the exact query; a
+*witness* per (robot, object) -- a path found optimal with obstacle set W stays
+optimal for every world Q with W subset of Q that does not contain any obstacle
+the path touches, since adding obstacles never shortens a path -- and the timing of
+each distinct path. The witness level is what makes the exact single-robot subset
+DP cheap: over 2^n worlds only a few dozen Dijkstra runs per object are needed.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+from typing import Mapping
+
+import numpy as np
+
+from mrcr_ompl.geometry import ObjectArrays
+from mrcr_ompl.motion.roadmap import Roadmap, RoadmapPath, RoadmapSettings
+from mrcr_ompl.scene import Scene
+from mrcr_ompl.timing import MotionLimits, TimedPath, time_parameterize
+
+logger = logging.getLogger(__name__)
+
+#: Bumped whenever an answer of the oracle could change for the same inputs.
+ORACLE_VERSION = 1
+
+#: Extra distance (m) by which a lookahead robot keeps off a not-yet-lifted object.
+LOOKAHEAD_CLEARANCE = 0.02
+
+
+@dataclass(frozen=True)
+class Retrieval:
+    """One planned trip of a robot for an object (times in seconds).
+
+    ``departure`` is when the robot leaves its parking spot, ``lift`` the end of the
+    pick (when the object leaves the world), ``end`` the end of the drop.
+    ``waited_for`` lists the objects the trip relies on being lifted by others.
+    """
+
+    robot_index: int
+    object_index: int
+    departure: float
+    lift: float
+    end: float
+    path: RoadmapPath
+    drive: TimedPath
+    waited_for: tuple[int, ...] = ()
+
+    @property
+    def duration(self) -> float:
+        """Seconds from departure to the end of the drop."""
+        return self.end - self.departure
+
+
+@dataclass
+class OracleStats:
+    """Counters of the oracle's work (for plan ``stats`` and benchmarks)."""
+
+    queries: int = 0
+    exact_hits: int = 0
+    witness_hits: int = 0
+    dijkstra_runs: int = 0
+    timings: int = 0
+
+    @property
+    def cache_hits(self) -> int:
+        return self.exact_hits + self.witness_hits
+
+
+@dataclass(frozen=True)
+class RobotCommitment:
+    """What a robot is doing in a world state: free from ``ready_time`` (s) on, and
+    possibly on its way to lift ``lifting`` at ``lift_time`` (s)."""
+
+    ready_time: float = 0.0
+    lifting: str | None = None
+    lift_time: float | None = None
+
+
+@dataclass(frozen=True)
+class WorldState:
+    """A world for the public oracle API: the objects still present at ``time``
+    (seconds) and each robot's commitment, by name."""
+
+    present: frozenset[str]
+    robots: Mapping[str, RobotCommitment] = field(default_factory=dict)
+    time: float = 0.0
+
+
+class CostOracle:
+    """Retrieval feasibility, time and trajectory for MRCR task planners.
+
+    Parameters
+    ----------
+    scene
+        The instance.
+    motion
+        The motion model; ``"vg"`` (visibility graph, other robots ignored).
+    settings
+        Roadmap margins; part of every cache key.
+
+    Examples
+    --------
+    >>> oracle = CostOracle(Scene.load("scenes/special/blocked-pair.json"))
+    >>> world = oracle.initial_world()
+    >>> oracle.accessible("r1", "o1", world)
+    True
+    """
+
+    def __init__(self, scene: Scene, motion: str = "vg", settings: RoadmapSettings = RoadmapSettings()) -> None:
+        if motion != "vg":
+            raise ValueError(f"motion: unknown oracle model {motion!r} (available: 'vg')")
+        self.scene = scene
+        self.motion = motion
+        self.settings = settings
+        self.n_objects = len(scene.objects)
+        self.all_objects = (1 << self.n_objects) - 1
+        self.pick_time = scene.pick_duration
+        self.drop_time = scene.drop_duration
+        self.stats = OracleStats()
+        self._roadmaps: dict[float, Roadmap] = {}
+        self._objects = ObjectArrays.from_scene(scene)
+        self._limits = [MotionLimits(r.max_speed, r.max_accel, r.max_jerk) for r in scene.robots]
+        self._exact: dict[tuple[int, int, int], RoadmapPath | None] = {}
+        self._witnesses: dict[tuple[int, int], list[tuple[int, RoadmapPath | None]]] = {}
+        self._drives: dict[tuple[int, tuple[int, ...]], TimedPath] = {}
+        self._reach_times: dict[tuple[int, tuple[int, ...], int], float] = {}
+
+    # -- the graph -----------------------------------------------------------------
+
+    def roadmap(self, robot_index: int) -> Roadmap:
+        """The masked visibility graph for this robot's radius (built on first use)."""
+        radius = self.scene.robots[robot_index].radius
+        if radius not in self._roadmaps:
+            self._roadmaps[radius] = Roadmap(self.scene, radius, self.settings)
+        return self._roadmaps[radius]
+
+    def obstacle_mask(self, robot_index: int, present_objects: int) -> int:
+        """The full obstacle mask a robot plans with: present objects and the other
+        robots' parking spots."""
+        return present_objects | self.roadmap(robot_index).obstacle_bits_for(robot_index)
+
+    def path(self, robot_index: int, object_index: int, present_objects: int) -> RoadmapPath | None:
+        """Shortest path to a free grasp pose of the object with ``present_objects``
+        (bit mask over object indices; the target is added) in the world."""
+        self.stats.queries += 1
+        present = self.obstacle_mask(robot_index, present_objects | (1 << object_index))
+        key = (robot_index, object_index, present)
+        if key in self._exact:
+            self.stats.exact_hits += 1
+            return self._exact[key]
+        answer = self.witness(robot_index, object_index, present)[1]
+        self._exact[key] = answer
+        return answer
+
+    def witness(self, robot_index: int, object_index: int, present: int) -> tuple[int, RoadmapPath | None]:
+        """A witness for the full obstacle mask ``present``: a pair (W, answer) with W
+        a subset of ``present`` such that ``answer`` is the shortest path in *every*
+        world Q that contains W and none of ``answer.conflicts`` (None: no path in
+        any world containing W)."""
+        witnesses = self._witnesses.setdefault((robot_index, object_index), [])
+        for witness, answer in witnesses:
+            if witness & ~present == 0 and (answer is None or answer.conflicts & present == 0):
+                self.stats.witness_hits += 1
+                return witness, answer
+        return self._grow_witness(robot_index, object_index, present, witnesses)
+
+    def _grow_witness(self, robot_index: int, object_index: int, present: int,
+                      witnesses: list[tuple[int, RoadmapPath | None]]) -> tuple[int, RoadmapPath | None]:
+        """Dijkstra on ever larger subsets of ``present``: start from the target and
+        the parking spots, add the obstacles the current path runs into, until it
+        runs into none. The final subset is a witness for every superset world."""
+        roadmap = self.roadmap(robot_index)
+        subset = self.obstacle_mask(robot_index, 1 << object_index)
+        while True:
+            self.stats.dijkstra_runs += 1
+            answer = roadmap.shortest_path(robot_index, object_index, subset)
+            if answer is None:
+                witnesses.append((subset, None))
+                return subset, None
+            in_the_way = answer.conflicts & present
+            if not in_the_way:
+                witnesses.append((subset, answer))
+                return subset, answer
+            subset |= in_the_way
+
+    def drive(self, robot_index: int, path: RoadmapPath) -> TimedPath:
+        """The time-parameterized drive along ``path`` (rest to rest), cached."""
+        key = (robot_index, path.nodes)
+        timed = self._drives.get(key)
+        if timed is None:
+            self.stats.timings += 1
+            timed = time_parameterize(path.waypoints, self._limits[robot_index],
+                                      corner_tolerance=self.settings.corner_tolerance)
+            self._drives[key] = timed
+        return timed
+
+    def trip_duration(self, robot_index: int, path: RoadmapPath) -> float:
+        """Seconds of a whole trip along ``path``: out, pick, back, drop."""
+        return 2 * self.drive(robot_index, path).duration + self.pick_time + self.drop_time
+
+    def time_to_reach(self, robot_index: int, path: RoadmapPath, object_index: int) -> float:
+        """Seconds after departure at which the robot first comes near the object's
+        footprint (within its radius plus :data:`LOOKAHEAD_CLEARANCE`)."""
+        key = (robot_index, path.nodes, object_index)
+        if key not in self._reach_times:
+            drive = self.drive(robot_index, path)
+            limit = self.scene.robots[robot_index].radius + LOOKAHEAD_CLEARANCE
+            distances = self._objects.distances(drive.xy)[:, object_index]
+            near = np.flatnonzero(distances < limit)
+            # Coming near between two samples is covered by starting one sample early.
+            self._reach_times[key] = float(drive.t[max(near[0] - 1, 0)]) if near.size else float("inf")
+        return self._reach_times[key]
+
+    # -- retrievals ----------------------------------------------------------------
+
+    def retrieval(self, robot_index: int, object_index: int, present_objects: int, start_time: float,
+                  in_flight: tuple[tuple[int, float], ...] = (), lookahead: bool = False) -> Retrieval | None:
+        """The earliest-ending trip for the object, leaving no earlier than ``start_time``.
+
+        Parameters
+        ----------
+        present_objects
+            Objects in the world at ``start_time`` (bit mask), including those in flight.
+        in_flight
+            (object index, lift time in s) of objects other robots will lift after
+            ``start_time``.
+        lookahead
+            Whether objects in flight may count as gone from their lift time.
+
+        Returns
+        -------
+        Retrieval or None
+            None when the object is not accessible in this world (with lookahead:
+            not even once the objects in flight are gone).
+        """
+        best: Retrieval | None = None
+        path = self.path(robot_index, object_index, present_objects)
+        if path is not None:
+            best = self._make_retrieval(robot_index, object_index, path, start_time, ())
+        if lookahead and in_flight:
+            flying = 0
+            for flying_index, _ in in_flight:
+                flying |= 1 << flying_index
+            optimistic = self.path(robot_index, object_index, present_objects & ~flying)
+            if optimistic is not None and optimistic.conflicts & flying:
+                departure = start_time
+                waited = []
+                for flying_index, lift in in_flight:
+                    if optimistic.conflicts >> flying_index & 1:
+                        waited.append(flying_index)
+                        departure = max(departure, lift - self.time_to_reach(robot_index, optimistic, flying_index))
+                candidate = self._make_retrieval(robot_index, object_index, optimistic, departure, tuple(waited))
+                if best is None or candidate.end < best.end - 1e-9:
+                    best = candidate
+        return best
+
+    def _make_retrieval(self, robot_index: int, object_index: int, path: RoadmapPath, departure: float,
+                        waited_for: tuple[int, ...]) -> Retrieval:
+        drive = self.drive(robot_index, path)
+        lift = departure + drive.duration + self.pick_time
+        end = lift + drive.duration + self.drop_time
+        return Retrieval(robot_index, object_index, departure, lift, end, path, drive, waited_for)
+
+    # -- the public, name-based API (SPEC section 6) ----------------------------------
+
+    def initial_world(self) -> WorldState:
+        """Every object present, every robot parked and free at t = 0."""
+        return WorldState(frozenset(o.name for o in self.scene.objects),
+                          {r.name: RobotCommitment() for r in self.scene.robots})
+
+    def _decode(self, world: WorldState, robot: str) -> tuple[int, int, float, tuple[tuple[int, float], ...]]:
+        robot_index = self.scene.robot_index(robot)
+        present = 0
+        for name in world.present:
+            present |= 1 << self.scene.object_index(name)
+        commitment = world.robots.get(robot, RobotCommitment(world.time))
+        start = max(world.time, commitment.ready_time)
+        in_flight = tuple(
+            (self.scene.object_index(other.lifting), float(other.lift_time))
+            for name, other in world.robots.items()
+            if name != robot and other.lifting is not None and other.lift_time is not None and other.lift_time > start
+        )
+        return robot_index, present, start, in_flight
+
+    def query(self, robot: str, scene_object: str, world: WorldState, lookahead: bool = False) -> Retrieval | None:
+        """The retrieval of ``scene_object`` by ``robot`` from ``world``, or None."""
+        robot_index, present, start, in_flight = self._decode(world, robot)
+        object_index = self.scene.object_index(scene_object)
+        if not present >> object_index & 1:
+            raise ValueError(f"object {scene_object!r} is not present in the world")
+        return self.retrieval(robot_index, object_index, present, start, in_flight, lookahead)
+
+    def accessible(self, robot: str, scene_object: str, world: WorldState, lookahead: bool = False) -> bool:
+        """Whether the robot can grasp the object in this world (SPEC section 1)."""
+        return self.query(robot, scene_object, world, lookahead) is not None
+
+    def accessible_objects(self, robot: str, world: WorldState, lookahead: bool = False) -> list[str]:
+        """Names of the present objects the robot can retrieve, in scene order."""
+        in_flight = {c.lifting for name, c in world.robots.items() if name != robot and c.lifting}
+        return [o.name for o in self.scene.objects
+                if o.name in world.present and o.name not in in_flight
+                and self.accessible(robot, o.name, world, lookahead)]
+
+    def retrieval_time(self, robot: str, scene_object: str, world: WorldState, lookahead: bool = False) -> float:
+        """Seconds from ``world.time`` to the end of the drop; ``inf`` if inaccessible."""
+        retrieval = self.query(robot, scene_object, world, lookahead)
+        return float("inf") if retrieval is None else retrieval.end - world.time
+
+    def trajectory(self, robot: str, scene_object: str, world: WorldState,
+                   lookahead: bool = False) -> tuple[np.ndarray, np.ndarray] | None:
+        """The retrieval's timed trajectory as (t, xy): absolute times (s) and
+        positions (m), from departure to the end of the drop; None if inaccessible."""
+        retrieval = self.query(robot, scene_object, world, lookahead)
+        if retrieval is None:
+            return None
+        return trip_samples(retrieval, self.pick_time, self.drop_time)
+
+
+def trip_samples(retrieval: Retrieval, pick_time: float, drop_time: float,
+                 sample_interval: float = 0.05) -> tuple[np.ndarray, np.ndarray]:
+    """Samples (t, xy) of a whole trip: drive out, stand for the pick, drive back,
+    stand for the drop; absolute times in seconds, at most ``sample_interval`` apart."""
+    drive = retrieval.drive
+    back = drive.reversed()
+
+    def dwell(start: float, duration: float, point: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        steps = max(1, int(np.ceil(duration / sample_interval - 1e-9)))
+        times = start + np.linspace(0.0, duration, steps + 1)[1:]
+        return times, np.repeat(point[None, :], len(times), axis=0)
+
+    pieces_t = [retrieval.departure + drive.t]
+    pieces_xy = [drive.xy]
+    t_pick_start = retrieval.departure + drive.duration
+    if pick_time > 0:
+        times, points = dwell(t_pick_start, pick_time, drive.xy[-1])
+        pieces_t.append(times)
+        pieces_xy.append(points)
+    t_back = t_pick_start + pick_time
+    pieces_t.append(t_back + back.t[1:])
+    pieces_xy.append(back.xy[1:])
+    if drop_time > 0:
+        times, points = dwell(t_back + back.duration, drop_time, back.xy[-1])
+        pieces_t.append(times)
+        pieces_xy.append(points)
+    return np.concatenate(pieces_t), np.concatenate(pieces_xy)
