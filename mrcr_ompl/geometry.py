@@ -172,6 +172,11 @@ class ObjectArrays:
         return point_rectangle_distances(points, self.centres, self.yaws, self.half_extents)
 
 
+def cross2(first: np.ndarray, second: np.ndarray) -> np.ndarray:
+    """z-component of the cross product of planar vectors (..., 2)."""
+    return first[..., 0] * second[..., 1] - first[..., 1] * second[..., 0]
+
+
 def halfplanes(polygon: Polygon, shrink: float = 1e-7) -> tuple[np.ndarray, np.ndarray]:
     """A convex polygon as outward unit normals (e, 2) and offsets (e,), shrunk by
     ``shrink`` metres so that touching its boundary does not count as entering."""

@@ -227,18 +227,16 @@ class Scene(_Strict):
         except OSError as error:
             raise SceneError(f"{path}: cannot be read ({error.strerror})") from None
         try:
-            data = json.loads(text, parse_constant=_reject_constant)
-        except (json.JSONDecodeError, ValueError) as error:
+            # NaN and Infinity parse here and are refused by the models, which
+            # can then name the field they stand in.
+            data = json.loads(text)
+        except json.JSONDecodeError as error:
             raise SceneError(f"{path}: not valid JSON ({error})") from None
         return cls.from_dict(data)
 
     def save(self, path: str | Path) -> None:
         """Write the scene as indented JSON, atomically (no half-written file)."""
         write_text_atomically(Path(path), json.dumps(self.model_dump(mode="json", exclude_none=True), indent=2) + "\n")
-
-
-def _reject_constant(token: str) -> float:
-    raise ValueError(f"{token} is not allowed")
 
 
 def write_text_atomically(path: Path, text: str) -> None:

@@ -34,7 +34,7 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 from shapely.geometry import Point, Polygon
 
-from mrcr_ompl.geometry import FreeSpace, circumscribed_radius, halfplanes, inflate, object_polygon, points_inside_convex, segments_enter_convex
+from mrcr_ompl.geometry import FreeSpace, circumscribed_radius, cross2, halfplanes, inflate, object_polygon, points_inside_convex, segments_enter_convex
 from mrcr_ompl.grasp import BasePose, GripperModel, TopGrasp, base_poses, top_grasps
 from mrcr_ompl.scene import Scene
 
@@ -144,7 +144,7 @@ class Roadmap:
         # beside the exit gap, where paths into and out of the room bend.
         ring = np.asarray(shapely.orient_polygons(self.configuration_space).exterior.coords)[:-1]
         before, after = np.roll(ring, 1, axis=0), np.roll(ring, -1, axis=0)
-        turn = np.cross(ring - before, after - ring)
+        turn = cross2(ring - before, after - ring)
         for index in np.flatnonzero(turn < -1e-12):
             xy.append(ring[index])
             kind.append(_CORNER)
@@ -203,8 +203,8 @@ class Roadmap:
         corner's polygon (both ring neighbours on one side)."""
         origin = self.node_xy[nodes]
         direction = towards - origin
-        side_previous = np.cross(direction, self._neighbours[nodes, 0] - origin)
-        side_next = np.cross(direction, self._neighbours[nodes, 1] - origin)
+        side_previous = cross2(direction, self._neighbours[nodes, 0] - origin)
+        side_next = cross2(direction, self._neighbours[nodes, 1] - origin)
         scale = np.linalg.norm(direction, axis=1) * 1e-9
         return side_previous * side_next >= -scale * scale
 
