@@ -215,8 +215,10 @@ class CostOracle:
         return 2 * self.drive(robot_index, path).duration + self.pick_time + self.drop_time
 
     def time_to_reach(self, robot_index: int, path: RoadmapPath, object_index: int) -> float:
-        """Seconds after departure at which the robot first comes near the object's
-        footprint (within its radius plus :data:`LOOKAHEAD_CLEARANCE`)."""
+        """Seconds after departure by which the object must be gone: when the robot
+        first comes near its footprint (within its radius plus
+        :data:`LOOKAHEAD_CLEARANCE`), and at the latest when the pick begins (the
+        object may spoil the grasp itself, e.g. a tall neighbour of the fingers)."""
         key = (robot_index, path.nodes, object_index)
         if key not in self._reach_times:
             drive = self.drive(robot_index, path)
@@ -224,7 +226,7 @@ class CostOracle:
             distances = self._objects.distances(drive.xy)[:, object_index]
             near = np.flatnonzero(distances < limit)
             # Coming near between two samples is covered by starting one sample early.
-            self._reach_times[key] = float(drive.t[max(near[0] - 1, 0)]) if near.size else float("inf")
+            self._reach_times[key] = float(drive.t[max(near[0] - 1, 0)]) if near.size else drive.duration
         return self._reach_times[key]
 
     # -- retrievals ----------------------------------------------------------------

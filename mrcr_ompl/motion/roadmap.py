@@ -41,6 +41,9 @@ from mrcr_ompl.scene import Scene
 #: The widest obstacle set the bit masks hold (objects plus parked robots).
 MAX_OBSTACLES = 63
 
+#: Wall clearance (m) beyond the true radius required on a robot's first leg.
+START_CLEARANCE = 1e-3
+
 _CORNER, _START, _SINK = 0, 1, 2
 
 
@@ -197,6 +200,14 @@ class Roadmap:
         shapely.prepare(space)
         self.node_alive = shapely.contains_xy(space, self.node_xy[:, 0], self.node_xy[:, 1])
         self._space = space
+        # A robot may be parked closer to a depot wall than the clearance margin.
+        # Its first leg is a straight line followed exactly (timing only rounds
+        # corners at interior waypoints), so it needs only the true radius.
+        start_space = self.free_space.configuration_space(self.radius + START_CLEARANCE).buffer(1e-7)
+        shapely.prepare(start_space)
+        starts = self.node_kind == _START
+        self.node_alive[starts] = shapely.contains_xy(start_space, self.node_xy[starts, 0], self.node_xy[starts, 1])
+        self._start_space = start_space
 
     def _tangent(self, nodes: np.ndarray, towards: np.ndarray) -> np.ndarray:
         """Whether the line from corner ``nodes`` to points ``towards`` supports the
@@ -235,7 +246,8 @@ class Roadmap:
         pairs_array = np.concatenate(pairs).astype(np.int64)
         a, b = self.node_xy[pairs_array[:, 0]], self.node_xy[pairs_array[:, 1]]
         lines = shapely.linestrings(np.stack([a, b], axis=1))
-        inside = shapely.covers(self._space, lines)
+        from_start = self.node_kind[pairs_array[:, 0]] == _START
+        inside = np.where(from_start, shapely.covers(self._start_space, lines), shapely.covers(self._space, lines))
         pairs_array, a, b = pairs_array[inside], a[inside], b[inside]
 
         blocked = self.node_cover[pairs_array[:, 0]] | self.node_cover[pairs_array[:, 1]]
