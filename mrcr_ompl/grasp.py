@@ -50,7 +50,7 @@ class GripperModel:
     """
 
     max_opening: float = 0.20
-    clearance: float = 0.015
+    clearance: float = 0.01
     finger_thickness: float = 0.02
     finger_width: float = 0.04
     finger_depth: float = 0.04

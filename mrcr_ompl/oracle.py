@@ -140,6 +140,9 @@ class CostOracle:
         self._witnesses: dict[tuple[int, int], list[tuple[int, RoadmapPath | None]]] = {}
         self._drives: dict[tuple[int, tuple[int, ...]], TimedPath] = {}
         self._reach_times: dict[tuple[int, tuple[int, ...], int], float] = {}
+        robots = len(scene.robots)
+        self._parking_bits = [sum(1 << (self.n_objects + other) for other in range(robots) if other != robot)
+                              for robot in range(robots)]
 
     # -- the graph -----------------------------------------------------------------
 
@@ -152,8 +155,8 @@ class CostOracle:
 
     def obstacle_mask(self, robot_index: int, present_objects: int) -> int:
         """The full obstacle mask a robot plans with: present objects and the other
-        robots' parking spots."""
-        return present_objects | self.roadmap(robot_index).obstacle_bits_for(robot_index)
+        robots' parking spots (bits n + j)."""
+        return present_objects | self._parking_bits[robot_index]
 
     def path(self, robot_index: int, object_index: int, present_objects: int) -> RoadmapPath | None:
         """Shortest path to a free grasp pose of the object with ``present_objects``
@@ -209,6 +212,36 @@ class CostOracle:
                                       corner_tolerance=self.settings.corner_tolerance)
             self._drives[key] = timed
         return timed
+
+    def drive_lower_bound(self, robot_index: int, path: RoadmapPath) -> float:
+        """A proven lower bound (s) on :meth:`drive` without timing the path.
+
+        Filleting a corner of deflection phi with a cut of at most c shortens the
+        path by at most c (2 tan(phi/2) - phi) / (sec(phi/2) - 1); no rest-to-rest
+        motion along a path of length L with |v| <= v and |a| <= a is faster than
+        the bang-bang profile, L/v + v/a (or 2 sqrt(L/a) when it never cruises).
+        """
+        waypoints = path.waypoints
+        legs = np.diff(waypoints, axis=0)
+        length = float(np.linalg.norm(legs, axis=1).sum())
+        if len(legs) > 1:
+            first, second = legs[:-1], legs[1:]
+            norms = np.linalg.norm(first, axis=1) * np.linalg.norm(second, axis=1)
+            cosine = np.clip((first * second).sum(axis=1) / np.maximum(norms, 1e-300), -1.0, 1.0)
+            half = np.arccos(cosine) / 2
+            with np.errstate(divide="ignore", invalid="ignore"):
+                saving = self.settings.corner_tolerance * (2 * np.tan(half) - 2 * half) / (1 / np.cos(half) - 1)
+            # Tiny deflections save nothing (the limit of the ratio is 0); a
+            # reversal could save everything: bound it by the legs themselves.
+            saving = np.where(half > 1e-6, saving, 0.0)
+            saving = np.minimum(np.nan_to_num(saving, nan=np.inf, posinf=np.inf), np.minimum(
+                np.linalg.norm(first, axis=1), np.linalg.norm(second, axis=1)))
+            length = max(0.0, length - float(saving.sum()))
+        limits = self._limits[robot_index]
+        speed, accel = limits.max_speed, limits.max_accel
+        if length >= speed * speed / accel:
+            return length / speed + speed / accel
+        return 2.0 * float(np.sqrt(length / accel))
 
     def trip_duration(self, robot_index: int, path: RoadmapPath) -> float:
         """Seconds of a whole trip along ``path``: out, pick, back, drop."""

@@ -1,0 +1,95 @@
+"""The whole job: a scene in, a validated plan out (what ``mrcr plan`` runs).
+
+scene -> oracle -> feasibility -> task planner -> executor -> validator. A plan
+leaves this module only after :func:`mrcr_ompl.validate.validate_plan` accepted it;
+an executed plan that fails validation is a bug, reported as such, never returned.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass
+
+from mrcr_ompl.execute import execute_task_plan
+from mrcr_ompl.feasibility import InfeasibleScene, check_feasible
+from mrcr_ompl.oracle import CostOracle
+from mrcr_ompl.plan import Plan
+from mrcr_ompl.scene import Scene
+from mrcr_ompl.task import TASK_PLANNERS, Budget, PlanStatus
+from mrcr_ompl.task.bounds import makespan_lower_bound
+from mrcr_ompl.validate import validate_plan
+
+logger = logging.getLogger(__name__)
+
+MOTION_PLANNERS = ("vg",)
+
+
+class PlanningFailure(Exception):
+    """A planner found no plan within its limits (status in ``status``)."""
+
+    def __init__(self, status: PlanStatus, message: str) -> None:
+        super().__init__(message)
+        self.status = status
+
+
+class InvalidPlanError(RuntimeError):
+    """The software produced a plan its own validator refuses: a bug."""
+
+
+@dataclass(frozen=True)
+class PlanRequest:
+    """What to plan with: task and motion planner names, lookahead, seed, and a
+    wall-clock limit in seconds (None for none)."""
+
+    task: str = "dp"
+    motion: str = "vg"
+    lookahead: bool = True
+    seed: int = 0
+    time_limit: float | None = None
+
+
+def plan_scene(scene: Scene, request: PlanRequest = PlanRequest()) -> Plan:
+    """Plan, execute and validate; returns a valid plan or raises.
+
+    Raises
+    ------
+    ValueError
+        Unknown planner names or a planner that refuses the instance size.
+    InfeasibleScene
+        The instance has no solution (exit code 3).
+    PlanningFailure
+        No plan within the time limit (exit code 4) or the planner gave up.
+    InvalidPlanError
+        The executed plan failed validation (a bug; exit code 1).
+    """
+    if request.task not in TASK_PLANNERS:
+        raise ValueError(f"task: unknown task planner {request.task!r} (available: {', '.join(TASK_PLANNERS)})")
+    if request.motion not in MOTION_PLANNERS:
+        raise ValueError(f"motion: unknown motion planner {request.motion!r} (available: {', '.join(MOTION_PLANNERS)})")
+    started = time.perf_counter()
+    budget = Budget(request.time_limit)
+    oracle = CostOracle(scene, motion=request.motion)
+    check_feasible(oracle)
+    lower_bound = makespan_lower_bound(oracle)
+    task_plan = TASK_PLANNERS[request.task](oracle, request.lookahead, budget)
+    if task_plan.status is PlanStatus.INFEASIBLE:
+        raise InfeasibleScene(task_plan.message)
+    if not task_plan.solved:
+        raise PlanningFailure(task_plan.status, task_plan.message)
+    planning_time = time.perf_counter() - started
+    stats = {"lower_bound": round(lower_bound, 6)}
+    if request.task == "single":
+        stats["single_robot_makespan"] = round(task_plan.predicted_makespan, 6)
+    execution = execute_task_plan(oracle, task_plan, lookahead=request.lookahead, task_planner=request.task,
+                                  motion_planner=request.motion, seed=request.seed, planning_time=planning_time,
+                                  stats=stats)
+    if execution.plan is None:
+        raise InfeasibleScene(execution.message)
+    plan = execution.plan
+    plan.planning_time = time.perf_counter() - started
+    report = validate_plan(plan.to_json(), scene)
+    if not report.valid:
+        raise InvalidPlanError(f"the executed {request.task}/{request.motion} plan fails validation "
+                               f"(a bug in mrcr_ompl.execute or the motion stack):\n{report.summary()}")
+    return plan

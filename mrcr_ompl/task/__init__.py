@@ -1,0 +1,34 @@
+"""Task planners: who removes which object in which order.
+
+Every planner takes a :class:`~mrcr_ompl.oracle.CostOracle` and returns a
+:class:`~mrcr_ompl.task.result.TaskPlanResult`; :data:`TASK_PLANNERS` maps the
+names of SPEC section 5 to them.
+"""
+
+from __future__ import annotations
+
+from typing import Callable
+
+from mrcr_ompl.oracle import CostOracle
+from mrcr_ompl.task.dp import plan_dp
+from mrcr_ompl.task.exhaustive import plan_exhaustive
+from mrcr_ompl.task.greedy import plan_greedy
+from mrcr_ompl.task.result import Budget, PlanStatus, TaskPlanResult
+from mrcr_ompl.task.single import plan_single
+
+TaskPlanner = Callable[[CostOracle, bool, Budget], TaskPlanResult]
+
+
+def _single(oracle: CostOracle, lookahead: bool, budget: Budget) -> TaskPlanResult:
+    # One robot has nobody to look ahead to.
+    return plan_single(oracle, 0, budget)
+
+
+TASK_PLANNERS: dict[str, TaskPlanner] = {
+    "greedy": plan_greedy,
+    "dp": plan_dp,
+    "single": _single,
+    "exhaustive": plan_exhaustive,
+}
+
+__all__ = ["TASK_PLANNERS", "Budget", "PlanStatus", "TaskPlanResult", "TaskPlanner"]

@@ -1,0 +1,48 @@
+"""Dynamic programming over subsets for k robots (the seed's Algorithm 1).
+
+Tang, Han and Yu (IROS 2020) extend the single-robot subset DP to k robots by
+keeping, for each subset of removed objects, when each robot becomes available.
+The subset alone is not a sufficient state (DESIGN.md section 2), so this is an
+approximation: for each subset only the best state is kept, ranked by makespan
+and then by total robot availability time. Every (object, robot) extension of a
+kept state is tried, with the transition of :mod:`mrcr_ompl.task.schedule`. With
+one robot the state *is* sufficient and the DP is exact.
+"""
+
+from __future__ import annotations
+
+from mrcr_ompl.oracle import CostOracle
+from mrcr_ompl.task.result import Budget, PlanStatus, TaskPlanResult
+from mrcr_ompl.task.schedule import ScheduleState, advance, state_rank
+
+
+def plan_dp(oracle: CostOracle, lookahead: bool = True, budget: Budget = Budget()) -> TaskPlanResult:
+    """Plan by DP over subsets, layer by layer (subsets of equal size)."""
+    robots = len(oracle.scene.robots)
+    layer: dict[int, ScheduleState] = {0: ScheduleState.initial(robots)}
+    expanded = 0
+    for _ in range(oracle.n_objects):
+        following: dict[int, ScheduleState] = {}
+        for assigned in sorted(layer):
+            if budget.expired():
+                return TaskPlanResult(PlanStatus.TIMEOUT, message="dp ran out of time", expanded=expanded)
+            state = layer[assigned]
+            for object_index in range(oracle.n_objects):
+                if assigned >> object_index & 1:
+                    continue
+                for robot_index in range(robots):
+                    expanded += 1
+                    candidate = advance(oracle, state, robot_index, object_index, lookahead)
+                    if candidate is None:
+                        continue
+                    kept = following.get(candidate.assigned)
+                    if kept is None or state_rank(candidate) < state_rank(kept):
+                        following[candidate.assigned] = candidate
+        if not following:
+            largest = max(layer)
+            stuck = [oracle.scene.objects[i].name for i in range(oracle.n_objects) if not largest >> i & 1]
+            return TaskPlanResult(PlanStatus.INFEASIBLE, message=f"objects {', '.join(stuck)}: none can be "
+                                  "retrieved by any robot", expanded=expanded)
+        layer = following
+    final = layer[oracle.all_objects]
+    return TaskPlanResult(PlanStatus.SOLVED, final.trips(), final.makespan, expanded=expanded)

@@ -1,0 +1,77 @@
+"""Greedy task planner: each free robot takes the nearest accessible object.
+
+After the seed paper's greedy baseline (Tang, Han, Yu, IROS 2020): the robot that
+becomes free first (ties: lower index) takes, among the objects nobody has taken,
+the one whose retrieval ends soonest (ties: lower object index). "Nearest" is
+measured in time, which is travel distance over speed with the corners and the
+pick and drop included. A robot with nothing accessible waits for the next lift.
+"""
+
+from __future__ import annotations
+
+from mrcr_ompl.oracle import CostOracle
+from mrcr_ompl.task.result import Budget, PlanStatus, TaskPlanResult
+from mrcr_ompl.task.schedule import ScheduleState, advance
+
+
+def plan_greedy(oracle: CostOracle, lookahead: bool = True, budget: Budget = Budget()) -> TaskPlanResult:
+    """Plan greedily; deterministic. Fails (INFEASIBLE) when at some point no
+    robot can retrieve any remaining object even after every lift in flight."""
+    robots = len(oracle.scene.robots)
+    state = ScheduleState.initial(robots)
+    expanded = 0
+    while state.assigned != oracle.all_objects:
+        if budget.expired():
+            return TaskPlanResult(PlanStatus.TIMEOUT, message="greedy ran out of time", expanded=expanded)
+        order = sorted(range(robots), key=lambda index: (max(state.ready[index], state.decision_time), index))
+        best = None
+        for robot_index in order:
+            best = _nearest(oracle, state, robot_index, lookahead)
+            expanded += oracle.n_objects
+            if best is not None:
+                break
+        if best is None:
+            remaining = [oracle.scene.objects[i].name for i in range(oracle.n_objects) if not state.assigned >> i & 1]
+            return TaskPlanResult(PlanStatus.INFEASIBLE, message=f"objects {', '.join(remaining)}: none can be "
+                                  "retrieved by any robot", expanded=expanded)
+        state = best
+    return TaskPlanResult(PlanStatus.SOLVED, state.trips(), state.makespan, expanded=expanded)
+
+
+def _nearest(oracle: CostOracle, state: ScheduleState, robot_index: int, lookahead: bool) -> ScheduleState | None:
+    """The state after the robot takes the object whose retrieval ends first.
+
+    Timing a path is the expensive part, so candidates are timed in the order of
+    a proven lower bound on their end (:meth:`CostOracle.drive_lower_bound`) and
+    the search stops once that bound passes the best end found: the result is the
+    same as timing them all.
+    """
+    decision_time = max(state.ready[robot_index], state.decision_time)
+    unassigned = oracle.all_objects & ~state.assigned
+    present = unassigned
+    for flying_index, _ in state.in_flight(decision_time, robot_index):
+        present |= 1 << flying_index
+    fixed = oracle.pick_time + oracle.drop_time
+    bounds = []
+    for object_index in range(oracle.n_objects):
+        if not unassigned >> object_index & 1:
+            continue
+        # Without lookahead a blocked robot waits for lifts, with lookahead it may
+        # use the world without the objects in flight: either way the emptier
+        # world's path bounds the drive from below.
+        path = oracle.path(robot_index, object_index, unassigned)
+        if path is None:
+            continue
+        bounds.append((decision_time + 2 * oracle.drive_lower_bound(robot_index, path) + fixed, object_index))
+    bounds.sort()
+    best: ScheduleState | None = None
+    for bound, object_index in bounds:
+        if best is not None and bound > best.trip.end + 1e-9:
+            break
+        candidate = advance(oracle, state, robot_index, object_index, lookahead)
+        if candidate is None:
+            continue
+        if best is None or candidate.trip.end < best.trip.end - 1e-9 or (
+                abs(candidate.trip.end - best.trip.end) <= 1e-9 and object_index < best.trip.object_index):
+            best = candidate
+    return best

@@ -1,0 +1,56 @@
+"""What a task planner returns: a status and, when solved, the ordered decisions."""
+
+from __future__ import annotations
+
+import enum
+import time
+from dataclasses import dataclass, field
+from typing import Callable
+
+from mrcr_ompl.oracle import Retrieval
+
+
+class PlanStatus(enum.Enum):
+    """Outcome of a planner run."""
+
+    SOLVED = "solved"
+    INFEASIBLE = "infeasible"
+    TIMEOUT = "timeout"
+
+
+@dataclass
+class TaskPlanResult:
+    """A task plan: the trips in decision order and the makespan the planner
+    predicts for them (seconds). ``message`` explains a failure, naming objects."""
+
+    status: PlanStatus
+    trips: list[Retrieval] = field(default_factory=list)
+    predicted_makespan: float = float("inf")
+    message: str = ""
+    expanded: int = 0
+
+    @property
+    def solved(self) -> bool:
+        return self.status is PlanStatus.SOLVED
+
+
+class Budget:
+    """A wall-clock limit in seconds (None: no limit) and where progress goes.
+
+    Planners call :meth:`expired` in their loops and :meth:`report` with how much
+    of their work is done; ``progress`` (e.g. a tqdm bar's update) receives
+    (done, total) and is optional, so library runs stay silent.
+    """
+
+    def __init__(self, seconds: float | None = None,
+                 progress: Callable[[int, int], None] | None = None) -> None:
+        self.seconds = seconds
+        self.progress = progress
+        self._end = None if seconds is None else time.monotonic() + seconds
+
+    def expired(self) -> bool:
+        return self._end is not None and time.monotonic() > self._end
+
+    def report(self, done: int, total: int) -> None:
+        if self.progress is not None:
+            self.progress(done, total)

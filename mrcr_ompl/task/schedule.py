@@ -1,0 +1,109 @@
+"""The scheduling model every task planner searches: states and the one transition.
+
+A schedule is a sequence of *decisions* (robot, object). Decision times never go
+backwards: decision ``m`` is taken at ``max(ready time of its robot, time of
+decision m - 1)``, and the robot then leaves as soon as the world allows. This is
+the list-scheduling view of the seed paper's planners (Tang, Han, Yu, IROS 2020):
+robots never idle on purpose, they only wait for an object to become accessible.
+
+Because decisions are ordered in time, the only objects whose lift lies in the
+future at a decision are the ones on the last trip of each other robot, so a
+state needs per robot just its ready time and its last trip.
+
+Accessibility at a decision (SPEC section 1):
+
+* without lookahead, a robot sees the world as it is: objects other robots are
+  about to lift are obstacles. If its object is not accessible yet, the robot
+  waits for the next lift and looks again;
+* with lookahead, objects in flight count as gone from their lift time, and the
+  robot may leave early enough to arrive just after the lift.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from mrcr_ompl.oracle import CostOracle, Retrieval
+
+
+@dataclass(frozen=True)
+class ScheduleState:
+    """A partial schedule. ``assigned`` is the bit mask of objects already given to a
+    robot; ``ready`` per robot the time (s) it is back and free; ``last_trip`` per
+    robot its latest retrieval; ``parent`` the state before the latest decision."""
+
+    assigned: int
+    ready: tuple[float, ...]
+    last_trip: tuple[Retrieval | None, ...]
+    decision_time: float
+    makespan: float
+    parent: "ScheduleState | None" = None
+    trip: Retrieval | None = None
+
+    @classmethod
+    def initial(cls, robots: int) -> "ScheduleState":
+        return cls(0, (0.0,) * robots, (None,) * robots, 0.0, 0.0)
+
+    def trips(self) -> list[Retrieval]:
+        """The decisions so far, in decision order."""
+        trips = []
+        state: ScheduleState | None = self
+        while state is not None and state.trip is not None:
+            trips.append(state.trip)
+            state = state.parent
+        trips.reverse()
+        return trips
+
+    def in_flight(self, time: float, robot_index: int) -> tuple[tuple[int, float], ...]:
+        """Objects other robots lift after ``time``: (object index, lift time)."""
+        return tuple((trip.object_index, trip.lift) for index, trip in enumerate(self.last_trip)
+                     if trip is not None and index != robot_index and trip.lift > time)
+
+
+def plan_retrieval(oracle: CostOracle, unassigned: int, in_flight: tuple[tuple[int, float], ...],
+                   robot_index: int, object_index: int, decision_time: float, lookahead: bool) -> Retrieval | None:
+    """The trip a robot makes for an object from a decision at ``decision_time``.
+
+    ``unassigned`` is the mask of objects no robot has taken yet; ``in_flight`` the
+    objects taken but still in the world. Without lookahead, a robot whose object
+    is inaccessible waits for the next lift and tries again. Returns None when the
+    object stays inaccessible after every lift in flight.
+    """
+    present = unassigned
+    for flying_index, _ in in_flight:
+        present |= 1 << flying_index
+    if lookahead:
+        return oracle.retrieval(robot_index, object_index, present, decision_time, in_flight, lookahead=True)
+    retrieval = oracle.retrieval(robot_index, object_index, present, decision_time)
+    if retrieval is not None:
+        return retrieval
+    for flying_index, lift in sorted(in_flight, key=lambda item: item[1]):
+        present &= ~(1 << flying_index)
+        retrieval = oracle.retrieval(robot_index, object_index, present, max(decision_time, lift))
+        if retrieval is not None:
+            return retrieval
+    return None
+
+
+def advance(oracle: CostOracle, state: ScheduleState, robot_index: int, object_index: int,
+            lookahead: bool) -> ScheduleState | None:
+    """The state after giving ``object_index`` to ``robot_index``, or None if the
+    robot cannot retrieve it (even after every lift in flight)."""
+    decision_time = max(state.ready[robot_index], state.decision_time)
+    in_flight = state.in_flight(decision_time, robot_index)
+    unassigned = oracle.all_objects & ~state.assigned
+    retrieval = plan_retrieval(oracle, unassigned, in_flight, robot_index, object_index, decision_time, lookahead)
+    if retrieval is None:
+        return None
+    ready = list(state.ready)
+    ready[robot_index] = retrieval.end
+    last_trip = list(state.last_trip)
+    last_trip[robot_index] = retrieval
+    return ScheduleState(state.assigned | (1 << object_index), tuple(ready), tuple(last_trip), decision_time,
+                         max(state.makespan, retrieval.end), state, retrieval)
+
+
+def state_rank(state: ScheduleState) -> tuple[float, float]:
+    """How two states over the same objects compare: makespan first, then the
+    total time robots are busy (the seed's per-subset availability bookkeeping)."""
+    return state.makespan, sum(state.ready)

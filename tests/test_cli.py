@@ -1,0 +1,138 @@
+"""The ``mrcr`` command line: files written whole, exit codes as SPEC section 5."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+from click.testing import CliRunner
+
+from mrcr_ompl.cli import main
+
+from conftest import make_scene, random_objects
+
+
+@pytest.fixture()
+def runner() -> CliRunner:
+    return CliRunner()
+
+
+@pytest.fixture()
+def scene_file(tmp_path: Path) -> Path:
+    path = tmp_path / "scene.json"
+    make_scene(random_objects(6, seed=8, spacing=0.8), name="cli-test").save(path)
+    return path
+
+
+def _write(tmp_path: Path, document: dict, name: str = "bad.json") -> Path:
+    path = tmp_path / name
+    path.write_text(json.dumps(document))
+    return path
+
+
+def test_plan_writes_a_plan_that_validates_and_a_figure(runner, scene_file, tmp_path):
+    plan, figure = tmp_path / "plan.json", tmp_path / "plan.png"
+    result = runner.invoke(main, ["plan", str(scene_file), "-o", str(plan), "--task", "greedy",
+                                  "--figure", str(figure)])
+    assert result.exit_code == 0, result.output
+    assert figure.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    document = json.loads(plan.read_text())
+    assert document["format"] == "mrcr-plan/1" and document["task_planner"] == "greedy"
+    checked = runner.invoke(main, ["validate", str(plan), "--scene", str(scene_file)])
+    assert checked.exit_code == 0, checked.output
+
+
+def test_validate_refuses_a_tampered_plan(runner, scene_file, tmp_path):
+    plan = tmp_path / "plan.json"
+    assert runner.invoke(main, ["plan", str(scene_file), "-o", str(plan), "--task", "greedy"]).exit_code == 0
+    document = json.loads(plan.read_text())
+    document["makespan"] += 5.0
+    tampered = _write(tmp_path, document, "tampered.json")
+    result = runner.invoke(main, ["validate", str(tampered), "--scene", str(scene_file)])
+    assert result.exit_code == 2 and "makespan" in result.output
+
+
+@pytest.mark.parametrize("edit,field", [
+    (lambda d: d["objects"][1].update(x=d["objects"][0]["x"], y=d["objects"][0]["y"]), "objects[0]: overlaps objects[1]"),
+    (lambda d: d.update(colour="red"), "colour: unknown field"),
+    (lambda d: d.pop("depot"), "depot: missing field"),
+    (lambda d: d.update(format="mrcr-scene/2"), "format: must be 'mrcr-scene/1'"),
+    (lambda d: d["objects"][2].update(length=-0.1), "objects[2].length: must be positive"),
+    (lambda d: d["objects"][2].update(height=float("nan")), "objects[2].height"),
+    (lambda d: d["objects"][0].update(x=4.99), "objects[0]: o1 leaves the workspace"),
+    (lambda d: d["exit"].update(width=0.6), "exit.width 0.6 is narrower than robot r1"),
+    (lambda d: d["depot"].update(depth=0.5), "depot: 2.6 x 0.5 cannot hold robot r1"),
+    (lambda d: d["robots"][0].update(start=[2.5, 2.5, 0.0]), "robots[0].start: robot r1"),
+    (lambda d: d["robots"][1].update(start=d["robots"][0]["start"]), "robots[1].start: robot r2 overlaps robots[0]"),
+])
+def test_bad_scenes_exit_2_naming_the_field_and_write_nothing(runner, scene_file, tmp_path, edit, field):
+    document = json.loads(scene_file.read_text())
+    edit(document)
+    bad = _write(tmp_path, document)
+    output = tmp_path / "never.json"
+    result = runner.invoke(main, ["plan", str(bad), "-o", str(output)])
+    assert result.exit_code == 2
+    assert field in result.output
+    assert not output.exists()
+    assert runner.invoke(main, ["scene", "validate", str(bad)]).exit_code == 2
+
+
+def test_object_too_wide_to_grasp_exits_3_naming_it(runner, tmp_path):
+    scene = make_scene([{"name": "crate", "x": 2.5, "y": 3.0, "length": 0.5, "width": 0.4}], name="wide")
+    path = tmp_path / "wide.json"
+    scene.save(path)
+    result = runner.invoke(main, ["plan", str(path), "-o", str(tmp_path / "plan.json")])
+    assert result.exit_code == 3 and "object crate" in result.output
+    assert not (tmp_path / "plan.json").exists()
+
+
+def test_object_wedged_in_a_corner_exits_3_naming_it(runner, tmp_path):
+    # Against two walls, with the free faces' poses outside the room for a 0.7 m robot.
+    scene = make_scene([{"name": "wedged", "x": 0.16, "y": 4.84, "length": 0.3, "width": 0.3, "height": 0.05}] +
+                       [{"name": "ok", "x": 2.5, "y": 3.0}], name="wedged")
+    path = tmp_path / "wedged.json"
+    scene.save(path)
+    result = runner.invoke(main, ["plan", str(path), "-o", str(tmp_path / "plan.json")])
+    assert result.exit_code == 3 and "wedged" in result.output
+
+
+def test_robot_that_cannot_pass_the_exit_exits_3_naming_it(runner, tmp_path):
+    scene = make_scene([{"name": "o1", "x": 2.5, "y": 3.0}], exit_width=0.72, name="narrow")
+    path = tmp_path / "narrow.json"
+    scene.save(path)
+    result = runner.invoke(main, ["plan", str(path), "-o", str(tmp_path / "plan.json")])
+    assert result.exit_code == 3 and "robot r1" in result.output
+
+
+def test_time_limit_exits_4(runner, tmp_path):
+    path = tmp_path / "dense.json"
+    make_scene(random_objects(12, seed=5, spacing=0.45)).save(path)
+    result = runner.invoke(main, ["plan", str(path), "-o", str(tmp_path / "plan.json"), "--task", "dp",
+                                  "--time-limit", "0.01"])
+    assert result.exit_code == 4, result.output
+    assert not (tmp_path / "plan.json").exists()
+
+
+def test_unknown_task_planner_exits_2_naming_the_option(runner, scene_file, tmp_path):
+    result = runner.invoke(main, ["plan", str(scene_file), "-o", str(tmp_path / "p.json"), "--task", "magic"])
+    assert result.exit_code == 2 and "task" in result.output
+
+
+def test_scene_generate_is_deterministic(runner, tmp_path):
+    first, second = tmp_path / "a.json", tmp_path / "b.json"
+    arguments = ["scene", "generate", "--kind", "clutter", "--robots", "2", "--objects", "6", "--seed", "4"]
+    assert runner.invoke(main, arguments + ["-o", str(first)]).exit_code == 0
+    assert runner.invoke(main, arguments + ["-o", str(second)]).exit_code == 0
+    assert first.read_text() == second.read_text()
+    assert runner.invoke(main, ["scene", "validate", str(first)]).exit_code == 0
+
+
+def test_plot_scene_and_plan_to_pdf(runner, scene_file, tmp_path):
+    plan = tmp_path / "plan.json"
+    assert runner.invoke(main, ["plan", str(scene_file), "-o", str(plan), "--task", "greedy"]).exit_code == 0
+    for arguments in (["plot", str(scene_file), "-o", str(tmp_path / "scene.pdf")],
+                      ["plot", str(plan), "--scene", str(scene_file), "-o", str(tmp_path / "plan.pdf")]):
+        result = runner.invoke(main, arguments)
+        assert result.exit_code == 0, result.output
+    assert (tmp_path / "plan.pdf").read_bytes()[:4] == b"%PDF"

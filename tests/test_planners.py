@@ -1,0 +1,106 @@
+"""Task planners: optimal ones match brute force, lookahead pays, plans validate."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mrcr_ompl.oracle import CostOracle
+from mrcr_ompl.planning import PlanRequest, plan_scene
+from mrcr_ompl.task import Budget, PlanStatus
+from mrcr_ompl.task.dp import plan_dp
+from mrcr_ompl.task.exhaustive import plan_exhaustive
+from mrcr_ompl.task.greedy import plan_greedy
+from mrcr_ompl.task.single import plan_single
+from mrcr_ompl.validate import validate_plan
+
+from conftest import make_scene, random_objects
+
+
+def _pocket_scene(robots: int = 2):
+    """o2 sits in a dead-end pocket whose mouth o1 closes (gaps < a robot)."""
+    walls = [{"name": f"w{i}", "x": x, "y": 3.2, "yaw": np.pi / 2, "length": 1.6, "width": 0.1, "height": 0.2}
+             for i, x in ((1, 1.95), (2, 3.05))]
+    pocket_top = {"name": "w3", "x": 2.5, "y": 4.1, "length": 1.2, "width": 0.1, "height": 0.2}
+    return make_scene([{"name": "o1", "x": 2.5, "y": 2.4}, {"name": "o2", "x": 2.5, "y": 3.55}] + walls
+                      + [pocket_top], robots=robots, name="pocket")
+
+
+@pytest.mark.parametrize("count,seed,spacing", [(4, 11, 0.5), (5, 12, 0.45), (6, 13, 0.5), (7, 14, 0.55)])
+def test_single_and_one_robot_dp_equal_exhaustive(count, seed, spacing):
+    scene = make_scene(random_objects(count, seed, spacing), robots=1, name=f"k1-n{count}")
+    oracle = CostOracle(scene)
+    brute = plan_exhaustive(oracle)
+    single = plan_single(oracle)
+    dp = plan_dp(oracle, lookahead=False)
+    assert brute.solved and single.solved and dp.solved
+    assert single.predicted_makespan == pytest.approx(brute.predicted_makespan, abs=1e-6)
+    assert dp.predicted_makespan == pytest.approx(brute.predicted_makespan, abs=1e-6)
+
+
+def test_single_equals_exhaustive_when_blocking_forces_the_order():
+    scene = _pocket_scene(robots=1)
+    oracle = CostOracle(scene)
+    brute, single = plan_exhaustive(oracle), plan_single(oracle)
+    assert single.predicted_makespan == pytest.approx(brute.predicted_makespan, abs=1e-6)
+    order = [scene.objects[trip.object_index].name for trip in single.trips]
+    assert order.index("o1") < order.index("o2")
+
+
+@pytest.mark.parametrize("seed", [21, 22])
+def test_two_robot_dp_is_never_better_than_exhaustive(seed):
+    scene = make_scene(random_objects(5, seed, 0.5), robots=2)
+    oracle = CostOracle(scene)
+    brute = plan_exhaustive(oracle)
+    dp, greedy = plan_dp(oracle), plan_greedy(oracle)
+    assert brute.predicted_makespan <= dp.predicted_makespan + 1e-6
+    assert brute.predicted_makespan <= greedy.predicted_makespan + 1e-6
+    assert dp.predicted_makespan <= 1.25 * brute.predicted_makespan
+
+
+@pytest.mark.parametrize("task", ["greedy", "dp", "exhaustive"])
+def test_lookahead_gives_a_strictly_shorter_plan_on_the_blocked_pair(task):
+    scene = _pocket_scene()
+    with_lookahead = plan_scene(scene, PlanRequest(task, lookahead=True))
+    without = plan_scene(scene, PlanRequest(task, lookahead=False))
+    assert with_lookahead.makespan < without.makespan - 0.5
+
+
+def test_boxed_in_object_is_removed_only_after_a_neighbour():
+    # Gaps of 4 cm: the fingers fit (they need 3.5 cm), a robot does not.
+    centre = {"name": "c", "x": 2.5, "y": 3.0, "length": 0.3, "width": 0.12}
+    neighbours = [{"name": "n", "x": 2.5, "y": 3.18, "length": 0.8, "width": 0.16},
+                  {"name": "s", "x": 2.5, "y": 2.82, "length": 0.8, "width": 0.16},
+                  {"name": "e", "x": 2.77, "y": 3.0, "length": 0.16, "width": 0.16},
+                  {"name": "w", "x": 2.23, "y": 3.0, "length": 0.16, "width": 0.16}]
+    for item in neighbours:
+        item.setdefault("yaw", 0.0)
+    scene = make_scene([centre] + neighbours, robots=2, name="boxed")
+    oracle = CostOracle(scene)
+    assert oracle.path(0, 0, oracle.all_objects) is None
+    for task in ("greedy", "dp"):
+        plan = plan_scene(scene, PlanRequest(task))
+        picks = {e.object: e for e in plan.events if e.kind == "pick"}
+        first_neighbour_lift = min(picks[name].end for name in "nsew")
+        assert picks["c"].end > first_neighbour_lift
+
+
+@pytest.mark.parametrize("task", ["greedy", "dp", "single"])
+@pytest.mark.parametrize("lookahead", [True, False])
+def test_every_plan_validates(task, lookahead, dense_scene):
+    plan = plan_scene(dense_scene, PlanRequest(task, lookahead=lookahead))
+    report = validate_plan(plan.to_json(), dense_scene)
+    assert report.valid, report.summary()
+    assert plan.stats["lower_bound"] <= plan.makespan + 1e-6
+    assert plan.stats["predicted_makespan"] <= plan.makespan + 1e-6
+
+
+def test_dp_with_two_robots_beats_one_robot(dense_scene):
+    one = plan_single(CostOracle(dense_scene))
+    two = plan_scene(dense_scene, PlanRequest("dp"))
+    assert two.makespan < 0.75 * one.predicted_makespan
+
+
+def test_time_limit_is_reported_as_timeout(dense_scene):
+    result = plan_dp(CostOracle(dense_scene), budget=Budget(1e-9))
+    assert result.status is PlanStatus.TIMEOUT
