@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Callable, NoReturn
 
 import click
+from tqdm import tqdm
 
 from mrcr_ompl.scene import Scene, SceneError
 
@@ -84,16 +85,22 @@ def plan(scene_path: str, output: str, task: str, motion: str, lookahead: bool, 
         _fail(EXIT_BAD_INPUT, f"--time-limit {time_limit}: must be positive")
 
     def body() -> None:
-        try:
-            result = plan_scene(scene, PlanRequest(task, motion, lookahead, seed, time_limit))
-        except InfeasibleScene as error:
-            _fail(EXIT_INFEASIBLE, f"{scene_path}: infeasible: {error}")
-        except PlanningFailure as error:
-            _fail(EXIT_TIMEOUT, f"{scene_path}: no plan: {error}")
-        except InvalidPlanError as error:
-            _fail(EXIT_INTERNAL, f"internal error (a bug): {error}")
-        except ValueError as error:
-            _fail(EXIT_BAD_INPUT, str(error))
+        # A bar on a terminal, nothing when piped (tqdm's disable=None).
+        with tqdm(total=1, desc=f"{task}", unit="step", disable=None, leave=False) as bar:
+            def progress(done: int, total: int) -> None:
+                bar.total = total
+                bar.update(done - bar.n)
+
+            try:
+                result = plan_scene(scene, PlanRequest(task, motion, lookahead, seed, time_limit), progress)
+            except InfeasibleScene as error:
+                _fail(EXIT_INFEASIBLE, f"{scene_path}: infeasible: {error}")
+            except PlanningFailure as error:
+                _fail(EXIT_TIMEOUT, f"{scene_path}: no plan: {error}")
+            except InvalidPlanError as error:
+                _fail(EXIT_INTERNAL, f"internal error (a bug): {error}")
+            except ValueError as error:
+                _fail(EXIT_BAD_INPUT, str(error))
         result.save(plan_path)
         message = (f"{plan_path}: {task}/{motion} plan, makespan {result.makespan:.2f} s "
                    f"(predicted {result.stats['predicted_makespan']:.2f} s, lower bound "

@@ -10,6 +10,7 @@ from __future__ import annotations
 import logging
 import time
 from dataclasses import dataclass
+from typing import Callable
 
 from mrcr_ompl.execute import execute_task_plan
 from mrcr_ompl.feasibility import InfeasibleScene, check_feasible
@@ -49,7 +50,8 @@ class PlanRequest:
     time_limit: float | None = None
 
 
-def plan_scene(scene: Scene, request: PlanRequest = PlanRequest()) -> Plan:
+def plan_scene(scene: Scene, request: PlanRequest = PlanRequest(),
+               progress: Callable[[int, int], None] | None = None) -> Plan:
     """Plan, execute and validate; returns a valid plan or raises.
 
     Raises
@@ -68,7 +70,7 @@ def plan_scene(scene: Scene, request: PlanRequest = PlanRequest()) -> Plan:
     if request.motion not in MOTION_PLANNERS:
         raise ValueError(f"motion: unknown motion planner {request.motion!r} (available: {', '.join(MOTION_PLANNERS)})")
     started = time.perf_counter()
-    budget = Budget(request.time_limit)
+    budget = Budget(request.time_limit, progress)
     oracle = CostOracle(scene, motion=request.motion)
     check_feasible(oracle)
     lower_bound = makespan_lower_bound(oracle)

@@ -16,12 +16,14 @@ from mrcr_ompl.task.result import Budget, PlanStatus, TaskPlanResult
 from mrcr_ompl.task.schedule import ScheduleState, advance, state_rank
 
 
-def plan_dp(oracle: CostOracle, lookahead: bool = True, budget: Budget = Budget()) -> TaskPlanResult:
+def plan_dp(oracle: CostOracle, lookahead: bool = True, budget: Budget | None = None) -> TaskPlanResult:
     """Plan by DP over subsets, layer by layer (subsets of equal size)."""
+    budget = budget or Budget()
     robots = len(oracle.scene.robots)
     layer: dict[int, ScheduleState] = {0: ScheduleState.initial(robots)}
     expanded = 0
-    for _ in range(oracle.n_objects):
+    for size in range(oracle.n_objects):
+        budget.report(size, oracle.n_objects)
         following: dict[int, ScheduleState] = {}
         for assigned in sorted(layer):
             if budget.expired():
@@ -44,5 +46,6 @@ def plan_dp(oracle: CostOracle, lookahead: bool = True, budget: Budget = Budget(
             return TaskPlanResult(PlanStatus.INFEASIBLE, message=f"objects {', '.join(stuck)}: none can be "
                                   "retrieved by any robot", expanded=expanded)
         layer = following
+    budget.report(oracle.n_objects, oracle.n_objects)
     final = layer[oracle.all_objects]
     return TaskPlanResult(PlanStatus.SOLVED, final.trips(), final.makespan, expanded=expanded)

@@ -17,8 +17,9 @@ from mrcr_ompl.task.schedule import ScheduleState, advance
 MAX_EXHAUSTIVE_OBJECTS = 9
 
 
-def plan_exhaustive(oracle: CostOracle, lookahead: bool = True, budget: Budget = Budget()) -> TaskPlanResult:
+def plan_exhaustive(oracle: CostOracle, lookahead: bool = True, budget: Budget | None = None) -> TaskPlanResult:
     """The optimal schedule of the model, by exhaustive search."""
+    budget = budget or Budget()
     n = oracle.n_objects
     if n > MAX_EXHAUSTIVE_OBJECTS:
         raise ValueError(f"task: exhaustive search takes at most {MAX_EXHAUSTIVE_OBJECTS} objects, got {n}")

@@ -14,9 +14,10 @@ from mrcr_ompl.task.result import Budget, PlanStatus, TaskPlanResult
 from mrcr_ompl.task.schedule import ScheduleState, advance
 
 
-def plan_greedy(oracle: CostOracle, lookahead: bool = True, budget: Budget = Budget()) -> TaskPlanResult:
+def plan_greedy(oracle: CostOracle, lookahead: bool = True, budget: Budget | None = None) -> TaskPlanResult:
     """Plan greedily; deterministic. Fails (INFEASIBLE) when at some point no
     robot can retrieve any remaining object even after every lift in flight."""
+    budget = budget or Budget()
     robots = len(oracle.scene.robots)
     state = ScheduleState.initial(robots)
     expanded = 0
@@ -35,6 +36,7 @@ def plan_greedy(oracle: CostOracle, lookahead: bool = True, budget: Budget = Bud
             return TaskPlanResult(PlanStatus.INFEASIBLE, message=f"objects {', '.join(remaining)}: none can be "
                                   "retrieved by any robot", expanded=expanded)
         state = best
+        budget.report(bin(state.assigned).count("1"), oracle.n_objects)
     return TaskPlanResult(PlanStatus.SOLVED, state.trips(), state.makespan, expanded=expanded)
 
 

@@ -54,13 +54,15 @@ def trip_table(oracle: CostOracle, robot_index: int, object_index: int, budget: 
     return table
 
 
-def plan_single(oracle: CostOracle, robot_index: int = 0, budget: Budget = Budget()) -> TaskPlanResult:
+def plan_single(oracle: CostOracle, robot_index: int = 0, budget: Budget | None = None) -> TaskPlanResult:
     """The optimal plan for robot ``robot_index`` alone (the others stay parked)."""
+    budget = budget or Budget()
     n = oracle.n_objects
     if n > MAX_SINGLE_OBJECTS:
         raise ValueError(f"objects: the exact single-robot DP handles at most {MAX_SINGLE_OBJECTS} objects, got {n}")
     tables = []
     for object_index in range(n):
+        budget.report(object_index, 2 * n)
         table = trip_table(oracle, robot_index, object_index, budget)
         if table is None:
             return TaskPlanResult(PlanStatus.TIMEOUT, message="single: time limit while tabulating trips")
@@ -74,6 +76,7 @@ def plan_single(oracle: CostOracle, robot_index: int = 0, budget: Budget = Budge
     best[0] = 0.0
     choice = np.full(1 << n, -1, dtype=np.int64)
     for size in range(1, n + 1):
+        budget.report(n + size - 1, 2 * n)
         if budget.expired():
             return TaskPlanResult(PlanStatus.TIMEOUT, message="single: time limit in the subset recursion")
         removed = masks[popcount == size]
@@ -91,6 +94,7 @@ def plan_single(oracle: CostOracle, robot_index: int = 0, budget: Budget = Budge
         stuck = [oracle.scene.objects[i].name for i in range(n) if not most >> i & 1]
         return TaskPlanResult(PlanStatus.INFEASIBLE, message=f"objects {', '.join(stuck)}: robot "
                               f"{oracle.scene.robots[robot_index].name} can never retrieve them")
+    budget.report(2 * n, 2 * n)
     order = []
     subset = full
     while subset:
