@@ -36,8 +36,8 @@ def check_feasible(oracle: CostOracle) -> None:
     for object_index, scene_object in enumerate(scene.objects):
         grasps = oracle.roadmap(0).grasps[object_index]
         if not any(grasp.possible for grasp in grasps):
-            raise InfeasibleScene(f"object {scene_object.name}: no top grasp fits (width {scene_object.width:g} m "
-                                  f"and length {scene_object.length:g} m are too wide for the gripper)")
+            raise InfeasibleScene(f"object {scene_object.name}: no top grasp fits ("
+                                  + "; ".join(grasp.reason for grasp in grasps) + ")")
         if all(oracle.path(i, object_index, 1 << object_index) is None for i in range(len(scene.robots))):
             raise InfeasibleScene(f"object {scene_object.name}: no robot can reach a free grasp pose beside it, "
                                   "even with every other object removed")

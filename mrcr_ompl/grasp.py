@@ -70,6 +70,7 @@ class TopGrasp:
     closing_axis: ClosingAxis
     possible: bool
     conflicts: int
+    reason: str = ""
 
 
 @dataclass(frozen=True)
@@ -133,6 +134,8 @@ def top_grasps(scene: Scene, gripper: GripperModel = GripperModel()) -> list[lis
         for axis in ("width", "length"):
             span = scene_object.width if axis == "width" else scene_object.length
             possible = span + 2 * gripper.clearance <= gripper.max_opening
+            reason = "" if possible else (f"{axis} {span:g} m needs an opening of {span + 2 * gripper.clearance:g} m, "
+                                          f"the gripper opens {gripper.max_opening:g} m")
             conflicts = 0
             if possible:
                 for size, centre in _gripper_boxes(scene_object, axis, gripper):
@@ -143,13 +146,14 @@ def top_grasps(scene: Scene, gripper: GripperModel = GripperModel()) -> list[lis
                         corners = _footprint_corners(centre[:2], size[:2], scene_object.yaw)
                         if (corners < 0).any() or (corners[:, 0] > width).any() or (corners[:, 1] > height).any():
                             possible = False
+                            reason = f"closing across the {axis}, a finger would pass through a wall"
                     box = _box_object(size, tuple(centre), scene_object.yaw)
                     for other_index, cuboid in enumerate(cuboids):
                         if other_index == index or conflicts >> other_index & 1:
                             continue
                         if fcl.collide(box, cuboid, request, fcl.CollisionResult()):
                             conflicts |= 1 << other_index
-            options.append(TopGrasp(index, axis, possible, conflicts))
+            options.append(TopGrasp(index, axis, possible, conflicts, reason))
         grasps.append(options)
     return grasps
 

@@ -15,6 +15,8 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import os
+import tempfile
 from pathlib import Path
 from typing import Any, Literal
 
@@ -240,10 +242,16 @@ class Scene(_Strict):
 
 
 def write_text_atomically(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` through a temporary file and a rename."""
-    temporary = path.with_name(f".{path.name}.tmp")
-    temporary.write_text(text)
-    temporary.replace(path)
+    """Write ``text`` to ``path`` through a temporary file in the same folder and a
+    rename, so readers see the old file or the whole new one, never a part."""
+    descriptor, temporary = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(descriptor, "w") as stream:
+            stream.write(text)
+        os.replace(temporary, path)
+    except BaseException:
+        Path(temporary).unlink(missing_ok=True)
+        raise
 
 
 def _describe_validation_error(error: ValidationError) -> str:
@@ -344,10 +352,6 @@ def _geometry_problems(scene: Scene) -> list[str]:
         if depot.width < diameter or depot.depth < diameter:
             problems.append(f"depot: {depot.width:g} x {depot.depth:g} cannot hold robot {robot.name} "
                             f"(diameter {diameter:g})")
-    total_footprint = sum((2 * robot.radius) ** 2 for robot in scene.robots)
-    if total_footprint > depot.width * depot.depth + GEOMETRY_TOLERANCE:
-        problems.append(f"depot: area {depot.width * depot.depth:g} m^2 cannot hold the {len(scene.robots)} robots "
-                        f"(their square footprints need {total_footprint:g} m^2)")
 
     xmin, ymin, xmax, ymax = depot_rectangle(workspace, exit, depot)
     for index, robot in enumerate(scene.robots):

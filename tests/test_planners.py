@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -12,9 +14,12 @@ from mrcr_ompl.task.dp import plan_dp
 from mrcr_ompl.task.exhaustive import plan_exhaustive
 from mrcr_ompl.task.greedy import plan_greedy
 from mrcr_ompl.task.single import plan_single
+from mrcr_ompl.scene import Scene
 from mrcr_ompl.validate import validate_plan
 
 from conftest import make_scene, random_objects
+
+SCENES = Path(__file__).resolve().parent.parent / "scenes"
 
 
 def _pocket_scene(robots: int = 2):
@@ -60,10 +65,19 @@ def test_two_robot_dp_is_never_better_than_exhaustive(seed):
 
 @pytest.mark.parametrize("task", ["greedy", "dp", "exhaustive"])
 def test_lookahead_gives_a_strictly_shorter_plan_on_the_blocked_pair(task):
-    scene = _pocket_scene()
+    scene = Scene.load(SCENES / "special" / "blocked-pair.json")
     with_lookahead = plan_scene(scene, PlanRequest(task, lookahead=True))
     without = plan_scene(scene, PlanRequest(task, lookahead=False))
-    assert with_lookahead.makespan < without.makespan - 0.5
+    assert with_lookahead.makespan < without.makespan - 1.0
+    assert with_lookahead.stats["predicted_makespan"] < without.stats["predicted_makespan"] - 1.0
+
+
+def test_committed_boxed_in_centre_waits_for_a_neighbour():
+    scene = Scene.load(SCENES / "special" / "boxed-in.json")
+    for task in ("greedy", "dp"):
+        plan = plan_scene(scene, PlanRequest(task))
+        picks = {e.object: e for e in plan.events if e.kind == "pick"}
+        assert picks["o1"].end > min(picks[name].end for name in ("o2", "o3", "o4", "o5"))
 
 
 def test_boxed_in_object_is_removed_only_after_a_neighbour():
