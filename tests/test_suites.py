@@ -1,0 +1,49 @@
+"""Every plan made on the committed suites validates (SPEC section 4).
+
+CI runs greedy on every committed scene (both lookahead modes) and dp and single
+on the small ones; the full sweep (dp on every k = 2 scene and on experiment 2 up
+to n = 15) is marked slow: ``pytest -m slow tests/test_suites.py``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from mrcr_ompl.planning import PlanRequest, plan_scene
+from mrcr_ompl.scene import Scene
+from mrcr_ompl.validate import validate_plan
+
+SCENES = Path(__file__).resolve().parent.parent / "scenes"
+ALL = sorted(SCENES.glob("*/*.json"))
+SMALL = [p for p in ALL if len(Scene.load(p).objects) <= 9 and len(Scene.load(p).robots) <= 2]
+DP_SWEEP = [p for p in ALL if p not in SMALL and len(Scene.load(p).objects) <= 15]
+
+
+def _check(path: Path, task: str, lookahead: bool) -> None:
+    scene = Scene.load(path)
+    plan = plan_scene(scene, PlanRequest(task, lookahead=lookahead))
+    report = validate_plan(plan.to_json(), scene)
+    assert report.valid, report.summary()
+    assert sorted(sum(plan.assignments.values(), [])) == sorted(o.name for o in scene.objects)
+    assert plan.stats["lower_bound"] <= plan.makespan + 1e-6
+
+
+@pytest.mark.parametrize("lookahead", [True, False], ids=["lookahead", "no-lookahead"])
+@pytest.mark.parametrize("path", ALL, ids=lambda p: p.stem)
+def test_greedy_plans_on_every_committed_scene_validate(path, lookahead):
+    _check(path, "greedy", lookahead)
+
+
+@pytest.mark.parametrize("task", ["dp", "single"])
+@pytest.mark.parametrize("path", SMALL, ids=lambda p: p.stem)
+def test_dp_and_single_plans_on_small_committed_scenes_validate(path, task):
+    _check(path, task, True)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("lookahead", [True, False], ids=["lookahead", "no-lookahead"])
+@pytest.mark.parametrize("path", DP_SWEEP, ids=lambda p: p.stem)
+def test_dp_plans_on_larger_committed_scenes_validate(path, lookahead):
+    _check(path, "dp", lookahead)
