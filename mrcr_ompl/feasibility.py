@@ -28,6 +28,12 @@ def check_feasible(oracle: CostOracle) -> None:
         if not roadmap.start_alive(robot_index):
             raise InfeasibleScene(f"robot {robot.name}: its start is closer than radius + {margin:g} m "
                                   "to a wall, so it cannot move safely")
+        start_node = roadmap.start_nodes[robot_index]
+        for other_index, other in enumerate(scene.robots):
+            bit = 1 << (oracle.n_objects + other_index)
+            if other_index != robot_index and int(roadmap.node_cover[start_node]) & bit:
+                raise InfeasibleScene(f"robot {robot.name}: parked within {margin:g} m of robot {other.name}; "
+                                      "parked robots need that clearance to drive past each other")
         if not roadmap.configuration_space.intersects(room.buffer(-1e-6)) or \
                 roadmap.configuration_space.intersection(room).area < 1e-9:
             raise InfeasibleScene(f"robot {robot.name}: cannot pass the {scene.exit.width:g} m exit "

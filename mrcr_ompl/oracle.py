@@ -285,25 +285,45 @@ class CostOracle:
             not even once the objects in flight are gone).
         """
         best: Retrieval | None = None
+        for path, needed in self.retrieval_paths(robot_index, object_index, present_objects, in_flight, lookahead):
+            departure = start_time
+            waited = []
+            for flying_index, lift in in_flight:
+                if needed >> flying_index & 1:
+                    waited.append(flying_index)
+                    departure = max(departure, lift - self.time_to_reach(robot_index, path, flying_index))
+            candidate = self._make_retrieval(robot_index, object_index, path, departure, tuple(waited))
+            if best is None or candidate.end < best.end - 1e-9:
+                best = candidate
+        return best
+
+    def retrieval_paths(self, robot_index: int, object_index: int, present_objects: int,
+                        in_flight: tuple[tuple[int, float], ...], lookahead: bool) -> list[tuple[RoadmapPath, int]]:
+        """The paths :meth:`retrieval` chooses between, each with the mask of objects
+        in flight it needs gone: the path in the world as it is and, with lookahead,
+        the path in the world without the objects in flight (when it differs)."""
+        options = []
         path = self.path(robot_index, object_index, present_objects)
         if path is not None:
-            best = self._make_retrieval(robot_index, object_index, path, start_time, ())
+            options.append((path, 0))
         if lookahead and in_flight:
             flying = 0
             for flying_index, _ in in_flight:
                 flying |= 1 << flying_index
             optimistic = self.path(robot_index, object_index, present_objects & ~flying)
             if optimistic is not None and optimistic.conflicts & flying:
-                departure = start_time
-                waited = []
-                for flying_index, lift in in_flight:
-                    if optimistic.conflicts >> flying_index & 1:
-                        waited.append(flying_index)
-                        departure = max(departure, lift - self.time_to_reach(robot_index, optimistic, flying_index))
-                candidate = self._make_retrieval(robot_index, object_index, optimistic, departure, tuple(waited))
-                if best is None or candidate.end < best.end - 1e-9:
-                    best = candidate
-        return best
+                options.append((optimistic, optimistic.conflicts & flying))
+        return options
+
+    def retrieval_end_bound(self, robot_index: int, object_index: int, present_objects: int, start_time: float,
+                            in_flight: tuple[tuple[int, float], ...] = (), lookahead: bool = False) -> float:
+        """A lower bound (s) on ``retrieval(...).end`` that times no path: the same
+        candidate paths, each with :meth:`drive_lower_bound`; ``inf`` when
+        :meth:`retrieval` would return None."""
+        fixed = self.pick_time + self.drop_time
+        return min((start_time + 2 * self.drive_lower_bound(robot_index, path) + fixed
+                    for path, _ in self.retrieval_paths(robot_index, object_index, present_objects, in_flight,
+                                                        lookahead)), default=float("inf"))
 
     def _make_retrieval(self, robot_index: int, object_index: int, path: RoadmapPath, departure: float,
                         waited_for: tuple[int, ...]) -> Retrieval:

@@ -73,7 +73,7 @@ def plan_scene(scene: Scene, request: PlanRequest = PlanRequest(),
     budget = Budget(request.time_limit, progress)
     oracle = CostOracle(scene, motion=request.motion)
     check_feasible(oracle)
-    lower_bound = makespan_lower_bound(oracle)
+    lower_bound = makespan_lower_bound(scene)
     task_plan = TASK_PLANNERS[request.task](oracle, request.lookahead, budget)
     if task_plan.status is PlanStatus.INFEASIBLE:
         raise InfeasibleScene(task_plan.message)

@@ -118,3 +118,58 @@ def test_dp_with_two_robots_beats_one_robot(dense_scene):
 def test_time_limit_is_reported_as_timeout(dense_scene):
     result = plan_dp(CostOracle(dense_scene), budget=Budget(1e-9))
     assert result.status is PlanStatus.TIMEOUT
+
+
+def _reference_greedy(oracle, lookahead):
+    """Greedy that times every candidate: what the pruned greedy must reproduce."""
+    from mrcr_ompl.task.schedule import ScheduleState, advance
+
+    robots = len(oracle.scene.robots)
+    state = ScheduleState.initial(robots)
+    while state.assigned != oracle.all_objects:
+        order = sorted(range(robots), key=lambda i: (max(state.ready[i], state.decision_time), i))
+        best = None
+        for robot_index in order:
+            for object_index in range(oracle.n_objects):
+                if state.assigned >> object_index & 1:
+                    continue
+                child = advance(oracle, state, robot_index, object_index, lookahead)
+                if child is not None and (best is None or child.trip.end < best.trip.end - 1e-9):
+                    best = child
+            if best is not None:
+                break
+        state = best
+    return [(t.robot_index, t.object_index) for t in state.trips()], state.makespan
+
+
+@pytest.mark.parametrize("lookahead", [True, False])
+def test_pruned_greedy_equals_greedy_that_times_every_candidate(dense_scene, lookahead):
+    decisions, makespan = _reference_greedy(CostOracle(dense_scene), lookahead)
+    pruned = plan_greedy(CostOracle(dense_scene), lookahead)
+    assert [(t.robot_index, t.object_index) for t in pruned.trips] == decisions
+    assert pruned.predicted_makespan == pytest.approx(makespan)
+
+
+def test_drive_lower_bound_never_exceeds_the_timed_drive(dense_scene):
+    oracle = CostOracle(dense_scene)
+    rng = np.random.default_rng(4)
+    n = len(dense_scene.objects)
+    checked = 0
+    for _ in range(60):
+        present, target = int(rng.integers(1 << n)), int(rng.integers(n))
+        path = oracle.path(0, target, present)
+        if path is not None:
+            checked += 1
+            assert oracle.drive_lower_bound(0, path) <= oracle.drive(0, path).duration + 1e-9
+    assert checked > 20
+
+
+@pytest.mark.parametrize("seed", [31, 32, 33])
+def test_lower_bound_never_exceeds_the_optimum(seed):
+    from mrcr_ompl.task.bounds import makespan_lower_bound
+
+    for robots in (1, 2):
+        scene = make_scene(random_objects(5, seed, 0.5), robots=robots)
+        optimum = plan_exhaustive(CostOracle(scene)).predicted_makespan
+        bound = makespan_lower_bound(scene)
+        assert 0.5 * optimum < bound <= optimum + 1e-9

@@ -1,39 +1,74 @@
-"""Lower bounds on the makespan that hold for every plan.
+"""Lower bounds on the makespan that hold for every valid plan.
 
-Let ``p(o)`` be the shortest trip any robot can make for object o in the emptiest
-world, the one where every other object is already gone (the obstacle set only
-grows the path, so no trip for o in any plan is shorter). Then for k robots:
+For each object o, ``p(o)`` bounds from below the duration of *any* trip for it,
+by any robot, in any world:
 
-* **longest trip**: the robot removing the object with the largest ``p`` finishes
-  no earlier than that trip lasts, so ``makespan >= max_o p(o)``;
-* **total work / k**: the k robots together spend at least ``sum_o p(o)`` on
-  trips, so one of them works at least the average, ``makespan >= sum_o p(o) / k``.
+* the robot's centre starts at its parking spot h, must cross the exit wall
+  through the gap shrunk by its radius (it keeps at least its radius from the gap
+  ends), and must end within ``radius + reach`` of o's rectangle (the reach rule).
+  So the drive out is at least ``L = min over crossing points g of |h - g| +
+  max(0, dist(g, o) - radius - reach)``, and the drive back just as long;
+* no rest-to-rest motion over a distance L with |v| <= v_max and |a| <= a_max is
+  faster than the bang-bang profile: ``T(L) = L / v_max + v_max / a_max`` (or
+  ``2 sqrt(L / a_max)`` when it never reaches v_max);
+* so ``p(o) = min over robots of 2 T(L) + pick_time + drop_time``.
 
-Both assume, as the model does, that trips of one robot do not overlap.
+The function minimized over g is 2-Lipschitz, so sampling it with spacing s and
+subtracting s keeps the bound valid. Then, for k robots:
+
+* **longest trip**: whoever removes the object with the largest ``p`` finishes no
+  earlier, so ``makespan >= max_o p(o)``;
+* **total work / k**: the robots' trips do not overlap per robot and add up to at
+  least ``sum_o p(o)``, so one robot works at least the average:
+  ``makespan >= sum_o p(o) / k``.
 """
 
 from __future__ import annotations
 
-from mrcr_ompl.oracle import CostOracle
+import numpy as np
+
+from mrcr_ompl.geometry import ObjectArrays
+from mrcr_ompl.scene import Scene
+
+#: Crossing points sampled along the exit gap.
+GAP_SAMPLES = 400
 
 
-def free_space_trip_times(oracle: CostOracle) -> list[float]:
-    """For each object, the shortest trip (s) any robot makes with no other object
-    present; ``inf`` when no robot can reach it even then."""
-    times = []
-    for object_index in range(oracle.n_objects):
-        best = float("inf")
-        for robot_index in range(len(oracle.scene.robots)):
-            path = oracle.path(robot_index, object_index, 1 << object_index)
-            if path is not None:
-                best = min(best, oracle.trip_duration(robot_index, path))
-        times.append(best)
-    return times
-
-
-def makespan_lower_bound(oracle: CostOracle) -> float:
-    """The larger of the longest-trip and the total-work bounds (seconds)."""
-    times = free_space_trip_times(oracle)
-    if not times:
+def bang_bang_time(distance: float, max_speed: float, max_accel: float) -> float:
+    """Least time (s) to cover ``distance`` (m) from rest to rest."""
+    if distance <= 0.0:
         return 0.0
-    return max(max(times), sum(times) / len(oracle.scene.robots))
+    if distance >= max_speed * max_speed / max_accel:
+        return distance / max_speed + max_speed / max_accel
+    return 2.0 * float(np.sqrt(distance / max_accel))
+
+
+def trip_time_lower_bounds(scene: Scene) -> list[float]:
+    """``p(o)`` for every object, in seconds (see the module docstring)."""
+    (x0, y0), (x1, y1) = scene.exit_segment()
+    objects = ObjectArrays.from_scene(scene)
+    fixed = scene.pick_duration + scene.drop_duration
+    bounds = [np.inf] * len(scene.objects)
+    gap_direction = np.array([x1 - x0, y1 - y0]) / scene.exit.width
+    for robot in scene.robots:
+        usable = scene.exit.width - 2 * robot.radius
+        if usable < 0:
+            continue
+        along = np.linspace(robot.radius, robot.radius + usable, GAP_SAMPLES)
+        crossings = np.array([x0, y0]) + along[:, None] * gap_direction
+        spacing = usable / (GAP_SAMPLES - 1)
+        to_gap = np.linalg.norm(crossings - np.array(robot.start[:2]), axis=1)
+        beyond = np.maximum(0.0, objects.distances(crossings) - robot.radius - robot.reach)
+        shortest = np.maximum(0.0, (to_gap[:, None] + beyond).min(axis=0) - spacing)
+        for index, distance in enumerate(shortest):
+            trip = 2 * bang_bang_time(float(distance), robot.max_speed, robot.max_accel) + fixed
+            bounds[index] = min(bounds[index], trip)
+    return bounds
+
+
+def makespan_lower_bound(scene: Scene) -> float:
+    """The larger of the longest-trip and total-work/k bounds (seconds)."""
+    bounds = trip_time_lower_bounds(scene)
+    if not bounds:
+        return 0.0
+    return max(max(bounds), sum(bounds) / len(scene.robots))

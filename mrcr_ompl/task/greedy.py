@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from mrcr_ompl.oracle import CostOracle
 from mrcr_ompl.task.result import Budget, PlanStatus, TaskPlanResult
-from mrcr_ompl.task.schedule import ScheduleState, advance
+from mrcr_ompl.task.schedule import ScheduleState, advance, retrieval_end_bound
 
 
 def plan_greedy(oracle: CostOracle, lookahead: bool = True, budget: Budget | None = None) -> TaskPlanResult:
@@ -50,21 +50,14 @@ def _nearest(oracle: CostOracle, state: ScheduleState, robot_index: int, lookahe
     """
     decision_time = max(state.ready[robot_index], state.decision_time)
     unassigned = oracle.all_objects & ~state.assigned
-    present = unassigned
-    for flying_index, _ in state.in_flight(decision_time, robot_index):
-        present |= 1 << flying_index
-    fixed = oracle.pick_time + oracle.drop_time
+    in_flight = state.in_flight(decision_time, robot_index)
     bounds = []
     for object_index in range(oracle.n_objects):
-        if not unassigned >> object_index & 1:
-            continue
-        # Without lookahead a blocked robot waits for lifts, with lookahead it may
-        # use the world without the objects in flight: either way the emptier
-        # world's path bounds the drive from below.
-        path = oracle.path(robot_index, object_index, unassigned)
-        if path is None:
-            continue
-        bounds.append((decision_time + 2 * oracle.drive_lower_bound(robot_index, path) + fixed, object_index))
+        if unassigned >> object_index & 1:
+            bound = retrieval_end_bound(oracle, unassigned, in_flight, robot_index, object_index, decision_time,
+                                        lookahead)
+            if bound < float("inf"):
+                bounds.append((bound, object_index))
     bounds.sort()
     best: ScheduleState | None = None
     for bound, object_index in bounds:

@@ -60,6 +60,20 @@ class ScheduleState:
                      if trip is not None and index != robot_index and trip.lift > time)
 
 
+def _worlds_while_waiting(unassigned: int, in_flight: tuple[tuple[int, float], ...],
+                          decision_time: float) -> list[tuple[int, float]]:
+    """(present objects, start time) a robot without lookahead tries in turn: the
+    world now, then the world after each lift in flight."""
+    present = unassigned
+    for flying_index, _ in in_flight:
+        present |= 1 << flying_index
+    worlds = [(present, decision_time)]
+    for flying_index, lift in sorted(in_flight, key=lambda item: item[1]):
+        present &= ~(1 << flying_index)
+        worlds.append((present, max(decision_time, lift)))
+    return worlds
+
+
 def plan_retrieval(oracle: CostOracle, unassigned: int, in_flight: tuple[tuple[int, float], ...],
                    robot_index: int, object_index: int, decision_time: float, lookahead: bool) -> Retrieval | None:
     """The trip a robot makes for an object from a decision at ``decision_time``.
@@ -69,20 +83,28 @@ def plan_retrieval(oracle: CostOracle, unassigned: int, in_flight: tuple[tuple[i
     is inaccessible waits for the next lift and tries again. Returns None when the
     object stays inaccessible after every lift in flight.
     """
-    present = unassigned
-    for flying_index, _ in in_flight:
-        present |= 1 << flying_index
     if lookahead:
+        present = _worlds_while_waiting(unassigned, in_flight, decision_time)[0][0]
         return oracle.retrieval(robot_index, object_index, present, decision_time, in_flight, lookahead=True)
-    retrieval = oracle.retrieval(robot_index, object_index, present, decision_time)
-    if retrieval is not None:
-        return retrieval
-    for flying_index, lift in sorted(in_flight, key=lambda item: item[1]):
-        present &= ~(1 << flying_index)
-        retrieval = oracle.retrieval(robot_index, object_index, present, max(decision_time, lift))
+    for present, start in _worlds_while_waiting(unassigned, in_flight, decision_time):
+        retrieval = oracle.retrieval(robot_index, object_index, present, start)
         if retrieval is not None:
             return retrieval
     return None
+
+
+def retrieval_end_bound(oracle: CostOracle, unassigned: int, in_flight: tuple[tuple[int, float], ...],
+                        robot_index: int, object_index: int, decision_time: float, lookahead: bool) -> float:
+    """A lower bound (s) on the end of :func:`plan_retrieval`'s trip, timing no path;
+    ``inf`` exactly when that trip does not exist."""
+    if lookahead:
+        present = _worlds_while_waiting(unassigned, in_flight, decision_time)[0][0]
+        return oracle.retrieval_end_bound(robot_index, object_index, present, decision_time, in_flight, True)
+    for present, start in _worlds_while_waiting(unassigned, in_flight, decision_time):
+        bound = oracle.retrieval_end_bound(robot_index, object_index, present, start)
+        if bound < float("inf"):
+            return bound
+    return float("inf")
 
 
 def advance(oracle: CostOracle, state: ScheduleState, robot_index: int, object_index: int,

@@ -1,0 +1,26 @@
+"""The README's oracle example runs as written."""
+
+from __future__ import annotations
+
+import os
+import re
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def test_readme_starts_with_exactly_two_commands():
+    text = (ROOT / "README.md").read_text()
+    first_block = re.search(r"```bash\n(.*?)```", text, re.S).group(1).strip().splitlines()
+    assert len(first_block) == 2
+    assert text.index("```bash") < text.index("\n## ")
+
+
+def test_readme_oracle_example_runs(monkeypatch):
+    text = (ROOT / "README.md").read_text()
+    example = re.search(r"```python\n(.*?)```", text, re.S).group(1)
+    monkeypatch.chdir(ROOT)
+    namespace: dict = {}
+    exec(compile(example, "README.md", "exec"), namespace)
+    assert namespace["oracle"].accessible_objects("r1", namespace["world"]) == ["o1"]
+    assert namespace["times"][-1] > 0 and os.path.exists("scenes/special/blocked-pair.json")
