@@ -277,9 +277,24 @@ class Roadmap:
             chosen = sink_edges[owner_of_target == object_index]
             self._sink_edges.append((source[chosen], target[chosen], weights[chosen], masks[chosen]))
         self._edge_mask = {(int(s), int(t)): int(m) for s, t, m in zip(source, target, masks)}
+        self._query_edges: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = {}
         self.edge_count = int(len(source))
 
     # -- queries ----------------------------------------------------------------
+
+    def _edges_towards(self, object_index: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The edges a query for ``object_index`` uses (all but other objects' grasp
+        poses) as (source, target, length, mask), sorted by source; cached."""
+        cached = self._query_edges.get(object_index)
+        if cached is None:
+            pieces = [self._base_edges, self._sink_edges[object_index]]
+            source = np.concatenate([piece[0] for piece in pieces])
+            order = np.argsort(source, kind="stable")
+            cached = (source[order], np.concatenate([piece[1] for piece in pieces])[order].astype(np.int32),
+                      np.concatenate([piece[2] for piece in pieces])[order],
+                      np.concatenate([piece[3] for piece in pieces])[order])
+            self._query_edges[object_index] = cached
+        return cached
 
     def obstacle_bits_for(self, robot_index: int) -> int:
         """Mask of the parking spots a robot must avoid: every other robot's."""
@@ -306,14 +321,13 @@ class Roadmap:
                  if self.node_alive[sink] and not int(self.node_cover[sink]) & present]
         if not sinks:
             return None
-        pieces = [self._base_edges, self._sink_edges[object_index]]
-        source = np.concatenate([piece[0] for piece in pieces])
-        target = np.concatenate([piece[1] for piece in pieces])
-        weight = np.concatenate([piece[2] for piece in pieces])
-        mask = np.concatenate([piece[3] for piece in pieces])
+        source, target, weight, mask = self._edges_towards(object_index)
         usable = (mask & present_word) == 0
         size = len(self.node_xy)
-        graph = csr_matrix((weight[usable], (source[usable], target[usable])), shape=(size, size))
+        # The edges are sorted by source, so the CSR row pointers are a cumulative count.
+        row_pointers = np.zeros(size + 1, dtype=np.int32)
+        np.cumsum(np.bincount(source[usable], minlength=size), out=row_pointers[1:])
+        graph = csr_matrix((weight[usable], target[usable], row_pointers), shape=(size, size))
         start = self.start_nodes[robot_index]
         distances, predecessors = dijkstra(graph, directed=True, indices=start, return_predecessors=True)
         sink_distances = distances[sinks]

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from mrcr_ompl.oracle import CostOracle
 from mrcr_ompl.task.result import Budget, PlanStatus, TaskPlanResult
-from mrcr_ompl.task.schedule import ScheduleState, advance, state_rank
+from mrcr_ompl.task.schedule import ScheduleState, plan_retrieval, successor
 
 
 def plan_dp(oracle: CostOracle, lookahead: bool = True, budget: Budget | None = None) -> TaskPlanResult:
@@ -25,21 +25,30 @@ def plan_dp(oracle: CostOracle, lookahead: bool = True, budget: Budget | None = 
     for size in range(oracle.n_objects):
         budget.report(size, oracle.n_objects)
         following: dict[int, ScheduleState] = {}
+        ranks: dict[int, tuple[float, float]] = {}
         for assigned in sorted(layer):
             if budget.expired():
                 return TaskPlanResult(PlanStatus.TIMEOUT, message="dp ran out of time", expanded=expanded)
             state = layer[assigned]
-            for object_index in range(oracle.n_objects):
-                if assigned >> object_index & 1:
-                    continue
-                for robot_index in range(robots):
-                    expanded += 1
-                    candidate = advance(oracle, state, robot_index, object_index, lookahead)
-                    if candidate is None:
+            unassigned = oracle.all_objects & ~assigned
+            busy = sum(state.ready)
+            for robot_index in range(robots):
+                decision_time = max(state.ready[robot_index], state.decision_time)
+                in_flight = state.in_flight(decision_time, robot_index)
+                for object_index in range(oracle.n_objects):
+                    if not unassigned >> object_index & 1:
                         continue
-                    kept = following.get(candidate.assigned)
-                    if kept is None or state_rank(candidate) < state_rank(kept):
-                        following[candidate.assigned] = candidate
+                    expanded += 1
+                    retrieval = plan_retrieval(oracle, unassigned, in_flight, robot_index, object_index,
+                                               decision_time, lookahead)
+                    if retrieval is None:
+                        continue
+                    # Rank before building the state: most extensions lose.
+                    key = assigned | (1 << object_index)
+                    rank = (max(state.makespan, retrieval.end), busy - state.ready[robot_index] + retrieval.end)
+                    if key not in ranks or rank < ranks[key]:
+                        ranks[key] = rank
+                        following[key] = successor(state, retrieval, decision_time)
         if not following:
             largest = max(layer)
             stuck = [oracle.scene.objects[i].name for i in range(oracle.n_objects) if not largest >> i & 1]

@@ -117,15 +117,15 @@ def advance(oracle: CostOracle, state: ScheduleState, robot_index: int, object_i
     retrieval = plan_retrieval(oracle, unassigned, in_flight, robot_index, object_index, decision_time, lookahead)
     if retrieval is None:
         return None
+    return successor(state, retrieval, decision_time)
+
+
+def successor(state: ScheduleState, retrieval: Retrieval, decision_time: float) -> ScheduleState:
+    """The state after ``retrieval``, decided at ``decision_time``."""
+    robot_index = retrieval.robot_index
     ready = list(state.ready)
     ready[robot_index] = retrieval.end
     last_trip = list(state.last_trip)
     last_trip[robot_index] = retrieval
-    return ScheduleState(state.assigned | (1 << object_index), tuple(ready), tuple(last_trip), decision_time,
-                         max(state.makespan, retrieval.end), state, retrieval)
-
-
-def state_rank(state: ScheduleState) -> tuple[float, float]:
-    """How two states over the same objects compare: makespan first, then the
-    total time robots are busy (the seed's per-subset availability bookkeeping)."""
-    return state.makespan, sum(state.ready)
+    return ScheduleState(state.assigned | (1 << retrieval.object_index), tuple(ready), tuple(last_trip),
+                         decision_time, max(state.makespan, retrieval.end), state, retrieval)
