@@ -14,7 +14,9 @@ left as they were: format settings apply only while a file is written.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Iterator, Mapping, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -254,15 +256,24 @@ def _new_figure(bounds: tuple[float, float, float, float], extra_width: float) -
     return fig, fig.add_subplot()
 
 
-def _save(fig: Figure, output: Path, figure_format: str) -> None:
-    """Write ``fig`` to ``output`` whole or not at all (temporary file + rename)."""
-    temporary = output.with_name(f".{output.name}.tmp")
+@contextmanager
+def _atomic_output(output: Path) -> Iterator[Path]:
+    """A temporary path beside ``output`` that becomes ``output`` (by rename) only if
+    the block finishes, so a file is written whole or not at all. The temporary
+    name keeps the suffix, because some writers (Pillow, ffmpeg) pick the format
+    from it."""
+    temporary = output.with_name(f".{output.stem}.tmp{output.suffix}")
     try:
-        with mpl.rc_context(_SAVE_RC):
-            fig.savefig(temporary, format=figure_format, dpi=PNG_DPI, metadata=_SAVE_METADATA[figure_format])
+        yield temporary
         temporary.replace(output)
     finally:
         temporary.unlink(missing_ok=True)
+
+
+def _save(fig: Figure, output: Path, figure_format: str) -> None:
+    """Write ``fig`` to ``output`` whole or not at all (temporary file + rename)."""
+    with _atomic_output(output) as temporary, mpl.rc_context(_SAVE_RC):
+        fig.savefig(temporary, format=figure_format, dpi=PNG_DPI, metadata=_SAVE_METADATA[figure_format])
 
 
 def plot_scene(scene: Scene, output: str | Path) -> None:
@@ -306,6 +317,26 @@ def _trajectory_arrays(trajectory: Mapping[str, Sequence[float]]) -> tuple[np.nd
         return None
     t, x, y = (array[:length] for array in arrays)
     return t, x, y, np.unwrap(yaw[:length])
+
+
+def _plan_trajectories(plan: Mapping[str, Any]) -> dict[str, tuple[np.ndarray, ...]]:
+    """The plan's usable trajectories as (t, x, y, yaw) arrays by robot name; broken
+    or empty ones are left out (figures draw plans, they do not check them)."""
+    trajectories: dict[str, tuple[np.ndarray, ...]] = {}
+    for robot_name, trajectory in (plan.get("trajectories") or {}).items():
+        arrays = _trajectory_arrays(trajectory) if isinstance(trajectory, Mapping) else None
+        if arrays is not None:
+            trajectories[robot_name] = arrays
+    return trajectories
+
+
+def _robot_colours(scene: Scene, names: Iterable[str] = ()) -> dict[str, str]:
+    """Each scene robot's colour by name; robots in ``names`` that the scene does
+    not know still get a colour of their own."""
+    colours = {robot.name: robot_colour(index) for index, robot in enumerate(scene.robots)}
+    for name in names:
+        colours.setdefault(name, robot_colour(len(colours)))
+    return colours
 
 
 def _pose_at(arrays: tuple[np.ndarray, ...], time: float) -> tuple[float, float, float]:
@@ -379,11 +410,7 @@ def plot_plan(scene: Scene, plan: dict, output: str | Path, *, times: Sequence[f
     output = Path(output)
     figure_format = _figure_format(output)
 
-    trajectories: dict[str, tuple[np.ndarray, ...]] = {}
-    for robot_name, trajectory in (plan.get("trajectories") or {}).items():
-        arrays = _trajectory_arrays(trajectory) if isinstance(trajectory, Mapping) else None
-        if arrays is not None:
-            trajectories[robot_name] = arrays
+    trajectories = _plan_trajectories(plan)
     makespan = _plan_makespan(plan, trajectories)
     if times is None:
         times = [0.0, makespan / 3.0, 2.0 * makespan / 3.0]
@@ -393,10 +420,7 @@ def plot_plan(scene: Scene, plan: dict, output: str | Path, *, times: Sequence[f
     snapshot_times = sorted({float(time) for time in times})
 
     robots = {robot.name: (index, robot) for index, robot in enumerate(scene.robots)}
-    colours = {name: robot_colour(index) for name, (index, _) in robots.items()}
-    # Robots the scene does not know still get a colour of their own.
-    for name in trajectories:
-        colours.setdefault(name, robot_colour(len(colours)))
+    colours = _robot_colours(scene, trajectories)
     assignments: dict[str, list[str]] = {name: list(sequence) for name, sequence in
                                          (plan.get("assignments") or {}).items()}
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 import jsonschema
@@ -47,6 +48,9 @@ def test_saving_is_atomic_and_round_trips(tmp_path):
     scene.save(target)
     assert Scene.load(target) == scene
     assert [p.name for p in tmp_path.iterdir()] == ["copy.json"]
+    umask = os.umask(0)
+    os.umask(umask)
+    assert target.stat().st_mode & 0o777 == 0o666 & ~umask
 
 
 def test_sha256_ignores_formatting(tmp_path):
