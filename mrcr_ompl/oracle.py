@@ -30,6 +30,7 @@ from typing import Mapping
 import numpy as np
 
 from mrcr_ompl.geometry import ObjectArrays
+from mrcr_ompl.motion.exit_reservation import ExitReservation, Window
 from mrcr_ompl.motion.roadmap import Roadmap, RoadmapPath, RoadmapSettings
 from mrcr_ompl.scene import Scene
 from mrcr_ompl.timing import MotionLimits, TimedPath, time_parameterize
@@ -38,6 +39,10 @@ logger = logging.getLogger(__name__)
 
 #: Bumped whenever an answer of the oracle could change for the same inputs.
 ORACLE_VERSION = 1
+
+#: The oracle's motion models: ``vg`` ignores the other robots; ``vg-exit`` also
+#: books the exit (:mod:`mrcr_ompl.motion.exit_reservation`).
+ORACLE_MODELS = ("vg", "vg-exit")
 
 #: Extra distance (m) by which a lookahead robot keeps off a not-yet-lifted object.
 LOOKAHEAD_CLEARANCE = 0.02
@@ -49,7 +54,9 @@ class Retrieval:
 
     ``departure`` is when the robot leaves its parking spot, ``lift`` the end of the
     pick (when the object leaves the world), ``end`` the end of the drop.
-    ``waited_for`` lists the objects the trip relies on being lifted by others.
+    ``waited_for`` lists the objects the trip relies on being lifted by others;
+    ``passages`` the absolute intervals (s) it books in the exit (model
+    ``vg-exit`` only).
     """
 
     robot_index: int
@@ -60,6 +67,7 @@ class Retrieval:
     path: RoadmapPath
     drive: TimedPath
     waited_for: tuple[int, ...] = ()
+    passages: tuple[Window, ...] = ()
 
     @property
     def duration(self) -> float:
@@ -110,7 +118,8 @@ class CostOracle:
     scene
         The instance.
     motion
-        The motion model; ``"vg"`` (visibility graph, other robots ignored).
+        The motion model: ``"vg"`` (visibility graph, other robots ignored) or
+        ``"vg-exit"`` (the same trips, delayed until the exit is free).
     settings
         Roadmap margins; part of every cache key.
 
@@ -123,8 +132,8 @@ class CostOracle:
     """
 
     def __init__(self, scene: Scene, motion: str = "vg", settings: RoadmapSettings = RoadmapSettings()) -> None:
-        if motion != "vg":
-            raise ValueError(f"motion: unknown oracle model {motion!r} (available: 'vg')")
+        if motion not in ORACLE_MODELS:
+            raise ValueError(f"motion: unknown oracle model {motion!r} (available: {', '.join(ORACLE_MODELS)})")
         self.scene = scene
         self.motion = motion
         self.settings = settings
@@ -140,6 +149,8 @@ class CostOracle:
         self._witnesses: dict[tuple[int, int], list[tuple[int, RoadmapPath | None]]] = {}
         self._drives: dict[tuple[int, tuple[int, ...]], TimedPath] = {}
         self._reach_times: dict[tuple[int, tuple[int, ...], int], float] = {}
+        self.exit_model = ExitReservation.from_scene(scene) if motion == "vg-exit" else None
+        self._passages: dict[tuple[int, tuple[int, ...]], Window | None] = {}
         robots = len(scene.robots)
         self._parking_bits = [sum(1 << (self.n_objects + other) for other in range(robots) if other != robot)
                               for robot in range(robots)]
@@ -265,7 +276,8 @@ class CostOracle:
     # -- retrievals ----------------------------------------------------------------
 
     def retrieval(self, robot_index: int, object_index: int, present_objects: int, start_time: float,
-                  in_flight: tuple[tuple[int, float], ...] = (), lookahead: bool = False) -> Retrieval | None:
+                  in_flight: tuple[tuple[int, float], ...] = (), lookahead: bool = False,
+                  booked: tuple[Window, ...] = ()) -> Retrieval | None:
         """The earliest-ending trip for the object, leaving no earlier than ``start_time``.
 
         Parameters
@@ -277,6 +289,9 @@ class CostOracle:
             ``start_time``.
         lookahead
             Whether objects in flight may count as gone from their lift time.
+        booked
+            Exit passages (absolute intervals, s) other robots have booked; used
+            by model ``vg-exit`` only.
 
         Returns
         -------
@@ -292,7 +307,7 @@ class CostOracle:
                 if needed >> flying_index & 1:
                     waited.append(flying_index)
                     departure = max(departure, lift - self.time_to_reach(robot_index, path, flying_index))
-            candidate = self._make_retrieval(robot_index, object_index, path, departure, tuple(waited))
+            candidate = self._make_retrieval(robot_index, object_index, path, departure, tuple(waited), booked)
             if best is None or candidate.end < best.end - 1e-9:
                 best = candidate
         return best
@@ -326,11 +341,30 @@ class CostOracle:
                                                         lookahead)), default=float("inf"))
 
     def _make_retrieval(self, robot_index: int, object_index: int, path: RoadmapPath, departure: float,
-                        waited_for: tuple[int, ...]) -> Retrieval:
+                        waited_for: tuple[int, ...], booked: tuple[Window, ...] = ()) -> Retrieval:
         drive = self.drive(robot_index, path)
+        passages: tuple[Window, ...] = ()
+        if self.exit_model is not None:
+            windows = self.passage_windows(robot_index, path)
+            departure = self.exit_model.earliest_departure(departure, windows, booked)
+            passages = tuple((departure + start, departure + end) for start, end in windows)
         lift = departure + drive.duration + self.pick_time
         end = lift + drive.duration + self.drop_time
-        return Retrieval(robot_index, object_index, departure, lift, end, path, drive, waited_for)
+        return Retrieval(robot_index, object_index, departure, lift, end, path, drive, waited_for, passages)
+
+    def passage_windows(self, robot_index: int, path: RoadmapPath) -> list[Window]:
+        """The trip's exit passages relative to its departure (s): in on the drive
+        out, and the mirror image on the drive back (model ``vg-exit``)."""
+        key = (robot_index, path.nodes)
+        if key not in self._passages:
+            self._passages[key] = self.exit_model.passage(self.drive(robot_index, path),
+                                                          self.scene.robots[robot_index].radius)
+        window = self._passages[key]
+        if window is None:
+            return []
+        duration = self.drive(robot_index, path).duration
+        back = duration + self.pick_time
+        return [window, (back + duration - window[1], back + duration - window[0])]
 
     # -- the public, name-based API (SPEC section 6) ----------------------------------
 

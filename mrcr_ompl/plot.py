@@ -509,3 +509,628 @@ def _draw_pick_order(ax: Axes, scene: Scene, plan: Mapping[str, Any], assignment
         ax.plot(xs, stand_y[robot_name], linestyle="none", marker="X", markersize=6,
                 color=colours.get(robot_name, "black"), markeredgecolor="white", markeredgewidth=0.6,
                 zorder=_Z_MARKER)
+
+
+# -- plan events ------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class _Event:
+    """A pick or drop event of a plan: who, what, and from when to when (s)."""
+
+    robot: str
+    kind: str
+    object: str
+    start: float
+    end: float
+
+    @property
+    def middle(self) -> float:
+        return 0.5 * (self.start + self.end)
+
+
+def _plan_events(plan: Mapping[str, Any]) -> list[_Event]:
+    """The plan's well-formed pick and drop events, ordered by start time; any
+    other entry is left out."""
+    events = []
+    for entry in plan.get("events") or []:
+        if not isinstance(entry, Mapping) or entry.get("kind") not in ("pick", "drop"):
+            continue
+        try:
+            start, end = float(entry["start"]), float(entry["end"])
+        except (KeyError, TypeError, ValueError):
+            continue
+        if math.isfinite(start) and math.isfinite(end):
+            events.append(_Event(str(entry.get("robot")), entry["kind"], str(entry.get("object")), start, end))
+    return sorted(events, key=lambda event: event.start)
+
+
+def _plan_title(scene: Scene, plan: Mapping[str, Any], makespan: float) -> str:
+    """"scene: task dp, motion vg, makespan 97.90 s", for figure titles."""
+    return (f"{scene.name}: task {plan.get('task_planner', '?')}, motion {plan.get('motion_planner', '?')}, "
+            f"makespan {makespan:.2f} s")
+
+
+def _sample_runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    """Maximal runs of True in ``mask`` as (first, last) sample indices, inclusive."""
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], mask.astype(np.int8), [0]])))
+    return [(int(first), int(past_last) - 1) for first, past_last in zip(edges[0::2], edges[1::2])]
+
+
+# -- space-time figure ----------------------------------------------------------------
+
+def exit_frame(scene: Scene) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The exit gap's frame: its centre, the unit vector along the wall, and the
+    wall's inward unit normal (pointing into the room).
+
+    Parameters
+    ----------
+    scene : Scene
+        The scene.
+
+    Returns
+    -------
+    centre, along, inward : numpy.ndarray
+        Each of shape (2,); the centre in metres, the other two unit vectors.
+    """
+    centre = np.mean(np.asarray(scene.exit_segment(), dtype=float), axis=0)
+    along = {"south": (1.0, 0.0), "north": (1.0, 0.0), "west": (0.0, 1.0), "east": (0.0, 1.0)}[scene.exit.side]
+    inward = {"south": (0.0, 1.0), "north": (0.0, -1.0), "west": (1.0, 0.0), "east": (-1.0, 0.0)}[scene.exit.side]
+    return centre, np.array(along), np.array(inward)
+
+
+@dataclass(frozen=True)
+class ExitOccupancy:
+    """When robots are in the exit band (see :func:`plot_spacetime`).
+
+    Attributes
+    ----------
+    intervals : dict of str to list of (float, float)
+        Per robot, the time intervals (start, end) in seconds during which its
+        centre is inside the exit band, in time order.
+    shared : list of (float, float)
+        The time intervals (s) during which two or more robots are inside it.
+    """
+
+    intervals: dict[str, list[tuple[float, float]]]
+    shared: list[tuple[float, float]]
+
+    @property
+    def shared_time(self) -> float:
+        """Total time (s) with two or more robots in the exit band."""
+        return sum(end - start for start, end in self.shared)
+
+
+def _exit_band_intervals(t: np.ndarray, distance: np.ndarray, lateral: np.ndarray,
+                         half_width: float) -> list[tuple[float, float]]:
+    """Time intervals (s) with the sample inside the square |distance|, |lateral|
+    <= half_width (m). A run of inside samples covers from its first to its last
+    sample time; a lone sample gets the half intervals to its neighbours."""
+    inside = (np.abs(distance) <= half_width) & (np.abs(lateral) <= half_width)
+    intervals = []
+    for first, last in _sample_runs(inside):
+        start = 0.5 * (t[first - 1] + t[first]) if first > 0 and first == last else float(t[first])
+        end = 0.5 * (t[last] + t[last + 1]) if last + 1 < len(t) and first == last else float(t[last])
+        intervals.append((float(start), float(end)))
+    return intervals
+
+
+def _shared_intervals(intervals: Iterable[list[tuple[float, float]]]) -> list[tuple[float, float]]:
+    """Where at least two of the interval lists overlap: a sweep over the interval
+    ends, counting how many robots are inside between consecutive ends."""
+    intervals = list(intervals)
+    changes = sorted([(start, 1) for robot in intervals for start, _ in robot] +
+                     [(end, -1) for robot in intervals for _, end in robot], key=lambda change: (change[0], -change[1]))
+    shared, inside, began = [], 0, 0.0
+    for time, step in changes:
+        if inside < 2 <= inside + step:
+            began = time
+        elif inside >= 2 > inside + step and time > began:
+            shared.append((began, time))
+        inside += step
+    return shared
+
+
+def plot_spacetime(scene: Scene, plan: dict, output: str | Path) -> ExitOccupancy:
+    """Write a space-time figure of a plan to ``output``: who uses the exit when.
+
+    The upper panel plots, against time in seconds, each robot's signed distance
+    in metres from the exit gap's centre along the exit wall's inward normal:
+    positive inside the room, negative in the depot, so every pass through the
+    exit is a crossing of the zero line (the wall). The band of half the gap
+    width either side of the wall is shaded. Pick events are filled markers and
+    drop events open markers, each at the middle of the event and labelled with
+    the object's name. The lower panel is a timeline of when each robot is
+    inside the *exit band*, the square of side ``exit.width`` centred on the
+    gap (within half the gap width of its centre both along the wall and
+    across it); a last row and grey spans mark the times two or more robots
+    are inside it at once.
+
+    Parameters
+    ----------
+    scene : Scene
+        The scene the plan solves.
+    plan : dict
+        A parsed ``mrcr-plan/1`` document (SPEC section 4); drawn, not checked.
+        Broken trajectories and events are left out.
+    output : str or Path
+        The file to write; its suffix picks the format (``.png``, ``.pdf``, ``.svg``).
+
+    Returns
+    -------
+    ExitOccupancy
+        The exit band intervals the figure shows.
+
+    Raises
+    ------
+    ValueError
+        If the suffix of ``output`` is not supported (checked before drawing).
+    """
+    output = Path(output)
+    figure_format = _figure_format(output)
+    trajectories = _plan_trajectories(plan)
+    colours = _robot_colours(scene, trajectories)
+    events = _plan_events(plan)
+    makespan = _plan_makespan(plan, trajectories)
+    centre, along, inward = exit_frame(scene)
+    half_width = 0.5 * scene.exit.width
+
+    distances: dict[str, np.ndarray] = {}
+    intervals: dict[str, list[tuple[float, float]]] = {}
+    for name, (t, x, y, _) in trajectories.items():
+        offset = np.column_stack([x, y]) - centre
+        distances[name] = offset @ inward
+        intervals[name] = _exit_band_intervals(t, distances[name], offset @ along, half_width)
+    occupancy = ExitOccupancy(intervals, _shared_intervals(intervals.values()))
+
+    names = list(trajectories)
+    fig = Figure(figsize=(10.0, 5.8), layout="constrained")
+    path_ax, band_ax = fig.subplots(2, 1, sharex=True,
+                                    gridspec_kw={"height_ratios": [4.0, max(1.0, 0.3 * (len(names) + 1))]})
+
+    # Room above the wall, depot below it, as in the scene figure.
+    path_ax.axhspan(-half_width, half_width, facecolor="#fbe3c4", edgecolor="none", zorder=0)
+    path_ax.axhline(0.0, color=_WALL_COLOUR, linewidth=1.6, zorder=1)
+    for start, end in occupancy.shared:
+        for ax in (path_ax, band_ax):
+            ax.axvspan(start, end, facecolor="#000000", alpha=0.12, edgecolor="none", zorder=0)
+
+    for name, (t, *_rest) in trajectories.items():
+        path_ax.plot(t, distances[name], color=colours[name], linewidth=1.3, zorder=_Z_TRAJECTORY)
+    for event in events:
+        arrays = trajectories.get(event.robot)
+        if arrays is None:
+            continue
+        t, *_rest = arrays
+        distance = float(np.interp(event.middle, t, distances[event.robot]))
+        colour = colours.get(event.robot, "black")
+        path_ax.plot([event.middle], [distance], linestyle="none", marker="o", markersize=6,
+                     markerfacecolor=colour if event.kind == "pick" else "white", markeredgecolor=colour,
+                     markeredgewidth=1.4, zorder=_Z_MARKER)
+        # Picks are labelled above their marker, drops below, so the two of one
+        # object never sit on top of each other.
+        path_ax.annotate(event.object, (event.middle, distance), xytext=(0, 6 if event.kind == "pick" else -6),
+                         textcoords="offset points", ha="center", va="bottom" if event.kind == "pick" else "top",
+                         fontsize=6.5, color=colour, bbox=_LABEL_BOX, zorder=_Z_TEXT)
+
+    all_distances = np.concatenate([*distances.values(), [-half_width, half_width]])
+    low, high = float(all_distances.min()), float(all_distances.max())
+    margin = 0.08 * (high - low)
+    path_ax.set_ylim(low - margin, high + margin)
+    path_ax.set_xlim(0.0, max(makespan, 1e-6))
+    path_ax.set_ylabel("distance from exit, into room [m]")
+    path_ax.set_title(_plan_title(scene, plan, makespan), fontsize=10)
+    for text, y, vertical in (("room", 1.0, "top"), ("depot", 0.0, "bottom")):
+        path_ax.text(0.995, y, text, transform=path_ax.transAxes, ha="right", va=vertical, fontsize=7,
+                     fontstyle="italic", color=_DEPOT_EDGE, bbox=_LABEL_BOX)
+
+    rows = [*names, "2+ robots"]
+    for row, name in enumerate(rows):
+        spans = occupancy.shared if row == len(names) else intervals[name]
+        colour = _WALL_COLOUR if row == len(names) else colours[name]
+        band_ax.broken_barh([(start, max(end - start, 1e-9)) for start, end in spans], (row - 0.35, 0.7),
+                            facecolors=colour, edgecolors=colour, linewidth=0.5)
+    band_ax.set_yticks(range(len(rows)), rows, fontsize=7)
+    band_ax.set_ylim(len(rows) - 0.5, -0.5)
+    band_ax.set_ylabel("in exit band", fontsize=8)
+    band_ax.set_xlabel("time [s]")
+    for ax in (path_ax, band_ax):
+        ax.tick_params(labelsize=8)
+        ax.grid(axis="x", color="#dddddd", linewidth=0.6)
+        ax.set_axisbelow(True)
+
+    handles = [Line2D([], [], color=colours[name], linewidth=2.0, label=name) for name in names]
+    handles += [
+        Line2D([], [], linestyle="none", marker="o", color="black", label="pick (filled)"),
+        Line2D([], [], linestyle="none", marker="o", markerfacecolor="white", color="black", label="drop (open)"),
+        Rectangle((0, 0), 1, 1, facecolor="#fbe3c4", label=f"exit band (±{half_width:.2f} m)"),
+        Line2D([], [], color=_WALL_COLOUR, linewidth=1.6, label="exit wall"),
+        Rectangle((0, 0), 1, 1, facecolor="#000000", alpha=0.12,
+                  label=f"exit shared ({occupancy.shared_time:.1f} s)"),
+    ]
+    fig.legend(handles=handles, loc="outside right upper", fontsize=8, frameon=False)
+    _save(fig, output, figure_format)
+    return occupancy
+
+
+# -- speed and acceleration profiles --------------------------------------------------
+
+@dataclass(frozen=True)
+class ProfilePeaks:
+    """A robot's peak speed and acceleration, as :func:`plot_profiles` computes them.
+
+    Attributes
+    ----------
+    peak_speed : float
+        Largest chord speed over a sample interval, in m/s (0 without motion).
+    peak_accel : float
+        Largest second-difference acceleration, in m/s^2 (0 with fewer than
+        three samples).
+    max_speed, max_accel : float or None
+        The robot's limits from the scene (m/s, m/s^2); None for a robot the
+        scene does not know.
+    """
+
+    peak_speed: float
+    peak_accel: float
+    max_speed: float | None
+    max_accel: float | None
+
+    @property
+    def speed_ratio(self) -> float | None:
+        """``peak_speed / max_speed``, or None without a limit."""
+        return self.peak_speed / self.max_speed if self.max_speed else None
+
+    @property
+    def accel_ratio(self) -> float | None:
+        """``peak_accel / max_accel``, or None without a limit."""
+        return self.peak_accel / self.max_accel if self.max_accel else None
+
+
+def kinematic_profiles(t: np.ndarray, x: np.ndarray,
+                       y: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Speed and acceleration of a sampled trajectory, as the validator sees them.
+
+    The motion between samples is the straight line between them (SPEC section
+    4), so the speed over interval k is the chord length over its duration,
+    |p[k+1] - p[k]| / (t[k+1] - t[k]), belonging to the interval's midpoint.
+    The acceleration at interior sample k+1 is the change of velocity vector
+    between intervals k and k+1 divided by the time between their midpoints,
+    (dt[k] + dt[k+1]) / 2; this is what :mod:`mrcr_ompl.validate` checks.
+
+    Parameters
+    ----------
+    t, x, y : numpy.ndarray
+        Sample times in seconds and positions in metres, all of length n.
+
+    Returns
+    -------
+    speed_times, speed, accel_times, accel : numpy.ndarray
+        Interval midpoints (s, n - 1 of them) and speeds there (m/s); interior
+        sample times (s, n - 2) and accelerations there (m/s^2). Intervals that
+        do not move forward in time give NaN.
+    """
+    dt = np.diff(t)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        velocity = np.column_stack([np.diff(x), np.diff(y)]) / dt[:, None]
+        velocity[~(dt > 0.0)] = np.nan
+        speed = np.hypot(velocity[:, 0], velocity[:, 1])
+        change = np.diff(velocity, axis=0)
+        accel = np.hypot(change[:, 0], change[:, 1]) / (0.5 * (dt[:-1] + dt[1:]))
+    return 0.5 * (t[:-1] + t[1:]), speed, t[1:-1], accel
+
+
+def _peak(values: np.ndarray) -> float:
+    """The largest finite value, 0 if there is none."""
+    finite = values[np.isfinite(values)]
+    return float(finite.max()) if finite.size else 0.0
+
+
+def _limit_line_styles(limits: Mapping[str, float]) -> dict[str, tuple[float, tuple[float, float]]]:
+    """Dash patterns for limit lines: robots that share a limit value get
+    interleaved dashes, so each colour shows on the one line they share."""
+    dash = 5.0
+    by_value: dict[float, list[str]] = {}
+    for name, value in limits.items():
+        by_value.setdefault(round(value, 9), []).append(name)
+    styles = {}
+    for names in by_value.values():
+        for position, name in enumerate(names):
+            styles[name] = (position * dash, (dash, (len(names) - 1) * dash + 0.001))
+    return styles
+
+
+def plot_profiles(scene: Scene, plan: dict, output: str | Path) -> dict[str, ProfilePeaks]:
+    """Write a figure of each robot's speed and acceleration against time.
+
+    Two panels share the time axis (s): speed |v| in m/s over each sample
+    interval and acceleration |a| in m/s^2 at each interior sample, both
+    computed from the samples as the validator does (see
+    :func:`kinematic_profiles`). Each robot's ``max_speed`` and ``max_accel``
+    are dashed horizontal lines in its colour, and the legend gives the peak as
+    a fraction of the limit ("r1: peak 0.99 of limit").
+
+    Parameters
+    ----------
+    scene : Scene
+        The scene the plan solves (for the limits).
+    plan : dict
+        A parsed ``mrcr-plan/1`` document (SPEC section 4); drawn, not checked.
+    output : str or Path
+        The file to write; its suffix picks the format (``.png``, ``.pdf``, ``.svg``).
+
+    Returns
+    -------
+    dict of str to ProfilePeaks
+        Each plotted robot's peaks and limits.
+
+    Raises
+    ------
+    ValueError
+        If the suffix of ``output`` is not supported (checked before drawing).
+    """
+    output = Path(output)
+    figure_format = _figure_format(output)
+    trajectories = _plan_trajectories(plan)
+    colours = _robot_colours(scene, trajectories)
+    robots = {robot.name: robot for robot in scene.robots}
+    makespan = _plan_makespan(plan, trajectories)
+
+    fig = Figure(figsize=(10.0, 5.8), layout="constrained")
+    speed_ax, accel_ax = fig.subplots(2, 1, sharex=True)
+    peaks: dict[str, ProfilePeaks] = {}
+    speed_limits: dict[str, float] = {}
+    accel_limits: dict[str, float] = {}
+    for name, (t, x, y, _) in trajectories.items():
+        speed_times, speed, accel_times, accel = kinematic_profiles(t, x, y)
+        robot = robots.get(name)
+        peaks[name] = ProfilePeaks(_peak(speed), _peak(accel), robot.max_speed if robot else None,
+                                   robot.max_accel if robot else None)
+        if robot is not None:
+            speed_limits[name], accel_limits[name] = robot.max_speed, robot.max_accel
+        speed_ax.plot(speed_times, speed, color=colours[name], linewidth=0.9,
+                      label=_peak_label(name, peaks[name].peak_speed, peaks[name].speed_ratio, "m/s"))
+        accel_ax.plot(accel_times, accel, color=colours[name], linewidth=0.7,
+                      label=_peak_label(name, peaks[name].peak_accel, peaks[name].accel_ratio, "m/s²"))
+
+    for ax, limits in ((speed_ax, speed_limits), (accel_ax, accel_limits)):
+        for name, style in _limit_line_styles(limits).items():
+            ax.axhline(limits[name], color=colours[name], linewidth=1.2, linestyle=style, zorder=1)
+        if limits:
+            ax.plot([], [], color="#606060", linewidth=1.2, linestyle=(0, (5.0, 5.0)), label="limit (dashed)")
+        # Room above the highest limit or peak, so the dashed lines are not on the frame.
+        top = max([*limits.values(), *(ax.get_ylim()[1:])], default=1.0)
+        ax.set_ylim(0.0, 1.08 * top)
+        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0, fontsize=8, frameon=False)
+        ax.tick_params(labelsize=8)
+        ax.grid(color="#e4e4e4", linewidth=0.6)
+        ax.set_axisbelow(True)
+    speed_ax.set_ylabel("speed |v| [m/s]")
+    accel_ax.set_ylabel("acceleration |a| [m/s²]")
+    accel_ax.set_xlabel("time [s]")
+    accel_ax.set_xlim(0.0, max(makespan, 1e-6))
+    speed_ax.set_title(_plan_title(scene, plan, makespan), fontsize=10)
+    _save(fig, output, figure_format)
+    return peaks
+
+
+def _peak_label(name: str, peak: float, ratio: float | None, unit: str) -> str:
+    """Legend text: "r1: peak 0.99 of limit", or the value for a robot without one."""
+    return f"{name}: peak {ratio:.2f} of limit" if ratio is not None else f"{name}: peak {peak:.3g} {unit}"
+
+
+# -- animation ----------------------------------------------------------------------
+
+#: Animation formats by file suffix.
+ANIMATION_FORMATS: dict[str, str] = {".gif": "pillow", ".mp4": "ffmpeg"}
+
+#: Resolution of animation frames, in dots per inch.
+ANIMATION_DPI = 100
+
+# How much of each robot's past path trails behind it, in plan seconds.
+_TRAIL_SECONDS = 6.0
+
+
+@dataclass(frozen=True)
+class AnimationSummary:
+    """What :func:`animate_plan` wrote.
+
+    Attributes
+    ----------
+    frames : int
+        Number of frames.
+    fps : float
+        Frames per second of playback.
+    speedup : float
+        Plan seconds per second of playback.
+    """
+
+    frames: int
+    fps: float
+    speedup: float
+
+    @property
+    def duration(self) -> float:
+        """Playback time in seconds."""
+        return self.frames / self.fps
+
+
+def _animation_writer_name(output: Path) -> str:
+    """The matplotlib writer for ``output``'s suffix; ValueError for another
+    suffix, or for ``.mp4`` when ffmpeg is not installed."""
+    from matplotlib import animation
+
+    suffix = output.suffix.lower()
+    if suffix not in ANIMATION_FORMATS:
+        shown = repr(output.suffix) if output.suffix else "no suffix"
+        raise ValueError(f"{output}: cannot write an animation with {shown}; use one of "
+                         f"{', '.join(ANIMATION_FORMATS)}")
+    writer = ANIMATION_FORMATS[suffix]
+    if not animation.writers.is_available(writer):
+        raise ValueError(f"{output}: writing {suffix} needs ffmpeg, which is missing (not on PATH "
+                         f"or animation.ffmpeg_path); install ffmpeg or write a .gif")
+    return writer
+
+
+def _frame_times(makespan: float, fps: float, speedup: float | None, max_frames: int) -> tuple[np.ndarray, float]:
+    """Frame times (s of plan time) from 0 to the makespan inclusive, and the speedup.
+
+    By default the speedup is the smallest multiple of 0.1 (at least 1, real
+    time) that fits the plan into ``max_frames``: frames are ``speedup / fps``
+    plan seconds apart and the last one shows the makespan.
+    """
+    if not (math.isfinite(fps) and fps > 0):
+        raise ValueError(f"fps: {fps} is not a positive number of frames per second")
+    if max_frames < 2:
+        raise ValueError(f"max_frames: {max_frames} is fewer than 2")
+    if speedup is None:
+        needed = makespan * fps / (max_frames - 1)
+        speedup = max(1.0, math.ceil(needed * 10.0 - 1e-9) / 10.0)
+    elif not (math.isfinite(speedup) and speedup > 0):
+        raise ValueError(f"speedup: {speedup} is not a positive factor")
+    step = speedup / fps
+    count = math.ceil(makespan / step - 1e-9) + 1
+    if count > max_frames:
+        raise ValueError(f"speedup: {speedup:g} needs {count} frames at {fps:g} fps for the "
+                         f"{makespan:.1f} s plan, more than max_frames {max_frames}")
+    return np.minimum(np.arange(count) * step, makespan), float(speedup)
+
+
+def _carried_rectangle(x: float, y: float, yaw: float, radius: float, length: float,
+                       width: float) -> np.ndarray:
+    """Corners (m) of a carried object drawn on the disc: scaled to fit in front of
+    the centre, its long side across the heading."""
+    scale = min(1.0, 0.9 * radius / max(length, width, 1e-9))
+    across, depth = scale * max(length, width), scale * min(length, width)
+    forward = np.array([math.cos(yaw), math.sin(yaw)])
+    sideways = np.array([-forward[1], forward[0]])
+    middle = np.array([x, y]) + (0.12 * radius + 0.5 * depth) * forward
+    return np.array([middle + sign_f * 0.5 * depth * forward + sign_s * 0.5 * across * sideways
+                     for sign_f, sign_s in ((-1, -1), (1, -1), (1, 1), (-1, 1))])
+
+
+def animate_plan(scene: Scene, plan: dict, output: str | Path, *, fps: float = 10, speedup: float | None = None,
+                 max_frames: int = 300) -> AnimationSummary:
+    """Write an animation of a plan (GIF, or MP4 when ffmpeg is installed).
+
+    Each frame shows the scene at one time: objects still in the world (until
+    the end of their pick event) filled, removed ones as faint dotted outlines;
+    the robots as discs with a heading tick, their names and a short trail of
+    where they just were; a robot carrying an object (from the end of its pick
+    to the end of its drop) shows it as a small rectangle on its disc. The
+    title is the clock: plan time, makespan, speedup and objects removed.
+
+    Parameters
+    ----------
+    scene : Scene
+        The scene the plan solves.
+    plan : dict
+        A parsed ``mrcr-plan/1`` document (SPEC section 4); drawn, not checked.
+        Robots the scene does not know are left out (their size is unknown).
+    output : str or Path
+        The file to write: ``.gif`` (Pillow) or ``.mp4`` (needs ffmpeg).
+    fps : float, optional
+        Frames per second of playback (default 10).
+    speedup : float, optional
+        Plan seconds shown per second of playback. The default is the smallest
+        multiple of 0.1, at least 1, that fits the whole plan into ``max_frames``.
+    max_frames : int, optional
+        Most frames to write (default 300).
+
+    Returns
+    -------
+    AnimationSummary
+        The number of frames, the fps and the speedup used.
+
+    Raises
+    ------
+    ValueError
+        If the suffix is neither ``.gif`` nor ``.mp4``, ``.mp4`` is asked for
+        without ffmpeg, an argument is out of range, or ``speedup`` needs more
+        than ``max_frames`` frames. All are checked before drawing.
+    """
+    from matplotlib import animation
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    output = Path(output)
+    writer_name = _animation_writer_name(output)
+    trajectories = _plan_trajectories(plan)
+    makespan = _plan_makespan(plan, trajectories)
+    times, speedup = _frame_times(makespan, fps, speedup, max_frames)
+    events = _plan_events(plan)
+    colours = _robot_colours(scene, trajectories)
+    objects = {scene_object.name: scene_object for scene_object in scene.objects}
+    robots = [robot for robot in scene.robots if robot.name in trajectories]
+
+    removed_at = {name: math.inf for name in objects}  # pick end: the object leaves the world
+    carried: dict[str, list[tuple[float, float, str]]] = {robot.name: [] for robot in robots}
+    for event in events:
+        if event.kind == "pick" and event.object in objects:
+            removed_at[event.object] = min(removed_at[event.object], event.end)
+    for event in events:
+        if event.kind == "pick" and event.robot in carried and event.object in objects:
+            drops = [other.end for other in events if other.kind == "drop" and other.robot == event.robot
+                     and other.object == event.object and other.end >= event.end]
+            carried[event.robot].append((event.end, min(drops, default=makespan), event.object))
+
+    bounds = _scene_bounds(scene)
+    fig, ax = _new_figure(bounds, extra_width=0.0)
+    FigureCanvasAgg(fig)
+    _draw_room(ax, scene)
+    _draw_objects(ax, scene, present=set(), label_objects=False)
+    first_patch, first_text = len(ax.patches), len(ax.texts)
+    _draw_objects(ax, scene, present=None, label_objects=True)
+    object_artists = {scene_object.name: [ax.patches[first_patch + index]] for index, scene_object in
+                      enumerate(scene.objects)}
+    for index, scene_object in enumerate(scene.objects):
+        object_artists[scene_object.name].append(ax.texts[first_text + index])
+    _set_view(ax, bounds)
+
+    colormap, norm = _height_colormap(), _height_norm(scene)
+    robot_artists = []
+    for robot in robots:
+        t, x, y, yaw = trajectories[robot.name]
+        colour = colours[robot.name]
+        trail = ax.add_line(Line2D([], [], color=colour, linewidth=1.0, alpha=0.6, zorder=_Z_TRAJECTORY))
+        _draw_robot(ax, x[0], y[0], yaw[0], robot.radius, colour, alpha=0.45, name=robot.name)
+        disc, tick, label = ax.patches[-1], ax.lines[-1], ax.texts[-1]
+        load = ax.add_patch(Polygon(np.zeros((4, 2)), closed=True, edgecolor="black", linewidth=0.6,
+                                    zorder=_Z_MARKER, visible=False))
+        poses = (np.interp(times, t, x), np.interp(times, t, y), np.interp(times, t, yaw))
+        robot_artists.append((robot, poses, trail, disc, tick, label, load))
+    ax.set_title(" ", fontsize=9, loc="left", family="monospace")
+    fig.suptitle(_plan_title(scene, plan, makespan), fontsize=9)
+    # Lay out once; a layout engine left on would nudge the axes as the clock's text changes.
+    fig.canvas.draw()
+    fig.set_layout_engine("none")
+
+    def draw_frame(frame: int) -> None:
+        now = float(times[frame])
+        for name, (patch, text) in object_artists.items():
+            present = now < removed_at[name]
+            patch.set_visible(present)
+            text.set_visible(present)
+        for robot, (xs, ys, yaws), trail, disc, tick, label, load in robot_artists:
+            x, y, yaw, radius = float(xs[frame]), float(ys[frame]), float(yaws[frame]), robot.radius
+            t, x_samples, y_samples, _ = trajectories[robot.name]
+            first, last = np.searchsorted(t, [now - _TRAIL_SECONDS, now])
+            trail.set_data(np.append(x_samples[first:last], x), np.append(y_samples[first:last], y))
+            disc.set_center((x, y))
+            tick.set_data([x, x + radius * math.cos(yaw)], [y, y + radius * math.sin(yaw)])
+            label.set_position((x - 0.45 * radius * math.cos(yaw), y - 0.45 * radius * math.sin(yaw)))
+            held = [name for start, end, name in carried[robot.name] if start <= now < end]
+            load.set_visible(bool(held))
+            if held:
+                scene_object = objects[held[0]]
+                load.set_xy(_carried_rectangle(x, y, yaw, radius, scene_object.length, scene_object.width))
+                load.set_facecolor(colormap(norm(scene_object.height)))
+        gone = sum(now >= removed for removed in removed_at.values())
+        ax.set_title(f"t = {now:6.1f} s of {makespan:.1f} s   ({speedup:g}x)   "
+                     f"{gone}/{len(objects)} picked", fontsize=9, loc="left", family="monospace")
+
+    movie = animation.FuncAnimation(fig, draw_frame, frames=len(times), init_func=lambda: None, repeat=False,
+                                    cache_frame_data=False)
+    writer = (animation.PillowWriter(fps=fps) if writer_name == "pillow"
+              else animation.FFMpegWriter(fps=fps, metadata={"comment": "mrcr-ompl (matplotlib)"}))
+    with _atomic_output(output) as temporary, mpl.rc_context(_SAVE_RC):
+        movie.save(temporary, writer=writer, dpi=ANIMATION_DPI)
+    return AnimationSummary(frames=len(times), fps=float(fps), speedup=speedup)

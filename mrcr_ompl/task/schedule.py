@@ -54,6 +54,11 @@ class ScheduleState:
         trips.reverse()
         return trips
 
+    def booked(self, time: float, robot_index: int) -> tuple[tuple[float, float], ...]:
+        """Exit passages other robots' last trips hold after ``time`` (s)."""
+        return tuple(passage for index, trip in enumerate(self.last_trip)
+                     if trip is not None and index != robot_index for passage in trip.passages if passage[1] > time)
+
     def in_flight(self, time: float, robot_index: int) -> tuple[tuple[int, float], ...]:
         """Objects other robots lift after ``time``: (object index, lift time)."""
         return tuple((trip.object_index, trip.lift) for index, trip in enumerate(self.last_trip)
@@ -75,19 +80,22 @@ def _worlds_while_waiting(unassigned: int, in_flight: tuple[tuple[int, float], .
 
 
 def plan_retrieval(oracle: CostOracle, unassigned: int, in_flight: tuple[tuple[int, float], ...],
-                   robot_index: int, object_index: int, decision_time: float, lookahead: bool) -> Retrieval | None:
+                   robot_index: int, object_index: int, decision_time: float, lookahead: bool,
+                   booked: tuple[tuple[float, float], ...] = ()) -> Retrieval | None:
     """The trip a robot makes for an object from a decision at ``decision_time``.
 
     ``unassigned`` is the mask of objects no robot has taken yet; ``in_flight`` the
     objects taken but still in the world. Without lookahead, a robot whose object
     is inaccessible waits for the next lift and tries again. Returns None when the
-    object stays inaccessible after every lift in flight.
+    object stays inaccessible after every lift in flight. ``booked`` are the exit
+    passages of other robots (for the oracle's ``vg-exit`` model).
     """
     if lookahead:
         present = _worlds_while_waiting(unassigned, in_flight, decision_time)[0][0]
-        return oracle.retrieval(robot_index, object_index, present, decision_time, in_flight, lookahead=True)
+        return oracle.retrieval(robot_index, object_index, present, decision_time, in_flight, lookahead=True,
+                                booked=booked)
     for present, start in _worlds_while_waiting(unassigned, in_flight, decision_time):
-        retrieval = oracle.retrieval(robot_index, object_index, present, start)
+        retrieval = oracle.retrieval(robot_index, object_index, present, start, booked=booked)
         if retrieval is not None:
             return retrieval
     return None
@@ -114,7 +122,8 @@ def advance(oracle: CostOracle, state: ScheduleState, robot_index: int, object_i
     decision_time = max(state.ready[robot_index], state.decision_time)
     in_flight = state.in_flight(decision_time, robot_index)
     unassigned = oracle.all_objects & ~state.assigned
-    retrieval = plan_retrieval(oracle, unassigned, in_flight, robot_index, object_index, decision_time, lookahead)
+    retrieval = plan_retrieval(oracle, unassigned, in_flight, robot_index, object_index, decision_time, lookahead,
+                               state.booked(decision_time, robot_index))
     if retrieval is None:
         return None
     return successor(state, retrieval, decision_time)

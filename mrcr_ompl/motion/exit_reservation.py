@@ -1,0 +1,86 @@
+"""A cheap interaction model for task search: the exit as a resource robots book.
+
+Simulating every candidate trip with the other robots is far too slow inside a
+subset DP, yet the exit is where robots meet: every trip passes it twice, and a
+1 m gap lets one robot through at a time. This model gives each trip two
+*passages* -- the intervals during which the robot's disc is in the exit zone on
+the way in and on the way out -- and lets a trip leave only when neither passage
+overlaps more passages already booked by other robots than the exit can take side
+by side (its capacity). The search then believes in delays that do happen,
+instead of assuming robots pass through each other. It is a model, not a motion
+planner: the executor checks the real motion.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from mrcr_ompl.scene import Scene
+from mrcr_ompl.timing import TimedPath
+
+#: Beyond its radius, how close to the exit wall a robot counts as in the exit (m).
+ZONE_DEPTH = 0.1
+
+#: Gap (m) the capacity rule keeps between two robots passing side by side.
+SIDE_BY_SIDE_CLEARANCE = 0.1
+
+Window = tuple[float, float]
+
+
+@dataclass(frozen=True)
+class ExitReservation:
+    """The exit of a scene as a resource with ``capacity`` robots at a time."""
+
+    origin: np.ndarray
+    along: np.ndarray
+    inward: np.ndarray
+    half_width: float
+    capacity: int
+
+    @classmethod
+    def from_scene(cls, scene: Scene) -> "ExitReservation":
+        (x0, y0), (x1, y1) = scene.exit_segment()
+        along = np.array([x1 - x0, y1 - y0]) / scene.exit.width
+        inward = {"south": (0.0, 1.0), "north": (0.0, -1.0), "west": (1.0, 0.0), "east": (-1.0, 0.0)}[scene.exit.side]
+        widest = max(robot.radius for robot in scene.robots)
+        capacity = max(1, math.floor((scene.exit.width + SIDE_BY_SIDE_CLEARANCE) / (2 * widest + SIDE_BY_SIDE_CLEARANCE)))
+        return cls(np.array([(x0 + x1) / 2, (y0 + y1) / 2]), along, np.array(inward), scene.exit.width / 2, capacity)
+
+    def passage(self, drive: TimedPath, radius: float) -> Window | None:
+        """When the drive (from the depot into the room) is in the exit zone:
+        (first, last) seconds after its start, or None if it never is."""
+        relative = drive.xy - self.origin
+        depth = np.abs(relative @ self.inward)
+        lateral = np.abs(relative @ self.along)
+        inside = np.flatnonzero((depth <= radius + ZONE_DEPTH) & (lateral <= self.half_width + radius))
+        if inside.size == 0:
+            return None
+        return float(drive.t[inside[0]]), float(drive.t[inside[-1]])
+
+    def earliest_departure(self, departure: float, windows: list[Window], booked: tuple[Window, ...]) -> float:
+        """The earliest departure at or after ``departure`` (s) at which every one of
+        ``windows`` (relative to departure) overlaps fewer than ``capacity`` booked
+        passages at any instant."""
+        if not booked or not windows:
+            return departure
+        candidates = {0.0}
+        for start, end in booked:
+            for window_start, _ in windows:
+                shift = end - (departure + window_start)
+                if shift > 0:
+                    candidates.add(shift + 1e-6)
+        for shift in sorted(candidates):
+            if all(self._fits(departure + shift + start, departure + shift + end, booked) for start, end in windows):
+                return departure + shift
+        raise AssertionError("a departure after every booked passage always fits")
+
+    def _fits(self, start: float, end: float, booked: tuple[Window, ...]) -> bool:
+        overlapping = [(s, e) for s, e in booked if s < end and e > start]
+        if len(overlapping) < self.capacity:
+            return True
+        # Most passages in use at once inside [start, end]: check at every start.
+        instants = [start] + [s for s, _ in overlapping if s > start]
+        return all(sum(s <= instant < e for s, e in overlapping) < self.capacity for instant in instants)

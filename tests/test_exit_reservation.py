@@ -1,0 +1,51 @@
+"""The exit-reservation model: passages never overbook the exit."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from mrcr_ompl.motion.exit_reservation import ExitReservation
+from mrcr_ompl.oracle import CostOracle
+from mrcr_ompl.scene import Scene
+from mrcr_ompl.task.dp import plan_dp
+from mrcr_ompl.task.greedy import plan_greedy
+
+SCENES = Path(__file__).resolve().parent.parent / "scenes"
+
+
+def _most_at_once(windows: list[tuple[float, float]]) -> int:
+    events = sorted([(s, 1) for s, _ in windows] + [(e, -1) for _, e in windows])
+    count = most = 0
+    for _, step in events:
+        count += step
+        most = max(most, count)
+    return most
+
+
+def test_capacity_follows_the_exit_width():
+    narrow = ExitReservation.from_scene(Scene.load(SCENES / "exp1" / "clutter-k2-n9-s0.json"))
+    wide = ExitReservation.from_scene(Scene.load(SCENES / "exp2" / "scattered-wide-k3-n10-s0.json"))
+    assert (narrow.capacity, wide.capacity) == (1, 2)
+
+
+def test_earliest_departure_waits_for_a_booked_passage():
+    model = ExitReservation.from_scene(Scene.load(SCENES / "exp1" / "clutter-k2-n9-s0.json"))
+    windows = [(1.0, 2.0), (10.0, 11.0)]
+    assert model.earliest_departure(0.0, windows, ()) == 0.0
+    assert model.earliest_departure(0.0, windows, ((5.0, 6.0),)) == 0.0
+    assert model.earliest_departure(0.0, windows, ((0.5, 1.5),)) == pytest.approx(0.5, abs=1e-5)
+    assert model.earliest_departure(0.0, windows, ((0.5, 1.5), (10.6, 12.0))) == pytest.approx(2.0, abs=1e-5)
+
+
+@pytest.mark.parametrize("planner", [plan_greedy, plan_dp])
+@pytest.mark.parametrize("name", ["exp1/clutter-k2-n7-s1", "exp2/scattered-wide-k3-n10-s0"])
+def test_planned_passages_never_exceed_the_capacity(planner, name):
+    scene = Scene.load(SCENES / f"{name}.json")
+    oracle = CostOracle(scene, motion="vg-exit")
+    result = planner(oracle, True)
+    assert result.solved
+    windows = [w for trip in result.trips for w in trip.passages]
+    assert len(windows) == 2 * len(scene.objects)
+    assert _most_at_once([(s + 1e-7, e - 1e-7) for s, e in windows]) <= oracle.exit_model.capacity
