@@ -139,30 +139,55 @@ def validate(plan_path: str, scene_path: str) -> None:
     _guard(body)
 
 
+PLOT_KINDS = ("snapshot", "spacetime", "profile", "animation")
+
+
 @main.command()
 @click.argument("inputs", nargs=-1, required=True, metavar="(SCENE | PLAN --scene SCENE)")
 @click.option("--scene", "scene_path", default=None, help="The scene of a plan file.")
-@click.option("--kind", type=click.Choice(["snapshot"]), default="snapshot", show_default=True,
-              help="Figure kind.")
-@click.option("-o", "--output", required=True, help="Figure file (.png, .pdf or .svg).")
+@click.option("--kind", type=click.Choice(PLOT_KINDS), default="snapshot", show_default=True,
+              help="Figure kind: snapshot (of a scene or a plan); spacetime (exit use over time), profile "
+                   "(speed and acceleration) or animation (of a plan).")
+@click.option("-o", "--output", required=True,
+              help="Figure file (.png, .pdf or .svg; .gif, or .mp4 with ffmpeg, for --kind animation).")
 def plot(inputs: tuple[str, ...], scene_path: str | None, kind: str, output: str) -> None:
     """Draw a scene, or a plan on its scene."""
-    from mrcr_ompl.plot import plot_plan, plot_scene
+    from mrcr_ompl import plot as figures
 
-    figure_path = _check_output(output, (".png", ".pdf", ".svg"), "--output")
     if len(inputs) != 1:
         _fail(EXIT_BAD_INPUT, "give one SCENE, or one PLAN with --scene")
+    if scene_path is None and kind != "snapshot":
+        _fail(EXIT_BAD_INPUT, f"--kind {kind} draws a plan: give PLAN --scene SCENE "
+                              f"(a scene alone has only --kind snapshot)")
+    suffixes = tuple(figures.ANIMATION_FORMATS) if kind == "animation" else tuple(figures.FIGURE_FORMATS)
+    figure_path = _check_output(output, suffixes, "--output")
     if scene_path is None:
         scene = _load_scene(inputs[0])
-        _guard(lambda: plot_scene(scene, figure_path))
-    else:
-        scene = _load_scene(scene_path)
+        _guard(lambda: figures.plot_scene(scene, figure_path))
+        click.echo(f"{figure_path}: {kind} written")
+        return
+
+    scene = _load_scene(scene_path)
+    try:
+        document = json.loads(Path(inputs[0]).read_text())
+    except (OSError, json.JSONDecodeError) as error:
+        _fail(EXIT_BAD_INPUT, f"{inputs[0]}: cannot be read as a plan ({error})")
+    if not isinstance(document, dict):
+        _fail(EXIT_BAD_INPUT, f"{inputs[0]}: not a plan (a JSON object is expected)")
+    draw = {"snapshot": figures.plot_plan, "spacetime": figures.plot_spacetime,
+            "profile": figures.plot_profiles, "animation": figures.animate_plan}[kind]
+
+    def body() -> None:
         try:
-            document = json.loads(Path(inputs[0]).read_text())
-        except (OSError, json.JSONDecodeError) as error:
-            _fail(EXIT_BAD_INPUT, f"{inputs[0]}: cannot be read as a plan ({error})")
-        _guard(lambda: plot_plan(scene, document, figure_path))
-    click.echo(f"{figure_path}: {kind} written")
+            result = draw(scene, document, figure_path)
+        except ValueError as error:  # e.g. an .mp4 without ffmpeg
+            _fail(EXIT_BAD_INPUT, str(error))
+        detail = ""
+        if isinstance(result, figures.AnimationSummary):
+            detail = f" ({result.frames} frames at {result.fps:g} fps, {result.speedup:g}x real time)"
+        click.echo(f"{figure_path}: {kind} written{detail}")
+
+    _guard(body)
 
 
 @main.group("scene")

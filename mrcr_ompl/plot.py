@@ -6,6 +6,11 @@ suffix picks the format: ``.png`` (raster, 170 dpi), ``.pdf`` (vector, fonts
 embedded as TrueType so papers accept them) or ``.svg``. Lengths on the axes are
 in metres, times in the labels in seconds.
 
+Three more views of a plan: :func:`plot_spacetime` (each robot's distance from the
+exit against time, and when robots share the exit), :func:`plot_profiles` (speed
+and acceleration against time, computed as the validator does, with the limits),
+and :func:`animate_plan` (a GIF, or an MP4 when ffmpeg is installed).
+
 pyplot is never imported, so drawing needs no GUI backend, keeps no global figure
 registry and never touches the user's interactive session. Global ``rcParams`` are
 left as they were: format settings apply only while a file is written.
@@ -23,6 +28,7 @@ from typing import Any
 import matplotlib as mpl
 import numpy as np
 from matplotlib.axes import Axes
+from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.cm import ScalarMappable
 from matplotlib.colors import Colormap, ListedColormap, Normalize, to_hex, to_rgb, to_rgba
 from matplotlib.figure import Figure
@@ -696,6 +702,7 @@ def plot_spacetime(scene: Scene, plan: dict, output: str | Path) -> ExitOccupanc
 
     for name, (t, *_rest) in trajectories.items():
         path_ax.plot(t, distances[name], color=colours[name], linewidth=1.3, zorder=_Z_TRAJECTORY)
+    placed: list[tuple[str, float, float, int]] = []  # (kind, time, distance, stack level) of labels
     for event in events:
         arrays = trajectories.get(event.robot)
         if arrays is None:
@@ -707,15 +714,24 @@ def plot_spacetime(scene: Scene, plan: dict, output: str | Path) -> ExitOccupanc
                      markerfacecolor=colour if event.kind == "pick" else "white", markeredgecolor=colour,
                      markeredgewidth=1.4, zorder=_Z_MARKER)
         # Picks are labelled above their marker, drops below, so the two of one
-        # object never sit on top of each other.
-        path_ax.annotate(event.object, (event.middle, distance), xytext=(0, 6 if event.kind == "pick" else -6),
-                         textcoords="offset points", ha="center", va="bottom" if event.kind == "pick" else "top",
-                         fontsize=6.5, color=colour, bbox=_LABEL_BOX, zorder=_Z_TEXT)
+        # object never sit on top of each other; labels that would collide with
+        # an earlier one (robots dropping side by side) move one line further out.
+        level = 1 + max([other_level for kind, time, other_distance, other_level in placed
+                         if kind == event.kind and abs(time - event.middle) < 0.03 * makespan
+                         and abs(other_distance - distance) < 0.3], default=-1)
+        placed.append((event.kind, event.middle, distance, level))
+        offset = 6 + 9 * level
+        path_ax.annotate(event.object, (event.middle, distance),
+                         xytext=(0, offset if event.kind == "pick" else -offset), textcoords="offset points",
+                         ha="center", va="bottom" if event.kind == "pick" else "top", fontsize=6.5, color=colour,
+                         bbox=_LABEL_BOX, zorder=_Z_TEXT)
 
     all_distances = np.concatenate([*distances.values(), [-half_width, half_width]])
     low, high = float(all_distances.min()), float(all_distances.max())
-    margin = 0.08 * (high - low)
-    path_ax.set_ylim(low - margin, high + margin)
+    # Room for the labels: picks above the highest marker, drops (maybe stacked) below the lowest.
+    span = high - low
+    path_ax.set_ylim(low - (0.10 + 0.045 * max((level for *_, level in placed), default=0)) * span,
+                     high + 0.09 * span)
     path_ax.set_xlim(0.0, max(makespan, 1e-6))
     path_ax.set_ylabel("distance from exit, into room [m]")
     path_ax.set_title(_plan_title(scene, plan, makespan), fontsize=10)
@@ -847,7 +863,7 @@ def plot_profiles(scene: Scene, plan: dict, output: str | Path) -> dict[str, Pro
     computed from the samples as the validator does (see
     :func:`kinematic_profiles`). Each robot's ``max_speed`` and ``max_accel``
     are dashed horizontal lines in its colour, and the legend gives the peak as
-    a fraction of the limit ("r1: peak 0.99 of limit").
+    a fraction of the limit ("r1: peak 0.994 of limit").
 
     Parameters
     ----------
@@ -894,13 +910,15 @@ def plot_profiles(scene: Scene, plan: dict, output: str | Path) -> dict[str, Pro
 
     for ax, limits in ((speed_ax, speed_limits), (accel_ax, accel_limits)):
         for name, style in _limit_line_styles(limits).items():
-            ax.axhline(limits[name], color=colours[name], linewidth=1.2, linestyle=style, zorder=1)
+            # Over the data: plans often run at their limits, and the line must still show.
+            ax.axhline(limits[name], color=colours[name], linewidth=1.1, linestyle=style, zorder=3)
         if limits:
             ax.plot([], [], color="#606060", linewidth=1.2, linestyle=(0, (5.0, 5.0)), label="limit (dashed)")
         # Room above the highest limit or peak, so the dashed lines are not on the frame.
         top = max([*limits.values(), *(ax.get_ylim()[1:])], default=1.0)
         ax.set_ylim(0.0, 1.08 * top)
-        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0, fontsize=8, frameon=False)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0, fontsize=8, frameon=False)
         ax.tick_params(labelsize=8)
         ax.grid(color="#e4e4e4", linewidth=0.6)
         ax.set_axisbelow(True)
@@ -914,8 +932,9 @@ def plot_profiles(scene: Scene, plan: dict, output: str | Path) -> dict[str, Pro
 
 
 def _peak_label(name: str, peak: float, ratio: float | None, unit: str) -> str:
-    """Legend text: "r1: peak 0.99 of limit", or the value for a robot without one."""
-    return f"{name}: peak {ratio:.2f} of limit" if ratio is not None else f"{name}: peak {peak:.3g} {unit}"
+    """Legend text: "r1: peak 0.994 of limit", or the value for a robot without one.
+    Three decimals, so a peak just within the validator's slack shows as above 1."""
+    return f"{name}: peak {ratio:.3f} of limit" if ratio is not None else f"{name}: peak {peak:.3g} {unit}"
 
 
 # -- animation ----------------------------------------------------------------------
@@ -928,6 +947,15 @@ ANIMATION_DPI = 100
 
 # How much of each robot's past path trails behind it, in plan seconds.
 _TRAIL_SECONDS = 6.0
+
+
+class _MovieCanvas(FigureCanvasAgg):
+    """The Agg canvas, for writing animations. FuncAnimation asks for an idle
+    redraw after each frame, for screens; the movie writer renders every frame
+    itself when it grabs it, so that redraw would only double the work."""
+
+    def draw_idle(self, *args: Any, **kwargs: Any) -> None:
+        pass
 
 
 @dataclass(frozen=True)
@@ -995,6 +1023,22 @@ def _frame_times(makespan: float, fps: float, speedup: float | None, max_frames:
     return np.minimum(np.arange(count) * step, makespan), float(speedup)
 
 
+def _movie_figure(bounds: tuple[float, float, float, float]) -> tuple[Figure, Axes]:
+    """A figure for animation frames with the axes placed by hand, sized to the
+    scene's aspect. No layout engine: it would redo the layout for every frame
+    (and nudge the axes whenever the clock's text changes width)."""
+    xmin, ymin, xmax, ymax = bounds
+    aspect = (xmax - xmin) / max(ymax - ymin, 1e-9)
+    left, right, bottom, top = 0.55, 0.15, 0.45, 0.75  # margins, in inches
+    plot_height = 4.6
+    plot_width = min(max(plot_height * aspect, 3.4), 9.0)
+    width, height = left + plot_width + right, bottom + plot_height + top
+    fig = Figure(figsize=(width, height))
+    _MovieCanvas(fig)
+    ax = fig.add_axes((left / width, bottom / height, plot_width / width, plot_height / height))
+    return fig, ax
+
+
 def _carried_rectangle(x: float, y: float, yaw: float, radius: float, length: float,
                        width: float) -> np.ndarray:
     """Corners (m) of a carried object drawn on the disc: scaled to fit in front of
@@ -1049,7 +1093,6 @@ def animate_plan(scene: Scene, plan: dict, output: str | Path, *, fps: float = 1
         than ``max_frames`` frames. All are checked before drawing.
     """
     from matplotlib import animation
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
 
     output = Path(output)
     writer_name = _animation_writer_name(output)
@@ -1073,8 +1116,7 @@ def animate_plan(scene: Scene, plan: dict, output: str | Path, *, fps: float = 1
             carried[event.robot].append((event.end, min(drops, default=makespan), event.object))
 
     bounds = _scene_bounds(scene)
-    fig, ax = _new_figure(bounds, extra_width=0.0)
-    FigureCanvasAgg(fig)
+    fig, ax = _movie_figure(bounds)
     _draw_room(ax, scene)
     _draw_objects(ax, scene, present=set(), label_objects=False)
     first_patch, first_text = len(ax.patches), len(ax.texts)
@@ -1097,11 +1139,9 @@ def animate_plan(scene: Scene, plan: dict, output: str | Path, *, fps: float = 1
                                     zorder=_Z_MARKER, visible=False))
         poses = (np.interp(times, t, x), np.interp(times, t, y), np.interp(times, t, yaw))
         robot_artists.append((robot, poses, trail, disc, tick, label, load))
-    ax.set_title(" ", fontsize=9, loc="left", family="monospace")
-    fig.suptitle(_plan_title(scene, plan, makespan), fontsize=9)
-    # Lay out once; a layout engine left on would nudge the axes as the clock's text changes.
-    fig.canvas.draw()
-    fig.set_layout_engine("none")
+    ax.set_title(" ", fontsize=8, loc="left", family="monospace")
+    fig.suptitle(f"{scene.name}\ntask {plan.get('task_planner', '?')}, motion {plan.get('motion_planner', '?')}, "
+                 f"makespan {makespan:.2f} s", fontsize=9, y=1.0 - 0.06 / fig.get_figheight(), va="top")
 
     def draw_frame(frame: int) -> None:
         now = float(times[frame])
@@ -1124,8 +1164,8 @@ def animate_plan(scene: Scene, plan: dict, output: str | Path, *, fps: float = 1
                 load.set_xy(_carried_rectangle(x, y, yaw, radius, scene_object.length, scene_object.width))
                 load.set_facecolor(colormap(norm(scene_object.height)))
         gone = sum(now >= removed for removed in removed_at.values())
-        ax.set_title(f"t = {now:6.1f} s of {makespan:.1f} s   ({speedup:g}x)   "
-                     f"{gone}/{len(objects)} picked", fontsize=9, loc="left", family="monospace")
+        ax.set_title(f"t = {now:5.1f} s of {makespan:.1f} s, {speedup:g}x, {gone}/{len(objects)} picked",
+                     fontsize=8, loc="left", family="monospace")
 
     movie = animation.FuncAnimation(fig, draw_frame, frames=len(times), init_func=lambda: None, repeat=False,
                                     cache_frame_data=False)

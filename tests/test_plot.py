@@ -1,8 +1,11 @@
-"""Figures: formats from suffixes, embedded TrueType fonts, every exit side, no pyplot."""
+"""Figures: formats from suffixes, embedded TrueType fonts, every exit side, no pyplot;
+space-time, profile and animation views of plans, and the ``mrcr plot`` paths to them."""
 
 from __future__ import annotations
 
+import functools
 import math
+import shutil
 import subprocess
 import sys
 import textwrap
@@ -13,12 +16,23 @@ from typing import Any
 import matplotlib as mpl
 import numpy as np
 import pytest
+from click.testing import CliRunner
+from matplotlib import animation
 from matplotlib.figure import Figure
+from PIL import Image
 
-from mrcr_ompl.plot import draw_scene, plot_plan, plot_scene
+import mrcr_ompl.plot
+from mrcr_ompl.cli import main
+from mrcr_ompl.plot import (ExitOccupancy, animate_plan, draw_scene, exit_frame, plot_plan, plot_profiles,
+                            plot_scene, plot_spacetime)
 from mrcr_ompl.scene import Scene
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+GIF_MAGIC = b"GIF89a"
+SPECIAL_SCENE = Path(__file__).parent.parent / "scenes" / "special" / "exit-south-k2-n5.json"
+
+# The still figures of a plan, by name: each takes (scene, plan, output).
+PLAN_FIGURES = {"plan": plot_plan, "spacetime": plot_spacetime, "profile": plot_profiles}
 
 # Robots parked in the depot, in coordinates relative to the exit: (along the
 # wall from the exit centre, distance out from the wall), in metres.
@@ -132,14 +146,14 @@ def test_plan_png_is_a_real_png(tmp_path: Path) -> None:
     assert output.read_bytes().startswith(PNG_MAGIC)
 
 
-@pytest.mark.parametrize("kind", ["scene", "plan"])
+@pytest.mark.parametrize("kind", ["scene", *PLAN_FIGURES])
 def test_pdf_embeds_truetype_fonts_not_type3(tmp_path: Path, kind: str) -> None:
     scene = make_scene()
     output = tmp_path / f"{kind}.pdf"
     if kind == "scene":
         plot_scene(scene, output)
     else:
-        plot_plan(scene, make_plan(scene), output)
+        PLAN_FIGURES[kind](scene, make_plan(scene), output)
     data = output.read_bytes()
     assert data.startswith(b"%PDF")
     assert b"/FontFile2" in data
@@ -158,8 +172,9 @@ def test_unsupported_suffix_is_refused_by_name(tmp_path: Path, name: str) -> Non
     suffix = Path(name).suffix or "no suffix"
     with pytest.raises(ValueError, match=suffix):
         plot_scene(scene, tmp_path / name)
-    with pytest.raises(ValueError, match=suffix):
-        plot_plan(scene, make_plan(scene), tmp_path / name)
+    for draw in (*PLAN_FIGURES.values(), animate_plan):
+        with pytest.raises(ValueError, match=suffix):
+            draw(scene, make_plan(scene), tmp_path / name)
     assert list(tmp_path.iterdir()) == []
 
 
@@ -249,7 +264,252 @@ def test_plotting_never_imports_pyplot(tmp_path: Path) -> None:
         scene = make_scene()
         mrcr_ompl.plot.plot_scene(scene, {str(tmp_path / "a.png")!r})
         mrcr_ompl.plot.plot_plan(scene, make_plan(scene), {str(tmp_path / "b.pdf")!r})
+        mrcr_ompl.plot.plot_spacetime(scene, make_plan(scene), {str(tmp_path / "c.png")!r})
+        mrcr_ompl.plot.plot_profiles(scene, make_plan(scene), {str(tmp_path / "d.png")!r})
+        mrcr_ompl.plot.animate_plan(scene, make_plan(scene), {str(tmp_path / "e.gif")!r}, max_frames=3)
         assert "matplotlib.pyplot" not in sys.modules, "imported while plotting"
     """)
     result = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
     assert result.returncode == 0, result.stderr
+
+
+# -- space-time, profile and animation figures ------------------------------------
+
+
+@pytest.mark.parametrize("kind", ["spacetime", "profile"])
+def test_plan_figure_png_is_a_real_png(tmp_path: Path, kind: str) -> None:
+    scene = make_scene()
+    output = tmp_path / f"{kind}.png"
+    PLAN_FIGURES[kind](scene, make_plan(scene), output)
+    data = output.read_bytes()
+    assert data.startswith(PNG_MAGIC)
+    assert len(data) > 10_000
+
+
+def _passing_plan(scene: Scene) -> dict[str, Any]:
+    """r1 stands on the exit gap's centre for 8 s; r2 drives straight through the
+    gap along the inward normal, from 2 m outside to 2 m inside at 0.5 m/s."""
+    centre, _, inward = exit_frame(scene)
+    t = np.arange(0.0, 8.0 + 1e-9, 0.05)
+    passing = centre + np.outer(-2.0 + 0.5 * t, inward)
+    yaw = math.atan2(inward[1], inward[0])
+    return {
+        "format": "mrcr-plan/1", "makespan": 8.0, "assignments": {}, "events": [],
+        "trajectories": {
+            "r1": {"t": list(t), "x": [centre[0]] * len(t), "y": [centre[1]] * len(t), "yaw": [yaw] * len(t)},
+            "r2": {"t": list(t), "x": list(passing[:, 0]), "y": list(passing[:, 1]), "yaw": [yaw] * len(t)},
+        },
+    }
+
+
+@pytest.mark.parametrize("side", ["south", "north", "west", "east"])
+def test_spacetime_shows_when_two_robots_share_the_exit(tmp_path: Path, side: str) -> None:
+    scene = make_scene(side)
+    occupancy = plot_spacetime(scene, _passing_plan(scene), tmp_path / "spacetime.png")
+    assert isinstance(occupancy, ExitOccupancy)
+    # The band is +-0.525 m (half the 1.05 m gap): r2 is inside while
+    # |0.5 t - 2| <= 0.525, from t = 2.95 s to 5.05 s, to within one 0.05 s sample.
+    (entered, left), = occupancy.intervals["r2"]
+    assert entered == pytest.approx(2.95, abs=0.051) and left == pytest.approx(5.05, abs=0.051)
+    assert occupancy.intervals["r1"] == [(0.0, 8.0)]
+    assert occupancy.shared == [(entered, left)]
+    assert occupancy.shared_time == pytest.approx(2.1, abs=0.11)
+
+
+def test_spacetime_sees_no_sharing_in_a_plan_that_takes_turns(tmp_path: Path) -> None:
+    scene = make_scene()
+    plan = _passing_plan(scene)
+    # r1 waits in the depot instead of on the gap.
+    depot_x, depot_y = scene.robots[0].start[:2]
+    length = len(plan["trajectories"]["r1"]["t"])
+    plan["trajectories"]["r1"].update(x=[depot_x] * length, y=[depot_y] * length)
+    occupancy = plot_spacetime(scene, plan, tmp_path / "spacetime.png")
+    assert occupancy.intervals["r1"] == [] and len(occupancy.intervals["r2"]) == 1
+    assert occupancy.shared == [] and occupancy.shared_time == 0.0
+
+
+def _finite_difference_peaks(t: list[float], x: list[float], y: list[float]) -> tuple[float, float]:
+    """Peak chord speed (m/s) and peak second-difference acceleration (m/s^2), one
+    sample at a time, written out independently of the library."""
+    velocities = [((x[k + 1] - x[k]) / (t[k + 1] - t[k]), (y[k + 1] - y[k]) / (t[k + 1] - t[k]))
+                  for k in range(len(t) - 1)]
+    speeds = [math.hypot(vx, vy) for vx, vy in velocities]
+    accels = [math.hypot(velocities[k + 1][0] - velocities[k][0], velocities[k + 1][1] - velocities[k][1])
+              / ((t[k + 2] - t[k]) / 2.0) for k in range(len(t) - 2)]
+    return max(speeds), max(accels)
+
+
+def _accelerating_plan(scene: Scene, seed: int = 7) -> dict[str, Any]:
+    """Each robot accelerates from rest (r1 at 0.6, r2 at 0.9 m/s^2) along a
+    diagonal for 1 s, then coasts, sampled at uneven times (0.01 to 0.05 s apart)."""
+    rng = np.random.default_rng(seed)
+    trajectories = {}
+    for robot, accel in zip(scene.robots, (0.6, 0.9)):
+        t = np.concatenate([[0.0], np.cumsum(rng.uniform(0.01, 0.05, 120))])
+        travelled = np.where(t <= 1.0, 0.5 * accel * t ** 2, 0.5 * accel + accel * (t - 1.0))
+        x0, y0, yaw = robot.start
+        trajectories[robot.name] = {"t": list(t), "x": list(x0 + travelled * 0.6), "y": list(y0 + travelled * 0.8),
+                                    "yaw": [yaw] * len(t)}
+    return {"format": "mrcr-plan/1", "makespan": max(float(tr["t"][-1]) for tr in trajectories.values()),
+            "assignments": {}, "events": [], "trajectories": trajectories}
+
+
+@pytest.mark.parametrize("plan_kind", ["accelerating", "round-trips"])
+def test_profile_peaks_equal_an_independent_finite_difference(tmp_path: Path, plan_kind: str) -> None:
+    scene = make_scene()
+    plan = _accelerating_plan(scene) if plan_kind == "accelerating" else make_plan(scene)
+    peaks = plot_profiles(scene, plan, tmp_path / "profile.png")
+    assert set(peaks) == {"r1", "r2"}
+    for robot in scene.robots:
+        trajectory = plan["trajectories"][robot.name]
+        speed, accel = _finite_difference_peaks(trajectory["t"], trajectory["x"], trajectory["y"])
+        assert peaks[robot.name].peak_speed == pytest.approx(speed, rel=1e-12)
+        assert peaks[robot.name].peak_accel == pytest.approx(accel, rel=1e-12)
+        assert peaks[robot.name].speed_ratio == pytest.approx(speed / robot.max_speed, rel=1e-12)
+        assert peaks[robot.name].accel_ratio == pytest.approx(accel / robot.max_accel, rel=1e-12)
+    if plan_kind == "accelerating":
+        # Second differences of a parabola give its acceleration exactly, on any
+        # sampling; the kink where the robot stops accelerating gives less.
+        assert peaks["r1"].peak_accel == pytest.approx(0.6, rel=1e-6)
+        assert peaks["r2"].peak_accel == pytest.approx(0.9, rel=1e-6)
+
+
+def _five_robot_long_plan() -> tuple[Scene, dict[str, Any]]:
+    """Five robots wandering for 500 s, 10^4 samples each (plotting does not check them)."""
+    document = make_scene().model_dump(mode="json")
+    document["depot"]["width"] = 4.6
+    document["robots"] = [dict(document["robots"][0], name=f"r{index + 1}", start=[0.55 + 0.97 * index, -1.2, 0.0])
+                          for index in range(5)]
+    scene = Scene.from_dict(document)
+    t = np.linspace(0.0, 500.0, 10_000)
+    trajectories = {}
+    for index, robot in enumerate(scene.robots):
+        x = robot.start[0] + 0.3 * np.sin(t / (7.0 + index))
+        y = robot.start[1] + 3.0 * (1.0 - np.cos(t / (11.0 + index)))
+        trajectories[robot.name] = {"t": list(t), "x": list(x), "y": list(y), "yaw": [0.0] * len(t)}
+    return scene, {"format": "mrcr-plan/1", "makespan": 500.0, "assignments": {}, "events": [],
+                   "trajectories": trajectories}
+
+
+def test_long_plans_plot_profiles_and_spacetime_quickly(tmp_path: Path) -> None:
+    scene, plan = _five_robot_long_plan()
+    for kind in ("profile", "spacetime"):
+        began = time.perf_counter()
+        PLAN_FIGURES[kind](scene, plan, tmp_path / f"{kind}.png")
+        elapsed = time.perf_counter() - began
+        # About half a second here; the bound only catches accidental quadratic work.
+        assert elapsed < 5.0, f"{kind} of 5 x 10^4 samples took {elapsed:.1f} s"
+
+
+def test_gif_has_between_two_and_max_frames(tmp_path: Path) -> None:
+    scene = make_scene()
+    output = tmp_path / "plan.gif"
+    summary = animate_plan(scene, make_plan(scene), output, fps=4, max_frames=12)
+    assert output.read_bytes().startswith(GIF_MAGIC)
+    with Image.open(output) as gif:
+        frames = gif.n_frames
+        first = np.asarray(gif.convert("RGB"))
+        gif.seek(frames // 2)
+        middle = np.asarray(gif.convert("RGB"))
+    assert 2 <= frames <= 12
+    assert frames == summary.frames
+    # The whole 37.2 s plan fits: 11 steps of speedup / fps plan seconds reach it.
+    assert (summary.frames - 1) * summary.speedup / summary.fps >= 37.2
+    assert not np.array_equal(first, middle), "the robots did not move"
+
+
+def test_short_plan_animates_in_real_time(tmp_path: Path) -> None:
+    scene = make_scene()
+    summary = animate_plan(scene, _passing_plan(scene), tmp_path / "plan.gif", fps=2)
+    # 8 s at 2 fps fits in 300 frames without speeding up: frames at 0, 0.5, ..., 8 s.
+    assert summary.speedup == 1.0
+    assert summary.frames == 17
+    assert summary.duration == pytest.approx(8.5)
+
+
+def test_speedup_that_needs_too_many_frames_is_refused(tmp_path: Path) -> None:
+    scene = make_scene()
+    with pytest.raises(ValueError, match="max_frames"):
+        animate_plan(scene, make_plan(scene), tmp_path / "plan.gif", fps=10, speedup=1.0, max_frames=50)
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.skipif(animation.writers.is_available("ffmpeg"), reason="ffmpeg is installed here")
+def test_mp4_without_ffmpeg_is_refused_naming_ffmpeg(tmp_path: Path) -> None:
+    scene = make_scene()
+    with pytest.raises(ValueError, match="ffmpeg"):
+        animate_plan(scene, make_plan(scene), tmp_path / "plan.mp4")
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.skipif(not animation.writers.is_available("ffmpeg"), reason="ffmpeg is not installed")
+def test_mp4_with_ffmpeg_is_written(tmp_path: Path) -> None:
+    scene = make_scene()
+    output = tmp_path / "plan.mp4"
+    animate_plan(scene, make_plan(scene), output, max_frames=10)
+    assert output.read_bytes()[4:8] == b"ftyp"
+
+
+@pytest.mark.parametrize("kind", [*PLAN_FIGURES, "animation"])
+def test_empty_plan_still_draws_every_kind(tmp_path: Path, kind: str) -> None:
+    scene = make_scene(objects=False)
+    plan = {"format": "mrcr-plan/1", "makespan": 0.0, "assignments": {}, "events": [], "trajectories": {}}
+    output = tmp_path / ("empty.gif" if kind == "animation" else "empty.png")
+    (animate_plan if kind == "animation" else PLAN_FIGURES[kind])(scene, plan, output)
+    assert output.read_bytes().startswith(GIF_MAGIC if kind == "animation" else PNG_MAGIC)
+
+
+# -- the command line ----------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def special_plan(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A greedy plan of scenes/special/exit-south-k2-n5.json, made by `mrcr plan`."""
+    plan_path = tmp_path_factory.mktemp("plans") / "plan.json"
+    result = CliRunner().invoke(main, ["plan", str(SPECIAL_SCENE), "-o", str(plan_path), "--task", "greedy"])
+    assert result.exit_code == 0, result.output
+    return plan_path
+
+
+@pytest.mark.parametrize(("kind", "name", "magic"), [
+    ("spacetime", "figure.png", PNG_MAGIC),
+    ("profile", "figure.pdf", b"%PDF"),
+    ("animation", "figure.gif", GIF_MAGIC),
+])
+def test_cli_plots_every_plan_kind(tmp_path: Path, special_plan: Path, monkeypatch: pytest.MonkeyPatch,
+                                   kind: str, name: str, magic: bytes) -> None:
+    # Few frames keep the test quick; the command still goes through animate_plan.
+    monkeypatch.setattr(mrcr_ompl.plot, "animate_plan", functools.partial(animate_plan, max_frames=6))
+    output = tmp_path / name
+    result = CliRunner().invoke(main, ["plot", str(special_plan), "--scene", str(SPECIAL_SCENE),
+                                       "--kind", kind, "-o", str(output)])
+    assert result.exit_code == 0, result.output
+    assert f"{kind} written" in result.output
+    assert output.read_bytes().startswith(magic)
+
+
+@pytest.mark.parametrize("kind", ["spacetime", "profile", "animation"])
+def test_cli_refuses_plan_kinds_for_a_scene_alone(tmp_path: Path, kind: str) -> None:
+    output = tmp_path / ("figure.gif" if kind == "animation" else "figure.png")
+    result = CliRunner().invoke(main, ["plot", str(SPECIAL_SCENE), "--kind", kind, "-o", str(output)])
+    assert result.exit_code == 2
+    assert "--kind" in result.output
+    assert not output.exists()
+
+
+@pytest.mark.parametrize(("kind", "name"), [("animation", "figure.png"), ("spacetime", "figure.gif")])
+def test_cli_refuses_a_suffix_that_does_not_fit_the_kind(tmp_path: Path, special_plan: Path, kind: str,
+                                                         name: str) -> None:
+    result = CliRunner().invoke(main, ["plot", str(special_plan), "--scene", str(SPECIAL_SCENE),
+                                       "--kind", kind, "-o", str(tmp_path / name)])
+    assert result.exit_code == 2
+    assert "--output" in result.output
+
+
+@pytest.mark.skipif(animation.writers.is_available("ffmpeg"), reason="ffmpeg is installed here")
+def test_cli_mp4_without_ffmpeg_is_bad_input(tmp_path: Path, special_plan: Path) -> None:
+    result = CliRunner().invoke(main, ["plot", str(special_plan), "--scene", str(SPECIAL_SCENE),
+                                       "--kind", "animation", "-o", str(tmp_path / "figure.mp4")])
+    assert result.exit_code == 2
+    assert "ffmpeg" in result.output
+    assert list(tmp_path.iterdir()) == []
