@@ -8,6 +8,7 @@ files the user names, and they are written whole or not at all.
 
 from __future__ import annotations
 
+import functools
 import json
 import sys
 import traceback
@@ -150,9 +151,20 @@ PLOT_KINDS = ("snapshot", "spacetime", "profile", "animation")
                    "(speed and acceleration) or animation (of a plan).")
 @click.option("-o", "--output", required=True,
               help="Figure file (.png, .pdf or .svg; .gif, or .mp4 with ffmpeg, for --kind animation).")
-def plot(inputs: tuple[str, ...], scene_path: str | None, kind: str, output: str) -> None:
+@click.option("--at", "times", default=None,
+              help="Snapshot of a plan: comma-separated times in seconds at which to draw the robots.")
+def plot(inputs: tuple[str, ...], scene_path: str | None, kind: str, output: str, times: str | None) -> None:
     """Draw a scene, or a plan on its scene."""
     from mrcr_ompl import plot as figures
+
+    snapshot_times = None
+    if times is not None:
+        try:
+            snapshot_times = [float(value) for value in times.split(",") if value.strip()]
+        except ValueError:
+            _fail(EXIT_BAD_INPUT, f"--at {times}: give comma-separated times in seconds")
+        if kind != "snapshot" or scene_path is None:
+            _fail(EXIT_BAD_INPUT, "--at applies to a plan snapshot (PLAN --scene SCENE --kind snapshot)")
 
     if len(inputs) != 1:
         _fail(EXIT_BAD_INPUT, "give one SCENE, or one PLAN with --scene")
@@ -174,7 +186,7 @@ def plot(inputs: tuple[str, ...], scene_path: str | None, kind: str, output: str
         _fail(EXIT_BAD_INPUT, f"{inputs[0]}: cannot be read as a plan ({error})")
     if not isinstance(document, dict):
         _fail(EXIT_BAD_INPUT, f"{inputs[0]}: not a plan (a JSON object is expected)")
-    draw = {"snapshot": figures.plot_plan, "spacetime": figures.plot_spacetime,
+    draw = {"snapshot": functools.partial(figures.plot_plan, times=snapshot_times), "spacetime": figures.plot_spacetime,
             "profile": figures.plot_profiles, "animation": figures.animate_plan}[kind]
 
     def body() -> None:

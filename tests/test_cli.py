@@ -136,3 +136,13 @@ def test_plot_scene_and_plan_to_pdf(runner, scene_file, tmp_path):
         result = runner.invoke(main, arguments)
         assert result.exit_code == 0, result.output
     assert (tmp_path / "plan.pdf").read_bytes()[:4] == b"%PDF"
+
+
+def test_snapshot_at_chosen_times(runner, scene_file, tmp_path):
+    plan = tmp_path / "plan.json"
+    assert runner.invoke(main, ["plan", str(scene_file), "-o", str(plan), "--task", "greedy"]).exit_code == 0
+    figure = tmp_path / "at.png"
+    result = runner.invoke(main, ["plot", str(plan), "--scene", str(scene_file), "--at", "1.5,10", "-o", str(figure)])
+    assert result.exit_code == 0 and figure.exists()
+    bad = runner.invoke(main, ["plot", str(plan), "--scene", str(scene_file), "--at", "soon", "-o", str(figure)])
+    assert bad.exit_code == 2 and "--at" in bad.output
