@@ -23,7 +23,11 @@ from mrcr_ompl.validate import validate_plan
 
 logger = logging.getLogger(__name__)
 
-MOTION_PLANNERS = ("vg",)
+MOTION_PLANNERS = ("vg", "vg-rvo")
+
+#: The oracle model each motion planner's task search runs on: ``vg-rvo`` is too
+#: slow to simulate per search edge, so its search books the exit instead.
+SEARCH_MODELS = {"vg": "vg", "vg-rvo": "vg-exit"}
 
 
 class PlanningFailure(Exception):
@@ -71,7 +75,7 @@ def plan_scene(scene: Scene, request: PlanRequest = PlanRequest(),
         raise ValueError(f"motion: unknown motion planner {request.motion!r} (available: {', '.join(MOTION_PLANNERS)})")
     started = time.perf_counter()
     budget = Budget(request.time_limit, progress)
-    oracle = CostOracle(scene, motion=request.motion)
+    oracle = CostOracle(scene, motion=SEARCH_MODELS[request.motion])
     check_feasible(oracle)
     lower_bound = makespan_lower_bound(scene)
     task_plan = TASK_PLANNERS[request.task](oracle, request.lookahead, budget)
@@ -83,12 +87,23 @@ def plan_scene(scene: Scene, request: PlanRequest = PlanRequest(),
     stats = {"lower_bound": round(lower_bound, 6)}
     if request.task == "single":
         stats["single_robot_makespan"] = round(task_plan.predicted_makespan, 6)
-    execution = execute_task_plan(oracle, task_plan, lookahead=request.lookahead, task_planner=request.task,
-                                  motion_planner=request.motion, seed=request.seed, planning_time=planning_time,
-                                  stats=stats)
-    if execution.plan is None:
-        raise InfeasibleScene(execution.message)
-    plan = execution.plan
+    if request.motion == "vg":
+        execution = execute_task_plan(oracle, task_plan, lookahead=request.lookahead, task_planner=request.task,
+                                      motion_planner=request.motion, seed=request.seed,
+                                      planning_time=planning_time, stats=stats)
+        if execution.plan is None:
+            raise InfeasibleScene(execution.message)
+        plan = execution.plan
+    else:
+        from mrcr_ompl.motion.vg_rvo import VgRvoStatus, execute_vg_rvo
+
+        result = execute_vg_rvo(oracle, task_plan, lookahead=request.lookahead, task_planner=request.task,
+                                seed=request.seed, planning_time=planning_time, stats=stats)
+        if result.status is VgRvoStatus.INVALID:
+            raise InvalidPlanError(f"vg-rvo produced an invalid plan (a bug): {result.message}")
+        if result.status is not VgRvoStatus.SOLVED or result.plan is None:
+            raise PlanningFailure(PlanStatus.TIMEOUT, f"vg-rvo run {result.status.value}: {result.message}")
+        plan = result.plan
     plan.planning_time = time.perf_counter() - started
     report = validate_plan(plan.to_json(), scene)
     if not report.valid:

@@ -146,3 +146,19 @@ def test_snapshot_at_chosen_times(runner, scene_file, tmp_path):
     assert result.exit_code == 0 and figure.exists()
     bad = runner.invoke(main, ["plot", str(plan), "--scene", str(scene_file), "--at", "soon", "-o", str(figure)])
     assert bad.exit_code == 2 and "--at" in bad.output
+
+
+def test_plan_with_vg_rvo_motion_writes_a_valid_plan(runner, tmp_path):
+    scene = Path(__file__).resolve().parent.parent / "scenes" / "special" / "blocked-pair.json"
+    plan = tmp_path / "rvo.json"
+    result = runner.invoke(main, ["plan", str(scene), "-o", str(plan), "--task", "dp", "--motion", "vg-rvo"])
+    assert result.exit_code == 0, result.output
+    document = json.loads(plan.read_text())
+    assert document["motion_planner"] == "vg-rvo"
+    assert document["stats"]["predicted_makespan"] <= document["makespan"] + 1e-6
+    assert runner.invoke(main, ["validate", str(plan), "--scene", str(scene)]).exit_code == 0
+
+
+def test_unknown_motion_planner_exits_2(runner, scene_file, tmp_path):
+    result = runner.invoke(main, ["plan", str(scene_file), "-o", str(tmp_path / "p.json"), "--motion", "teleport"])
+    assert result.exit_code == 2 and "motion" in result.output

@@ -1,0 +1,216 @@
+"""VG-RVO: concurrent execution with ORCA, checked by the independent validator."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mrcr_ompl.execute import execute_task_plan
+from mrcr_ompl.geometry import ObjectArrays
+from mrcr_ompl.motion import vg_rvo
+from mrcr_ompl.motion.vg_rvo import VgRvoSettings, VgRvoSimulation, VgRvoStatus, execute_vg_rvo
+from mrcr_ompl.oracle import LOOKAHEAD_CLEARANCE, CostOracle
+from mrcr_ompl.scene import Scene
+from mrcr_ompl.task.greedy import plan_greedy
+from mrcr_ompl.task.result import PlanStatus, TaskPlanResult
+from mrcr_ompl.validate import validate_plan
+
+from conftest import make_scene
+
+SCENES = Path(__file__).resolve().parent.parent / "scenes"
+
+
+def _execute(scene: Scene, task_plan: TaskPlanResult, oracle: CostOracle, lookahead: bool, seed: int = 0):
+    return execute_vg_rvo(oracle, task_plan, lookahead=lookahead, task_planner="test", seed=seed, planning_time=0.0)
+
+
+def _waiting_makespan(scene: Scene, task_plan: TaskPlanResult, lookahead: bool) -> float:
+    baseline = execute_task_plan(CostOracle(scene), task_plan, lookahead=lookahead, task_planner="test",
+                                 motion_planner="vg", seed=0, planning_time=0.0)
+    return baseline.plan.makespan
+
+
+def _assert_valid(result, scene: Scene) -> None:
+    assert result.status is VgRvoStatus.SOLVED, result.message
+    report = validate_plan(result.plan.to_json(), scene)
+    assert report.valid, report.summary()
+    assert result.plan.motion_planner == "vg-rvo"
+    assert result.plan.stats["steps"] == result.steps
+    assert result.plan.stats["stalls_resolved"] == result.stalls_resolved
+
+
+def _blocked_pair_swap(lookahead: bool) -> tuple[Scene, CostOracle, TaskPlanResult]:
+    """r1 lifts the long bar o1 that blocks o2; r2 goes for o2 through the single-file
+    exit while r1 carries o1 out through it."""
+    scene = Scene.load(SCENES / "special" / "blocked-pair.json")
+    oracle = CostOracle(scene)
+    first = oracle.retrieval(0, 0, oracle.all_objects, 0.0)
+    if lookahead:
+        second = oracle.retrieval(1, 1, oracle.all_objects, 0.0, ((0, first.lift),), lookahead=True)
+    else:
+        second = oracle.retrieval(1, 1, oracle.all_objects & ~1, first.lift)
+    return scene, oracle, TaskPlanResult(PlanStatus.SOLVED, [first, second], max(first.end, second.end))
+
+
+@pytest.mark.parametrize("lookahead", [False, True])
+def test_doorway_swap_one_robot_enters_while_the_other_leaves(lookahead):
+    scene, oracle, task_plan = _blocked_pair_swap(lookahead)
+    result = _execute(scene, task_plan, oracle, lookahead)
+    _assert_valid(result, scene)
+    plan = result.plan
+    r1, r2 = plan.trajectories["r1"], plan.trajectories["r2"]
+    moved = np.hypot(r2.x - r2.x[0], r2.y - r2.y[0]) > 1e-3
+    departure = r2.t[np.argmax(moved)]
+    r1_drop_end = next(event.end for event in plan.events if event.robot == "r1" and event.kind == "drop")
+    if lookahead:
+        # Some instant has r1 carrying o1 out (south) while r2 drives in (north), both
+        # within 2 m of the single-file exit: they share the doorway.
+        vy1, vy2 = np.diff(r1.y) / np.diff(r1.t), np.diff(r2.y) / np.diff(r2.t)
+        near1 = np.hypot(r1.x[:-1] - scene.exit.center, r1.y[:-1]) < 2.0
+        near2 = np.hypot(r2.x[:-1] - scene.exit.center, r2.y[:-1]) < 2.0
+        assert np.any((vy1 < -0.05) & (vy2 > 0.05) & near1 & near2)
+    else:
+        # Without lookahead r2 may leave only after the lift, and the depot's waiting
+        # rule holds it while r1 comes out along its first metres; it still leaves
+        # before r1's trip has ended.
+        lift = next(event.end for event in plan.events if event.kind == "pick" and event.object == "o1")
+        assert lift <= departure < r1_drop_end
+    lift = next(event.end for event in plan.events if event.kind == "pick" and event.object == "o1")
+    # r2 never comes within radius + LOOKAHEAD_CLEARANCE of o1 before o1's pick ends.
+    before = r2.t < lift
+    distances = ObjectArrays.from_scene(scene).distances(np.column_stack([r2.x[before], r2.y[before]]))[:, 0]
+    assert distances.min() >= scene.robots[1].radius + LOOKAHEAD_CLEARANCE - 1e-6
+    if lookahead:
+        # r2 left before o1 was lifted: that is what lookahead is for.
+        assert np.linalg.norm([r2.x[before][-1] - r2.x[0], r2.y[before][-1] - r2.y[0]]) > 0.5
+
+
+def _head_on_in_the_exit(distance: float) -> VgRvoSimulation:
+    """Two robots on the axis of a 1.05 m exit, ``distance`` m either side of it:
+    r1 carrying o2 home (south), r2 driving in for o1 (north), each on its own
+    visibility-graph path cut where it crosses the robot's line. Symmetric."""
+    scene = make_scene([{"name": "o1", "x": 2.5, "y": 3.5}, {"name": "o2", "x": 2.5, "y": 4.3}], robots=2,
+                       exit_width=1.05)
+    oracle = CostOracle(scene)
+    simulation = VgRvoSimulation(oracle, TaskPlanResult(PlanStatus.SOLVED, [], 0.0), False, VgRvoSettings(),
+                                 np.random.default_rng(0))
+    r1, r2 = simulation.robots
+    simulation.present &= ~(1 << 1)
+    simulation.present_array[1] = False
+    inward = oracle.path(0, 0, oracle.all_objects).waypoints
+    back = inward[::-1]
+    r1.position, r1.target = np.array([2.5, distance]), 1
+    simulation._start_leg(r1, np.vstack([r1.position, back[back[:, 1] < distance - 1e-9]]),
+                          vg_rvo._Phase.RETURNING, 0.0)
+    out = oracle.path(1, 0, oracle.all_objects).waypoints
+    # r2's leg starts at its parking spot, so that it drives back there after the pick.
+    r2.position, r2.target = np.array([2.5, -distance]), 0
+    simulation._start_leg(r2, np.vstack([out[:1], r2.position, out[out[:, 1] > -distance + 1e-9]]),
+                          vg_rvo._Phase.OUTBOUND, 0.0)
+    return simulation
+
+
+@pytest.mark.parametrize("distance", [0.8, 1.0, 1.2])
+def test_symmetric_head_on_jam_in_the_exit_is_resolved(distance):
+    simulation = _head_on_in_the_exit(distance)
+    status, message = simulation.run()
+    assert status is VgRvoStatus.SOLVED, message
+    history = np.stack(simulation.history)
+    assert np.linalg.norm(history[:, 0] - history[:, 1], axis=1).min() >= 0.7
+    kinds = [(event.robot, event.kind) for event in simulation.events]
+    assert ("r1", "drop") in kinds and ("r2", "pick") in kinds and ("r2", "drop") in kinds
+
+
+def test_a_robot_blocked_for_good_is_reported_stuck_not_looped():
+    simulation = _head_on_in_the_exit(1.0)
+    r1 = simulation.robots[0]
+    # r1 has finished and stands in the middle of the exit: r2 can never pass.
+    r1.position, r1.phase = np.array([2.5, 0.0]), vg_rvo._Phase.DONE
+    status, message = simulation.run()
+    assert status is VgRvoStatus.STUCK
+    assert "r2" in message
+    assert simulation.steps * simulation.dt < 300.0
+
+
+@pytest.mark.parametrize("name", ["scattered-wide-k3-n10-s0", "scattered-wide-k4-n10-s0",
+                                  "scattered-wide-k5-n10-s0"])
+def test_scattered_scenes_with_three_to_five_robots_execute_validly(name):
+    scene = Scene.load(SCENES / "exp2" / f"{name}.json")
+    oracle = CostOracle(scene)
+    task_plan = plan_greedy(oracle, True)
+    result = _execute(scene, task_plan, oracle, True)
+    _assert_valid(result, scene)
+    assert result.plan.stats["predicted_makespan"] == pytest.approx(task_plan.predicted_makespan, abs=1e-6)
+    # In these 5 m rooms every trip crosses the exit, and the greedy plan sends all
+    # robots out at once; ORCA crowding there costs more than the waiting executor's
+    # serialisation (see the report). Pin the current gap so regressions show.
+    assert result.plan.makespan < 1.5 * _waiting_makespan(scene, task_plan, True)
+
+
+def test_concurrent_execution_beats_the_waiting_executor_in_a_larger_room():
+    scene = Scene.load(SCENES / "exp2" / "scattered-wide-k4-n20-s0.json")
+    oracle = CostOracle(scene)
+    task_plan = plan_greedy(oracle, True)
+    result = _execute(scene, task_plan, oracle, True)
+    _assert_valid(result, scene)
+    assert result.plan.makespan < _waiting_makespan(scene, task_plan, True)
+
+
+@pytest.mark.parametrize("name", ["blocked-pair", "boxed-in"])
+@pytest.mark.parametrize("lookahead", [False, True])
+def test_special_scenes_execute_validly(name, lookahead):
+    scene = Scene.load(SCENES / "special" / f"{name}.json")
+    oracle = CostOracle(scene)
+    task_plan = plan_greedy(oracle, lookahead)
+    result = _execute(scene, task_plan, oracle, lookahead)
+    _assert_valid(result, scene)
+    assert result.plan.lookahead is lookahead
+
+
+def test_a_robot_whose_object_never_becomes_accessible_is_reported_stuck():
+    scene = Scene.load(SCENES / "special" / "blocked-pair.json")
+    oracle = CostOracle(scene)
+    # Only r2's trip for o2, which o1 blocks, and nobody ever lifts o1.
+    trip = oracle.retrieval(1, 1, oracle.all_objects & ~1, 0.0)
+    result = _execute(scene, TaskPlanResult(PlanStatus.SOLVED, [trip], trip.end), oracle, False)
+    assert result.status is VgRvoStatus.STUCK
+    assert result.plan is None
+    assert "r2" in result.message and "o2" in result.message
+
+
+def test_same_seed_gives_the_same_plan():
+    scene, oracle, task_plan = _blocked_pair_swap(True)
+    first = _execute(scene, task_plan, oracle, True, seed=3).plan.to_json()
+    second = _execute(scene, task_plan, CostOracle(scene), True, seed=3).plan.to_json()
+    first["stats"].pop("oracle_queries"), first["stats"].pop("cache_hits")
+    second["stats"].pop("oracle_queries"), second["stats"].pop("cache_hits")
+    assert first == second
+
+
+@pytest.mark.parametrize("field, value", [("time_step", 0.06), ("time_step", 0.0), ("stall_seconds", -1.0),
+                                          ("max_neighbors", 0), ("radius_margin", float("nan"))])
+def test_settings_reject_bad_values_naming_the_field(field, value):
+    with pytest.raises(ValueError, match=field):
+        VgRvoSettings(**{field: value})
+
+
+def test_braking_points_stop_within_the_acceleration_limit():
+    points = vg_rvo._braking_points(np.zeros(2), np.array([0.8, 0.0]), 1.0, 0.05)
+    speeds = np.linalg.norm(np.diff(points, axis=0), axis=1) / 0.05
+    assert speeds[0] == pytest.approx(0.8)
+    assert speeds[-1] == pytest.approx(0.0, abs=1e-12)
+    assert np.all(np.abs(np.diff(speeds)) <= 1.0 * 0.05 + 1e-12)
+
+
+def test_segment_box_distance_matches_dense_sampling():
+    rng = np.random.default_rng(1)
+    half = np.array([0.3, 0.1])
+    a, b = rng.uniform(-1, 1, (200, 2)), rng.uniform(-1, 1, (200, 2))
+    exact = vg_rvo._segment_box_distance(a, b, half)
+    s = np.linspace(0, 1, 2001)[:, None, None]
+    points = a[None] + s * (b - a)[None]
+    sampled = np.linalg.norm(np.maximum(np.abs(points) - half, 0.0), axis=2).min(axis=0)
+    assert np.all(exact <= sampled + 1e-12)
+    assert np.allclose(exact, sampled, atol=2e-3)

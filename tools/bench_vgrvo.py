@@ -1,0 +1,100 @@
+"""Benchmark of vg-rvo: valid plans, stuck runs, prediction error, simulation speed.
+
+Generates scenes (clutter and scattered, k = 2..5, seeded, each removable by the
+planners' rules), plans each with a task planner searching on the cheap
+exit-reservation model (``vg-exit``) and executes the plan with ``vg-rvo``, and
+also with the waiting executor (``vg``). Prints per (kind, k) and overall: the
+share of valid plans and of stuck runs, the median absolute error of the
+predicted makespan against the executed one, the executed makespan over the
+waiting executor's, and simulation steps per second.
+
+Usage::
+
+    python tools/bench_vgrvo.py                      # 104 scenes, greedy, 2 processes
+    python tools/bench_vgrvo.py --scenes 16 --max-objects 9
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+from concurrent.futures import ProcessPoolExecutor
+
+from mrcr_ompl.execute import execute_task_plan
+from mrcr_ompl.feasibility import removable
+from mrcr_ompl.generate import generate_scene
+from mrcr_ompl.oracle import CostOracle
+from mrcr_ompl.task import TASK_PLANNERS
+
+
+def _one(job: tuple[str, int, int, int, str]) -> dict:
+    from mrcr_ompl.motion.vg_rvo import VgRvoStatus, execute_vg_rvo
+
+    kind, robots, objects, seed, task = job
+    scene = generate_scene(kind, robots, objects, seed, feasibility=removable)
+    oracle = CostOracle(scene, motion="vg-exit")
+    started = time.perf_counter()
+    task_plan = TASK_PLANNERS[task](oracle, True, None)
+    planning = time.perf_counter() - started
+    row = {"kind": kind, "k": robots, "n": objects, "seed": seed, "predicted": task_plan.predicted_makespan}
+    result = execute_vg_rvo(oracle, task_plan, lookahead=True, task_planner=task, seed=seed, planning_time=planning)
+    row.update(status=result.status.value, steps=result.steps, wall=result.wall_time, stalls=result.stalls_resolved,
+               executed=result.plan.makespan if result.status is VgRvoStatus.SOLVED else float("nan"))
+    plain = CostOracle(scene)
+    waiting = execute_task_plan(plain, TASK_PLANNERS[task](plain, True, None), lookahead=True, task_planner=task,
+                                motion_planner="vg", seed=seed, planning_time=0.0)
+    row["waiting"] = waiting.plan.makespan
+    return row
+
+
+def _summary(group: list[dict]) -> list[str]:
+    solved = [r for r in group if r["status"] == "solved"]
+    errors = [abs(r["predicted"] - r["executed"]) / r["executed"] for r in solved]
+    versus = [r["executed"] / r["waiting"] for r in solved]
+    rate = sum(r["steps"] for r in group) / max(sum(r["wall"] for r in group), 1e-9)
+    return [str(len(group)), f"{100 * len(solved) / len(group):.0f} %",
+            f"{100 * sum(r['status'] == 'stuck' for r in group) / len(group):.0f} %",
+            f"{100 * statistics.median(errors):.1f} %" if errors else "-",
+            f"{statistics.median(versus):.3f}" if versus else "-",
+            str(sum(r["stalls"] for r in group)), f"{rate:,.0f}"]
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--scenes", type=int, default=104, help="number of scenes, spread over kind x k")
+    parser.add_argument("--task", default="greedy")
+    parser.add_argument("--max-objects", type=int, default=15)
+    parser.add_argument("--jobs", type=int, default=2)
+    arguments = parser.parse_args()
+    sizes = [n for n in (5, 9, 12, 15) if n <= arguments.max_objects]
+    jobs = []
+    index = 0
+    while len(jobs) < arguments.scenes:
+        for kind in ("clutter", "scattered"):
+            for robots in (2, 3, 4, 5):
+                if len(jobs) < arguments.scenes:
+                    jobs.append((kind, robots, sizes[index % len(sizes)], 100 + index, arguments.task))
+        index += 1
+    with ProcessPoolExecutor(arguments.jobs) as pool:
+        rows = list(pool.map(_one, jobs))
+
+    header = ["kind", "k", "scenes", "valid", "stuck", "median |pred - exec| / exec", "exec / waiting exec",
+              "stalls resolved", "steps/s"]
+    table = [[kind, str(robots)] + _summary(group)
+             for kind in ("clutter", "scattered") for robots in (2, 3, 4, 5)
+             if (group := [r for r in rows if r["kind"] == kind and r["k"] == robots])]
+    table.append(["all", "-"] + _summary(rows))
+    widths = [max(len(str(cell)) for cell in column) for column in zip(header, *table)]
+    print(f"vg-rvo: task planner {arguments.task} with lookahead, searching on vg-exit, executed with vg-rvo")
+    print("  ".join(h.rjust(w) for h, w in zip(header, widths)))
+    print("  ".join("-" * w for w in widths))
+    for row in table:
+        print("  ".join(c.rjust(w) for c, w in zip(row, widths)))
+    for row in rows:
+        if row["status"] != "solved":
+            print(f"  {row['status']}: {row['kind']}-k{row['k']}-n{row['n']}-s{row['seed']}")
+
+
+if __name__ == "__main__":
+    main()
