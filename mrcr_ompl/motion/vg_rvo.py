@@ -42,6 +42,10 @@ obstacles, so its output is only a proposal:
    ``STUCK`` naming the robots; so does a long time without any pick, drop,
    departure or arrival; the simulated time is bounded by ``max_seconds``
    (``TIMEOUT``).
+5. **Another run.** A run that ends STUCK or TIMEOUT is simulated again from the
+   start with the next obstacle time horizon of
+   ``VgRvoSettings.retry_obstacle_horizons``; only when every run fails does the
+   executor report failure. The plan's ``stats.runs`` says how many it took.
 
 Where no other robot is near, a robot follows its preferred velocity directly
 (ORCA would only make it creep along walls it already clears).
@@ -57,6 +61,7 @@ Units: metres, seconds, radians (SPEC section 2).
 
 from __future__ import annotations
 
+import dataclasses
 import enum
 import logging
 import math
@@ -152,6 +157,11 @@ class VgRvoSettings:
     max_seconds
         Simulated-time limit in seconds; a run that has not finished by then
         ends as ``TIMEOUT``.
+    retry_obstacle_horizons
+        Obstacle time horizons (s) to run again with, in turn, when a run ends
+        STUCK or TIMEOUT. A jam the stall rule cannot break usually comes from
+        ORCA's obstacle constraints at one horizon, and dissolves at another
+        (measured: all 4 stuck runs of the benchmark and the exp2 suite).
     """
 
     time_step: float = 0.05
@@ -162,6 +172,7 @@ class VgRvoSettings:
     radius_margin: float = 0.03
     stall_seconds: float = 4.0
     max_seconds: float = 3600.0
+    retry_obstacle_horizons: tuple[float, ...] = (2.0, 0.5)
 
     def __post_init__(self) -> None:
         if not 0.0 < self.time_step <= MAX_SAMPLE_INTERVAL + 1e-12:
@@ -171,6 +182,9 @@ class VgRvoSettings:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
                 raise ValueError(f"{name}: must be a positive finite number, got {value!r}")
+        for horizon in self.retry_obstacle_horizons:
+            if not (math.isfinite(horizon) and horizon > 0.0):
+                raise ValueError(f"retry_obstacle_horizons: must hold positive finite numbers, got {horizon!r}")
         if self.max_neighbors < 1:
             raise ValueError(f"max_neighbors: must be at least 1, got {self.max_neighbors}")
         if not (math.isfinite(self.radius_margin) and self.radius_margin >= 0.0):
@@ -1196,19 +1210,31 @@ def execute_vg_rvo(oracle: CostOracle, task_plan: TaskPlanResult, *, lookahead: 
     if not task_plan.solved:
         raise ValueError(f"task_plan: status {task_plan.status.value}, only a solved task plan can be executed")
     started = time.perf_counter()
-    simulation = VgRvoSimulation(oracle, task_plan, lookahead, settings, np.random.default_rng(seed))
-    status, message = simulation.run()
-    steps, stalls = simulation.steps, simulation.stalls_resolved
+    steps = stalls = 0
+    failures: list[str] = []
+    horizons = (settings.obstacle_time_horizon,) + tuple(
+        h for h in settings.retry_obstacle_horizons if h != settings.obstacle_time_horizon)
+    for horizon in horizons:
+        attempt = dataclasses.replace(settings, obstacle_time_horizon=horizon)
+        simulation = VgRvoSimulation(oracle, task_plan, lookahead, attempt, np.random.default_rng(seed))
+        status, message = simulation.run()
+        steps += simulation.steps
+        stalls += simulation.stalls_resolved
+        if status is VgRvoStatus.SOLVED:
+            break
+        failures.append(f"obstacle horizon {horizon:g} s: {status.value}: {message}")
+        logger.info("vg-rvo: %s after %d steps with obstacle horizon %g s: %s", status.value, simulation.steps,
+                    horizon, message)
     if status is not VgRvoStatus.SOLVED:
-        logger.info("vg-rvo: %s after %d steps: %s", status.value, steps, message)
-        return VgRvoResult(status, None, message, steps, stalls, time.perf_counter() - started)
+        return VgRvoResult(status, None, "; ".join(failures), steps, stalls, time.perf_counter() - started)
     scene = oracle.scene
     makespan = simulation.makespan()
     events = sorted(simulation.events, key=lambda event: (event.start, event.robot))
     assignments = {robot.name: [scene.objects[index].name for index in simulation.robots[i].assigned]
                    for i, robot in enumerate(scene.robots)}
     plan_stats: dict = {"predicted_makespan": round(task_plan.predicted_makespan, 6), "steps": steps,
-                        "stalls_resolved": stalls, "oracle_queries": oracle.stats.queries,
+                        "stalls_resolved": stalls, "runs": len(failures) + 1,
+                        "obstacle_time_horizon": horizon, "oracle_queries": oracle.stats.queries,
                         "cache_hits": oracle.stats.cache_hits}
     plan_stats.update(stats or {})
     plan = Plan(scene.name, scene.sha256(), task_planner, MOTION_PLANNER_NAME, lookahead, seed, makespan,
