@@ -214,3 +214,15 @@ def test_segment_box_distance_matches_dense_sampling():
     sampled = np.linalg.norm(np.maximum(np.abs(points) - half, 0.0), axis=2).min(axis=0)
     assert np.all(exact <= sampled + 1e-12)
     assert np.allclose(exact, sampled, atol=2e-3)
+
+
+def test_a_robot_given_no_objects_does_not_hold_up_the_run():
+    from mrcr_ompl.task.single import plan_single
+
+    scene = Scene.load(Path(__file__).resolve().parent.parent / "scenes" / "special" / "exit-west-k2-n5.json")
+    oracle = CostOracle(scene)
+    task_plan = plan_single(oracle)
+    result = execute_vg_rvo(oracle, task_plan, lookahead=False, task_planner="single", seed=0, planning_time=0.0)
+    assert result.status is VgRvoStatus.SOLVED, result.message
+    assert result.plan.assignments["r2"] == []
+    assert validate_plan(result.plan.to_json(), scene).valid

@@ -509,6 +509,9 @@ class VgRvoSimulation:
             self.robots.append(_Robot(index, robot.name, robot.radius, robot.max_speed, robot.max_accel,
                                       robot.reach, np.array(robot.start[:2], float), np.zeros(2),
                                       queues[index]))
+            if not queues[index]:
+                # A robot the task plan gives nothing (e.g. the others under `single`) is done at once.
+                self.robots[-1].phase = _Phase.DONE
         self.homes = np.array([robot.start[:2] for robot in self.scene.robots], float)
         self.events: list[Event] = []
         self.history: list[np.ndarray] = [np.array([robot.position.copy() for robot in self.robots])]
