@@ -115,32 +115,50 @@ def bench_oracle(queries: int, runs: int) -> None:
            ["query", "cache", "queries/s", "runs"], rows)
 
 
-def bench_ratio(sizes: list[int], seeds: int) -> None:
+def bench_ratio(sizes: list[int], seeds: int, motion: str = "vg", tasks: tuple[str, ...] = ("dp",)) -> None:
+    """Executed makespan over the optimal single-robot makespan, per kind and n.
+
+    With ``motion="vg-rvo"`` the search runs on the exit-reservation model and the
+    plan is executed with ORCA (:mod:`mrcr_ompl.motion.vg_rvo`).
+    """
+    from mrcr_ompl.motion.vg_rvo import execute_vg_rvo
+
     rows = []
     for kind in ("clutter", "scattered"):
         for n in sizes:
-            ratios, predicted_ratios = [], []
-            for path in sorted((ROOT / "scenes" / "exp1").glob(f"{kind}-k2-n{n}-s*.json"))[:seeds]:
-                scene = Scene.load(path)
-                single = TASK_PLANNERS["single"](CostOracle(scene), False, Budget())
-                oracle = CostOracle(scene)
-                started = time.perf_counter()
-                dp = TASK_PLANNERS["dp"](oracle, True, Budget())
-                executed = execute_task_plan(oracle, dp, lookahead=True, task_planner="dp", motion_planner="vg",
-                                             seed=0, planning_time=time.perf_counter() - started)
-                ratios.append(executed.plan.makespan / single.predicted_makespan)
-                predicted_ratios.append(dp.predicted_makespan / single.predicted_makespan)
-            if ratios:
-                rows.append([kind, n, len(ratios), f"{statistics.median(predicted_ratios):.3f}",
-                             f"{statistics.median(ratios):.3f}", f"{min(ratios):.3f}", f"{max(ratios):.3f}"])
-    _table("optimality ratio: dp (k = 2, lookahead) makespan / optimal single-robot makespan, scenes/exp1",
-           ["kind", "n", "scenes", "predicted (median)", "executed (median)", "min", "max"], rows)
+            paths = sorted((ROOT / "scenes" / "exp1").glob(f"{kind}-k2-n{n}-s*.json"))[:seeds]
+            for task in tasks:
+                ratios, predicted_ratios = [], []
+                for path in paths:
+                    scene = Scene.load(path)
+                    single = TASK_PLANNERS["single"](CostOracle(scene), False, Budget()).predicted_makespan
+                    oracle = CostOracle(scene, motion="vg-exit" if motion == "vg-rvo" else "vg")
+                    started = time.perf_counter()
+                    task_plan = TASK_PLANNERS[task](oracle, True, Budget())
+                    elapsed = time.perf_counter() - started
+                    if motion == "vg-rvo":
+                        plan = execute_vg_rvo(oracle, task_plan, lookahead=True, task_planner=task, seed=0,
+                                              planning_time=elapsed).plan
+                    else:
+                        plan = execute_task_plan(oracle, task_plan, lookahead=True, task_planner=task,
+                                                 motion_planner="vg", seed=0, planning_time=elapsed).plan
+                    if plan is not None:
+                        ratios.append(plan.makespan / single)
+                        predicted_ratios.append(task_plan.predicted_makespan / single)
+                if ratios:
+                    rows.append([kind, n, task, len(ratios), f"{statistics.median(predicted_ratios):.3f}",
+                                 f"{statistics.median(ratios):.3f}", f"{min(ratios):.3f}", f"{max(ratios):.3f}"])
+    _table(f"optimality ratio: makespan (k = 2, lookahead, motion {motion}) / optimal single-robot makespan, "
+           "scenes/exp1", ["kind", "n", "task", "scenes", "predicted (median)", "executed (median)", "min", "max"],
+           rows)
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--quick", action="store_true", help="fewer sizes and runs")
     parser.add_argument("--only", choices=["single", "dp", "greedy", "oracle", "ratio"], default=None)
+    parser.add_argument("--motion", choices=["vg", "vg-rvo"], default="vg",
+                        help="execution for the ratio table (vg-rvo also runs greedy)")
     arguments = parser.parse_args()
     runs = 1 if arguments.quick else 3
     tables = {
@@ -148,7 +166,8 @@ def main() -> None:
         "dp": lambda: bench_dp([5, 10, 15] if arguments.quick else list(range(5, 16)), runs),
         "greedy": lambda: bench_greedy(3 if arguments.quick else 5),
         "oracle": lambda: bench_oracle(20000, runs),
-        "ratio": lambda: bench_ratio([5, 9, 15] if arguments.quick else [5, 7, 9, 11, 13, 15], 2 if arguments.quick else 5),
+        "ratio": lambda: bench_ratio([5, 9, 15] if arguments.quick else [5, 7, 9, 11, 13, 15], 2 if arguments.quick else 5,
+                                     arguments.motion, ("dp", "greedy") if arguments.motion == "vg-rvo" else ("dp",)),
     }
     for name, table in tables.items():
         if arguments.only in (None, name):
