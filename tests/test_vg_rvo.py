@@ -226,3 +226,25 @@ def test_a_robot_given_no_objects_does_not_hold_up_the_run():
     assert result.status is VgRvoStatus.SOLVED, result.message
     assert result.plan.assignments["r2"] == []
     assert validate_plan(result.plan.to_json(), scene).valid
+
+
+def test_a_robot_pushed_off_its_leg_heads_on_along_the_path_not_back():
+    """clutter-k5-n12-s107: r3 carries o7 home on a single straight leg that just
+    clears the exit corner. Pushed sideways, it loses sight of home; it must head
+    for the path ahead (rejoining the leg), not back to the pick pose behind it
+    (that shuttle once cost 70 s)."""
+    from mrcr_ompl.feasibility import removable
+    from mrcr_ompl.generate import generate_scene
+
+    scene = generate_scene("clutter", 5, 12, 107, feasibility=removable)
+    oracle = CostOracle(scene, motion="vg-exit")
+    simulation = VgRvoSimulation(oracle, plan_greedy(oracle, True), True, VgRvoSettings(),
+                                 np.random.default_rng(0))
+    robot = simulation.robots[2]
+    start, home = np.array([3.78, 2.71]), np.array(scene.robots[2].start[:2])
+    simulation._start_leg(robot, np.array([start, home]), vg_rvo._Phase.RETURNING, 0.0)
+    robot.position = np.array([3.72, 2.09])
+    assert not simulation._visible(robot, home[None, :])[0]
+    velocity = simulation._preferred_velocity(robot, 0.0)
+    assert robot.aim == 1
+    assert float(np.dot(velocity, home - start)) > 0.0

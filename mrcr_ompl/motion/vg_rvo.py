@@ -47,6 +47,11 @@ obstacles, so its output is only a proposal:
    ``VgRvoSettings.retry_obstacle_horizons``; only when every run fails does the
    executor report failure. The plan's ``stats.runs`` says how many it took.
 
+A robot that ORCA has pushed off its leg so far that it no longer sees the next
+waypoint heads for the furthest visible point of its path *ahead* (sampled every
+``CARROT_SPACING``), never back to a waypoint behind it: turning back made a
+robot whose leg ends just past a corner oscillate for a minute in crowds.
+
 Where no other robot is near, a robot follows its preferred velocity directly
 (ORCA would only make it creep along walls it already clears).
 
@@ -124,6 +129,8 @@ YIELD_DISTANCE = 1.2
 #: the other's and DEPARTURE_CLEARANCE (m) of the first DEPARTURE_LOOKAHEAD (m) of its path.
 DEPARTURE_LOOKAHEAD = 2.0
 DEPARTURE_CLEARANCE = 0.3
+#: Spacing (m) of the points along the path a robot pushed off it may head for.
+CARROT_SPACING = 0.1
 #: Simulated seconds without any pick, drop, departure or arrival before STUCK.
 QUIET_SECONDS = 180.0
 _TIME_EPS = 1e-9
@@ -927,6 +934,7 @@ class VgRvoSimulation:
                     speed = min(YIELD_SPEED_FRACTION * robot.max_speed, _stopping_speed(distance, accel, dt))
                     return offset / distance * speed
         low = max(1, robot.aim - 1)
+        carrot = None
         if ceiling >= low:
             candidates = np.arange(ceiling, low - 1, -1)
             visible = self._visible(robot, waypoints[candidates])
@@ -935,7 +943,13 @@ class VgRvoSimulation:
                 # one behind it.
                 candidates = np.arange(ceiling, -1, -1)
                 visible = self._visible(robot, waypoints[candidates])
-            if visible.any():
+                if visible.any() and int(candidates[int(np.argmax(visible))]) < low:
+                    # Rather than drive back to a waypoint behind it, head for the
+                    # furthest point of the path ahead it can see (rejoining the path).
+                    carrot = self._path_carrot(robot, ceiling)
+            if carrot is not None:
+                robot.aim = carrot[0]
+            elif visible.any():
                 robot.aim = int(candidates[int(np.argmax(visible))])
         robot.aim = min(robot.aim, ceiling)
         # Standing on the aimed waypoint: aim at the next one.
@@ -947,6 +961,11 @@ class VgRvoSimulation:
         if distance < 1e-9:
             return np.zeros(2)
         direction = offset / distance
+        if carrot is not None and carrot[0] == aim:
+            towards = carrot[1] - robot.position
+            norm = float(np.linalg.norm(towards))
+            if norm > 1e-9:
+                direction = towards / norm
         stop_at = robot.remaining() if (robot.hold < 0 or aim < robot.hold) else distance
         speed = min(robot.max_speed, _stopping_speed(stop_at, accel, dt))
         if aim < last and not (robot.hold >= 0 and aim >= robot.hold):
@@ -963,6 +982,38 @@ class VgRvoSimulation:
             if norm > robot.max_speed:
                 velocity *= robot.max_speed / norm
         return velocity
+
+    def _path_carrot(self, robot: _Robot, ceiling: int) -> tuple[int, np.ndarray] | None:
+        """The furthest point of the path ahead (from the robot's projection onto
+        the leg it is on, up to waypoint ``ceiling``) that the robot can see, as
+        (index of the waypoint ending its leg, point); None if none is in sight."""
+        waypoints = robot.waypoints
+        first = max(robot.aim - 1, 0)
+        if ceiling <= first:
+            return None
+        a, b = waypoints[first], waypoints[first + 1]
+        ab = b - a
+        length_sq = float(np.dot(ab, ab))
+        s = float(np.clip(np.dot(robot.position - a, ab) / length_sq, 0.0, 1.0)) if length_sq > 0.0 else 1.0
+        points, legs, start = [], [], a + s * ab
+        for leg in range(first, ceiling):
+            end = waypoints[leg + 1]
+            length = float(np.linalg.norm(end - start))
+            count = max(1, int(math.ceil(length / CARROT_SPACING)))
+            fractions = np.arange(1, count + 1) / count
+            points.append(start[None, :] + fractions[:, None] * (end - start)[None, :])
+            legs.append(np.full(count, leg + 1))
+            start = end
+        points_array, legs_array = np.concatenate(points), np.concatenate(legs)
+        far = np.linalg.norm(points_array - robot.position, axis=1) > STALL_PROGRESS
+        points_array, legs_array = points_array[far], legs_array[far]
+        if not len(points_array):
+            return None
+        visible = np.flatnonzero(self._visible(robot, points_array))
+        if not visible.size:
+            return None
+        best = int(visible[-1])
+        return int(legs_array[best]), points_array[best].copy()
 
     # -- ORCA ---------------------------------------------------------------------------
 
