@@ -18,6 +18,7 @@ one; the planner's belief goes into ``stats.predicted_makespan``.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 from dataclasses import dataclass
 
@@ -64,9 +65,10 @@ class ExecutionResult:
 
 
 def _shift(retrieval: Retrieval, delay: float) -> Retrieval:
-    return Retrieval(retrieval.robot_index, retrieval.object_index, retrieval.departure + delay,
-                     retrieval.lift + delay, retrieval.end + delay, retrieval.path, retrieval.drive,
-                     retrieval.waited_for)
+    """The same trip ``delay`` seconds later (every time field moves together)."""
+    return dataclasses.replace(retrieval, departure=retrieval.departure + delay, lift=retrieval.lift + delay,
+                               end=retrieval.end + delay,
+                               passages=tuple((start + delay, end + delay) for start, end in retrieval.passages))
 
 
 class Executor:

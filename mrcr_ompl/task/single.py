@@ -37,7 +37,6 @@ def trip_table(oracle: CostOracle, robot_index: int, object_index: int, budget: 
     masks = np.arange(1 << n, dtype=np.int64)
     table = np.full(1 << n, np.nan)
     pending = masks[(masks >> object_index) & 1 == 1]
-    homes = oracle.roadmap(robot_index).obstacle_bits_for(robot_index)
     while pending.size:
         if budget.expired():
             return None
@@ -48,7 +47,7 @@ def trip_table(oracle: CostOracle, robot_index: int, object_index: int, budget: 
         if answer is None:
             table[pending[covered]] = np.inf
         else:
-            covered &= (pending & (answer.conflicts & oracle.all_objects & ~homes)) == 0
+            covered &= (pending & (answer.conflicts & oracle.all_objects)) == 0
             table[pending[covered]] = oracle.trip_duration(robot_index, answer)
         pending = pending[~covered]
     return table
