@@ -212,3 +212,68 @@ def segments_enter_convex(starts: np.ndarray, ends: np.ndarray, normals: np.ndar
 def points_inside_convex(points: np.ndarray, normals: np.ndarray, offsets: np.ndarray) -> np.ndarray:
     """Which points lie strictly inside a convex polygon given as half-planes."""
     return (points @ normals.T < offsets[None, :]).all(axis=1)
+
+
+# -- exact distances of straight-line motions (broadcast over leading axes) ------
+
+def point_segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Distance (m) from points p to segments ab, broadcast over leading axes."""
+    ab = b - a
+    length_sq = np.sum(ab * ab, axis=-1)
+    s = np.sum((p - a) * ab, axis=-1) / np.where(length_sq > 0.0, length_sq, 1.0)
+    s = np.clip(s, 0.0, 1.0)
+    offset = p - (a + s[..., None] * ab)
+    return np.sqrt(np.sum(offset * offset, axis=-1))
+
+
+def segment_segment_distance(a0: np.ndarray, a1: np.ndarray, b0: np.ndarray, b1: np.ndarray) -> np.ndarray:
+    """Distance (m) between segments a0a1 and b0b1, broadcast over leading axes.
+
+    Disjoint segments attain their distance at an end point of one of them, so
+    four point-segment distances suffice unless they cross properly.
+    """
+    distance = np.minimum(
+        np.minimum(point_segment_distance(a0, b0, b1), point_segment_distance(a1, b0, b1)),
+        np.minimum(point_segment_distance(b0, a0, a1), point_segment_distance(b1, a0, a1)),
+    )
+    u, v = a1 - a0, b1 - b0
+    crosses = (cross2(u, b0 - a0) * cross2(u, b1 - a0) < 0.0) & (cross2(v, a0 - b0) * cross2(v, a1 - b0) < 0.0)
+    return np.where(crosses, 0.0, distance)
+
+
+def segment_box_distance(a: np.ndarray, b: np.ndarray, half: np.ndarray) -> np.ndarray:
+    """Distance (m) from segments ab, given in a box's frame, to the axis-aligned
+    box [-hx, hx] x [-hy, hy] (0 when they meet); broadcast over leading axes.
+
+    Outside the box the distance is attained at an end point of the segment or at
+    a corner of the box; a crossing is found by Liang-Barsky slab clipping.
+    """
+    outside_a = np.maximum(np.abs(a) - half, 0.0)
+    outside_b = np.maximum(np.abs(b) - half, 0.0)
+    distance = np.minimum(np.sqrt(np.sum(outside_a ** 2, axis=-1)), np.sqrt(np.sum(outside_b ** 2, axis=-1)))
+    signs = np.array([[1.0, 1.0], [-1.0, 1.0], [-1.0, -1.0], [1.0, -1.0]])
+    for sign in signs:
+        distance = np.minimum(distance, point_segment_distance(sign * half, a, b))
+    direction = b - a
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t_low = (-half - a) / direction
+        t_high = (half - a) / direction
+    t_enter = np.where(direction == 0.0, np.where(np.abs(a) <= half, -np.inf, np.inf), np.minimum(t_low, t_high))
+    t_leave = np.where(direction == 0.0, np.where(np.abs(a) <= half, np.inf, -np.inf), np.maximum(t_low, t_high))
+    enter = np.maximum(np.max(t_enter, axis=-1), 0.0)
+    leave = np.minimum(np.min(t_leave, axis=-1), 1.0)
+    return np.where(enter <= leave, 0.0, distance)
+
+
+def segment_rectangle_distances(a: np.ndarray, b: np.ndarray, objects: "ObjectArrays",
+                              indices: np.ndarray) -> np.ndarray:
+    """Distances (m, len(indices)) from segments ab (m, 2) to object footprints."""
+    centres = objects.centres[indices]
+    cos, sin = np.cos(objects.yaws[indices]), np.sin(objects.yaws[indices])
+
+    def local(points: np.ndarray) -> np.ndarray:
+        dx = points[:, None, 0] - centres[None, :, 0]
+        dy = points[:, None, 1] - centres[None, :, 1]
+        return np.stack([cos * dx + sin * dy, -sin * dx + cos * dy], axis=-1)
+
+    return segment_box_distance(local(a), local(b), objects.half_extents[indices][None, :, :])

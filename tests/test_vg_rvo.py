@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from mrcr_ompl.execute import execute_task_plan
-from mrcr_ompl.geometry import ObjectArrays
+from mrcr_ompl.geometry import ObjectArrays, segment_box_distance
 from mrcr_ompl.motion import vg_rvo
 from mrcr_ompl.motion.vg_rvo import VgRvoSettings, VgRvoSimulation, VgRvoStatus, execute_vg_rvo
 from mrcr_ompl.oracle import LOOKAHEAD_CLEARANCE, CostOracle
@@ -208,7 +208,7 @@ def test_segment_box_distance_matches_dense_sampling():
     rng = np.random.default_rng(1)
     half = np.array([0.3, 0.1])
     a, b = rng.uniform(-1, 1, (200, 2)), rng.uniform(-1, 1, (200, 2))
-    exact = vg_rvo._segment_box_distance(a, b, half)
+    exact = segment_box_distance(a, b, half)
     s = np.linspace(0, 1, 2001)[:, None, None]
     points = a[None] + s * (b - a)[None]
     sampled = np.linalg.norm(np.maximum(np.abs(points) - half, 0.0), axis=2).min(axis=0)

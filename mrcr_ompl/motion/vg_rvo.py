@@ -76,7 +76,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import pyrvo
 
-from mrcr_ompl.geometry import ObjectArrays, wall_segments
+from mrcr_ompl.geometry import (ObjectArrays, point_segment_distance, segment_rectangle_distances,
+                                segment_segment_distance, wall_segments)
 from mrcr_ompl.oracle import LOOKAHEAD_CLEARANCE, CostOracle
 from mrcr_ompl.plan import MAX_SAMPLE_INTERVAL, Event, Plan, RobotTrajectory
 from mrcr_ompl.scene import Scene
@@ -129,6 +130,9 @@ YIELD_DISTANCE = 1.2
 #: the other's and DEPARTURE_CLEARANCE (m) of the first DEPARTURE_LOOKAHEAD (m) of its path.
 DEPARTURE_LOOKAHEAD = 2.0
 DEPARTURE_CLEARANCE = 0.3
+#: Seconds before the expected lift of an awaited object at which a lookahead robot
+#: may leave (its estimate of the lift is optimistic, its travel time too).
+DEPARTURE_EARLY = 0.5
 #: Spacing (m) of the points along the path a robot pushed off it may head for.
 CARROT_SPACING = 0.1
 #: Simulated seconds without any pick, drop, departure or arrival before STUCK.
@@ -234,76 +238,6 @@ class VgRvoResult:
     steps: int
     stalls_resolved: int
     wall_time: float
-
-
-# -- exact planar geometry (numpy) -------------------------------------------------
-
-
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
-
-
-def _point_segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Distance (m) from points p to segments ab, broadcast over leading axes."""
-    ab = b - a
-    length_sq = np.sum(ab * ab, axis=-1)
-    s = np.sum((p - a) * ab, axis=-1) / np.where(length_sq > 0.0, length_sq, 1.0)
-    s = np.clip(s, 0.0, 1.0)
-    offset = p - (a + s[..., None] * ab)
-    return np.sqrt(np.sum(offset * offset, axis=-1))
-
-
-def _segment_segment_distance(a0: np.ndarray, a1: np.ndarray, b0: np.ndarray, b1: np.ndarray) -> np.ndarray:
-    """Distance (m) between segments a0a1 and b0b1, broadcast over leading axes.
-
-    Disjoint segments attain their distance at an end point of one of them, so
-    four point-segment distances suffice unless they cross properly.
-    """
-    distance = np.minimum(
-        np.minimum(_point_segment_distance(a0, b0, b1), _point_segment_distance(a1, b0, b1)),
-        np.minimum(_point_segment_distance(b0, a0, a1), _point_segment_distance(b1, a0, a1)),
-    )
-    u, v = a1 - a0, b1 - b0
-    crosses = (_cross(u, b0 - a0) * _cross(u, b1 - a0) < 0.0) & (_cross(v, a0 - b0) * _cross(v, a1 - b0) < 0.0)
-    return np.where(crosses, 0.0, distance)
-
-
-def _segment_box_distance(a: np.ndarray, b: np.ndarray, half: np.ndarray) -> np.ndarray:
-    """Distance (m) from segments ab, given in a box's frame, to the axis-aligned
-    box [-hx, hx] x [-hy, hy] (0 when they meet); broadcast over leading axes.
-
-    Outside the box the distance is attained at an end point of the segment or at
-    a corner of the box; a crossing is found by Liang-Barsky slab clipping.
-    """
-    outside_a = np.maximum(np.abs(a) - half, 0.0)
-    outside_b = np.maximum(np.abs(b) - half, 0.0)
-    distance = np.minimum(np.sqrt(np.sum(outside_a ** 2, axis=-1)), np.sqrt(np.sum(outside_b ** 2, axis=-1)))
-    signs = np.array([[1.0, 1.0], [-1.0, 1.0], [-1.0, -1.0], [1.0, -1.0]])
-    for sign in signs:
-        distance = np.minimum(distance, _point_segment_distance(sign * half, a, b))
-    direction = b - a
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t_low = (-half - a) / direction
-        t_high = (half - a) / direction
-    t_enter = np.where(direction == 0.0, np.where(np.abs(a) <= half, -np.inf, np.inf), np.minimum(t_low, t_high))
-    t_leave = np.where(direction == 0.0, np.where(np.abs(a) <= half, np.inf, -np.inf), np.maximum(t_low, t_high))
-    enter = np.maximum(np.max(t_enter, axis=-1), 0.0)
-    leave = np.minimum(np.min(t_leave, axis=-1), 1.0)
-    return np.where(enter <= leave, 0.0, distance)
-
-
-def _segment_object_distances(a: np.ndarray, b: np.ndarray, objects: ObjectArrays,
-                              indices: np.ndarray) -> np.ndarray:
-    """Distances (m, len(indices)) from segments ab (m, 2) to object footprints."""
-    centres = objects.centres[indices]
-    cos, sin = np.cos(objects.yaws[indices]), np.sin(objects.yaws[indices])
-
-    def local(points: np.ndarray) -> np.ndarray:
-        dx = points[:, None, 0] - centres[None, :, 0]
-        dy = points[:, None, 1] - centres[None, :, 1]
-        return np.stack([cos * dx + sin * dy, -sin * dx + cos * dy], axis=-1)
-
-    return _segment_box_distance(local(a), local(b), objects.half_extents[indices][None, :, :])
 
 
 def _braking_points(position: np.ndarray, velocity: np.ndarray, max_accel: float, dt: float) -> np.ndarray:
@@ -641,6 +575,8 @@ class VgRvoSimulation:
             self._blocked_at[robot.index] = key
             return
         self._blocked_at.pop(robot.index, None)
+        if awaited and not self._late_enough(robot, np.asarray(path.waypoints, float), awaited, now):
+            return
         if not self._departure_clear(robot, np.asarray(path.waypoints, float)):
             return
         robot.queue.pop(0)
@@ -662,6 +598,45 @@ class VgRvoSimulation:
         logger.debug("t=%.2f %s leaves for %s (awaits %s)", now, robot.name, self.scene.objects[object_index].name,
                      [self.scene.objects[b].name for b in range(self.oracle.n_objects) if robot.awaited >> b & 1])
 
+    def _late_enough(self, robot: _Robot, waypoints: np.ndarray, awaited: int, now: float) -> bool:
+        """Whether a robot relying on lookahead should leave now: only once it would
+        reach the point where it has to wait for the awaited objects no earlier than
+        they are expected to be lifted. Waiting parked, instead of at that point
+        (often in the exit or the depot lane), is what the task model assumes, and
+        keeps the shared passages free."""
+        hold = self._hold_index(robot.radius, waypoints, awaited)
+        if hold < 0:
+            return True
+        lengths = np.linalg.norm(np.diff(waypoints[:hold + 1], axis=0), axis=1)
+        distance = float(lengths.sum())
+        # Time to the hold point at full speed, after the ramp up from rest.
+        travel = distance / robot.max_speed + robot.max_speed / (2 * robot.max_accel)
+        return now + travel >= self._expected_lift(awaited, now) - DEPARTURE_EARLY
+
+    def _expected_lift(self, objects: int, now: float) -> float:
+        """When the last of ``objects`` (bit mask) is expected to leave the world (s):
+        the end of its pick, or for a robot still driving to it, now plus its
+        remaining path at full speed plus the pick."""
+        expected = now
+        for other in self.robots:
+            if other.target is None or not objects >> other.target & 1:
+                continue
+            if other.phase is _Phase.PICKING:
+                expected = max(expected, other.event_end)
+            elif other.phase is _Phase.OUTBOUND:
+                expected = max(expected, now + other.remaining() / other.max_speed + self.oracle.pick_time)
+        return expected
+
+    def _hold_index(self, radius: float, waypoints: np.ndarray, awaited: int) -> int:
+        """Index of the first leg of ``waypoints`` that comes closer to an awaited
+        object than the lookahead clearance (the robot holds at its start); -1: none."""
+        indices = np.array([bit for bit in range(self.oracle.n_objects) if awaited >> bit & 1])
+        clearance = radius + LOOKAHEAD_CLEARANCE + OBJECT_BUFFER + 0.01
+        a, b = waypoints[:-1], waypoints[1:]
+        blocked = (segment_rectangle_distances(a, b, self.objects, indices) < clearance).any(axis=1)
+        first = np.flatnonzero(blocked)
+        return int(first[0]) if first.size else -1
+
     def _departure_clear(self, robot: _Robot, waypoints: np.ndarray) -> bool:
         """The waiting rule at the depot: leave only when no robot carrying an object
         home is near the first :data:`DEPARTURE_LOOKAHEAD` metres of the path, and
@@ -673,7 +648,7 @@ class VgRvoSimulation:
                 continue
             needed = robot.radius + other.radius + DEPARTURE_CLEARANCE
             if other.phase is _Phase.RETURNING:
-                gap = float(_point_segment_distance(other.position[None, :], prefix[:-1], prefix[1:]).min())
+                gap = float(point_segment_distance(other.position[None, :], prefix[:-1], prefix[1:]).min())
             else:
                 gap = float(np.linalg.norm(other.position - robot.position))
             if gap < needed:
@@ -702,12 +677,7 @@ class VgRvoSimulation:
         if not robot.awaited or not robot.moving:
             robot.hold = -1
             return
-        indices = np.array([bit for bit in range(self.oracle.n_objects) if robot.awaited >> bit & 1])
-        clearance = robot.radius + LOOKAHEAD_CLEARANCE + OBJECT_BUFFER + 0.01
-        a, b = robot.waypoints[:-1], robot.waypoints[1:]
-        blocked = (_segment_object_distances(a, b, self.objects, indices) < clearance).any(axis=1)
-        first = np.flatnonzero(blocked)
-        robot.hold = int(first[0]) if first.size else -1
+        robot.hold = self._hold_index(robot.radius, robot.waypoints, robot.awaited)
 
     # -- progress and stalls ---------------------------------------------------------
 
@@ -807,10 +777,10 @@ class VgRvoSimulation:
         angles = 2 * math.pi * np.arange(SPOT_DIRECTIONS) / SPOT_DIRECTIONS
         ring = np.stack([np.cos(angles), np.sin(angles)], axis=1)
         candidates = np.concatenate([robot.position + radius * ring for radius in SPOT_RINGS])
-        off_path = _point_segment_distance(candidates[:, None, :], keeper_path[None, :-1],
+        off_path = point_segment_distance(candidates[:, None, :], keeper_path[None, :-1],
                                            keeper_path[None, 1:]).min(axis=1)
         keep = off_path >= robot.radius + keeper.radius + SPOT_CLEARANCE
-        walls = _point_segment_distance(candidates[:, None, :], self.walls[None, :, 0],
+        walls = point_segment_distance(candidates[:, None, :], self.walls[None, :, 0],
                                         self.walls[None, :, 1]).min(axis=1)
         keep &= walls >= robot.radius + 0.05
         from_region = self._inside_region(candidates)
@@ -826,7 +796,7 @@ class VgRvoSimulation:
             # Parking spots stay free for their robots.
             keep &= np.linalg.norm(candidates - self.homes[other.index], axis=1) >= needed
             # The straight drive to the spot must not run into anybody.
-            keep &= _point_segment_distance(other.position[None, :], robot.position[None, :],
+            keep &= point_segment_distance(other.position[None, :], robot.position[None, :],
                                             candidates) >= robot.radius + other.radius + 0.02
         indices = np.flatnonzero(keep)
         if not indices.size:
@@ -854,15 +824,15 @@ class VgRvoSimulation:
         WALL_VISIBILITY_MARGIN (swept-disc test, exact)."""
         starts = np.repeat(robot.position[None, :], len(targets), axis=0)
         clear = np.ones(len(targets), bool)
-        walls = _segment_segment_distance(starts[:, None, :], targets[:, None, :], self.walls[None, :, 0],
+        walls = segment_segment_distance(starts[:, None, :], targets[:, None, :], self.walls[None, :, 0],
                                           self.walls[None, :, 1])
         clear &= walls.min(axis=1) >= robot.radius + WALL_VISIBILITY_MARGIN
         indices = self._nearby_objects(np.vstack([robot.position[None, :], targets]), robot.radius + 0.1)
         if indices.size:
-            distances = _segment_object_distances(starts, targets, self.objects, indices)
+            distances = segment_rectangle_distances(starts, targets, self.objects, indices)
             clear &= distances.min(axis=1) >= robot.radius + VISIBILITY_MARGIN
         for other in self._standing(robot):
-            gap = _point_segment_distance(other.position[None, :], starts, targets)
+            gap = point_segment_distance(other.position[None, :], starts, targets)
             clear &= gap >= robot.radius + other.radius + VISIBILITY_MARGIN
         return clear
 
@@ -1048,7 +1018,7 @@ class VgRvoSimulation:
         not see a robot parked near a wall as touching it."""
         margin = self.settings.radius_margin
         point = robot.position[None, :]
-        wall = float(_point_segment_distance(point[:, None, :], self.walls[None, :, 0], self.walls[None, :, 1]).min())
+        wall = float(point_segment_distance(point[:, None, :], self.walls[None, :, 0], self.walls[None, :, 1]).min())
         margin = min(margin, (wall - robot.radius) / 2)
         indices = self._nearby_objects(point, robot.radius + margin + 0.05)
         if indices.size:
@@ -1134,13 +1104,13 @@ class VgRvoSimulation:
         """The sampled motion keeps clear of walls, present objects and, for
         objects the robot awaits, the lookahead clearance."""
         a, b = points[:-1], points[1:]
-        walls = _segment_segment_distance(a[:, None, :], b[:, None, :], self.walls[None, :, 0],
+        walls = segment_segment_distance(a[:, None, :], b[:, None, :], self.walls[None, :, 0],
                                           self.walls[None, :, 1])
         if walls.min() < robot.radius + WALL_BUFFER:
             return False
         indices = self._nearby_objects(points, robot.radius + LOOKAHEAD_CLEARANCE + 0.01)
         if indices.size:
-            distances = _segment_object_distances(a, b, self.objects, indices).min(axis=0)
+            distances = segment_rectangle_distances(a, b, self.objects, indices).min(axis=0)
             needed = np.full(len(indices), robot.radius + OBJECT_BUFFER)
             if robot.awaited:
                 awaited = np.array([(robot.awaited >> int(bit)) & 1 for bit in indices], bool)
@@ -1223,6 +1193,44 @@ class VgRvoSimulation:
         return result
 
 
+@dataclass
+class SimulationRun:
+    """The runs :func:`simulate` made: the last ``simulation`` (solved if any run
+    was), its ``status``, the obstacle ``horizon`` (s) it used, and over all runs
+    the ``steps``, the stalls resolved and one line per failed run."""
+
+    status: VgRvoStatus
+    simulation: VgRvoSimulation
+    horizon: float
+    steps: int
+    stalls: int
+    failures: list[str]
+
+
+def simulate(oracle: CostOracle, task_plan: TaskPlanResult, *, lookahead: bool, seed: int,
+             settings: VgRvoSettings = VgRvoSettings()) -> SimulationRun:
+    """Simulate a task plan (possibly covering only some objects) with the retry
+    rule of the module docstring; the events and trajectories are in
+    ``run.simulation``. No plan is made or validated: :func:`execute_vg_rvo`
+    does that, and the ``vg-rvo`` oracle model reads the events."""
+    steps = stalls = 0
+    failures: list[str] = []
+    horizons = (settings.obstacle_time_horizon,) + tuple(
+        h for h in settings.retry_obstacle_horizons if h != settings.obstacle_time_horizon)
+    for horizon in horizons:
+        attempt = dataclasses.replace(settings, obstacle_time_horizon=horizon)
+        simulation = VgRvoSimulation(oracle, task_plan, lookahead, attempt, np.random.default_rng(seed))
+        status, message = simulation.run()
+        steps += simulation.steps
+        stalls += simulation.stalls_resolved
+        if status is VgRvoStatus.SOLVED:
+            break
+        failures.append(f"obstacle horizon {horizon:g} s: {status.value}: {message}")
+        logger.info("vg-rvo: %s after %d steps with obstacle horizon %g s: %s", status.value, simulation.steps,
+                    horizon, message)
+    return SimulationRun(status, simulation, horizon, steps, stalls, failures)
+
+
 def execute_vg_rvo(oracle: CostOracle, task_plan: TaskPlanResult, *, lookahead: bool, task_planner: str, seed: int,
                    planning_time: float, stats: dict | None = None,
                    settings: VgRvoSettings = VgRvoSettings()) -> VgRvoResult:
@@ -1264,23 +1272,10 @@ def execute_vg_rvo(oracle: CostOracle, task_plan: TaskPlanResult, *, lookahead: 
     if not task_plan.solved:
         raise ValueError(f"task_plan: status {task_plan.status.value}, only a solved task plan can be executed")
     started = time.perf_counter()
-    steps = stalls = 0
-    failures: list[str] = []
-    horizons = (settings.obstacle_time_horizon,) + tuple(
-        h for h in settings.retry_obstacle_horizons if h != settings.obstacle_time_horizon)
-    for horizon in horizons:
-        attempt = dataclasses.replace(settings, obstacle_time_horizon=horizon)
-        simulation = VgRvoSimulation(oracle, task_plan, lookahead, attempt, np.random.default_rng(seed))
-        status, message = simulation.run()
-        steps += simulation.steps
-        stalls += simulation.stalls_resolved
-        if status is VgRvoStatus.SOLVED:
-            break
-        failures.append(f"obstacle horizon {horizon:g} s: {status.value}: {message}")
-        logger.info("vg-rvo: %s after %d steps with obstacle horizon %g s: %s", status.value, simulation.steps,
-                    horizon, message)
-    if status is not VgRvoStatus.SOLVED:
-        return VgRvoResult(status, None, "; ".join(failures), steps, stalls, time.perf_counter() - started)
+    run = simulate(oracle, task_plan, lookahead=lookahead, seed=seed, settings=settings)
+    simulation, steps, stalls, failures, horizon = run.simulation, run.steps, run.stalls, run.failures, run.horizon
+    if run.status is not VgRvoStatus.SOLVED:
+        return VgRvoResult(run.status, None, "; ".join(failures), steps, stalls, time.perf_counter() - started)
     scene = oracle.scene
     makespan = simulation.makespan()
     events = sorted(simulation.events, key=lambda event: (event.start, event.robot))
