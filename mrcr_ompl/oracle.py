@@ -30,7 +30,8 @@ from typing import Mapping
 import numpy as np
 
 from mrcr_ompl.geometry import ObjectArrays
-from mrcr_ompl.motion.exit_reservation import ExitReservation, Window
+from mrcr_ompl.motion.exit_reservation import (CONGESTION_PER_ROBOT, ExitReservation, Window,
+                                                   congestion_stretch)
 from mrcr_ompl.motion.roadmap import Roadmap, RoadmapPath, RoadmapSettings
 from mrcr_ompl.scene import Scene
 from mrcr_ompl.timing import MotionLimits, TimedPath, time_parameterize
@@ -38,10 +39,11 @@ from mrcr_ompl.timing import MotionLimits, TimedPath, time_parameterize
 logger = logging.getLogger(__name__)
 
 #: Bumped whenever an answer of the oracle could change for the same inputs.
-ORACLE_VERSION = 1
+ORACLE_VERSION = 2
 
 #: The oracle's motion models: ``vg`` ignores the other robots; ``vg-exit`` also
-#: books the exit (:mod:`mrcr_ompl.motion.exit_reservation`).
+#: books the exit and stretches drives by congestion
+#: (:mod:`mrcr_ompl.motion.exit_reservation`).
 ORACLE_MODELS = ("vg", "vg-exit")
 
 #: Extra distance (m) by which a lookahead robot keeps off a not-yet-lifted object.
@@ -55,8 +57,9 @@ class Retrieval:
     ``departure`` is when the robot leaves its parking spot, ``lift`` the end of the
     pick (when the object leaves the world), ``end`` the end of the drop.
     ``waited_for`` lists the objects the trip relies on being lifted by others;
-    ``passages`` the absolute intervals (s) it books in the exit (model
-    ``vg-exit`` only).
+    ``passages`` the absolute intervals (s) it books in the exit and ``stretch``
+    the congestion factor on its drive times (model ``vg-exit`` only; the
+    ``drive`` itself is the robot's motion alone).
     """
 
     robot_index: int
@@ -68,6 +71,7 @@ class Retrieval:
     drive: TimedPath
     waited_for: tuple[int, ...] = ()
     passages: tuple[Window, ...] = ()
+    stretch: float = 1.0
 
     @property
     def duration(self) -> float:
@@ -122,6 +126,9 @@ class CostOracle:
         ``"vg-exit"`` (the same trips, delayed until the exit is free).
     settings
         Roadmap margins; part of every cache key.
+    congestion_per_robot
+        Model ``vg-exit``'s relative slow-down of a drive per other robot on a
+        trip at the same time (:func:`~mrcr_ompl.motion.exit_reservation.congestion_stretch`).
 
     Examples
     --------
@@ -131,9 +138,13 @@ class CostOracle:
     True
     """
 
-    def __init__(self, scene: Scene, motion: str = "vg", settings: RoadmapSettings = RoadmapSettings()) -> None:
+    def __init__(self, scene: Scene, motion: str = "vg", settings: RoadmapSettings = RoadmapSettings(),
+                 congestion_per_robot: float = CONGESTION_PER_ROBOT) -> None:
         if motion not in ORACLE_MODELS:
             raise ValueError(f"motion: unknown oracle model {motion!r} (available: {', '.join(ORACLE_MODELS)})")
+        if not (np.isfinite(congestion_per_robot) and congestion_per_robot >= 0.0):
+            raise ValueError(f"congestion_per_robot: must be a finite number >= 0, got {congestion_per_robot!r}")
+        self.congestion_per_robot = float(congestion_per_robot)
         self.scene = scene
         self.motion = motion
         self.settings = settings
@@ -277,7 +288,7 @@ class CostOracle:
 
     def retrieval(self, robot_index: int, object_index: int, present_objects: int, start_time: float,
                   in_flight: tuple[tuple[int, float], ...] = (), lookahead: bool = False,
-                  booked: tuple[Window, ...] = ()) -> Retrieval | None:
+                  booked: tuple[Window, ...] = (), busy: tuple[Window, ...] | None = None) -> Retrieval | None:
         """The earliest-ending trip for the object, leaving no earlier than ``start_time``.
 
         Parameters
@@ -292,6 +303,11 @@ class CostOracle:
         booked
             Exit passages (absolute intervals, s) other robots have booked; used
             by model ``vg-exit`` only.
+        busy
+            The other robots' trips (absolute (departure, end) intervals, s) that
+            are not over at ``start_time``, inside a schedule: model ``vg-exit``
+            then stretches the drives by congestion (None: the trip is timed
+            without congestion, as by the name-based API).
 
         Returns
         -------
@@ -300,6 +316,9 @@ class CostOracle:
             not even once the objects in flight are gone).
         """
         best: Retrieval | None = None
+        # Objects nobody has taken besides this one: their trips come during this one.
+        flying = sum(1 << flying_index for flying_index, _ in in_flight)
+        pending = (present_objects & ~flying & ~(1 << object_index)).bit_count()
         for path, needed in self.retrieval_paths(robot_index, object_index, present_objects, in_flight, lookahead):
             departure = start_time
             waited = []
@@ -307,7 +326,8 @@ class CostOracle:
                 if needed >> flying_index & 1:
                     waited.append(flying_index)
                     departure = max(departure, lift - self.time_to_reach(robot_index, path, flying_index))
-            candidate = self._make_retrieval(robot_index, object_index, path, departure, tuple(waited), booked)
+            candidate = self._make_retrieval(robot_index, object_index, path, departure, tuple(waited), booked,
+                                             busy, pending)
             if best is None or candidate.end < best.end - 1e-9:
                 best = candidate
         return best
@@ -341,20 +361,28 @@ class CostOracle:
                                                         lookahead)), default=float("inf"))
 
     def _make_retrieval(self, robot_index: int, object_index: int, path: RoadmapPath, departure: float,
-                        waited_for: tuple[int, ...], booked: tuple[Window, ...] = ()) -> Retrieval:
+                        waited_for: tuple[int, ...], booked: tuple[Window, ...] = (),
+                        busy: tuple[Window, ...] | None = None, pending: int = 0) -> Retrieval:
         drive = self.drive(robot_index, path)
         passages: tuple[Window, ...] = ()
+        stretch = 1.0
         if self.exit_model is not None:
-            windows = self.passage_windows(robot_index, path)
+            if busy is not None:
+                nominal = (departure, departure + self.trip_duration(robot_index, path))
+                stretch = congestion_stretch(nominal, busy, pending, len(self.scene.robots) - 1,
+                                             self.congestion_per_robot)
+            windows = self.passage_windows(robot_index, path, stretch)
             departure = self.exit_model.earliest_departure(departure, windows, booked)
             passages = tuple((departure + start, departure + end) for start, end in windows)
-        lift = departure + drive.duration + self.pick_time
-        end = lift + drive.duration + self.drop_time
-        return Retrieval(robot_index, object_index, departure, lift, end, path, drive, waited_for, passages)
+        drive_time = drive.duration * stretch
+        lift = departure + drive_time + self.pick_time
+        end = lift + drive_time + self.drop_time
+        return Retrieval(robot_index, object_index, departure, lift, end, path, drive, waited_for, passages, stretch)
 
-    def passage_windows(self, robot_index: int, path: RoadmapPath) -> list[Window]:
+    def passage_windows(self, robot_index: int, path: RoadmapPath, stretch: float = 1.0) -> list[Window]:
         """The trip's exit passages relative to its departure (s): in on the drive
-        out, and the mirror image on the drive back (model ``vg-exit``)."""
+        out, and the mirror image on the drive back, with the drive times
+        multiplied by the congestion ``stretch`` (model ``vg-exit``)."""
         key = (robot_index, path.nodes)
         if key not in self._passages:
             self._passages[key] = self.exit_model.passage(self.drive(robot_index, path),
@@ -362,9 +390,10 @@ class CostOracle:
         window = self._passages[key]
         if window is None:
             return []
-        duration = self.drive(robot_index, path).duration
+        duration = self.drive(robot_index, path).duration * stretch
+        first, last = window[0] * stretch, window[1] * stretch
         back = duration + self.pick_time
-        return [window, (back + duration - window[1], back + duration - window[0])]
+        return [(first, last), (back + duration - last, back + duration - first)]
 
     # -- the public, name-based API (SPEC section 6) ----------------------------------
 
@@ -424,7 +453,13 @@ class CostOracle:
 def trip_samples(retrieval: Retrieval, pick_time: float, drop_time: float,
                  sample_interval: float = 0.05) -> tuple[np.ndarray, np.ndarray]:
     """Samples (t, xy) of a whole trip: drive out, stand for the pick, drive back,
-    stand for the drop; absolute times in seconds, at most ``sample_interval`` apart."""
+    stand for the drop; absolute times in seconds, at most ``sample_interval`` apart.
+
+    Only for trips timed alone (``stretch`` 1): a congested ``vg-exit`` trip is a
+    prediction, and its motion is what ``vg-rvo`` executes."""
+    if retrieval.stretch != 1.0:
+        raise ValueError(f"retrieval.stretch: {retrieval.stretch:.3f} is a congestion prediction, not a motion; "
+                         "only trips timed alone have trip samples")
     drive = retrieval.drive
     back = drive.reversed()
 

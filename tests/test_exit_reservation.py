@@ -6,8 +6,8 @@ from pathlib import Path
 
 import pytest
 
-from mrcr_ompl.motion.exit_reservation import ExitReservation
-from mrcr_ompl.oracle import CostOracle
+from mrcr_ompl.motion.exit_reservation import ExitReservation, congestion_stretch
+from mrcr_ompl.oracle import CostOracle, trip_samples
 from mrcr_ompl.scene import Scene
 from mrcr_ompl.task.dp import plan_dp
 from mrcr_ompl.task.greedy import plan_greedy
@@ -49,3 +49,37 @@ def test_planned_passages_never_exceed_the_capacity(planner, name):
     windows = [w for trip in result.trips for w in trip.passages]
     assert len(windows) == 2 * len(scene.objects)
     assert _most_at_once([(s + 1e-7, e - 1e-7) for s, e in windows]) <= oracle.exit_model.capacity
+
+
+def test_congestion_stretch_counts_overlapping_trips_and_pending_objects():
+    window = (10.0, 20.0)
+    assert congestion_stretch(window, (), 0, 4, 0.1) == 1.0
+    # Half the window overlapped by one trip, all of it by another.
+    assert congestion_stretch(window, ((0.0, 15.0), (5.0, 30.0)), 0, 4, 0.1) == pytest.approx(1.15)
+    # Trips before or after the window do not count.
+    assert congestion_stretch(window, ((0.0, 10.0), (20.0, 25.0)), 0, 4, 0.1) == 1.0
+    # Pending objects count as concurrent trips, up to the other robots there are.
+    assert congestion_stretch(window, ((0.0, 15.0),), 2, 4, 0.1) == pytest.approx(1.25)
+    assert congestion_stretch(window, ((0.0, 30.0),), 9, 4, 0.1) == pytest.approx(1.4)
+    assert congestion_stretch(window, (), 9, 0, 0.1) == 1.0
+
+
+def test_congestion_slows_scheduled_trips_but_not_the_name_api():
+    scene = Scene.load(SCENES / "exp2" / "scattered-wide-k3-n10-s0.json")
+    oracle = CostOracle(scene, motion="vg-exit")
+    alone = oracle.retrieval(0, 0, oracle.all_objects, 0.0)
+    scheduled = oracle.retrieval(0, 0, oracle.all_objects, 0.0, busy=())
+    # Nine objects wait and two other robots exist: two concurrent trips.
+    assert scheduled.stretch == pytest.approx(1 + 2 * oracle.congestion_per_robot)
+    assert scheduled.lift - scheduled.departure == pytest.approx(
+        scheduled.stretch * alone.drive.duration + oracle.pick_time)
+    assert oracle.retrieval_time("r1", scene.objects[0].name, oracle.initial_world()) == pytest.approx(alone.end)
+    with pytest.raises(ValueError, match="retrieval.stretch"):
+        trip_samples(scheduled, oracle.pick_time, oracle.drop_time)
+
+
+@pytest.mark.parametrize("value", [-0.1, float("nan")])
+def test_congestion_constant_must_be_non_negative(value):
+    scene = Scene.load(SCENES / "exp1" / "clutter-k2-n7-s1.json")
+    with pytest.raises(ValueError, match="congestion_per_robot"):
+        CostOracle(scene, motion="vg-exit", congestion_per_robot=value)

@@ -173,3 +173,11 @@ def test_lower_bound_never_exceeds_the_optimum(seed):
         optimum = plan_exhaustive(CostOracle(scene)).predicted_makespan
         bound = makespan_lower_bound(scene)
         assert 0.5 * optimum < bound <= optimum + 1e-9
+
+
+def test_pruned_greedy_equals_the_reference_on_the_congested_exit_model():
+    scene = Scene.load(Path(__file__).resolve().parent.parent / "scenes" / "exp2" / "scattered-wide-k3-n10-s0.json")
+    decisions, makespan = _reference_greedy(CostOracle(scene, motion="vg-exit"), True)
+    pruned = plan_greedy(CostOracle(scene, motion="vg-exit"), True)
+    assert [(t.robot_index, t.object_index) for t in pruned.trips] == decisions
+    assert pruned.predicted_makespan == pytest.approx(makespan)

@@ -50,12 +50,14 @@ def _one(job: tuple[str, int, int, int, str]) -> dict:
 
 def _summary(group: list[dict]) -> list[str]:
     solved = [r for r in group if r["status"] == "solved"]
-    errors = [abs(r["predicted"] - r["executed"]) / r["executed"] for r in solved]
+    signed = [(r["predicted"] - r["executed"]) / r["executed"] for r in solved]
+    errors = [abs(error) for error in signed]
     versus = [r["executed"] / r["waiting"] for r in solved]
     rate = sum(r["steps"] for r in group) / max(sum(r["wall"] for r in group), 1e-9)
     return [str(len(group)), f"{100 * len(solved) / len(group):.0f} %",
             f"{100 * sum(r['status'] == 'stuck' for r in group) / len(group):.0f} %",
             f"{100 * statistics.median(errors):.1f} %" if errors else "-",
+            f"{100 * statistics.median(signed):+.1f} %" if signed else "-",
             f"{statistics.median(versus):.3f}" if versus else "-",
             str(sum(r["stalls"] for r in group)), f"{rate:,.0f}"]
 
@@ -79,7 +81,8 @@ def main() -> None:
     with ProcessPoolExecutor(arguments.jobs) as pool:
         rows = list(pool.map(_one, jobs))
 
-    header = ["kind", "k", "scenes", "valid", "stuck", "median |pred - exec| / exec", "exec / waiting exec",
+    header = ["kind", "k", "scenes", "valid", "stuck", "median |pred - exec| / exec", "median bias",
+              "exec / waiting exec",
               "stalls resolved", "steps/s"]
     table = [[kind, str(robots)] + _summary(group)
              for kind in ("clutter", "scattered") for robots in (2, 3, 4, 5)

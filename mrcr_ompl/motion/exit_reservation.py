@@ -7,8 +7,21 @@ subset DP, yet the exit is where robots meet: every trip passes it twice, and a
 the way in and on the way out -- and lets a trip leave only when neither passage
 overlaps more passages already booked by other robots than the exit can take side
 by side (its capacity). The search then believes in delays that do happen,
-instead of assuming robots pass through each other. It is a model, not a motion
-planner: the executor checks the real motion.
+instead of assuming robots pass through each other.
+
+Robots also slow each other down away from the exit: in the depot lane in front
+of the parking spots and in the room, ORCA makes them swerve, yield and wait
+(measured with ``vg-rvo``: with five robots, drives took 50-76 % longer than
+alone). The second part of the model is a *congestion stretch*: a trip's drives
+take ``1 + CONGESTION_PER_ROBOT * m`` times their time alone, where ``m`` is how
+many other robots are on a trip during it: those already on one, by the share of
+its window they overlap, plus one per object nobody has taken yet (a list
+schedule sends robots for those while this trip runs), at most k - 1.
+The factor is empirical: ``tools/calibrate_congestion.py`` measures it on
+generated scenes disjoint from those of ``tools/bench_vgrvo.py``, which then
+checks the prediction error.
+
+It is a model, not a motion planner: the executor checks the real motion.
 """
 
 from __future__ import annotations
@@ -27,7 +40,29 @@ ZONE_DEPTH = 0.1
 #: Gap (m) the capacity rule keeps between two robots passing side by side.
 SIDE_BY_SIDE_CLEARANCE = 0.1
 
+#: Relative slow-down of a trip's drives per other robot on a trip at the same time
+#: (measured by tools/calibrate_congestion.py; see the module docstring).
+CONGESTION_PER_ROBOT = 0.15
+
 Window = tuple[float, float]
+
+
+def congestion_stretch(window: Window, busy: tuple[Window, ...], pending: int, others: int,
+                       per_robot: float = CONGESTION_PER_ROBOT) -> float:
+    """Factor (>= 1) on a trip's drive times: ``1 + per_robot * m``.
+
+    ``m`` estimates how many of the ``others`` robots are on a trip during the
+    nominal trip ``window`` (absolute (start, end), s): the other robots' trips
+    already decided (``busy``, absolute intervals), each weighted by the share of
+    the window it overlaps, plus the ``pending`` objects nobody has taken yet,
+    whose trips a list schedule starts during this one; at most ``others``.
+    """
+    start, end = window
+    if end <= start or others <= 0:
+        return 1.0
+    overlap = sum(max(0.0, min(end, other_end) - max(start, other_start)) for other_start, other_end in busy)
+    concurrent = min(float(others), overlap / (end - start) + pending)
+    return 1.0 + per_robot * concurrent
 
 
 @dataclass(frozen=True)

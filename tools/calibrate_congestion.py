@@ -1,0 +1,72 @@
+"""Measure the congestion constant of the ``vg-exit`` model against ``vg-rvo``.
+
+For each candidate ``congestion_per_robot`` (see
+:mod:`mrcr_ompl.motion.exit_reservation`), plans generated scenes with greedy on
+``vg-exit``, executes the plans with ``vg-rvo`` and prints the median signed and
+absolute relative error of the predicted makespan against the executed one, and
+the executed makespans' sum (the constant changes the plans too). The scenes use
+seeds from 1000 on, disjoint from ``tools/bench_vgrvo.py`` (seeds from 100),
+which checks the chosen constant on scenes it was not fitted to.
+
+Usage::
+
+    python tools/calibrate_congestion.py                     # 0 .. 0.2, 48 scenes
+    python tools/calibrate_congestion.py --values 0.08,0.1,0.12 --scenes 24
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+from concurrent.futures import ProcessPoolExecutor
+
+from mrcr_ompl.feasibility import removable
+from mrcr_ompl.generate import generate_scene
+from mrcr_ompl.oracle import CostOracle
+from mrcr_ompl.task import TASK_PLANNERS
+
+
+def _one(job: tuple[str, int, int, int, float]) -> tuple[float, float, float | None]:
+    """(constant, predicted, executed or None) for one scene."""
+    from mrcr_ompl.motion.vg_rvo import VgRvoStatus, execute_vg_rvo
+
+    kind, robots, objects, seed, constant = job
+    scene = generate_scene(kind, robots, objects, seed, feasibility=removable)
+    oracle = CostOracle(scene, motion="vg-exit", congestion_per_robot=constant)
+    task_plan = TASK_PLANNERS["greedy"](oracle, True, None)
+    result = execute_vg_rvo(oracle, task_plan, lookahead=True, task_planner="greedy", seed=seed, planning_time=0.0)
+    executed = result.plan.makespan if result.status is VgRvoStatus.SOLVED else None
+    return constant, task_plan.predicted_makespan, executed
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--values", default="0,0.05,0.1,0.15,0.2", help="comma-separated constants to try")
+    parser.add_argument("--scenes", type=int, default=48, help="scenes per constant, spread over kind x k x n")
+    parser.add_argument("--jobs", type=int, default=2)
+    arguments = parser.parse_args()
+    constants = [float(value) for value in arguments.values.split(",")]
+    scenes = []
+    index = 0
+    while len(scenes) < arguments.scenes:
+        for kind in ("clutter", "scattered"):
+            for robots in (2, 3, 4, 5):
+                if len(scenes) < arguments.scenes:
+                    scenes.append((kind, robots, (5, 9, 12)[index % 3], 1000 + index))
+        index += 1
+    jobs = [scene + (constant,) for constant in constants for scene in scenes]
+    with ProcessPoolExecutor(arguments.jobs) as pool:
+        rows = list(pool.map(_one, jobs))
+    print(f"vg-exit congestion constant over {len(scenes)} scenes (greedy, executed with vg-rvo)")
+    header = ["constant", "solved", "median (pred - exec) / exec", "median |pred - exec| / exec", "sum exec (s)"]
+    print("  ".join(header))
+    for constant in constants:
+        solved = [(p, e) for c, p, e in rows if c == constant and e is not None]
+        signed = [(p - e) / e for p, e in solved]
+        print("  ".join([f"{constant:8.3f}", f"{len(solved):6d}", f"{100 * statistics.median(signed):26.1f} %",
+                         f"{100 * statistics.median(abs(x) for x in signed):27.1f} %",
+                         f"{sum(e for _, e in solved):12.0f}"]))
+
+
+if __name__ == "__main__":
+    main()
