@@ -2,8 +2,11 @@
 
 The importable surface is the scene model and the cost oracle::
 
-    from mrcr_ompl import Scene, CostOracle
+    from mrcr_ompl import Scene, CostOracle, VgRvoModel
     oracle = CostOracle(Scene.load("scenes/special/blocked-pair.json"), motion="vg")
+
+``VgRvoModel(oracle)`` answers retrieval times by simulating the robots together
+(model ``vg-rvo``); see :mod:`mrcr_ompl.motion.vg_rvo_model`.
 """
 
 import logging
@@ -12,7 +15,7 @@ from mrcr_ompl.scene import Scene, SceneError
 
 logging.getLogger(__name__).addHandler(logging.NullHandler())
 
-__all__ = ["CostOracle", "Scene", "SceneError"]
+__all__ = ["CostOracle", "Scene", "SceneError", "VgRvoModel"]
 __version__ = "0.1.0"
 
 
@@ -22,4 +25,8 @@ def __getattr__(name: str):
         from mrcr_ompl.oracle import CostOracle
 
         return CostOracle
+    if name == "VgRvoModel":
+        from mrcr_ompl.motion.vg_rvo_model import VgRvoModel
+
+        return VgRvoModel
     raise AttributeError(name)
