@@ -1,0 +1,336 @@
+"""The multi-robot motion query every motion planner answers, and its file format.
+
+A query asks for collision-free motions of k robots of a scene from start to goal
+positions (metres) in a world: the objects still present (the others are gone),
+the walls, the exit gap and the depot; robots of the scene that are not in the
+query stand at their parking spots as static discs. It carries a time limit (s)
+and a seed. Every planner -- OMPL's composite planners, our dRRT* and dRRT, and
+vg-rvo -- returns a :class:`MultiRobotResult`: a status, the geometric composite
+path, synchronized timed trajectories and statistics.
+
+Query files (``mrcr-query/1``, documented in docs/query-format.md) embed their
+scene so that a file stands alone::
+
+    {"format": "mrcr-query/1", "name": "exit-swap-k2-s0",
+     "scene": {...an mrcr-scene/1 document...},
+     "present": ["o1", "o3"],
+     "robots": [{"name": "r1", "start": [2.1, -1.4], "goal": [1.2, 3.0]}, ...],
+     "time_limit": 10.0, "seed": 0}
+
+``present`` is optional (default: every object). Unknown fields are refused, like
+in scene files; errors name the field.
+"""
+
+from __future__ import annotations
+
+import enum
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+
+from mrcr_ompl.coupled.collision import CompositeChecker
+from mrcr_ompl.geometry import FreeSpace, ObjectArrays
+from mrcr_ompl.scene import SCENE_FORMAT, Scene, SceneError, _format_location, write_text_atomically
+
+QUERY_FORMAT = "mrcr-query/1"
+
+
+class QueryError(SceneError):
+    """A query that cannot be accepted; the message names the field and the reason."""
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+
+
+#: A coordinate in metres: a JSON number (not a string or a boolean).
+Coordinate = Annotated[float, Field(strict=True)]
+
+
+class QueryRobot(_Strict):
+    """One robot of a query: its scene name and start and goal centres (m)."""
+
+    name: str
+    start: tuple[Coordinate, Coordinate]
+    goal: tuple[Coordinate, Coordinate]
+
+
+class QueryDocument(_Strict):
+    """The JSON document of a query file (``mrcr-query/1``)."""
+
+    format: Literal["mrcr-query/1"]
+    name: str = Field(min_length=1)
+    scene: Scene
+    present: list[str] | None = None
+    robots: list[QueryRobot] = Field(min_length=1)
+    # Strict: a JSON boolean or string is refused, not read as 1 or parsed.
+    time_limit: float = Field(default=10.0, gt=0.0, strict=True)
+    seed: int = Field(default=0, ge=0, strict=True)
+
+    @field_validator("time_limit")
+    @classmethod
+    def _finite_limit(cls, value: float) -> float:
+        if not math.isfinite(value):
+            raise ValueError("must be finite")
+        return value
+
+
+class QueryStatus(enum.Enum):
+    """Outcome of a motion query."""
+
+    SOLVED = "solved"
+    TIMEOUT = "timeout"        # no solution within the time limit
+    FAILED = "failed"          # the planner gave up (e.g. a roadmap without a connection)
+
+
+@dataclass(frozen=True)
+class MultiRobotQuery:
+    """A k-robot motion query (see the module docstring).
+
+    Attributes
+    ----------
+    scene
+        The instance.
+    robot_indices
+        Indices into ``scene.robots`` of the query's robots, in query order.
+    starts, goals
+        Shape (k, 2). Disc centres in metres.
+    present
+        Bit mask of the objects still in the world.
+    time_limit
+        Seconds a planner may spend.
+    seed
+        Seeds every random choice of a planner.
+    name
+        For logs and benchmark databases.
+    """
+
+    scene: Scene
+    robot_indices: tuple[int, ...]
+    starts: np.ndarray
+    goals: np.ndarray
+    present: int
+    time_limit: float = 10.0
+    seed: int = 0
+    name: str = "query"
+
+    @property
+    def robots(self) -> int:
+        return len(self.robot_indices)
+
+    @property
+    def radii(self) -> np.ndarray:
+        return np.array([self.scene.robots[i].radius for i in self.robot_indices], float)
+
+    @property
+    def static_discs(self) -> np.ndarray:
+        """Shape (s, 3): the scene's other robots, parked at their starts (x, y, radius)."""
+        return np.array([[r.start[0], r.start[1], r.radius] for i, r in enumerate(self.scene.robots)
+                         if i not in self.robot_indices], float).reshape(-1, 3)
+
+    def checker(self, clearance: float = 0.0) -> CompositeChecker:
+        """An exact composite collision checker for this query's world."""
+        return CompositeChecker(self.scene, self.radii, self.present, self.static_discs, clearance)
+
+    @classmethod
+    def from_document(cls, document: QueryDocument) -> "MultiRobotQuery":
+        """Check a parsed document against its scene; raises :class:`QueryError`."""
+        scene = document.scene
+        names = [robot.name for robot in scene.robots]
+        seen: set[str] = set()
+        indices = []
+        for position, robot in enumerate(document.robots):
+            if robot.name not in names:
+                raise QueryError(f"robots[{position}].name: no robot {robot.name!r} in the scene "
+                                 f"(robots: {', '.join(names)})")
+            if robot.name in seen:
+                raise QueryError(f"robots[{position}].name: robot {robot.name!r} appears twice")
+            seen.add(robot.name)
+            indices.append(names.index(robot.name))
+        present = (1 << len(scene.objects)) - 1
+        if document.present is not None:
+            objects = [o.name for o in scene.objects]
+            present = 0
+            for position, name in enumerate(document.present):
+                if name not in objects:
+                    raise QueryError(f"present[{position}]: no object {name!r} in the scene")
+                if present >> objects.index(name) & 1:
+                    raise QueryError(f"present[{position}]: object {name!r} is listed twice")
+                present |= 1 << objects.index(name)
+        query = cls(scene, tuple(indices), np.array([r.start for r in document.robots], float),
+                    np.array([r.goal for r in document.robots], float), present, document.time_limit,
+                    document.seed, document.name)
+        query._check_ends()
+        return query
+
+    def _check_ends(self) -> None:
+        radii = self.radii
+        alone = [CompositeChecker(self.scene, radii[position:position + 1], self.present, self.static_discs, 0.0)
+                 for position in range(self.robots)]
+        for which, states in (("start", self.starts), ("goal", self.goals)):
+            for position in range(self.robots):
+                if not alone[position].states_valid(states[position:position + 1][None])[0]:
+                    raise QueryError(f"robots[{position}].{which}: the disc at ({states[position, 0]:.3f}, "
+                                     f"{states[position, 1]:.3f}) {self._why_invalid(states[position], radii[position])}")
+            for position in range(self.robots):
+                for other in range(position):
+                    gap = float(np.linalg.norm(states[position] - states[other])) - radii[position] - radii[other]
+                    if gap < 0.0:
+                        raise QueryError(f"robots[{position}].{which}: overlaps robots[{other}].{which} "
+                                         f"({self._robot_name(position)} and {self._robot_name(other)}) "
+                                         f"by {-gap:.3g} m")
+
+    def _robot_name(self, position: int) -> str:
+        return self.scene.robots[self.robot_indices[position]].name
+
+    def _why_invalid(self, centre: np.ndarray, radius: float) -> str:
+        """Why a single disc is refused, naming the object or parked robot it hits."""
+        if not FreeSpace(self.scene).contains_discs(centre[None], radius, tolerance=0.0)[0]:
+            return "leaves the free space (room, exit gap and depot, walls included)"
+        distances = ObjectArrays.from_scene(self.scene).distances(centre[None])[0]
+        for index, scene_object in enumerate(self.scene.objects):
+            if self.present >> index & 1 and distances[index] < radius:
+                return f"overlaps object {scene_object.name!r} (objects[{index}])"
+        parked = [robot for i, robot in enumerate(self.scene.robots) if i not in self.robot_indices]
+        for robot in parked:
+            if float(np.hypot(centre[0] - robot.start[0], centre[1] - robot.start[1])) < radius + robot.radius:
+                return f"overlaps parked robot {robot.name!r} (not in the query, it stays at its start)"
+        return "is not a valid position"
+
+    @classmethod
+    def from_dict(cls, data: Any) -> "MultiRobotQuery":
+        try:
+            document = QueryDocument.model_validate(data)
+        except ValidationError as error:
+            raise QueryError(_describe_query_error(error)) from None
+        return cls.from_document(document)
+
+    @classmethod
+    def load(cls, path: str | Path) -> "MultiRobotQuery":
+        """Read and check a query file; raises :class:`QueryError` naming the field."""
+        path = Path(path)
+        try:
+            text = path.read_text(encoding="utf-8")
+        except OSError as error:
+            raise QueryError(f"{path}: cannot be read ({error.strerror})") from None
+        except UnicodeDecodeError as error:
+            raise QueryError(f"{path}: not valid JSON (not UTF-8 text: {error.reason} at byte {error.start})") from None
+        try:
+            data = json.loads(text)
+        except json.JSONDecodeError as error:
+            raise QueryError(f"{path}: not valid JSON ({error})") from None
+        return cls.from_dict(data)
+
+    def to_dict(self) -> dict:
+        document: dict[str, Any] = {
+            "format": QUERY_FORMAT, "name": self.name,
+            "scene": self.scene.model_dump(mode="json", exclude_none=True),
+        }
+        if self.present != (1 << len(self.scene.objects)) - 1:
+            document["present"] = [o.name for i, o in enumerate(self.scene.objects) if self.present >> i & 1]
+        document["robots"] = [{"name": self.scene.robots[index].name,
+                               "start": [round(float(v), 9) for v in self.starts[position]],
+                               "goal": [round(float(v), 9) for v in self.goals[position]]}
+                              for position, index in enumerate(self.robot_indices)]
+        document["time_limit"] = self.time_limit
+        document["seed"] = self.seed
+        return document
+
+    def save(self, path: str | Path) -> None:
+        """Write the query as indented JSON, atomically."""
+        write_text_atomically(Path(path), json.dumps(self.to_dict(), indent=2) + "\n")
+
+
+def _describe_query_error(error: ValidationError) -> str:
+    """'field: reason' for every problem, as the scene loader words them, with the
+    query's own format tag (the scene loader's would name ``mrcr-scene/1``)."""
+    lines = []
+    for item in error.errors():
+        location = _format_location(item["loc"])
+        if item["type"] == "literal_error" and location == "format":
+            lines.append(f"format: must be {QUERY_FORMAT!r}, got {item.get('input')!r}")
+        elif item["type"] == "literal_error" and location == "scene.format":
+            lines.append(f"scene.format: must be {SCENE_FORMAT!r}, got {item.get('input')!r}")
+        elif item["type"] == "extra_forbidden":
+            lines.append(f"{location}: unknown field")
+        elif item["type"] == "missing":
+            lines.append(f"{location}: missing field")
+        else:
+            message = item["msg"].removeprefix("Value error, ")
+            lines.append(f"{location}: {message}" if location else message)
+    return "; ".join(lines)
+
+
+@dataclass
+class QueryStats:
+    """What a planner reports about one query run.
+
+    Attributes
+    ----------
+    planning_time
+        Wall-clock seconds until the result.
+    collision_checks
+        Composite state and motion checks made.
+    path_length
+        Sum over robots of their path lengths (m); ``inf`` without a path.
+    makespan
+        Duration (s) of the synchronized timed trajectories; ``inf`` without.
+    time_to_first
+        Seconds until the first solution; ``inf`` without.
+    cost_progress
+        (seconds since the start, best sum of path lengths in m) each time an
+        anytime planner improved its solution.
+    """
+
+    planning_time: float = 0.0
+    collision_checks: int = 0
+    path_length: float = float("inf")
+    makespan: float = float("inf")
+    time_to_first: float = float("inf")
+    cost_progress: list[tuple[float, float]] = field(default_factory=list)
+
+
+@dataclass
+class SynchronizedTrajectory:
+    """Timed motions of the query's robots on one clock: ``t`` (N,) seconds from
+    0, ``xy`` (N, k, 2) metres; straight lines between samples."""
+
+    t: np.ndarray
+    xy: np.ndarray
+
+    @property
+    def duration(self) -> float:
+        return float(self.t[-1]) if len(self.t) else 0.0
+
+
+@dataclass
+class MultiRobotResult:
+    """A planner's answer to a :class:`MultiRobotQuery`.
+
+    ``path`` (m, k, 2) is the geometric composite path from the starts to the goals
+    (synchronized straight-line motion between rows), ``trajectory`` its timing;
+    both are None unless ``status`` is SOLVED. ``message`` says why otherwise."""
+
+    status: QueryStatus
+    planner: str
+    path: np.ndarray | None = None
+    trajectory: SynchronizedTrajectory | None = None
+    stats: QueryStats = field(default_factory=QueryStats)
+    message: str = ""
+
+    @property
+    def solved(self) -> bool:
+        return self.status is QueryStatus.SOLVED
+
+
+def path_length(path: np.ndarray) -> float:
+    """Sum over robots of the lengths (m) of a composite path (m, k, 2)."""
+    path = np.asarray(path, float)
+    if len(path) < 2:
+        return 0.0
+    return float(np.linalg.norm(np.diff(path, axis=0), axis=2).sum())

@@ -1,0 +1,319 @@
+"""Tests of mrcr_ompl.coupled.sync_timing: synchronized timing of composite paths.
+
+Everything is recomputed from the samples with numpy, sharing no code with the
+module: chord speeds and second differences of chord velocities the way the plan
+validator computes them, and where each sample lies on the geometric path (a
+segment and a fraction of it common to all robots).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from mrcr_ompl.coupled.query import MultiRobotQuery, SynchronizedTrajectory
+from mrcr_ompl.coupled.sync_timing import check_synchronized, straight_runs, time_synchronized
+from mrcr_ompl.scene import Scene
+from mrcr_ompl.timing import MotionLimits, time_parameterize
+
+from conftest import make_scene
+
+# The validator's slack over the limits: limit * factor + absolute.
+SPEED_SLACK = (1.01, 1e-3)
+ACCEL_SLACK = (1.05, 1e-2)
+ON_PATH_TOLERANCE = 1e-8  # metres
+
+
+def _scene_with_limits(robots: int, limits: list[tuple[float, float]], exit_width: float = 1.05) -> Scene:
+    """The test room with robots of different (max_speed, max_accel)."""
+    document = make_scene([], robots=robots, exit_width=exit_width).model_dump(mode="json", exclude_none=True)
+    for robot, (speed, accel) in zip(document["robots"], limits):
+        robot["max_speed"], robot["max_accel"] = speed, accel
+    return Scene.from_dict(document)
+
+
+def _query(scene: Scene, path: np.ndarray) -> MultiRobotQuery:
+    path = np.asarray(path, float)
+    return MultiRobotQuery(scene, tuple(range(path.shape[1])), path[0], path[-1], present=0)
+
+
+def _limits(query: MultiRobotQuery) -> tuple[np.ndarray, np.ndarray]:
+    robots = [query.scene.robots[i] for i in query.robot_indices]
+    return np.array([r.max_speed for r in robots]), np.array([r.max_accel for r in robots])
+
+
+# -------------------------------------------------------------------- paths
+
+
+def _two_robots_corners_and_wait() -> np.ndarray:
+    """r2 waits while r1 turns two corners, then both move; a collinear split."""
+    return np.array([
+        [[1.0, 1.0], [4.0, 1.0]],
+        [[2.0, 1.0], [4.0, 1.0]],   # r2 waits
+        [[2.0, 2.5], [4.0, 1.0]],   # r1 turns, r2 still waits
+        [[2.0, 3.0], [4.0, 2.0]],   # both move (r1 collinear with the last leg, but r2 starts: a stop)
+        [[3.0, 3.5], [4.0, 3.0]],
+        [[4.0, 4.0], [4.0, 2.5]],   # r1 straight on, r2 turns back: a stop
+    ])
+
+
+def _three_robots() -> np.ndarray:
+    return np.array([
+        [[0.8, 0.8], [2.5, 0.8], [4.2, 0.8]],
+        [[0.8, 2.0], [2.5, 1.4], [4.2, 1.6]],
+        [[1.4, 3.0], [2.5, 2.0], [3.6, 2.4]],   # all three turn, at different speeds
+        [[2.0, 4.0], [2.5, 2.6], [3.0, 3.2]],   # the same 2k-D direction as the last leg: no stop
+        [[2.0, 4.2], [3.5, 2.6], [3.0, 4.2]],
+    ])
+
+
+def _zero_length_and_duplicates() -> np.ndarray:
+    return np.array([
+        [[1.0, 1.0], [4.0, 4.0]],
+        [[1.0, 1.0], [4.0, 4.0]],            # duplicate vertex
+        [[2.0, 1.0], [3.0, 4.0]],
+        [[2.0, 1.0], [3.0, 4.0 + 1e-12]],    # zero-length segment (below a nanometre)
+        [[2.0, 1.0], [3.0, 4.0]],
+        [[2.0, 2.0], [3.0, 4.0]],
+        [[2.0, 2.0], [3.0, 4.0]],            # duplicate last vertex
+    ])
+
+
+def _exit_tandem() -> np.ndarray:
+    """Two robots leave the depot through the 1.05 m exit in tandem, their
+    centres 0.71 m apart (1 cm above the sum of radii) for the whole passage."""
+    return np.array([
+        [[2.075, -1.4], [2.925, -1.4]],
+        [[2.5, -0.5], [2.925, -1.4]],        # r2 waits
+        [[2.5, 0.5], [2.5, -0.21]],          # r2 closes up to 0.71 m behind
+        [[2.5, 1.5], [2.5, 0.79]],           # tandem through the exit, split collinearly
+        [[2.5, 2.5], [2.5, 1.79]],
+        [[3.5, 3.5], [2.5, 2.5]],
+    ])
+
+
+CASES = {
+    "two_robots_corners_wait": (_two_robots_corners_and_wait, [(0.8, 1.0), (0.5, 0.6)]),
+    "three_robots": (_three_robots, [(0.8, 1.0), (0.6, 1.5), (1.0, 0.5)]),
+    "zero_length_and_duplicates": (_zero_length_and_duplicates, [(0.8, 1.0), (0.8, 1.0)]),
+    "exit_tandem": (_exit_tandem, [(0.8, 1.0), (0.8, 1.0)]),
+}
+
+
+def _case(name: str) -> tuple[MultiRobotQuery, np.ndarray]:
+    make_path, limits = CASES[name]
+    path = make_path()
+    return _query(_scene_with_limits(path.shape[1], limits), path), path
+
+
+# ------------------------------------------------------- independent checks
+
+
+def _locate_on_path(points: np.ndarray, path: np.ndarray) -> np.ndarray:
+    """Progress ``j + fraction`` of composite states (n, k, 2) on the path (m, k, 2),
+    the smallest non-decreasing one; NaN where a state is on no segment."""
+    starts, offsets = path[:-1].reshape(len(path) - 1, -1), np.diff(path, axis=0).reshape(len(path) - 1, -1)
+    flat = points.reshape(len(points), -1)
+    length_sq = (offsets ** 2).sum(axis=1)
+    fraction = np.einsum("nsd,sd->ns", flat[:, None] - starts[None], offsets) / np.where(length_sq > 0, length_sq, 1)
+    fraction = np.clip(fraction, 0.0, 1.0)
+    residual = flat[:, None] - (starts[None] + fraction[..., None] * offsets[None])
+    error = np.linalg.norm(residual.reshape(len(points), len(starts), -1, 2), axis=3).max(axis=2)
+    progress = np.arange(len(starts))[None] + fraction
+    found = np.full(len(points), np.nan)
+    previous = 0.0
+    for index in range(len(points)):
+        candidates = progress[index][(error[index] <= ON_PATH_TOLERANCE) & (progress[index] >= previous - 1e-9)]
+        if candidates.size:
+            found[index] = previous = float(candidates.min())
+    return found
+
+
+def _finite_differences(trajectory: SynchronizedTrajectory) -> tuple[np.ndarray, np.ndarray]:
+    dt = np.diff(trajectory.t)
+    velocity = np.diff(trajectory.xy, axis=0) / dt[:, None, None]
+    speed = np.linalg.norm(velocity, axis=2)
+    accel = np.linalg.norm(np.diff(velocity, axis=0), axis=2) / (0.5 * (dt[:-1] + dt[1:]))[:, None]
+    return speed, accel
+
+
+def _rest_to_rest_time(length: float, speed: float, accel: float) -> float:
+    """Time-optimal rest-to-rest time (s) over ``length`` m, no jerk limit."""
+    if length <= speed ** 2 / accel:
+        return 2.0 * math.sqrt(length / accel)
+    return length / speed + speed / accel
+
+
+def _single_robot_lower_bound(points: np.ndarray, speed: float, accel: float) -> float:
+    """Robot alone on its own polyline, stopping only where it turns."""
+    kept = [points[0]]
+    for point in points[1:]:
+        if np.linalg.norm(point - kept[-1]) > 1e-9:
+            kept.append(point)
+    legs: list[float] = []
+    direction = None
+    for a, b in zip(kept[:-1], kept[1:]):
+        step = b - a
+        unit = step / np.linalg.norm(step)
+        if direction is not None and float(unit @ direction) > 1 - 1e-12:
+            legs[-1] += float(np.linalg.norm(step))
+        else:
+            legs.append(float(np.linalg.norm(step)))
+        direction = unit
+    return sum(_rest_to_rest_time(leg, speed, accel) for leg in legs)
+
+
+def _lower_bound(query: MultiRobotQuery, path: np.ndarray) -> float:
+    speeds, accels = _limits(query)
+    return max(_single_robot_lower_bound(path[:, i], speeds[i], accels[i]) for i in range(path.shape[1]))
+
+
+def _stop_at_every_vertex(query: MultiRobotQuery, path: np.ndarray) -> float:
+    """Duration (s) of the naive timing: every segment rest to rest on its own."""
+    return sum(time_synchronized(query, path[j:j + 2]).duration for j in range(len(path) - 1))
+
+
+# -------------------------------------------------------------------- tests
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_trajectory_starts_and_ends_at_the_path_ends(name: str) -> None:
+    query, path = _case(name)
+    trajectory = time_synchronized(query, path)
+    np.testing.assert_array_equal(trajectory.xy[0], path[0])
+    np.testing.assert_array_equal(trajectory.xy[-1], path[-1])
+    assert trajectory.t[0] == 0.0
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_samples_are_at_most_the_interval_apart_and_increase(name: str) -> None:
+    query, path = _case(name)
+    for interval in (0.05, 0.02):
+        t = time_synchronized(query, path, sample_interval=interval).t
+        assert (np.diff(t) > 0).all()
+        assert np.diff(t).max() <= interval
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_every_sample_and_chord_lies_on_the_path_at_a_common_parameter(name: str) -> None:
+    query, path = _case(name)
+    trajectory = time_synchronized(query, path)
+    progress = _locate_on_path(trajectory.xy, path)
+    assert not np.isnan(progress).any(), f"samples off the path at t={trajectory.t[np.isnan(progress)]}"
+    assert progress[0] == 0.0
+    # The last sample is where the path stops moving (duplicates may follow).
+    assert np.abs(path[math.ceil(progress[-1] - 1e-9):] - path[-1]).max() <= ON_PATH_TOLERANCE
+    # The straight line between samples stays on the path too (its midpoint does,
+    # between the two; the path is straight on either side).
+    midpoints = 0.5 * (trajectory.xy[:-1] + trajectory.xy[1:])
+    for index, midpoint in enumerate(midpoints):
+        located = _locate_on_path(np.concatenate([trajectory.xy[index:index + 1], midpoint[None]]), path)
+        assert not np.isnan(located).any(), f"chord after t={trajectory.t[index]:.3f} s leaves the path"
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_finite_difference_speed_and_accel_stay_within_each_robots_limits(name: str) -> None:
+    query, path = _case(name)
+    speeds, accels = _limits(query)
+    for interval in (0.05, 0.013):
+        speed, accel = _finite_differences(time_synchronized(query, path, sample_interval=interval))
+        assert (speed <= speeds * SPEED_SLACK[0] + SPEED_SLACK[1]).all()
+        assert (accel <= accels * ACCEL_SLACK[0] + ACCEL_SLACK[1]).all()
+        # Exact, in fact: no slack is used (rounding aside).
+        assert (speed <= speeds * (1 + 1e-6)).all()
+        assert (accel <= accels * (1 + 1e-6)).all()
+        # The binding robot reaches its limits somewhere.
+        assert (speed / speeds).max() > 0.9
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_duration_lies_between_the_single_robot_bound_and_three_times_it(name: str) -> None:
+    query, path = _case(name)
+    duration = time_synchronized(query, path).duration
+    bound = _lower_bound(query, path)
+    assert bound <= duration <= 3.0 * bound
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_merging_collinear_segments_is_never_slower_than_stopping_at_every_vertex(name: str) -> None:
+    query, path = _case(name)
+    assert time_synchronized(query, path).duration <= _stop_at_every_vertex(query, path) + 1e-9
+
+
+def test_robots_stop_only_where_the_composite_direction_changes() -> None:
+    assert straight_runs(_three_robots()) == [(0, 1), (1, 3), (3, 4)]
+    assert straight_runs(_two_robots_corners_and_wait()) == [(0, 1), (1, 2), (2, 3), (3, 4), (4, 5)]
+    # Exit tandem: the collinear split at vertex 3 does not stop the robots.
+    assert straight_runs(_exit_tandem()) == [(0, 1), (1, 2), (2, 4), (4, 5)]
+    # Duplicates and a sub-nanometre segment are skipped; the last row ends the path.
+    assert straight_runs(_zero_length_and_duplicates()) == [(0, 2), (2, 6)]
+    assert straight_runs(np.zeros((3, 2, 2))) == []
+
+
+def test_close_tandem_through_the_exit_stays_collision_free() -> None:
+    query, path = _case("exit_tandem")
+    assert query.checker().path_valid(path)
+    trajectory = time_synchronized(query, path)
+    assert check_synchronized(query, trajectory) == []
+    # The pass is tight: 6 mm more clearance and the checker names the pair.
+    problems = check_synchronized(query, trajectory, clearance=0.006)
+    assert problems and all("r1 and r2" in line for line in problems)
+
+
+def test_independent_timing_of_the_same_paths_collides_and_is_reported() -> None:
+    query, path = _case("exit_tandem")
+    alone = [time_parameterize(path[:, i], MotionLimits(0.8, 1.0, 5.0), corner_tolerance=0.0) for i in range(2)]
+    end = max(timed.duration for timed in alone)
+    t = np.linspace(0.0, end, math.ceil(end / 0.05) + 1)
+    xy = np.stack([timed.sample(t) for timed in alone], axis=1)
+    problems = check_synchronized(query, SynchronizedTrajectory(t, xy))
+    assert any("r1 and r2" in line for line in problems)
+
+
+def test_check_synchronized_names_the_robot_that_exceeds_its_limits() -> None:
+    query, path = _case("two_robots_corners_wait")
+    trajectory = time_synchronized(query, path)
+    hurried = SynchronizedTrajectory(trajectory.t * 0.7, trajectory.xy)
+    problems = check_synchronized(query, hurried)
+    assert any(line.startswith("r1 moves at") for line in problems)
+    assert any(line.startswith("r2 accelerates at") for line in problems)
+    assert check_synchronized(query, trajectory) == []
+
+
+def test_a_path_that_never_moves_is_a_single_sample() -> None:
+    query, _ = _case("two_robots_corners_wait")
+    still = np.array([[[1.0, 1.0], [4.0, 1.0]]] * 3)
+    trajectory = time_synchronized(query, still)
+    assert trajectory.t.tolist() == [0.0] and trajectory.duration == 0.0
+    np.testing.assert_array_equal(trajectory.xy[0], still[0])
+
+
+@pytest.mark.parametrize("bad", [np.zeros((3, 3, 2)), np.zeros((0, 2, 2)), np.full((2, 2, 2), np.nan)])
+def test_malformed_paths_are_refused(bad: np.ndarray) -> None:
+    query, _ = _case("two_robots_corners_wait")
+    with pytest.raises(ValueError, match="path"):
+        time_synchronized(query, bad)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_random_subdivided_paths_keep_the_limits_and_beat_the_naive_timing(seed: int) -> None:
+    """A planner-like path: straight 2k-D legs subdivided by interpolation, and waits."""
+    rng = np.random.default_rng(seed)
+    scene = _scene_with_limits(3, [(0.8, 1.0), (0.6, 0.8), (1.0, 1.2)])
+    corners = rng.uniform(0.5, 4.5, (6, 3, 2))
+    corners[2, 1] = corners[1, 1]  # r2 waits on a leg
+    rows = [corners[0]]
+    for a, b in zip(corners[:-1], corners[1:]):
+        pieces = int(rng.integers(1, 5))
+        rows.extend(a + (b - a) * f for f in np.linspace(0, 1, pieces + 1)[1:])
+    path = np.array(rows)
+    query = _query(scene, path)
+    trajectory = time_synchronized(query, path)
+    speeds, accels = _limits(query)
+    speed, accel = _finite_differences(trajectory)
+    assert (speed <= speeds * (1 + 1e-6)).all() and (accel <= accels * (1 + 1e-6)).all()
+    assert not np.isnan(_locate_on_path(trajectory.xy, path)).any()
+    assert _lower_bound(query, path) <= trajectory.duration
+    assert trajectory.duration < _stop_at_every_vertex(query, path)
