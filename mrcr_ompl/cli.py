@@ -250,5 +250,98 @@ def scene_generate(kind: str, robots: int, objects: int, seed: int, exit_side: s
     _guard(body)
 
 
+
+@main.command()
+@click.option("--scenes", "scene_options", multiple=True, required=True, metavar="FILE...",
+              help="Motion query files (mrcr-query/1); several may follow one --scenes.")
+@click.argument("more_scenes", nargs=-1, type=click.Path(dir_okay=False), metavar="")
+@click.option("--planners", "planner_names", required=True, metavar="NAME[,NAME...]",
+              help="Coupled planners: drrt-star, drrt, ompl-rrtconnect, ompl-rrtstar, ompl-prmstar, ompl-kpiece, "
+                   "ompl-bitstar, ompl-aorrtc, or paths of preset files (planners/*.json).")
+@click.option("--runs", type=click.IntRange(min=1), default=10, show_default=True,
+              help="Runs per query and planner; run i uses seed query seed + i.")
+@click.option("--time-limit", type=float, default=None,
+              help="Seconds per run (default: each query's own time limit).")
+@click.option("--jobs", type=click.IntRange(min=1), default=1, show_default=True,
+              help="Runs at a time, each in its own process.")
+@click.option("--memory-limit", type=click.FloatRange(min=0), default=4096.0, show_default=True,
+              help="Address space a run may add, in MB (0: no limit); a run that exceeds it is a crash.")
+@click.option("--db", "db_output", required=True, help="Planner Arena database to write (.db).")
+@click.option("--csv", "csv_output", default=None, help="Also write one row per run (.csv).")
+@click.option("--logs", "logs_output", default=None,
+              help="Folder for the OMPL benchmark logs, one per query (default: next to the database, "
+                   "OUT.db.logs).")
+def compare(scene_options: tuple[str, ...], more_scenes: tuple[str, ...], planner_names: str, runs: int,
+            time_limit: float | None, jobs: int, memory_limit: float, db_output: str, csv_output: str | None,
+            logs_output: str | None) -> None:
+    """Run coupled motion planners on motion queries and write a Planner Arena database.
+
+    Every (query, planner, run) runs in a fresh process with the same time limit;
+    finished runs are kept in OUT.db.runs.jsonl, so the same command run again
+    resumes. Writes one OMPL benchmark log per query, the database made from them
+    by ompl_benchmark_statistics, the CSV if asked, and prints a summary per
+    (k, planner).
+    """
+    from mrcr_ompl.coupled import compare as comparison
+    from mrcr_ompl.coupled.benchmark_log import BenchmarkLogError, build_database, format_benchmark_log
+    from mrcr_ompl.coupled.query import MultiRobotQuery, QueryError
+    from mrcr_ompl.scene import write_text_atomically
+
+    db_path = _check_output(db_output, (".db", ".sqlite", ".sqlite3"), "--db")
+    csv_path = _check_output(csv_output, (".csv",), "--csv") if csv_output else None
+    if time_limit is not None and not (time_limit > 0 and time_limit < float("inf")):
+        _fail(EXIT_BAD_INPUT, f"--time-limit {time_limit}: must be positive and finite")
+    logs_path = Path(logs_output) if logs_output else db_path.with_name(db_path.name + ".logs")
+    if logs_path.exists() and not logs_path.is_dir():
+        _fail(EXIT_BAD_INPUT, f"--logs {logs_path}: exists and is not a folder")
+    if not logs_path.parent.exists():
+        _fail(EXIT_BAD_INPUT, f"--logs {logs_path}: folder {logs_path.parent} does not exist")
+    queries = []
+    for path in scene_options + more_scenes:
+        try:
+            query = MultiRobotQuery.load(path)
+        except QueryError as error:
+            _fail(EXIT_BAD_INPUT, f"{path}: {error}" if not str(error).startswith(str(path)) else str(error))
+        for other_path, other in queries:
+            if comparison.log_file_name(other.name) == comparison.log_file_name(query.name):
+                _fail(EXIT_BAD_INPUT, f"{path}: name: query name {query.name!r} is also used by {other_path}")
+        queries.append((path, query))
+    try:
+        choices = comparison.resolve_planners(name.strip() for name in planner_names.split(",") if name.strip())
+    except comparison.CompareError as error:
+        _fail(EXIT_BAD_INPUT, str(error))
+
+    def body() -> None:
+        tasks = comparison.make_tasks([q for _, q in queries], choices, runs, time_limit, memory_limit)
+        journal = comparison.journal_path(db_path)
+        todo = comparison.pending_count(tasks, journal)
+        with tqdm(total=todo, desc="compare", unit="run", disable=None, leave=False) as bar:
+            def progress(record: comparison.RunRecord) -> None:
+                bar.set_postfix_str(f"{record.query} {record.planner} #{record.run}: {record.status}")
+                bar.update(1)
+
+            records = comparison.run_comparison(tasks, jobs, journal, progress)
+        logs_path.mkdir(exist_ok=True)
+        log_paths = []
+        for _, query in queries:
+            mine = [r for r in records if r.query == query.name]
+            limit = float(time_limit if time_limit is not None else query.time_limit)
+            experiment = comparison.experiment_log(query, choices, mine, runs, limit, memory_limit)
+            log_path = logs_path / comparison.log_file_name(query.name)
+            write_text_atomically(log_path, format_benchmark_log(experiment))
+            log_paths.append(log_path)
+        try:
+            build_database(log_paths, db_path)
+        except BenchmarkLogError as error:
+            _fail(EXIT_INTERNAL, f"internal error (a bug): {error}")
+        if csv_path is not None:
+            write_text_atomically(csv_path, comparison.csv_text(records))
+        click.echo(comparison.summary_table(comparison.summarize(records)))
+        written = f"{db_path} ({len(records)} runs, {todo} new; logs in {logs_path}"
+        click.echo(written + (f"; {csv_path})" if csv_path else ")"))
+
+    _guard(body)
+
+
 if __name__ == "__main__":
     main()

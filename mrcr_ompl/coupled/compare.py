@@ -1,0 +1,736 @@
+"""``mrcr compare``: run coupled motion planners on motion queries, repeatedly and
+fairly, and keep every run (SPEC section 5).
+
+Every (query, planner, run index) is one run with seed ``query.seed + run`` and
+the same time limit, in a fresh process: OMPL's random generator can be seeded
+only once per process (DESIGN section 3), and a fresh process also keeps one
+planner's memory and crashes away from the next. A run that outlives its limit
+by more than a grace period is stopped and recorded as a crash, as
+``ompl::tools::Benchmark`` records a planner thread that does not come back.
+
+Completed runs are appended to a journal (JSON lines, flushed per run) keyed by
+(query name, planner, run, seed, time limit, setup digest); the same command run
+again skips them, so an interrupted comparison resumes. The digest covers the
+query's content and the planner's built-in name and parameters, so an edited
+query file or preset under the same name is run again, not taken from the
+journal. From the journal the command writes
+one OMPL benchmark log per query (:mod:`mrcr_ompl.coupled.benchmark_log`), the
+Planner Arena database made from the logs by ``ompl_benchmark_statistics``, an
+optional CSV with a row per run, and a summary table.
+
+Planner presets
+---------------
+A planner may be named by a built-in name (:func:`mrcr_ompl.coupled.planners.
+coupled_planner_names`) or by the path of a preset file (JSON, e.g. in
+``planners/``)::
+
+    {"planner": "ompl-rrtconnect", "name": "rrtconnect-default", "params": {}}
+
+``planner`` (required) is a built-in name; ``name`` (optional, default the
+built-in name) is the display name: it becomes ``geometric_<name>`` in the logs
+and the database and must be unique within one comparison; ``params``
+(optional) are planner parameters. :func:`~mrcr_ompl.coupled.planners.solve`
+does not take parameters yet, so a preset with non-empty ``params`` is refused
+(they would be silently ignored otherwise); once ``solve`` accepts a ``params``
+argument they are passed through. Unknown fields are refused.
+"""
+
+from __future__ import annotations
+
+import csv
+import faulthandler
+import io
+import json
+import logging
+import math
+import multiprocessing
+import os
+import platform
+import socket
+import statistics
+import time
+from collections import Counter
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Callable, Iterable, Mapping, Sequence
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from mrcr_ompl.coupled import benchmark_log as log
+from mrcr_ompl.coupled.benchmark_log import LoggedExperiment, LoggedPlanner
+
+if TYPE_CHECKING:  # workers import the planning stack only after arming their guard
+    from mrcr_ompl.coupled.query import MultiRobotQuery
+
+logger = logging.getLogger(__name__)
+logger.addHandler(logging.NullHandler())
+
+#: Seconds a run may go on after its time limit before it is stopped: a fixed
+#: part for timing and checking the path after planning, plus a quarter of the
+#: limit (OMPL's Benchmark allows 25 % more).
+GUARD_FIXED_GRACE = 10.0
+GUARD_RELATIVE_GRACE = 0.25
+#: Extra seconds the parent waits beyond the guard (process start, imports)
+#: before it kills a worker that did not stop itself.
+PARENT_GUARD_SLACK = 30.0
+#: Default memory limit per run in MB (OMPL's Benchmark default).
+DEFAULT_MEMORY_LIMIT = 4096.0
+
+STATUS_SOLVED, STATUS_TIMEOUT, STATUS_FAILED, STATUS_CRASH = "solved", "timeout", "failed", "crash"
+
+CSV_COLUMNS = ("query", "k", "planner", "run", "seed", "status", "time", "time_to_first", "path_length",
+               "makespan", "collision_checks", "message")
+
+
+class CompareError(ValueError):
+    """Bad input to a comparison; the message names the file, option or field."""
+
+
+# ----------------------------------------------------------------------------- planners
+
+
+@dataclass(frozen=True)
+class PlannerChoice:
+    """A planner as a comparison runs it.
+
+    Attributes
+    ----------
+    label
+        Display name; ``geometric_<label>`` in logs and the database.
+    planner
+        Built-in name handed to :func:`mrcr_ompl.coupled.planners.solve`.
+    params
+        Planner parameters from a preset (empty for a built-in name).
+    preset
+        The preset file, or None for a built-in name.
+    """
+
+    label: str
+    planner: str
+    params: Mapping[str, Any] = field(default_factory=dict)
+    preset: str | None = None
+
+    @property
+    def ompl_name(self) -> str:
+        """The planner's name as ``ompl::tools::Benchmark`` writes it."""
+        return f"geometric_{self.label}"
+
+
+class PlannerPreset(BaseModel):
+    """The JSON document of a planner preset file (see the module docstring)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    planner: str
+    #: Display name: no spaces or characters the benchmark log format uses as separators.
+    name: str | None = Field(default=None, min_length=1, max_length=200, pattern=r"^[^\s;,=|]+$")
+    params: dict[str, Any] = Field(default_factory=dict)
+
+
+def _solve_takes_params() -> bool:
+    import inspect
+
+    from mrcr_ompl.coupled.planners import solve
+
+    return "params" in inspect.signature(solve).parameters
+
+
+def resolve_planner(name: str) -> PlannerChoice:
+    """A built-in planner name or a preset file path as a :class:`PlannerChoice`;
+    raises :class:`CompareError` naming it."""
+    from mrcr_ompl.coupled.planners import coupled_planner_names
+    from mrcr_ompl.scene import _describe_validation_error
+
+    builtins = coupled_planner_names()
+    if name in builtins:
+        return PlannerChoice(name, name)
+    path = Path(name)
+    if not (path.suffix.lower() == ".json" or path.exists()):
+        raise CompareError(f"--planners: unknown planner {name!r} (built-in: {', '.join(builtins)}; "
+                           "or the path of a preset .json file)")
+
+    try:
+        document = json.loads(path.read_text())
+    except OSError as error:
+        raise CompareError(f"--planners {name}: cannot be read ({error.strerror})") from None
+    except json.JSONDecodeError as error:
+        raise CompareError(f"--planners {name}: not valid JSON ({error})") from None
+    try:
+        preset = PlannerPreset.model_validate(document)
+    except ValidationError as error:
+        raise CompareError(f"--planners {name}: {_describe_validation_error(error)}") from None
+    if preset.planner not in builtins:
+        raise CompareError(f"--planners {name}: planner: unknown planner {preset.planner!r} "
+                           f"(built-in: {', '.join(builtins)})")
+    if preset.params and not _solve_takes_params():
+        raise CompareError(f"--planners {name}: params: not supported yet (the coupled planners take no "
+                           "parameters); remove them or leave params empty")
+    return PlannerChoice(preset.name or preset.planner, preset.planner, dict(preset.params), str(path))
+
+
+def resolve_planners(names: Iterable[str]) -> list[PlannerChoice]:
+    """Resolve every name (see :func:`resolve_planner`); display names must be unique."""
+    choices: list[PlannerChoice] = []
+    for name in names:
+        choice = resolve_planner(name)
+        if any(other.label == choice.label for other in choices):
+            raise CompareError(f"--planners {name}: the display name {choice.label!r} is used twice")
+        choices.append(choice)
+    if not choices:
+        raise CompareError("--planners: give at least one planner")
+    return choices
+
+
+# ----------------------------------------------------------------------------- runs
+
+
+#: (query name, planner display name, run index, seed, time limit in s, setup digest)
+RunKey = tuple[str, str, int, int, float, str]
+
+
+@dataclass(frozen=True)
+class RunTask:
+    """One run for a worker process (plain data, so it pickles).
+
+    ``query_document`` is the query as an ``mrcr-query/1`` document; ``seed`` and
+    ``time_limit`` (s) replace the document's. ``guard_seconds`` is the hard
+    wall-clock bound of the run, ``memory_limit`` in MB (0: none).
+    """
+
+    query_document: dict
+    query_name: str
+    robots: int
+    choice: PlannerChoice
+    run: int
+    seed: int
+    time_limit: float
+    guard_seconds: float
+    memory_limit: float
+    digest: str = ""
+
+    @property
+    def key(self) -> RunKey:
+        return run_key(self.query_name, self.choice.label, self.run, self.seed, self.time_limit, self.digest)
+
+
+def run_key(query: str, planner: str, run: int, seed: int, time_limit: float, digest: str) -> RunKey:
+    """The journal key of a run."""
+    return (query, planner, int(run), int(seed), float(time_limit), digest)
+
+
+def setup_digest(query_document: Mapping[str, Any], choice: PlannerChoice) -> str:
+    """A short hash of what a run's outcome depends on besides its seed and time
+    limit: the query (without its own seed and time limit) and the planner."""
+    import hashlib
+
+    content = {key: value for key, value in query_document.items() if key not in ("seed", "time_limit")}
+    canonical = json.dumps({"query": content, "planner": choice.planner, "params": dict(choice.params)},
+                           sort_keys=True, separators=(",", ":"), allow_nan=False)
+    return hashlib.sha256(canonical.encode()).hexdigest()[:16]
+
+
+@dataclass
+class RunRecord:
+    """The outcome of one run, as the journal keeps it.
+
+    Times in seconds, lengths in metres; ``None`` where there is no value (no
+    solution). ``cost_progress`` holds (seconds, sum of path lengths) pairs.
+    ``wall_time`` is the worker's elapsed time, ``started_at`` a Unix time,
+    ``memory`` the worker's peak resident memory in MB.
+    """
+
+    query: str
+    robots: int
+    planner: str
+    builtin: str
+    run: int
+    seed: int
+    time_limit: float
+    status: str
+    message: str = ""
+    planning_time: float = 0.0
+    time_to_first: float | None = None
+    path_length: float | None = None
+    makespan: float | None = None
+    collision_checks: int = 0
+    graph_states: int | None = None
+    cost_progress: list[tuple[float, float]] = field(default_factory=list)
+    memory: float | None = None
+    wall_time: float = 0.0
+    started_at: float = 0.0
+    host: str = ""
+    digest: str = ""
+
+    @property
+    def key(self) -> RunKey:
+        return run_key(self.query, self.planner, self.run, self.seed, self.time_limit, self.digest)
+
+    @property
+    def solved(self) -> bool:
+        return self.status == STATUS_SOLVED
+
+    def to_json(self) -> str:
+        return json.dumps(asdict(self), allow_nan=False, separators=(",", ":"))
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> "RunRecord":
+        record = cls(**data)
+        record.cost_progress = [(float(t), float(c)) for t, c in record.cost_progress]
+        return record
+
+
+def _finite(value: float | None) -> float | None:
+    return float(value) if value is not None and math.isfinite(value) else None
+
+
+def _crash(task: RunTask, message: str, started_at: float, wall_time: float) -> RunRecord:
+    return RunRecord(task.query_name, task.robots, task.choice.label, task.choice.planner, task.run, task.seed,
+                     task.time_limit, STATUS_CRASH, message, planning_time=wall_time, wall_time=wall_time,
+                     started_at=started_at, host=socket.gethostname(), digest=task.digest)
+
+
+def _peak_memory_mb() -> float:
+    import resource
+
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # kB on Linux
+
+
+def _address_space_mb() -> float | None:
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("VmSize:"):
+                return float(line.split()[1]) / 1024.0
+    except OSError:
+        pass
+    return None
+
+
+def _limit_memory_growth(megabytes: float) -> None:
+    """Let this process grow by at most ``megabytes`` of address space from now,
+    like OMPL's Benchmark (memory at the start plus the limit). numpy is imported
+    first: its BLAS reserves address space in proportion to the cores."""
+    import resource
+
+    import numpy  # noqa: F401
+
+    current = _address_space_mb()
+    if current is None:
+        logger.debug("no /proc/self/status: the memory limit is not enforced")
+        return
+    limit = int((current + megabytes) * 1024 * 1024)
+    hard = resource.getrlimit(resource.RLIMIT_AS)[1]
+    if hard != resource.RLIM_INFINITY:
+        limit = min(limit, hard)
+    resource.setrlimit(resource.RLIMIT_AS, (limit, hard))
+
+
+def execute_run(task: RunTask) -> dict:
+    """Run one task in this (fresh) process and return a :class:`RunRecord` as a dict.
+
+    A watchdog thread in C (:func:`faulthandler.dump_traceback_later`) ends the
+    process at ``task.guard_seconds`` even while a planner holds the GIL; the
+    parent then records the run as a crash. An exception of the planner is
+    returned as a crash record with its message.
+    """
+    started_at, started = time.time(), time.perf_counter()
+    faulthandler.dump_traceback_later(task.guard_seconds, exit=True)
+    try:
+        # Planners' C++ libraries print to stdout; the parent's stdout is for its results.
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, 1)
+        os.close(devnull)
+        if task.memory_limit > 0:
+            _limit_memory_growth(task.memory_limit)
+        from mrcr_ompl.coupled.planners import solve
+        from mrcr_ompl.coupled.query import MultiRobotQuery
+
+        query = replace(MultiRobotQuery.from_dict(task.query_document), seed=task.seed, time_limit=task.time_limit)
+        try:
+            if task.choice.params:
+                result = solve(query, task.choice.planner, params=dict(task.choice.params))  # type: ignore[call-arg]
+            else:
+                result = solve(query, task.choice.planner)
+        except Exception as error:  # noqa: BLE001 - a planner's failure is a recorded crash, not ours
+            record = _crash(task, f"{type(error).__name__}: {error}", started_at, time.perf_counter() - started)
+            record.memory = _peak_memory_mb()
+            return asdict(record)
+        stats = result.stats
+        graph_states = getattr(stats, "graph_states", None)
+        record = RunRecord(
+            task.query_name, task.robots, task.choice.label, task.choice.planner, task.run, task.seed,
+            task.time_limit, result.status.value, result.message,
+            planning_time=float(stats.planning_time),
+            time_to_first=_finite(stats.time_to_first) if result.solved else None,
+            path_length=_finite(stats.path_length) if result.solved else None,
+            makespan=_finite(stats.makespan) if result.solved else None,
+            collision_checks=int(stats.collision_checks),
+            graph_states=int(graph_states) if graph_states is not None else None,
+            cost_progress=[(float(t), float(c)) for t, c in stats.cost_progress
+                           if math.isfinite(t) and math.isfinite(c)],
+            memory=_peak_memory_mb(), wall_time=time.perf_counter() - started, started_at=started_at,
+            host=socket.gethostname(), digest=task.digest)
+        return asdict(record)
+    finally:
+        faulthandler.cancel_dump_traceback_later()
+
+
+def guard_seconds(time_limit: float) -> float:
+    """The hard wall-clock bound (s) of a run with ``time_limit`` (s)."""
+    return time_limit * (1.0 + GUARD_RELATIVE_GRACE) + GUARD_FIXED_GRACE
+
+
+def make_tasks(queries: Sequence[MultiRobotQuery], choices: Sequence[PlannerChoice], runs: int,
+               time_limit: float | None, memory_limit: float = DEFAULT_MEMORY_LIMIT) -> list[RunTask]:
+    """Every (query, planner, run index) of a comparison, in that order.
+
+    ``queries`` are :class:`~mrcr_ompl.coupled.query.MultiRobotQuery`; ``time_limit``
+    (s) replaces each query's own when given.
+    """
+    tasks = []
+    for query in queries:
+        limit = float(time_limit if time_limit is not None else query.time_limit)
+        document = query.to_dict()
+        for choice in choices:
+            digest = setup_digest(document, choice)
+            for run in range(runs):
+                tasks.append(RunTask(document, query.name, query.robots, choice, run, query.seed + run, limit,
+                                     guard_seconds(limit), memory_limit, digest))
+    return tasks
+
+
+# ----------------------------------------------------------------------------- journal
+
+
+def journal_path(database: Path) -> Path:
+    """Where the runs of a comparison writing ``database`` are kept."""
+    return database.with_name(database.name + ".runs.jsonl")
+
+
+def read_journal(path: Path) -> dict[RunKey, RunRecord]:
+    """The runs recorded in a journal by key (the latest wins); a line cut short by
+    an interruption is skipped."""
+    records: dict[RunKey, RunRecord] = {}
+    if not path.exists():
+        return records
+    for number, line in enumerate(path.read_text().splitlines(), 1):
+        if not line.strip():
+            continue
+        try:
+            record = RunRecord.from_dict(json.loads(line))
+        except (json.JSONDecodeError, TypeError, ValueError):
+            logger.warning("%s:%d: unreadable run record skipped", path, number)
+            continue
+        records[record.key] = record
+    return records
+
+
+class Journal:
+    """Appends run records to a journal file, one flushed and synced line each."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        self._stream: io.TextIOWrapper | None = None
+
+    def append(self, record: RunRecord) -> None:
+        if self._stream is None:
+            self._stream = open(self.path, "a", encoding="utf-8")
+            # A line cut short by an earlier interruption must not swallow this one.
+            if self._stream.tell() > 0:
+                with open(self.path, "rb") as existing:
+                    existing.seek(-1, os.SEEK_END)
+                    if existing.read(1) != b"\n":
+                        self._stream.write("\n")
+        self._stream.write(record.to_json() + "\n")
+        self._stream.flush()
+        os.fsync(self._stream.fileno())
+
+    def close(self) -> None:
+        if self._stream is not None:
+            self._stream.close()
+            self._stream = None
+
+
+# ----------------------------------------------------------------------------- running
+
+
+def _terminate_workers(pool: ProcessPoolExecutor) -> None:
+    # No public way to stop one worker before Python 3.14; the pool is rebuilt after.
+    for process in list(getattr(pool, "_processes", {}).values()):
+        try:
+            process.kill()
+        except (OSError, AttributeError):
+            pass
+
+
+def run_tasks(tasks: Sequence[RunTask], jobs: int, on_record: Callable[[RunRecord], None]) -> None:
+    """Run ``tasks`` in fresh spawned processes, at most ``jobs`` at a time, and
+    hand each record to ``on_record`` as it comes (in the parent).
+
+    At most ``jobs`` tasks are submitted at once, so each starts at once and the
+    parent knows how long it has been running. When a worker dies (its guard
+    fired, or it crashed hard), the pool breaks and every run in flight fails:
+    a run that reached its guard is recorded as a crash; the others are run
+    again once in a new pool, and recorded as crashes if their worker dies again.
+    """
+    pending = list(tasks)
+    pending.reverse()
+    retries: Counter = Counter()
+    context = multiprocessing.get_context("spawn")
+    while pending:
+        with ProcessPoolExecutor(max_workers=jobs, mp_context=context, max_tasks_per_child=1) as pool:
+            in_flight: dict[Future, tuple[RunTask, float, float]] = {}
+            broken = False
+            while (pending and not broken) or in_flight:
+                while pending and not broken and len(in_flight) < jobs:
+                    task = pending.pop()
+                    try:
+                        future = pool.submit(execute_run, task)
+                    except BrokenProcessPool:
+                        pending.append(task)
+                        broken = True
+                        break
+                    in_flight[future] = (task, time.time(), time.monotonic())
+                done, _ = wait(list(in_flight), timeout=0.5, return_when=FIRST_COMPLETED)
+                for future in done:
+                    task, started_at, started = in_flight.pop(future)
+                    elapsed = time.monotonic() - started
+                    try:
+                        record = RunRecord.from_dict(future.result())
+                    except BrokenProcessPool:
+                        broken = True
+                        if elapsed >= task.guard_seconds:
+                            record = _crash(task, f"stopped by the wall-clock guard after {elapsed:.1f} s "
+                                                  f"(time limit {task.time_limit:g} s)", started_at, elapsed)
+                        elif retries[task.key] < 1:
+                            retries[task.key] += 1
+                            pending.append(task)
+                            continue
+                        else:
+                            record = _crash(task, "the worker process died (killed or crashed hard)",
+                                            started_at, elapsed)
+                    except Exception as error:  # noqa: BLE001 - e.g. a result that does not unpickle
+                        record = _crash(task, f"{type(error).__name__}: {error}", started_at, elapsed)
+                    on_record(record)
+                now = time.monotonic()
+                if any(now - started > task.guard_seconds + PARENT_GUARD_SLACK
+                       for task, _, started in in_flight.values()):
+                    logger.warning("a run did not stop at its guard; stopping the workers")
+                    _terminate_workers(pool)
+
+
+def run_comparison(tasks: Sequence[RunTask], jobs: int, journal: Path,
+                   progress: Callable[[RunRecord], None] | None = None) -> list[RunRecord]:
+    """Run the tasks the journal does not hold yet, appending each result to it,
+    and return the records of all ``tasks`` in task order."""
+    done = read_journal(journal)
+    todo = [task for task in tasks if task.key not in done]
+    writer = Journal(journal)
+
+    def keep(record: RunRecord) -> None:
+        writer.append(record)
+        done[record.key] = record
+        if progress is not None:
+            progress(record)
+
+    try:
+        if todo:
+            run_tasks(todo, jobs, keep)
+    finally:
+        writer.close()
+    return [done[task.key] for task in tasks]
+
+
+def pending_count(tasks: Sequence[RunTask], journal: Path) -> int:
+    """How many of ``tasks`` the journal does not hold yet."""
+    done = read_journal(journal)
+    return sum(task.key not in done for task in tasks)
+
+
+# ----------------------------------------------------------------------------- outputs
+
+
+def _ompl_status(record: RunRecord) -> int:
+    return {STATUS_SOLVED: log.STATUS_EXACT_SOLUTION, STATUS_TIMEOUT: log.STATUS_TIMEOUT,
+            STATUS_FAILED: log.STATUS_ABORT}.get(record.status, log.STATUS_CRASH)
+
+
+def _run_properties(record: RunRecord) -> dict[str, Any]:
+    properties: dict[str, Any] = {
+        "time REAL": record.planning_time,
+        "solved BOOLEAN": record.solved,
+        "approximate solution BOOLEAN": False,
+        "status ENUM": _ompl_status(record),
+        "solution length REAL": record.path_length,
+        "best cost REAL": record.path_length,
+        "makespan REAL": record.makespan,
+        "collision checks INTEGER": record.collision_checks,
+        "time to first solution REAL": record.time_to_first,
+        "memory REAL": record.memory,
+        "seed INTEGER": record.seed,
+    }
+    if record.graph_states is not None:
+        properties["graph states INTEGER"] = record.graph_states
+    return properties
+
+
+def _run_progress(record: RunRecord) -> list[dict[str, Any]]:
+    """Best cost over time: the planner's own reports, then the cost of the path
+    it returned (after any simplification) at the end of planning."""
+    samples = list(record.cost_progress)
+    if record.solved and record.path_length is not None:
+        if not samples and record.time_to_first is not None:
+            samples = [(record.time_to_first, record.path_length)]
+        last_time, last_cost = samples[-1] if samples else (-math.inf, math.inf)
+        if not math.isclose(last_cost, record.path_length, rel_tol=1e-9) and record.planning_time > last_time:
+            samples.append((record.planning_time, record.path_length))
+    return [{"time REAL": t, "best cost REAL": c} for t, c in samples]
+
+
+def _cpu_info() -> str:
+    lines = [f"platform: {platform.platform()}", f"processors: {os.cpu_count()}"]
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.lower().startswith("model name"):
+                lines.append(f"model: {line.split(':', 1)[1].strip()}")
+                break
+    except OSError:
+        pass
+    return "\n".join(lines)
+
+
+def _package_version(name: str) -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version(name)
+    except PackageNotFoundError:
+        return "0.0.0"
+
+
+def experiment_log(query: MultiRobotQuery, choices: Sequence[PlannerChoice], records: Sequence[RunRecord],
+                   runs: int, time_limit: float, memory_limit: float) -> LoggedExperiment:
+    """The benchmark log of one query: its runs of every planner, in run order.
+
+    ``time_limit`` in seconds per run, ``memory_limit`` in MB per run (0: none).
+    """
+    from mrcr_ompl.coupled.planners import PLANNING_CLEARANCE
+
+    scene = query.scene
+    robot_names = [scene.robots[i].name for i in query.robot_indices]
+    present = [o.name for i, o in enumerate(scene.objects) if query.present >> i & 1]
+    setup = [f"mrcr_ompl {_package_version('mrcr-ompl')} compare: multi-robot motion query {query.name!r}",
+             f"scene {scene.name}: {query.robots} robots ({', '.join(robot_names)}), {len(present)} of "
+             f"{len(scene.objects)} objects present ({', '.join(present) or 'none'})"]
+    for position, name in enumerate(robot_names):
+        (sx, sy), (gx, gy) = query.starts[position], query.goals[position]
+        setup.append(f"robot {name}: start ({sx:.3f}, {sy:.3f}) m -> goal ({gx:.3f}, {gy:.3f}) m, radius "
+                     f"{query.radii[position]:.3f} m")
+    setup.append(f"time limit {time_limit:g} s per run (stopped at {guard_seconds(time_limit):g} s), seeds "
+                 f"{query.seed}..{query.seed + runs - 1} (query seed + run index), clearance "
+                 f"{PLANNING_CLEARANCE:g} m, one process per run")
+    setup.append("planners:")
+    for choice in choices:
+        source = f"preset {choice.preset}" if choice.preset else "built-in"
+        setup.append(f"  {choice.ompl_name}: {source} {choice.planner}")
+    messages = [f"  geometric_{r.planner} run {r.run} (seed {r.seed}): {r.status}: {r.message}"
+                for r in records if r.message and not r.solved]
+    if messages:
+        setup.append("run messages:")
+        setup.extend(messages)
+    planners = []
+    for choice in choices:
+        mine = sorted((r for r in records if r.planner == choice.label), key=lambda r: r.run)
+        common = {"planner": choice.planner, "clearance": repr(PLANNING_CLEARANCE)}
+        common.update({f"params.{key}": json.dumps(value) for key, value in sorted(choice.params.items())})
+        progress = [_run_progress(r) for r in mine]
+        planners.append(LoggedPlanner(choice.ompl_name, common, [_run_properties(r) for r in mine],
+                                      progress if any(progress) else []))
+    hosts = sorted({r.host for r in records if r.host}) or [socket.gethostname()]
+    first = min((r.started_at for r in records), default=time.time())
+    return LoggedExperiment(
+        name=query.name, host=",".join(hosts), start_time=time.strftime("%Y-%m-%d %H:%M:%S", time.localtime(first)),
+        setup="\n".join(setup), cpu_info=_cpu_info(), seed=query.seed, time_limit=time_limit,
+        memory_limit=memory_limit, run_count=runs, total_time=sum(r.wall_time for r in records),
+        planners=planners, version=f"OMPL version {_package_version('ompl')}",
+        properties={"robots INTEGER": query.robots, "objects_present INTEGER": len(present),
+                    "query_seed INTEGER": query.seed, "scene VARCHAR(512)": scene.name})
+
+
+def csv_text(records: Sequence[RunRecord]) -> str:
+    """One CSV row per run (columns :data:`CSV_COLUMNS`; empty where no value)."""
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    writer.writerow(CSV_COLUMNS)
+
+    def number(value: float | None) -> str:
+        return "" if value is None else repr(float(value))
+
+    for r in records:
+        writer.writerow([r.query, r.robots, r.planner, r.run, r.seed, r.status, repr(r.planning_time),
+                         number(r.time_to_first), number(r.path_length), number(r.makespan), r.collision_checks,
+                         " ".join(r.message.split())])
+    return buffer.getvalue()
+
+
+@dataclass(frozen=True)
+class SummaryRow:
+    """Aggregates of one (k, planner) group; medians over the solved runs (None if none).
+
+    ``cost`` is the sum of path lengths (m) at the end of the run, ``makespan``
+    and ``time_to_first`` in seconds."""
+
+    robots: int
+    planner: str
+    runs: int
+    solved: int
+    time_to_first: float | None
+    cost: float | None
+    makespan: float | None
+
+    @property
+    def success_rate(self) -> float:
+        return self.solved / self.runs if self.runs else 0.0
+
+
+def summarize(records: Sequence[RunRecord]) -> list[SummaryRow]:
+    """Success rate and medians per (number of robots k, planner), in first-seen order."""
+    groups: dict[tuple[int, str], list[RunRecord]] = {}
+    for record in records:
+        groups.setdefault((record.robots, record.planner), []).append(record)
+
+    def median(values: list[float | None]) -> float | None:
+        present = [v for v in values if v is not None]
+        return statistics.median(present) if present else None
+
+    rows = []
+    for (robots, planner), group in sorted(groups.items(), key=lambda item: item[0][0]):
+        solved = [r for r in group if r.solved]
+        rows.append(SummaryRow(robots, planner, len(group), len(solved), median([r.time_to_first for r in solved]),
+                               median([r.path_length for r in solved]), median([r.makespan for r in solved])))
+    return rows
+
+
+def summary_table(rows: Sequence[SummaryRow]) -> str:
+    """The summary as an aligned text table."""
+    header = ("k", "planner", "runs", "success", "t_first (s)", "cost (m)", "makespan (s)")
+
+    def cell(value: float | None, digits: int) -> str:
+        return "-" if value is None else f"{value:.{digits}f}"
+
+    lines = [header] + [(str(r.robots), r.planner, str(r.runs), f"{100 * r.success_rate:.0f}%",
+                         cell(r.time_to_first, 2), cell(r.cost, 2), cell(r.makespan, 2)) for r in rows]
+    widths = [max(len(line[i]) for line in lines) for i in range(len(header))]
+    text = []
+    for line in lines:
+        text.append("  ".join(value.ljust(widths[i]) if i == 1 else value.rjust(widths[i])
+                              for i, value in enumerate(line)).rstrip())
+    text.insert(1, "-" * len(text[0]))
+    return "\n".join(text) + "\n(medians over solved runs; cost = sum of path lengths at the end of the run)"
+
+
+def log_file_name(query_name: str) -> str:
+    """A file name for a query's log: the name with anything but letters, digits,
+    '-', '_' and '.' replaced."""
+    safe = "".join(c if c.isalnum() or c in "-_." else "_" for c in query_name)
+    return f"{safe or 'query'}.log"

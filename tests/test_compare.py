@@ -1,0 +1,234 @@
+"""``mrcr compare``: real planners in fresh processes, real OMPL benchmark logs, and
+the Planner Arena database made from them by the real ``ompl_benchmark_statistics``."""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import json
+import math
+import shutil
+import sqlite3
+from pathlib import Path
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from mrcr_ompl.cli import main
+from mrcr_ompl.coupled import compare
+from mrcr_ompl.coupled.query import MultiRobotQuery
+from mrcr_ompl.scene import Scene
+
+SCENE = Path(__file__).resolve().parents[1] / "scenes" / "exp2" / "scattered-wide-k3-n10-s0.json"
+PLANNERS = ("ompl-rrtconnect", "drrt-star")
+#: Goals inside the 5 m room, well apart (m).
+GOALS = {2: [(1.0, 3.8), (4.0, 3.8)], 3: [(1.0, 3.8), (4.0, 3.8), (2.5, 2.5)]}
+QUERY_SEED = 7
+RUN_COLUMNS = {"time", "solved", "approximate_solution", "status", "solution_length", "best_cost", "makespan",
+               "collision_checks", "time_to_first_solution", "seed", "experimentid", "plannerid"}
+
+
+def write_query(folder: Path, robots: int) -> Path:
+    """A k-robot query in the empty room (no objects present): robots from their
+    parking spots to goals in the room."""
+    scene = Scene.load(SCENE)
+    indices = tuple(range(robots))
+    starts = np.array([scene.robots[i].start[:2] for i in indices], float)
+    query = MultiRobotQuery(scene, indices, starts, np.array(GOALS[robots], float), 0, 10.0, QUERY_SEED,
+                            f"park-to-room-k{robots}")
+    path = folder / f"query-k{robots}.json"
+    query.save(path)
+    return path
+
+
+def compare_args(queries: list[Path], db: Path, planners: str = ",".join(PLANNERS), runs: int = 2,
+                 extra: tuple[str, ...] = ()) -> list[str]:
+    return ["compare", "--scenes", *map(str, queries), "--planners", planners, "--runs", str(runs),
+            "--time-limit", "2", "--jobs", "2", "--db", str(db), *extra]
+
+
+def table(db: Path, sql: str) -> list[tuple]:
+    with sqlite3.connect(db) as connection:
+        return connection.execute(sql).fetchall()
+
+
+def dump(db: Path) -> list[str]:
+    with sqlite3.connect(db) as connection:
+        return list(connection.iterdump())
+
+
+@pytest.fixture(scope="module")
+def comparison(tmp_path_factory) -> dict:
+    """One 2-query (k = 2 and 3), 2-planner, 2-run comparison through the CLI."""
+    folder = tmp_path_factory.mktemp("compare")
+    queries = [write_query(folder, 2), write_query(folder, 3)]
+    db, table_csv = folder / "out.db", folder / "out.csv"
+    result = CliRunner().invoke(main, compare_args(queries, db, extra=("--csv", str(table_csv))))
+    assert result.exit_code == 0, result.output
+    return {"folder": folder, "queries": queries, "db": db, "csv": table_csv, "output": result.output,
+            "dump": dump(db)}
+
+
+def test_database_has_the_planner_arena_schema_and_every_run(comparison):
+    db = comparison["db"]
+    objects = {name for (name,) in table(db, "SELECT name FROM sqlite_master WHERE type IN ('table', 'view')")}
+    assert {"experiments", "plannerConfigs", "runs", "progress", "enums",
+            "bestPlannerConfigs", "bestPlannerConfigsPerExperiment"} <= objects
+    columns = {row[1] for row in table(db, "PRAGMA table_info(runs)")}
+    assert RUN_COLUMNS <= columns
+    assert {"runid", "time", "best_cost"} <= {row[1] for row in table(db, "PRAGMA table_info(progress)")}
+
+    experiments = table(db, "SELECT name, timelimit, runcount, robots, seed FROM experiments ORDER BY name")
+    assert experiments == [("park-to-room-k2", 2.0, 2, 2, str(QUERY_SEED)), ("park-to-room-k3", 2.0, 2, 3, str(QUERY_SEED))]
+    assert sorted(name for (name,) in table(db, "SELECT name FROM plannerConfigs")) == \
+        sorted(f"geometric_{p}" for p in PLANNERS)
+    runs = table(db, "SELECT e.name, p.name, r.seed, r.solved, r.status, r.solution_length, r.best_cost "
+                     "FROM runs r JOIN experiments e ON r.experimentid = e.id JOIN plannerConfigs p ON r.plannerid = p.id")
+    assert len(runs) == 2 * 2 * 2
+    for experiment in ("park-to-room-k2", "park-to-room-k3"):
+        for planner in PLANNERS:
+            assert sorted(r[2] for r in runs if r[0] == experiment and r[1] == f"geometric_{planner}") == \
+                [QUERY_SEED, QUERY_SEED + 1]
+    statuses = dict(table(db, "SELECT value, description FROM enums WHERE name = 'status'"))
+    for _, _, _, solved, status, length, best in runs:
+        assert statuses[status] in ("Exact solution", "Timeout", "Abort", "Crash")
+        assert solved == (statuses[status] == "Exact solution")
+        if solved:
+            assert length > 0 and best == length
+    # Progress rows belong to runs, and the last best cost of a solved run is its solution length.
+    orphans = table(db, "SELECT COUNT(*) FROM progress WHERE runid NOT IN (SELECT id FROM runs)")
+    assert orphans == [(0,)]
+    for run_id, length in table(db, "SELECT id, solution_length FROM runs WHERE solved = 1"):
+        costs = table(db, f"SELECT best_cost FROM progress WHERE runid = {run_id} ORDER BY time")
+        assert costs and math.isclose(costs[-1][0], length, rel_tol=1e-9)
+        assert all(a[0] >= b[0] - 1e-9 for a, b in zip(costs, costs[1:])), "best cost never rises"
+
+
+def test_logs_are_ompl_benchmark_logs_one_per_query(comparison):
+    logs = sorted((comparison["db"].parent / "out.db.logs").glob("*.log"))
+    assert [log.name for log in logs] == ["park-to-room-k2.log", "park-to-room-k3.log"]
+    text = logs[0].read_text()
+    assert text.startswith("OMPL version ") and "\nExperiment park-to-room-k2\n" in text
+    assert "\n2.0 seconds per run\n" in text
+    assert "\n2 runs per planner\n" in text and "\ngeometric_drrt-star\n" in text
+    run_lines = [line for line in text.splitlines() if line.count("; ") >= 5]
+    assert len(run_lines) == 4 and all(line.endswith("; ") for line in run_lines)
+
+
+def test_csv_has_one_row_per_run(comparison):
+    rows = list(csv.DictReader(comparison["csv"].open()))
+    assert len(rows) == 8
+    assert set(rows[0]) >= {"query", "k", "planner", "run", "seed", "status", "time", "time_to_first",
+                            "path_length", "makespan", "collision_checks"}
+    assert {(r["query"], r["k"]) for r in rows} == {("park-to-room-k2", "2"), ("park-to-room-k3", "3")}
+    for row in rows:
+        assert int(row["seed"]) == QUERY_SEED + int(row["run"])
+        assert row["status"] in ("solved", "timeout", "failed", "crash")
+        if row["status"] == "solved":
+            assert float(row["path_length"]) > 0 and float(row["makespan"]) > 0
+            assert 0 <= float(row["time_to_first"]) <= float(row["time"]) + 1e-6
+    # The CSV and the database come from the same runs.
+    db_lengths = sorted(length for (length,) in table(comparison["db"], "SELECT solution_length FROM runs")
+                        if length is not None)
+    csv_lengths = sorted(float(r["path_length"]) for r in rows if r["path_length"])
+    assert np.allclose(db_lengths, csv_lengths)
+
+
+def test_summary_table_has_a_row_per_k_and_planner(comparison):
+    lines = comparison["output"].splitlines()
+    assert lines[0].split()[:4] == ["k", "planner", "runs", "success"]
+    rows = [line.split() for line in lines[2:] if line[:1].isdigit()]
+    assert sorted((r[0], r[1], r[2]) for r in rows) == sorted((k, p, "2") for k in "23" for p in PLANNERS)
+
+
+def test_rerunning_the_same_command_runs_nothing_and_gives_the_same_database(comparison):
+    journal = comparison["db"].with_name("out.db.runs.jsonl")
+    lines_before = journal.read_text().splitlines()
+    result = CliRunner().invoke(main, compare_args(comparison["queries"], comparison["db"],
+                                                   extra=("--csv", str(comparison["csv"]))))
+    assert result.exit_code == 0, result.output
+    assert "8 runs, 0 new" in result.output
+    assert journal.read_text().splitlines() == lines_before
+    assert dump(comparison["db"]) == comparison["dump"]
+
+
+def test_more_runs_reuse_the_journal_and_run_only_the_missing_ones(comparison, tmp_path):
+    db = tmp_path / "more.db"
+    shutil.copy(comparison["db"].with_name("out.db.runs.jsonl"), db.with_name("more.db.runs.jsonl"))
+    result = CliRunner().invoke(main, compare_args(comparison["queries"], db, planners="ompl-rrtconnect", runs=3))
+    assert result.exit_code == 0, result.output
+    assert "6 runs, 2 new" in result.output
+    assert sorted(seed for (seed,) in table(db, "SELECT seed FROM runs")) == [7, 7, 8, 8, 9, 9]
+
+
+@pytest.mark.parametrize("planners,named", [("ompl-rrtconnect,nope", "'nope'"),
+                                            ("missing-preset.json", "missing-preset.json")])
+def test_unknown_planner_exits_2_naming_it_and_writes_nothing(tmp_path, planners, named):
+    query = write_query(tmp_path, 2)
+    db = tmp_path / "out.db"
+    result = CliRunner().invoke(main, compare_args([query], db, planners=planners,
+                                                   extra=("--csv", str(tmp_path / "out.csv"))))
+    assert result.exit_code == 2, result.output
+    assert named in result.output
+    assert sorted(p.name for p in tmp_path.iterdir()) == [query.name]
+
+
+def test_invalid_query_file_exits_2_naming_the_file_and_field(tmp_path):
+    good = write_query(tmp_path, 2)
+    document = json.loads(good.read_text())
+    document["robots"][0]["goal"] = [-3.0, 2.0]
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps(document))
+    result = CliRunner().invoke(main, compare_args([good, bad], tmp_path / "out.db"))
+    assert result.exit_code == 2, result.output
+    assert "bad.json" in result.output and "robots[0].goal" in result.output
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.json", good.name]
+
+
+def test_preset_names_the_planner_and_refuses_parameters_the_planners_do_not_take(tmp_path):
+    preset = tmp_path / "fast.json"
+    preset.write_text(json.dumps({"planner": "ompl-rrtconnect", "name": "rrtconnect-fast"}))
+    choice = compare.resolve_planner(str(preset))
+    assert (choice.label, choice.planner, choice.ompl_name) == ("rrtconnect-fast", "ompl-rrtconnect",
+                                                                "geometric_rrtconnect-fast")
+    preset.write_text(json.dumps({"planner": "ompl-rrtconnect", "params": {"range": 0.5}}))
+    with pytest.raises(compare.CompareError, match="params"):
+        compare.resolve_planner(str(preset))
+    preset.write_text(json.dumps({"planner": "ompl-rrtconnect", "colour": "red"}))
+    with pytest.raises(compare.CompareError, match="colour: unknown field"):
+        compare.resolve_planner(str(preset))
+
+
+def test_a_run_that_outlives_its_guard_is_stopped_and_recorded_as_a_crash(tmp_path):
+    query = MultiRobotQuery.load(write_query(tmp_path, 3))
+    [task] = compare.make_tasks([query], compare.resolve_planners(["drrt-star"]), 1, 5.0)
+    records: list[compare.RunRecord] = []
+    compare.run_tasks([dataclasses.replace(task, guard_seconds=0.3)], 1, records.append)
+    [record] = records
+    assert record.status == "crash" and "wall-clock guard" in record.message
+
+
+def test_a_crashing_run_is_recorded_with_its_message_and_the_command_goes_on(tmp_path):
+    # 1 MB of address space is not enough to load the planners: every run fails.
+    query = write_query(tmp_path, 2)
+    db = tmp_path / "crash.db"
+    result = CliRunner().invoke(main, compare_args([query], db, planners="ompl-rrtconnect", runs=1,
+                                                   extra=("--memory-limit", "1")))
+    assert result.exit_code == 0, result.output
+    [(status, solved)] = table(db, "SELECT status, solved FROM runs")
+    assert table(db, f"SELECT description FROM enums WHERE name = 'status' AND value = {status}") == [("Crash",)]
+    assert solved == 0
+    [(setup,)] = table(db, "SELECT setup FROM experiments")
+    assert "geometric_ompl-rrtconnect run 0 (seed 7): crash: " in setup
+
+
+def test_an_edited_query_under_the_same_name_is_not_taken_from_the_journal(tmp_path):
+    query = MultiRobotQuery.load(write_query(tmp_path, 2))
+    moved = dataclasses.replace(query, goals=query.goals + [[0.0, -0.5], [0.0, 0.0]])
+    choices = compare.resolve_planners(["ompl-rrtconnect"])
+    [before], [after] = compare.make_tasks([query], choices, 1, 2.0), compare.make_tasks([moved], choices, 1, 2.0)
+    assert before.key[:5] == after.key[:5] and before.key != after.key
+    # The time limit is part of the key; the query's own limit is not.
+    [longer] = compare.make_tasks([dataclasses.replace(query, time_limit=99.0)], choices, 1, 2.0)
+    assert longer.key == before.key
