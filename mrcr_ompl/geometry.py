@@ -217,13 +217,19 @@ def points_inside_convex(points: np.ndarray, normals: np.ndarray, offsets: np.nd
 # -- exact distances of straight-line motions (broadcast over leading axes) ------
 
 def point_segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Distance (m) from points p to segments ab, broadcast over leading axes."""
-    ab = b - a
-    length_sq = np.sum(ab * ab, axis=-1)
-    s = np.sum((p - a) * ab, axis=-1) / np.where(length_sq > 0.0, length_sq, 1.0)
-    s = np.clip(s, 0.0, 1.0)
-    offset = p - (a + s[..., None] * ab)
-    return np.sqrt(np.sum(offset * offset, axis=-1))
+    """Distance (m) from points p to segments ab, broadcast over leading axes.
+
+    Written per coordinate: the hot loops (the vg-rvo safety layer, the coupled
+    planners' motion checks) call it on small arrays, where numpy's reductions
+    cost more than the arithmetic; the results are the same to the last bit."""
+    ax, ay = a[..., 0], a[..., 1]
+    abx, aby = b[..., 0] - ax, b[..., 1] - ay
+    px, py = p[..., 0], p[..., 1]
+    length_sq = abx * abx + aby * aby
+    s = ((px - ax) * abx + (py - ay) * aby) / np.where(length_sq > 0.0, length_sq, 1.0)
+    s = np.minimum(np.maximum(s, 0.0), 1.0)
+    ox, oy = px - (ax + s * abx), py - (ay + s * aby)
+    return np.sqrt(ox * ox + oy * oy)
 
 
 def segment_segment_distance(a0: np.ndarray, a1: np.ndarray, b0: np.ndarray, b1: np.ndarray) -> np.ndarray:
@@ -250,7 +256,8 @@ def segment_box_distance(a: np.ndarray, b: np.ndarray, half: np.ndarray) -> np.n
     """
     outside_a = np.maximum(np.abs(a) - half, 0.0)
     outside_b = np.maximum(np.abs(b) - half, 0.0)
-    distance = np.minimum(np.sqrt(np.sum(outside_a ** 2, axis=-1)), np.sqrt(np.sum(outside_b ** 2, axis=-1)))
+    distance = np.minimum(np.sqrt(outside_a[..., 0] ** 2 + outside_a[..., 1] ** 2),
+                          np.sqrt(outside_b[..., 0] ** 2 + outside_b[..., 1] ** 2))
     signs = np.array([[1.0, 1.0], [-1.0, 1.0], [-1.0, -1.0], [1.0, -1.0]])
     for sign in signs:
         distance = np.minimum(distance, point_segment_distance(sign * half, a, b))
