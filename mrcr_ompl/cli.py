@@ -69,8 +69,10 @@ def main() -> None:
 @click.option("-o", "--output", required=True, help="Plan file to write (.json).")
 @click.option("--task", default="dp", show_default=True, help="Task planner: greedy, dp, single, exhaustive.")
 @click.option("--motion", default="vg", show_default=True,
-              help="Motion planner: vg (robots wait at the depot until their trip is clear) or vg-rvo "
-                   "(robots move at once, ORCA resolves conflicts).")
+              help="Motion planner: vg (robots wait at the depot until their trip is clear), vg-rvo "
+                   "(robots move at once, ORCA resolves conflicts), or a coupled planner for k <= 4 "
+                   "(drrt-star, drrt, ompl-rrtconnect, ompl-rrtstar, ompl-prmstar, ompl-kpiece, ompl-bitstar, "
+                   "ompl-aorrtc: robots move in rounds of joint motions).")
 @click.option("--lookahead/--no-lookahead", default=True, show_default=True,
               help="Count objects other robots are about to lift as gone from their lift time.")
 @click.option("--seed", default=0, show_default=True, type=int, help="Random seed (recorded in the plan).")

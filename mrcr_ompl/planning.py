@@ -12,6 +12,7 @@ import time
 from dataclasses import dataclass
 from typing import Callable
 
+from mrcr_ompl.coupled.planners import coupled_planner_names
 from mrcr_ompl.execute import execute_task_plan
 from mrcr_ompl.feasibility import InfeasibleScene, check_feasible
 from mrcr_ompl.oracle import CostOracle
@@ -23,11 +24,17 @@ from mrcr_ompl.validate import validate_plan
 
 logger = logging.getLogger(__name__)
 
-MOTION_PLANNERS = ("vg", "vg-rvo")
+#: The coupled planners (:func:`mrcr_ompl.coupled.planners.solve`) execute a task
+#: plan in rounds of joint motions (:mod:`mrcr_ompl.coupled.execute_coupled`).
+#: ``vg-rvo`` answers motion queries too, but executes a task plan on its own.
+COUPLED_MOTION_PLANNERS = tuple(name for name in coupled_planner_names() if name != "vg-rvo")
+
+MOTION_PLANNERS = ("vg", "vg-rvo", *COUPLED_MOTION_PLANNERS)
 
 #: The oracle model each motion planner's task search runs on: ``vg-rvo`` is too
-#: slow to simulate per search edge, so its search books the exit instead.
-SEARCH_MODELS = {"vg": "vg", "vg-rvo": "vg-exit"}
+#: slow to simulate per search edge, so its search books the exit instead; the
+#: coupled planners are far too slow for that, so their search uses ``vg``.
+SEARCH_MODELS = {"vg": "vg", "vg-rvo": "vg-exit", **{name: "vg" for name in COUPLED_MOTION_PLANNERS}}
 
 
 class PlanningFailure(Exception):
@@ -73,6 +80,10 @@ def plan_scene(scene: Scene, request: PlanRequest = PlanRequest(),
         raise ValueError(f"task: unknown task planner {request.task!r} (available: {', '.join(TASK_PLANNERS)})")
     if request.motion not in MOTION_PLANNERS:
         raise ValueError(f"motion: unknown motion planner {request.motion!r} (available: {', '.join(MOTION_PLANNERS)})")
+    if request.motion in COUPLED_MOTION_PLANNERS:
+        from mrcr_ompl.coupled.execute_coupled import check_coupled_size
+
+        check_coupled_size(scene, request.motion)
     started = time.perf_counter()
     budget = Budget(request.time_limit, progress)
     oracle = CostOracle(scene, motion=SEARCH_MODELS[request.motion])
@@ -94,6 +105,19 @@ def plan_scene(scene: Scene, request: PlanRequest = PlanRequest(),
         if execution.plan is None:
             raise InfeasibleScene(execution.message)
         plan = execution.plan
+    elif request.motion in COUPLED_MOTION_PLANNERS:
+        from mrcr_ompl.coupled.execute_coupled import CoupledStatus, execute_coupled
+
+        remaining = None if request.time_limit is None else max(0.0, request.time_limit - planning_time)
+        coupled = execute_coupled(oracle, task_plan, request.motion, lookahead=request.lookahead,
+                                  task_planner=request.task, seed=request.seed, planning_time=planning_time,
+                                  stats=stats, time_limit=remaining, progress=progress)
+        if coupled.status is CoupledStatus.INVALID:
+            raise InvalidPlanError(f"{request.motion} produced an invalid plan (a bug): {coupled.message}")
+        if coupled.status is not CoupledStatus.SOLVED or coupled.plan is None:
+            raise PlanningFailure(PlanStatus.TIMEOUT, f"{request.motion} execution {coupled.status.value}: "
+                                                      f"{coupled.message}")
+        plan = coupled.plan
     else:
         from mrcr_ompl.motion.vg_rvo import VgRvoStatus, execute_vg_rvo
 

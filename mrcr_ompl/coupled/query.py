@@ -3,7 +3,8 @@
 A query asks for collision-free motions of k robots of a scene from start to goal
 positions (metres) in a world: the objects still present (the others are gone),
 the walls, the exit gap and the depot; robots of the scene that are not in the
-query stand at their parking spots as static discs. It carries a time limit (s)
+query stand at their parking spots as static discs (an executor may give other
+static discs instead, :attr:`MultiRobotQuery.static_discs_override`). It carries a time limit (s)
 and a seed. Every planner -- OMPL's composite planners, our dRRT* and dRRT, and
 vg-rvo -- returns a :class:`MultiRobotResult`: a status, the geometric composite
 path, synchronized timed trajectories and statistics.
@@ -108,6 +109,12 @@ class MultiRobotQuery:
         Seeds every random choice of a planner.
     name
         For logs and benchmark databases.
+    static_discs_override
+        Shape (s, 3), or None (the default). Explicit static discs (x, y, radius
+        in m) that replace the default ones, the scene's other robots at their
+        parking spots: an executor uses it for robots standing elsewhere (e.g.
+        at a grasp pose). Not part of the query file format: a query with it
+        cannot be saved.
     """
 
     scene: Scene
@@ -118,6 +125,7 @@ class MultiRobotQuery:
     time_limit: float = 10.0
     seed: int = 0
     name: str = "query"
+    static_discs_override: np.ndarray | None = None
 
     @property
     def robots(self) -> int:
@@ -129,7 +137,10 @@ class MultiRobotQuery:
 
     @property
     def static_discs(self) -> np.ndarray:
-        """Shape (s, 3): the scene's other robots, parked at their starts (x, y, radius)."""
+        """Shape (s, 3): the discs that do not move (x, y, radius in m): by default
+        the scene's other robots, parked at their starts."""
+        if self.static_discs_override is not None:
+            return np.asarray(self.static_discs_override, float).reshape(-1, 3)
         return np.array([[r.start[0], r.start[1], r.radius] for i, r in enumerate(self.scene.robots)
                          if i not in self.robot_indices], float).reshape(-1, 3)
 
@@ -196,6 +207,11 @@ class MultiRobotQuery:
         for index, scene_object in enumerate(self.scene.objects):
             if self.present >> index & 1 and distances[index] < radius:
                 return f"overlaps object {scene_object.name!r} (objects[{index}])"
+        if self.static_discs_override is not None:
+            for x, y, static_radius in self.static_discs:
+                if float(np.hypot(centre[0] - x, centre[1] - y)) < radius + static_radius:
+                    return f"overlaps the static disc at ({x:.3f}, {y:.3f})"
+            return "is not a valid position"
         parked = [robot for i, robot in enumerate(self.scene.robots) if i not in self.robot_indices]
         for robot in parked:
             if float(np.hypot(centre[0] - robot.start[0], centre[1] - robot.start[1])) < radius + robot.radius:
@@ -227,6 +243,8 @@ class MultiRobotQuery:
         return cls.from_dict(data)
 
     def to_dict(self) -> dict:
+        if self.static_discs_override is not None:
+            raise ValueError("static_discs_override: the mrcr-query/1 format cannot carry explicit static discs")
         document: dict[str, Any] = {
             "format": QUERY_FORMAT, "name": self.name,
             "scene": self.scene.model_dump(mode="json", exclude_none=True),
