@@ -259,7 +259,7 @@ def scene_generate(kind: str, robots: int, objects: int, seed: int, exit_side: s
 @click.argument("more_scenes", nargs=-1, type=click.Path(dir_okay=False), metavar="")
 @click.option("--planners", "planner_names", required=True, metavar="NAME[,NAME...]",
               help="Coupled planners: drrt-star, drrt, ompl-rrtconnect, ompl-rrtstar, ompl-prmstar, ompl-kpiece, "
-                   "ompl-bitstar, ompl-aorrtc, or paths of preset files (planners/*.json).")
+                   "ompl-bitstar, ompl-aorrtc, vg-rvo, or paths of preset files (planners/*.json).")
 @click.option("--runs", type=click.IntRange(min=1), default=10, show_default=True,
               help="Runs per query and planner; run i uses seed query seed + i.")
 @click.option("--time-limit", type=float, default=None,

@@ -18,8 +18,15 @@ removes about 98 % of vertex pairs.
 Obstacles are inflated by the robot's *planning radius* (its radius plus a
 clearance margin) into polygons that circumscribe the Minkowski sum
 (:func:`mrcr_ompl.geometry.inflate`). The walls, the exit gap and the depot come
-from the configuration space of that radius. References: Lozano-Pérez and
-Wesley, "An algorithm for planning collision-free paths among polyhedral
+from the configuration space of that radius.
+
+The motion queries of :mod:`mrcr_ompl.coupled` ask for paths between arbitrary
+points instead (:meth:`Roadmap.transit_path`): the two points join the same
+graph as extra nodes for one Dijkstra. Such a roadmap may hold extra disc
+obstacles (``extra_discs``, e.g. where the other robots of a query will stand),
+with bits after the parking spots.
+
+References: Lozano-Pérez and Wesley, "An algorithm for planning collision-free paths among polyhedral
 obstacles", CACM 1979 (visibility graphs); the tangent graph is the reduced
 visibility graph of Latombe, *Robot Motion Planning*, 1991, ch. 4.
 """
@@ -38,7 +45,7 @@ from mrcr_ompl.geometry import FreeSpace, circumscribed_radius, cross2, halfplan
 from mrcr_ompl.grasp import BasePose, GripperModel, TopGrasp, base_poses, top_grasps
 from mrcr_ompl.scene import Scene
 
-#: The widest obstacle set the bit masks hold (objects plus parked robots).
+#: The widest obstacle set the bit masks hold (objects plus parked robots and extra discs).
 MAX_OBSTACLES = 63
 
 #: Wall clearance (m) beyond the true radius required on a robot's first leg.
@@ -87,6 +94,16 @@ class RoadmapPath:
     grasp: TopGrasp
 
 
+@dataclass(frozen=True)
+class TransitPath:
+    """A shortest path between two arbitrary points (:meth:`Roadmap.transit_path`):
+    the polyline ``waypoints`` (m, 2) in metres from the start to the goal, and its
+    ``length`` in metres."""
+
+    waypoints: np.ndarray
+    length: float
+
+
 class Roadmap:
     """The masked visibility graph for robots of one radius.
 
@@ -101,14 +118,19 @@ class Roadmap:
         Margins, see :class:`RoadmapSettings`.
     gripper
         Gripper geometry for the top grasps.
+    extra_discs
+        Shape (e, 3): further disc obstacles (x, y, radius in metres), bits
+        ``n + m + e`` after the ``m`` parking spots; for motion queries, where
+        other robots will stand (see :meth:`transit_path`). None: no more.
     """
 
     def __init__(self, scene: Scene, radius: float, settings: RoadmapSettings = RoadmapSettings(),
-                 gripper: GripperModel = GripperModel()) -> None:
+                 gripper: GripperModel = GripperModel(), extra_discs: np.ndarray | None = None) -> None:
         n_objects, n_robots = len(scene.objects), len(scene.robots)
-        if n_objects + n_robots > MAX_OBSTACLES:
-            raise ValueError(f"objects: {n_objects} objects and {n_robots} robots exceed the roadmap's "
-                             f"{MAX_OBSTACLES} obstacle bits")
+        discs = np.zeros((0, 3)) if extra_discs is None else np.asarray(extra_discs, float).reshape(-1, 3)
+        if n_objects + n_robots + len(discs) > MAX_OBSTACLES:
+            raise ValueError(f"objects: {n_objects} objects, {n_robots} robots and {len(discs)} extra discs exceed "
+                             f"the roadmap's {MAX_OBSTACLES} obstacle bits")
         self.scene = scene
         self.radius = radius
         self.settings = settings
@@ -122,6 +144,9 @@ class Roadmap:
                                          for i in range(n_objects)]
         self.obstacles += [inflate(Point(robot.start[:2]), self.planning_radius + robot.radius)
                            for robot in scene.robots]
+        #: Bit of the first extra disc.
+        self.first_extra_bit = n_objects + n_robots
+        self.obstacles += [inflate(Point(x, y), self.planning_radius + disc_radius) for x, y, disc_radius in discs]
         self._halfplanes = [halfplanes(polygon) for polygon in self.obstacles]
         self._build_nodes()
         self._build_edges()
@@ -250,16 +275,7 @@ class Roadmap:
         inside = np.where(from_start, shapely.covers(self._start_space, lines), shapely.covers(self._space, lines))
         pairs_array, a, b = pairs_array[inside], a[inside], b[inside]
 
-        blocked = self.node_cover[pairs_array[:, 0]] | self.node_cover[pairs_array[:, 1]]
-        lower, upper = np.minimum(a, b), np.maximum(a, b)
-        for bit, polygon in enumerate(self.obstacles):
-            xmin, ymin, xmax, ymax = polygon.bounds
-            near = np.flatnonzero((lower[:, 0] < xmax) & (upper[:, 0] > xmin) & (lower[:, 1] < ymax) & (upper[:, 1] > ymin))
-            if near.size == 0:
-                continue
-            normals, offsets = self._halfplanes[bit]
-            crosses = segments_enter_convex(a[near], b[near], normals, offsets)
-            blocked[near[crosses]] |= np.uint64(1 << bit)
+        blocked = self.node_cover[pairs_array[:, 0]] | self.node_cover[pairs_array[:, 1]] | self._crossed(a, b)
 
         lengths = np.linalg.norm(b - a, axis=1)
         is_corner_pair = (self.node_kind[pairs_array[:, 0]] == _CORNER) & (self.node_kind[pairs_array[:, 1]] == _CORNER)
@@ -278,7 +294,23 @@ class Roadmap:
             self._sink_edges.append((source[chosen], target[chosen], weights[chosen], masks[chosen]))
         self._edge_mask = {(int(s), int(t)): int(m) for s, t, m in zip(source, target, masks)}
         self._query_edges: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = {}
+        corner_edges = (self.node_kind[source] == _CORNER) & (self.node_kind[target] == _CORNER)
+        self._corner_edges = (source[corner_edges], target[corner_edges], weights[corner_edges], masks[corner_edges])
         self.edge_count = int(len(source))
+
+    def _crossed(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """Mask (m,) of the obstacles whose interior each segment ``a`` -> ``b`` (m, 2) crosses."""
+        blocked = np.zeros(len(a), dtype=np.uint64)
+        lower, upper = np.minimum(a, b), np.maximum(a, b)
+        for bit, polygon in enumerate(self.obstacles):
+            xmin, ymin, xmax, ymax = polygon.bounds
+            near = np.flatnonzero((lower[:, 0] < xmax) & (upper[:, 0] > xmin) & (lower[:, 1] < ymax) & (upper[:, 1] > ymin))
+            if near.size == 0:
+                continue
+            normals, offsets = self._halfplanes[bit]
+            crosses = segments_enter_convex(a[near], b[near], normals, offsets)
+            blocked[near[crosses]] |= np.uint64(1 << bit)
+        return blocked
 
     # -- queries ----------------------------------------------------------------
 
@@ -347,3 +379,60 @@ class Roadmap:
         return RoadmapPath(robot_index, object_index, tuple(nodes), self.node_xy[nodes].copy(),
                            float(sink_distances[best]), conflicts,
                            self.sink_pose[sink_offset], self.sink_grasp[sink_offset])
+
+    def transit_path(self, start: np.ndarray, goal: np.ndarray, present: int) -> TransitPath | None:
+        """The shortest path between two arbitrary points with the obstacles in mask
+        ``present`` in the world (bit ``i``: object ``i``, bit ``n + j``: robot
+        ``j`` parked at its start), for the motion queries of
+        :mod:`mrcr_ompl.coupled`.
+
+        ``start`` and ``goal`` (m) join the reduced visibility graph as extra nodes.
+        Their legs keep the planning radius from the walls, except that a point
+        closer to a wall than that (a parking spot beside a depot wall) is treated
+        like a parking spot: its legs need only :data:`START_CLEARANCE` beyond the
+        true radius. Neither point may lie in the inflated polygon of a present
+        obstacle. Returns None when a point is excluded so or no path joins them.
+        """
+        ends = np.array([start, goal], float).reshape(2, 2)
+        if not shapely.contains_xy(self._start_space, ends[:, 0], ends[:, 1]).all():
+            return None
+        tight = ~shapely.contains_xy(self._space, ends[:, 0], ends[:, 1])
+        cover = np.zeros(2, dtype=np.uint64)
+        for bit, (normals, offsets) in enumerate(self._halfplanes):
+            cover[points_inside_convex(ends, normals, offsets)] |= np.uint64(1 << bit)
+        if int(cover[0] | cover[1]) & present:
+            return None
+        if np.linalg.norm(ends[1] - ends[0]) <= 1e-12:
+            return TransitPath(ends, 0.0)
+        size = len(self.node_xy)
+        start_node, goal_node = size, size + 1
+        corners = np.flatnonzero((self.node_kind == _CORNER) & self.node_alive)
+        # Legs leave a corner only along a tangent (see the module docstring).
+        from_start = corners[self._tangent(corners, np.repeat(ends[:1], len(corners), axis=0))]
+        to_goal = corners[self._tangent(corners, np.repeat(ends[1:], len(corners), axis=0))]
+        source = np.concatenate([np.full(len(from_start), start_node), to_goal, [start_node]])
+        target = np.concatenate([from_start, np.full(len(to_goal), goal_node), [goal_node]])
+        end_cover = np.concatenate([np.full(len(from_start), cover[0]), np.full(len(to_goal), cover[1]),
+                                    [cover[0] | cover[1]]])
+        xy = np.vstack([self.node_xy, ends])
+        a, b = xy[source], xy[target]
+        lines = shapely.linestrings(np.stack([a, b], axis=1))
+        loose = np.concatenate([np.full(len(from_start), tight[0]), np.full(len(to_goal), tight[1]), [tight.any()]])
+        inside = np.where(loose, shapely.covers(self._start_space, lines), shapely.covers(self._space, lines))
+        masks = end_cover | self._crossed(a, b)
+        masks[:-1] |= self.node_cover[np.concatenate([from_start, to_goal])]   # the last leg is start -> goal
+        present_word = np.uint64(present)
+        legs = inside & ((masks & present_word) == 0)
+        base_source, base_target, base_weight, base_mask = self._corner_edges
+        usable = (base_mask & present_word) == 0
+        graph = csr_matrix((np.concatenate([base_weight[usable], np.linalg.norm(b - a, axis=1)[legs]]),
+                            (np.concatenate([base_source[usable], source[legs]]),
+                             np.concatenate([base_target[usable], target[legs]]))), shape=(size + 2, size + 2))
+        distances, predecessors = dijkstra(graph, directed=True, indices=start_node, return_predecessors=True)
+        if not np.isfinite(distances[goal_node]):
+            return None
+        nodes = [goal_node]
+        while nodes[-1] != start_node:
+            nodes.append(int(predecessors[nodes[-1]]))
+        nodes.reverse()
+        return TransitPath(xy[nodes].copy(), float(distances[goal_node]))

@@ -61,6 +61,16 @@ checked by :func:`mrcr_ompl.validate.validate_plan` before it is returned as
 ``SOLVED``; a plan that fails is returned as ``INVALID`` with the validator's
 summary, never silently.
 
+**Query mode** (:class:`TransitSimulation`, :func:`simulate_transit`): the same
+machinery answers a multi-robot motion query of :mod:`mrcr_ompl.coupled`. Each
+query robot drives one leg (phase ``TRANSIT``) from its start to its goal along a
+given visibility-graph polyline; one that starts at its parking spot leaves
+under the waiting rule of point 3, the others at once. The robots not in the
+query stand at their parking spots; no object is picked. A robot has
+arrived within :data:`ARRIVAL_TOLERANCE` of its goal and at rest, and the run is
+solved when every query robot has arrived. A wall-clock deadline ends a run as
+``TIMEOUT`` too.
+
 Units: metres, seconds, radians (SPEC section 2).
 """
 
@@ -72,6 +82,7 @@ import logging
 import math
 import time
 from dataclasses import dataclass, field
+from typing import Callable, Mapping
 
 import numpy as np
 import pyrvo
@@ -81,7 +92,7 @@ from mrcr_ompl.geometry import (ObjectArrays, point_segment_distance, segment_re
 from mrcr_ompl.oracle import LOOKAHEAD_CLEARANCE, CostOracle
 from mrcr_ompl.plan import MAX_SAMPLE_INTERVAL, Event, Plan, RobotTrajectory
 from mrcr_ompl.scene import Scene
-from mrcr_ompl.task.result import TaskPlanResult
+from mrcr_ompl.task.result import PlanStatus, TaskPlanResult
 from mrcr_ompl.validate import validate_plan
 
 logger = logging.getLogger(__name__)
@@ -347,10 +358,11 @@ class _Phase(enum.Enum):
     PICKING = "picking"
     RETURNING = "returning"    # carrying the object back to the parking spot
     DROPPING = "dropping"
+    TRANSIT = "transit"        # driving the one leg of a motion query (TransitSimulation)
     DONE = "done"
 
 
-_MOVING = (_Phase.OUTBOUND, _Phase.RETURNING)
+_MOVING = (_Phase.OUTBOUND, _Phase.RETURNING, _Phase.TRANSIT)
 
 
 @dataclass
@@ -387,6 +399,8 @@ class _Robot:
     resolutions: int = 0                 # stall resolutions since the last goal reached
     assigned: list[int] = field(default_factory=list)
     last_choice: int = 0
+    leg: np.ndarray | None = None        # query mode: the leg's waypoints until the robot leaves
+    arrived_at: float = math.inf         # query mode: when it reached its goal (s)
 
     @property
     def moving(self) -> bool:
@@ -466,6 +480,8 @@ class VgRvoSimulation:
         self._simulator_key: tuple[int, tuple[int, ...]] | None = None
         self._world_version = 0
         self._blocked_at: dict[int, tuple[int, int]] = {}   # robot -> world version when its departure last failed
+        #: Wall-clock time (``time.perf_counter``) after which a run ends as TIMEOUT; None: no limit.
+        self.deadline: float | None = None
 
     # -- the loop ---------------------------------------------------------------
 
@@ -481,6 +497,9 @@ class VgRvoSimulation:
                     busy = ", ".join(f"{r.name} ({r.phase.value})" for r in self.robots if r.phase is not _Phase.DONE)
                     raise _Failure(VgRvoStatus.TIMEOUT, f"simulated time passed max_seconds "
                                    f"{self.settings.max_seconds:g} s with robots still busy: {busy}")
+                if self.deadline is not None and time.perf_counter() > self.deadline:
+                    raise _Failure(VgRvoStatus.TIMEOUT, f"the wall-clock time limit passed at t={now:.1f} s "
+                                   "of simulated time")
                 self._check_progress(now)
                 self._step(now)
         except _Failure as failure:
@@ -488,6 +507,13 @@ class VgRvoSimulation:
 
     def makespan(self) -> float:
         return max((event.end for event in self.events), default=0.0)
+
+    @property
+    def safety_checks(self) -> int:
+        """Candidate motions (one robot's step and braking tail) the safety layer
+        checked against the world and the other robots: one per robot step that
+        took the limited proposal, two for the halfway one or the brake."""
+        return self.choices[0] + 2 * (self.choices[1] + self.choices[2])
 
     # -- phases -----------------------------------------------------------------
 
@@ -526,6 +552,8 @@ class VgRvoSimulation:
             return False
         if np.linalg.norm(robot.velocity) > robot.max_accel * self.dt * (1 + 1e-9):
             return False
+        if robot.phase is _Phase.TRANSIT:
+            return True
         if robot.phase is _Phase.OUTBOUND:
             assert robot.target is not None
             distance = float(self.objects.distances(robot.position[None, :])[0, robot.target])
@@ -1193,11 +1221,83 @@ class VgRvoSimulation:
         return result
 
 
+class TransitSimulation(VgRvoSimulation):
+    """Query mode (see the module docstring): the robots of ``legs`` each drive one
+    leg; every other robot of the scene stands at its parking spot.
+
+    Parameters
+    ----------
+    oracle
+        Supplies the scene (no paths are asked for).
+    legs
+        Scene robot index -> waypoints (m, 2) in metres, from the robot's start to
+        its goal (e.g. :meth:`mrcr_ompl.motion.roadmap.Roadmap.transit_path`).
+    present
+        Bit mask of the objects in the world (they stay).
+    settings
+        Simulation parameters.
+    rng
+        The only source of randomness (sideways pushes of lone stalled robots).
+    deadline
+        Wall-clock time (``time.perf_counter``) after which the run is TIMEOUT.
+    """
+
+    def __init__(self, oracle: CostOracle, legs: Mapping[int, np.ndarray], present: int, settings: VgRvoSettings,
+                 rng: np.random.Generator, deadline: float | None = None) -> None:
+        # Without trips every robot is DONE: a disc standing at its parking spot.
+        super().__init__(oracle, TaskPlanResult(PlanStatus.SOLVED), False, settings, rng)
+        self.present = present
+        self.present_array = np.array([present >> bit & 1 for bit in range(oracle.n_objects)], bool)
+        self.deadline = deadline
+        self.legs = tuple(legs)
+        self._waits: set[int] = set()      # robots starting at their parking spot, who obey the waiting rule
+        for index, waypoints in legs.items():
+            robot = self.robots[index]
+            robot.leg = np.asarray(waypoints, float)
+            if np.linalg.norm(robot.leg[0] - robot.position) < 1e-6:
+                self._waits.add(index)
+            robot.position = robot.leg[0].copy()
+            robot.phase = _Phase.PARKED
+            # Stall resolution keeps parking spots free for their robots; here, the goals.
+            self.homes[index] = robot.leg[-1]
+        self.history = [np.array([robot.position.copy() for robot in self.robots])]
+
+    def _transitions(self, now: float) -> None:
+        """Arrivals at the goals, then departures (under the waiting rule from a
+        parking spot)."""
+        for robot in self.robots:
+            if robot.phase is _Phase.TRANSIT and self._arrived(robot):
+                robot.phase = _Phase.DONE
+                robot.velocity = np.zeros(2)
+                robot.arrived_at = now
+                self.last_activity = now
+                logger.debug("t=%.2f %s has arrived", now, robot.name)
+        for robot in self.robots:
+            if robot.phase is not _Phase.PARKED or robot.leg is None:
+                continue
+            if robot.index not in self._waits or self._departure_clear(robot, robot.leg):
+                self._start_leg(robot, robot.leg, _Phase.TRANSIT, now)
+                robot.leg = None
+                self.last_activity = now
+
+    def makespan(self) -> float:
+        """When the last robot arrived (s); inf while one has not."""
+        return max((self.robots[index].arrived_at for index in self.legs), default=0.0)
+
+    def samples(self) -> tuple[np.ndarray, np.ndarray]:
+        """The legs' robots' motion until the makespan: times ``t`` (N,) in seconds,
+        one per step from 0, and positions ``xy`` (N, len(legs), 2) in metres."""
+        count = int(round(self.makespan() / self.dt)) + 1
+        positions = np.stack(self.history[:count])[:, list(self.legs)]
+        return np.arange(len(positions)) * self.dt, positions
+
+
 @dataclass
 class SimulationRun:
     """The runs :func:`simulate` made: the last ``simulation`` (solved if any run
     was), its ``status``, the obstacle ``horizon`` (s) it used, and over all runs
-    the ``steps``, the stalls resolved and one line per failed run."""
+    the ``steps``, the stalls resolved, one line per failed run and the safety
+    layer's checks (:attr:`VgRvoSimulation.safety_checks`)."""
 
     status: VgRvoStatus
     simulation: VgRvoSimulation
@@ -1205,6 +1305,31 @@ class SimulationRun:
     steps: int
     stalls: int
     failures: list[str]
+    safety_checks: int = 0
+
+
+def _simulate_with_retries(make: Callable[[VgRvoSettings], VgRvoSimulation],
+                           settings: VgRvoSettings) -> SimulationRun:
+    """Run ``make(settings)`` with the retry rule of the module docstring (point
+    5); no retry once the simulation's wall-clock deadline has passed."""
+    steps = stalls = checks = 0
+    failures: list[str] = []
+    horizons = (settings.obstacle_time_horizon,) + tuple(
+        h for h in settings.retry_obstacle_horizons if h != settings.obstacle_time_horizon)
+    for horizon in horizons:
+        simulation = make(dataclasses.replace(settings, obstacle_time_horizon=horizon))
+        status, message = simulation.run()
+        steps += simulation.steps
+        stalls += simulation.stalls_resolved
+        checks += simulation.safety_checks
+        if status is VgRvoStatus.SOLVED:
+            break
+        failures.append(f"obstacle horizon {horizon:g} s: {status.value}: {message}")
+        logger.info("vg-rvo: %s after %d steps with obstacle horizon %g s: %s", status.value, simulation.steps,
+                    horizon, message)
+        if simulation.deadline is not None and time.perf_counter() > simulation.deadline:
+            break
+    return SimulationRun(status, simulation, horizon, steps, stalls, failures, checks)
 
 
 def simulate(oracle: CostOracle, task_plan: TaskPlanResult, *, lookahead: bool, seed: int,
@@ -1213,22 +1338,20 @@ def simulate(oracle: CostOracle, task_plan: TaskPlanResult, *, lookahead: bool, 
     rule of the module docstring; the events and trajectories are in
     ``run.simulation``. No plan is made or validated: :func:`execute_vg_rvo`
     does that, and the ``vg-rvo`` oracle model reads the events."""
-    steps = stalls = 0
-    failures: list[str] = []
-    horizons = (settings.obstacle_time_horizon,) + tuple(
-        h for h in settings.retry_obstacle_horizons if h != settings.obstacle_time_horizon)
-    for horizon in horizons:
-        attempt = dataclasses.replace(settings, obstacle_time_horizon=horizon)
-        simulation = VgRvoSimulation(oracle, task_plan, lookahead, attempt, np.random.default_rng(seed))
-        status, message = simulation.run()
-        steps += simulation.steps
-        stalls += simulation.stalls_resolved
-        if status is VgRvoStatus.SOLVED:
-            break
-        failures.append(f"obstacle horizon {horizon:g} s: {status.value}: {message}")
-        logger.info("vg-rvo: %s after %d steps with obstacle horizon %g s: %s", status.value, simulation.steps,
-                    horizon, message)
-    return SimulationRun(status, simulation, horizon, steps, stalls, failures)
+    return _simulate_with_retries(
+        lambda attempt: VgRvoSimulation(oracle, task_plan, lookahead, attempt, np.random.default_rng(seed)),
+        settings)
+
+
+def simulate_transit(oracle: CostOracle, legs: Mapping[int, np.ndarray], present: int, *, seed: int,
+                     settings: VgRvoSettings = VgRvoSettings(), deadline: float | None = None) -> SimulationRun:
+    """Simulate the legs of a motion query (:class:`TransitSimulation`) with the
+    retry rule of the module docstring; every run starts from a generator seeded
+    with ``seed``, and none starts after the wall-clock ``deadline``
+    (``time.perf_counter``)."""
+    return _simulate_with_retries(
+        lambda attempt: TransitSimulation(oracle, legs, present, attempt, np.random.default_rng(seed), deadline),
+        settings)
 
 
 def execute_vg_rvo(oracle: CostOracle, task_plan: TaskPlanResult, *, lookahead: bool, task_planner: str, seed: int,
