@@ -248,13 +248,24 @@ def write_text_atomically(path: Path, text: str) -> None:
     try:
         with os.fdopen(descriptor, "w") as stream:
             stream.write(text)
-        # mkstemp makes the file private; give it the mode a plain open() would.
+    except BaseException:
+        Path(temporary).unlink(missing_ok=True)
+        raise
+    move_into_place(Path(temporary), path)
+
+
+def move_into_place(temporary: Path, path: Path) -> None:
+    """Rename a finished temporary file (made by ``tempfile.mkstemp`` in the same
+    folder) onto ``path`` atomically, with the mode a plain ``open()`` would give;
+    the temporary file is removed if that fails."""
+    try:
+        # mkstemp makes the file private.
         umask = os.umask(0)
         os.umask(umask)
         os.chmod(temporary, 0o666 & ~umask)
         os.replace(temporary, path)
     except BaseException:
-        Path(temporary).unlink(missing_ok=True)
+        temporary.unlink(missing_ok=True)
         raise
 
 

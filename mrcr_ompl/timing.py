@@ -541,6 +541,47 @@ class _ToppraFailure(RuntimeError):
     """TOPP-RA returned no parameterization."""
 
 
+class RestToRest:
+    """Jerk-limited time-optimal rest-to-rest motion of one scalar from 0 to
+    ``length`` (ruckig, exact limits): the distance along a straight segment.
+
+    Parameters
+    ----------
+    length
+        Distance to cover (> 0), in metres.
+    max_velocity, max_acceleration, max_jerk
+        Limits on the scalar, in m/s, m/s^2 and m/s^3.
+    what
+        Names the motion in the error raised if ruckig fails.
+    """
+
+    def __init__(self, length: float, max_velocity: float, max_acceleration: float, max_jerk: float,
+                 what: str = "segment") -> None:
+        import ruckig
+
+        self.length = float(length)
+        problem = ruckig.InputParameter(1)
+        problem.current_position = [0.0]
+        problem.current_velocity = [0.0]
+        problem.current_acceleration = [0.0]
+        problem.target_position = [self.length]
+        problem.target_velocity = [0.0]
+        problem.target_acceleration = [0.0]
+        problem.max_velocity = [float(max_velocity)]
+        problem.max_acceleration = [float(max_acceleration)]
+        problem.max_jerk = [float(max_jerk)]
+        self._trajectory = ruckig.Trajectory(1)
+        result = ruckig.Ruckig(1).calculate(problem, self._trajectory)
+        if result not in (ruckig.Result.Working, ruckig.Result.Finished):
+            raise RuntimeError(f"ruckig failed on a {self.length:.6g} m {what}: {result}")
+        self.duration = float(self._trajectory.duration)
+
+    def along(self, times: np.ndarray) -> np.ndarray:
+        """Distance covered (m) at each time (s) in [0, duration], clipped to [0, length]."""
+        at_time = self._trajectory.at_time
+        return np.clip(np.array([at_time(float(t))[0][0] for t in times]), 0.0, self.length)
+
+
 class _StraightMotion:
     """Jerk-limited time-optimal motion along one segment, by ruckig.
 
@@ -550,33 +591,15 @@ class _StraightMotion:
     """
 
     def __init__(self, start: np.ndarray, stop: np.ndarray, limits: MotionLimits) -> None:
-        import ruckig
-
         self._start = np.asarray(start, dtype=float)
         offset = np.asarray(stop, dtype=float) - self._start
-        self._length = float(np.hypot(*offset))
-        self._direction = offset / self._length
-        problem = ruckig.InputParameter(1)
-        problem.current_position = [0.0]
-        problem.current_velocity = [0.0]
-        problem.current_acceleration = [0.0]
-        problem.target_position = [self._length]
-        problem.target_velocity = [0.0]
-        problem.target_acceleration = [0.0]
-        problem.max_velocity = [float(limits.max_speed)]
-        problem.max_acceleration = [float(limits.max_accel)]
-        problem.max_jerk = [float(limits.max_jerk)]
-        self._trajectory = ruckig.Trajectory(1)
-        result = ruckig.Ruckig(1).calculate(problem, self._trajectory)
-        if result not in (ruckig.Result.Working, ruckig.Result.Finished):
-            raise RuntimeError(f"ruckig failed on a {self._length:.6g} m segment: {result}")
-        self.duration = float(self._trajectory.duration)
+        length = float(np.hypot(*offset))
+        self._direction = offset / length
+        self._profile = RestToRest(length, limits.max_speed, limits.max_accel, limits.max_jerk)
+        self.duration = self._profile.duration
 
     def positions(self, times: np.ndarray) -> np.ndarray:
-        at_time = self._trajectory.at_time
-        along = np.array([at_time(float(t))[0][0] for t in times])
-        along = np.clip(along, 0.0, self._length)
-        return self._start + along[:, None] * self._direction
+        return self._start + self._profile.along(times)[:, None] * self._direction
 
 
 class _FilletMotion:

@@ -58,6 +58,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Sequence
 
+from mrcr_ompl.scene import move_into_place
+
 #: Names of OMPL's ``base::PlannerStatus`` values in enum order (the ``status ENUM``
 #: column stores the index).
 PLANNER_STATUS_NAMES = ("Unknown status", "Invalid start", "Invalid goal", "Unrecognized goal type", "Timeout",
@@ -237,10 +239,7 @@ def build_database(log_paths: Sequence[Path], database: Path) -> None:
         if done.returncode != 0:
             raise BenchmarkLogError(f"ompl_benchmark_statistics failed (exit {done.returncode}): "
                                     f"{(done.stderr or done.stdout).strip()[-2000:]}")
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(temporary, 0o666 & ~umask)
-        os.replace(temporary, database)
     except BaseException:
         Path(temporary).unlink(missing_ok=True)
         raise
+    move_into_place(Path(temporary), database)

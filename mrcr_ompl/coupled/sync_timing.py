@@ -64,6 +64,7 @@ import numpy as np
 from mrcr_ompl.coupled.collision import CompositeChecker
 from mrcr_ompl.coupled.query import MultiRobotQuery, SynchronizedTrajectory
 from mrcr_ompl.geometry import point_segment_distance
+from mrcr_ompl.timing import RestToRest
 
 logger = logging.getLogger(__name__)
 
@@ -309,36 +310,22 @@ class _RunMotion:
     ``L`` the longest robot displacement (see the module docstring)."""
 
     def __init__(self, start: np.ndarray, stop: np.ndarray, limits: _RobotLimits) -> None:
-        import ruckig
-
         self._start = np.asarray(start, float)
         self._offset = np.asarray(stop, float) - self._start
         moves = np.hypot(self._offset[:, 0], self._offset[:, 1])
         self._length = float(moves.max())
         share = moves / self._length  # robot i covers share[i] metres per metre of s
         moving = share > 0
-        problem = ruckig.InputParameter(1)
-        problem.current_position = [0.0]
-        problem.current_velocity = [0.0]
-        problem.current_acceleration = [0.0]
-        problem.target_position = [self._length]
-        problem.target_velocity = [0.0]
-        problem.target_acceleration = [0.0]
-        problem.max_velocity = [float(np.min(limits.max_speed[moving] / share[moving]))]
-        problem.max_acceleration = [float(np.min(limits.max_accel[moving] / share[moving]))]
-        problem.max_jerk = [float(np.min(limits.max_jerk[moving] / share[moving]))]
-        self._trajectory = ruckig.Trajectory(1)
-        result = ruckig.Ruckig(1).calculate(problem, self._trajectory)
-        if result not in (ruckig.Result.Working, ruckig.Result.Finished):
-            raise RuntimeError(f"ruckig failed on a {self._length:.6g} m composite run: {result}")
-        self.duration = float(self._trajectory.duration)
+        self._profile = RestToRest(self._length, np.min(limits.max_speed[moving] / share[moving]),
+                                   np.min(limits.max_accel[moving] / share[moving]),
+                                   np.min(limits.max_jerk[moving] / share[moving]), "composite run")
+        self.duration = self._profile.duration
 
     def positions(self, times: np.ndarray) -> np.ndarray:
         """Shape (n, k, 2) composite states (m) at times in [0, duration] seconds."""
-        at_time = self._trajectory.at_time
-        along = np.array([at_time(float(t))[0][0] for t in times])
-        # Rest-to-rest profiles never turn back; clipping only removes rounding.
-        fraction = np.clip(np.maximum.accumulate(along) / self._length, 0.0, 1.0)
+        # Rest-to-rest profiles never turn back; the running maximum and the
+        # clipping only remove rounding.
+        fraction = np.clip(np.maximum.accumulate(self._profile.along(times)) / self._length, 0.0, 1.0)
         return self._start[None] + fraction[:, None, None] * self._offset[None]
 
 
