@@ -186,14 +186,16 @@ def test_invalid_query_file_exits_2_naming_the_file_and_field(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.json", good.name]
 
 
-def test_preset_names_the_planner_and_refuses_parameters_the_planners_do_not_take(tmp_path):
+def test_preset_names_the_planner_and_refuses_parameters_the_planner_does_not_take(tmp_path):
     preset = tmp_path / "fast.json"
     preset.write_text(json.dumps({"planner": "ompl-rrtconnect", "name": "rrtconnect-fast"}))
     choice = compare.resolve_planner(str(preset))
     assert (choice.label, choice.planner, choice.ompl_name) == ("rrtconnect-fast", "ompl-rrtconnect",
                                                                 "geometric_rrtconnect-fast")
-    preset.write_text(json.dumps({"planner": "ompl-rrtconnect", "params": {"range": 0.5}}))
-    with pytest.raises(compare.CompareError, match="params"):
+    preset.write_text(json.dumps({"planner": "ompl-rrtconnect", "params": {"range": 1}}))
+    assert compare.resolve_planner(str(preset)).params == {"range": 1.0}
+    preset.write_text(json.dumps({"planner": "ompl-rrtconnect", "params": {"rewire_factor": 2.0}}))
+    with pytest.raises(compare.CompareError, match=r"fast.json: params.rewire_factor: unknown .*accepted: range"):
         compare.resolve_planner(str(preset))
     preset.write_text(json.dumps({"planner": "ompl-rrtconnect", "colour": "red"}))
     with pytest.raises(compare.CompareError, match="colour: unknown field"):

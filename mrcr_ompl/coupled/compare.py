@@ -24,15 +24,19 @@ A planner may be named by a built-in name (:func:`mrcr_ompl.coupled.planners.
 coupled_planner_names`) or by the path of a preset file (JSON, e.g. in
 ``planners/``)::
 
-    {"planner": "ompl-rrtconnect", "name": "rrtconnect-default", "params": {}}
+    {"planner": "ompl-rrtconnect", "name": "rrtconnect-short-range", "params": {"range": 0.5}}
 
 ``planner`` (required) is a built-in name; ``name`` (optional, default the
 built-in name) is the display name: it becomes ``geometric_<name>`` in the logs
 and the database and must be unique within one comparison; ``params``
-(optional) are planner parameters. :func:`~mrcr_ompl.coupled.planners.solve`
-does not take parameters yet, so a preset with non-empty ``params`` is refused
-(they would be silently ignored otherwise); once ``solve`` accepts a ``params``
-argument they are passed through. Unknown fields are refused.
+(optional) are planner parameters, checked when the preset is read
+(:func:`~mrcr_ompl.coupled.planners.validate_params`: a bad one is refused
+naming the file and ``params.<name>``, before any run) and passed to
+:func:`~mrcr_ompl.coupled.planners.solve`. Unknown fields are refused. The
+parameters are the planner's ``params.<name> = <JSON value>`` common properties
+in the logs, hence its ``plannerConfigs.settings`` in the database, and are part
+of the setup digest. The format and every planner's parameters:
+docs/planner-presets.md.
 """
 
 from __future__ import annotations
@@ -128,18 +132,10 @@ class PlannerPreset(BaseModel):
     params: dict[str, Any] = Field(default_factory=dict)
 
 
-def _solve_takes_params() -> bool:
-    import inspect
-
-    from mrcr_ompl.coupled.planners import solve
-
-    return "params" in inspect.signature(solve).parameters
-
-
 def resolve_planner(name: str) -> PlannerChoice:
     """A built-in planner name or a preset file path as a :class:`PlannerChoice`;
     raises :class:`CompareError` naming it."""
-    from mrcr_ompl.coupled.planners import coupled_planner_names
+    from mrcr_ompl.coupled.planners import coupled_planner_names, validate_params
     from mrcr_ompl.scene import _describe_validation_error
 
     builtins = coupled_planner_names()
@@ -163,10 +159,11 @@ def resolve_planner(name: str) -> PlannerChoice:
     if preset.planner not in builtins:
         raise CompareError(f"--planners {name}: planner: unknown planner {preset.planner!r} "
                            f"(built-in: {', '.join(builtins)})")
-    if preset.params and not _solve_takes_params():
-        raise CompareError(f"--planners {name}: params: not supported yet (the coupled planners take no "
-                           "parameters); remove them or leave params empty")
-    return PlannerChoice(preset.name or preset.planner, preset.planner, dict(preset.params), str(path))
+    try:
+        params = validate_params(preset.planner, preset.params)
+    except ValueError as error:
+        raise CompareError(f"--planners {name}: {error}") from None
+    return PlannerChoice(preset.name or preset.planner, preset.planner, params, str(path))
 
 
 def resolve_planners(names: Iterable[str]) -> list[PlannerChoice]:
@@ -347,10 +344,7 @@ def execute_run(task: RunTask) -> dict:
 
         query = replace(MultiRobotQuery.from_dict(task.query_document), seed=task.seed, time_limit=task.time_limit)
         try:
-            if task.choice.params:
-                result = solve(query, task.choice.planner, params=dict(task.choice.params))  # type: ignore[call-arg]
-            else:
-                result = solve(query, task.choice.planner)
+            result = solve(query, task.choice.planner, params=dict(task.choice.params) or None)
         except Exception as error:  # noqa: BLE001 - a planner's failure is a recorded crash, not ours
             record = _crash(task, f"{type(error).__name__}: {error}", started_at, time.perf_counter() - started)
             record.memory = _peak_memory_mb()
@@ -632,7 +626,8 @@ def experiment_log(query: MultiRobotQuery, choices: Sequence[PlannerChoice], rec
     setup.append("planners:")
     for choice in choices:
         source = f"preset {choice.preset}" if choice.preset else "built-in"
-        setup.append(f"  {choice.ompl_name}: {source} {choice.planner}")
+        params = ", ".join(f"{key}={json.dumps(value)}" for key, value in sorted(choice.params.items()))
+        setup.append(f"  {choice.ompl_name}: {source} {choice.planner}" + (f" ({params})" if params else ""))
     messages = [f"  geometric_{r.planner} run {r.run} (seed {r.seed}): {r.status}: {r.message}"
                 for r in records if r.message and not r.solved]
     if messages:

@@ -96,6 +96,9 @@ class DrrtSettings:
     max_iterations
         Stop after this many expansions (None: only the time limit); with it a
         run is repeatable.
+
+    Every check raises ValueError as ``"<field>: <reason>"``, so that a preset's
+    parameter can be named (:func:`mrcr_ompl.coupled.planners.planner_settings`).
     """
 
     milestones: int | None = None
@@ -106,10 +109,13 @@ class DrrtSettings:
 
     def __post_init__(self) -> None:
         if self.milestones is not None and self.milestones < 2:
-            raise ValueError("milestones: must be at least 2 (start and goal)")
+            raise ValueError(f"milestones: must be at least 2 (start and goal), got {self.milestones}")
         for name in ("roadmap_share", "goal_bias", "wait_probability"):
-            if not 0.0 <= getattr(self, name) <= 1.0:
-                raise ValueError(f"{name}: must lie in [0, 1]")
+            value = getattr(self, name)
+            if not 0.0 <= value <= 1.0:   # also refuses NaN
+                raise ValueError(f"{name}: must lie in [0, 1], got {value:g}")
+        if self.max_iterations is not None and self.max_iterations < 1:
+            raise ValueError(f"max_iterations: must be at least 1, got {self.max_iterations}")
 
 
 @dataclass

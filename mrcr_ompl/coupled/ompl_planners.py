@@ -55,6 +55,14 @@ leaves RRT* and BIT* unable to improve in later ``solve`` calls. So:
 m) at each improvement. RRT-Connect and KPIECE1 stop at their first solution,
 which ``og.PathSimplifier`` then shortens in the remaining time.
 
+Parameters. :class:`OmplSettings` sets a few of each planner's OMPL parameters
+through the planner's setters before ``setup`` (the binding cannot return a
+``ParamSet``, so ``params().setParam`` is out of reach) and reads every accepted
+one back after ``setup``; a value OMPL did not keep is an error. What each
+planner accepts is ``_PlannerSpec.parameters``; the values in effect are logged
+at DEBUG level. Unset fields keep OMPL's defaults (``range``: a fifth of the
+space's maximum extent, chosen by OMPL at ``setup``).
+
 Threads. ``solve`` holds the GIL and PRM* checks for solutions from a second
 thread, so only C++ termination conditions (plain seconds) are used and nothing in
 Python runs on that thread.
@@ -77,8 +85,8 @@ from __future__ import annotations
 import logging
 import math
 import time
-from dataclasses import dataclass
-from typing import Callable
+from dataclasses import dataclass, fields
+from typing import Any, Callable
 
 import numpy as np
 from ompl import base as ob
@@ -113,25 +121,102 @@ class _PlannerSpec:
         Plan on RealVectorStateSpace(2k) instead of the compound space.
     anytime
         Asymptotically optimal: improve until the time limit, in slices.
+    parameters
+        The :class:`OmplSettings` fields this planner accepts.
     """
 
     name: str
     ompl_class: str
     flat: bool
     anytime: bool
+    parameters: tuple[str, ...] = ()
 
 
 _SPECS = {
-    "rrtconnect": _PlannerSpec("ompl-rrtconnect", "RRTConnect", flat=False, anytime=False),
-    "rrtstar": _PlannerSpec("ompl-rrtstar", "RRTstar", flat=False, anytime=True),
+    "rrtconnect": _PlannerSpec("ompl-rrtconnect", "RRTConnect", flat=False, anytime=False,
+                               parameters=("range", "simplify")),
+    "rrtstar": _PlannerSpec("ompl-rrtstar", "RRTstar", flat=False, anytime=True,
+                            parameters=("range", "goal_bias", "rewire_factor")),
+    # PRM* picks its neighbours itself: OMPL refuses setMaxNearestNeighbors for it.
     "prmstar": _PlannerSpec("ompl-prmstar", "PRMstar", flat=False, anytime=True),
-    "kpiece": _PlannerSpec("ompl-kpiece", "KPIECE1", flat=False, anytime=False),
-    "bitstar": _PlannerSpec("ompl-bitstar", "BITstar", flat=True, anytime=True),
-    "aorrtc": _PlannerSpec("ompl-aorrtc", "AORRTC", flat=True, anytime=True),
+    "kpiece": _PlannerSpec("ompl-kpiece", "KPIECE1", flat=False, anytime=False,
+                           parameters=("range", "goal_bias", "border_fraction", "simplify")),
+    "bitstar": _PlannerSpec("ompl-bitstar", "BITstar", flat=True, anytime=True,
+                            parameters=("samples_per_batch", "rewire_factor")),
+    "aorrtc": _PlannerSpec("ompl-aorrtc", "AORRTC", flat=True, anytime=True, parameters=("range",)),
 }
 
 
-def solve_rrtconnect(query: MultiRobotQuery, clearance: float) -> MultiRobotResult:
+@dataclass(frozen=True)
+class OmplSettings:
+    """OMPL planner parameters; None keeps OMPL's default. Each planner accepts a
+    few of them (``_PlannerSpec.parameters``, listed in docs/planner-presets.md).
+
+    Attributes
+    ----------
+    range
+        Longest motion the tree adds in one step (OMPL ``range``), in metres of
+        the planning space's distance: the sum of the robots' displacements on the
+        compound space (RRT-Connect, RRT*, KPIECE1), the Euclidean norm in
+        R^(2k) for AORRTC. Default: a fifth of the space's maximum extent.
+    goal_bias
+        Probability of sampling the goal instead of a random state (RRT*, KPIECE1;
+        OMPL default 0.05).
+    rewire_factor
+        Multiplier of the rewiring radius or neighbour count (RRT*, BIT*; OMPL
+        default 1.1; above 1 keeps asymptotic optimality).
+    border_fraction
+        KPIECE1: fraction of expansions from border cells, in (0, 1] (OMPL
+        default 0.9).
+    samples_per_batch
+        BIT*: states sampled per batch (OMPL default 100).
+    simplify
+        RRT-Connect and KPIECE1: shorten the first solution with
+        ``og.PathSimplifier`` in the remaining time (ours; default True).
+
+    Every check raises ValueError as ``"<field>: <reason>"``.
+    """
+
+    range: float | None = None
+    goal_bias: float | None = None
+    rewire_factor: float | None = None
+    border_fraction: float | None = None
+    samples_per_batch: int | None = None
+    simplify: bool = True
+
+    def __post_init__(self) -> None:
+        for name in ("range", "rewire_factor"):
+            value = getattr(self, name)
+            if value is not None and not (math.isfinite(value) and value > 0.0):
+                raise ValueError(f"{name}: must be a positive number, got {value:g}")
+        if self.goal_bias is not None and not 0.0 <= self.goal_bias <= 1.0:
+            raise ValueError(f"goal_bias: must lie in [0, 1], got {self.goal_bias:g}")
+        if self.border_fraction is not None and not 0.0 < self.border_fraction <= 1.0:
+            raise ValueError(f"border_fraction: must lie in (0, 1], got {self.border_fraction:g}")
+        if self.samples_per_batch is not None and self.samples_per_batch < 1:
+            raise ValueError(f"samples_per_batch: must be at least 1, got {self.samples_per_batch}")
+
+
+#: OmplSettings field -> (setter, getter) of the OMPL planner; ``simplify`` is ours.
+_OMPL_ACCESSORS = {
+    "range": ("setRange", "getRange"),
+    "goal_bias": ("setGoalBias", "getGoalBias"),
+    "rewire_factor": ("setRewireFactor", "getRewireFactor"),
+    "border_fraction": ("setBorderFraction", "getBorderFraction"),
+    "samples_per_batch": ("setSamplesPerBatch", "getSamplesPerBatch"),
+}
+
+
+def accepted_parameters(name: str) -> tuple[str, ...]:
+    """The :class:`OmplSettings` fields planner ``name`` (e.g. ``"ompl-rrtstar"``) accepts."""
+    for spec in _SPECS.values():
+        if spec.name == name:
+            return spec.parameters
+    raise ValueError(f"planner: {name!r} is not an OMPL planner")
+
+
+def solve_rrtconnect(query: MultiRobotQuery, clearance: float,
+                     settings: OmplSettings | None = None) -> MultiRobotResult:
     """Coupled RRT-Connect (Kuffner and LaValle, ICRA 2000), then path simplification.
 
     Parameters
@@ -140,38 +225,45 @@ def solve_rrtconnect(query: MultiRobotQuery, clearance: float) -> MultiRobotResu
         The k-robot query; ``query.time_limit`` (s) bounds planning plus simplification.
     clearance
         Metres added to every radius in every check.
+    settings
+        OMPL parameters (``range``, ``simplify``); OMPL's defaults when None.
     """
-    return _solve(query, clearance, _SPECS["rrtconnect"])
+    return _solve(query, clearance, _SPECS["rrtconnect"], settings)
 
 
-def solve_rrtstar(query: MultiRobotQuery, clearance: float) -> MultiRobotResult:
+def solve_rrtstar(query: MultiRobotQuery, clearance: float,
+                  settings: OmplSettings | None = None) -> MultiRobotResult:
     """Coupled RRT* (Karaman and Frazzoli, IJRR 2011), improving until the time limit (s)."""
-    return _solve(query, clearance, _SPECS["rrtstar"])
+    return _solve(query, clearance, _SPECS["rrtstar"], settings)
 
 
-def solve_prmstar(query: MultiRobotQuery, clearance: float) -> MultiRobotResult:
+def solve_prmstar(query: MultiRobotQuery, clearance: float,
+                  settings: OmplSettings | None = None) -> MultiRobotResult:
     """Coupled PRM* (Karaman and Frazzoli, IJRR 2011), improving until the time limit (s)."""
-    return _solve(query, clearance, _SPECS["prmstar"])
+    return _solve(query, clearance, _SPECS["prmstar"], settings)
 
 
-def solve_kpiece(query: MultiRobotQuery, clearance: float) -> MultiRobotResult:
+def solve_kpiece(query: MultiRobotQuery, clearance: float,
+                 settings: OmplSettings | None = None) -> MultiRobotResult:
     """Coupled KPIECE1 (Sucan and Kavraki, 2009), then path simplification.
 
     The projection for KPIECE1's grid is every robot's coordinate across the exit
     wall (m), the direction in which robots make progress through the exit."""
-    return _solve(query, clearance, _SPECS["kpiece"])
+    return _solve(query, clearance, _SPECS["kpiece"], settings)
 
 
-def solve_bitstar(query: MultiRobotQuery, clearance: float) -> MultiRobotResult:
+def solve_bitstar(query: MultiRobotQuery, clearance: float,
+                  settings: OmplSettings | None = None) -> MultiRobotResult:
     """Coupled BIT* (Gammell et al., ICRA 2015 / IJRR 2020) on R^(2k), improving
     until the time limit (s)."""
-    return _solve(query, clearance, _SPECS["bitstar"])
+    return _solve(query, clearance, _SPECS["bitstar"], settings)
 
 
-def solve_aorrtc(query: MultiRobotQuery, clearance: float) -> MultiRobotResult:
+def solve_aorrtc(query: MultiRobotQuery, clearance: float,
+                 settings: OmplSettings | None = None) -> MultiRobotResult:
     """Coupled AORRTC (Wilson, Gammell et al., 2025) on R^(2k), improving until the
     time limit (s)."""
-    return _solve(query, clearance, _SPECS["aorrtc"])
+    return _solve(query, clearance, _SPECS["aorrtc"], settings)
 
 
 def robot_bounds(query: MultiRobotQuery) -> np.ndarray:
@@ -249,7 +341,14 @@ def _seed_once(seed: int) -> None:
                        "(plan in a fresh process to use it)", _process_seed[0], seed)
 
 
-def _solve(query: MultiRobotQuery, clearance: float, spec: _PlannerSpec) -> MultiRobotResult:
+def _solve(query: MultiRobotQuery, clearance: float, spec: _PlannerSpec,
+           settings: OmplSettings | None = None) -> MultiRobotResult:
+    settings = settings or OmplSettings()
+    refused = [f.name for f in fields(settings)
+               if f.name not in spec.parameters and getattr(settings, f.name) != f.default]
+    if refused:
+        raise ValueError(f"{refused[0]}: {spec.name} does not take it (accepted: "
+                         f"{', '.join(spec.parameters) or 'none'})")
     started = time.perf_counter()
     deadline = started + query.time_limit
     checker = query.checker(clearance)
@@ -264,7 +363,7 @@ def _solve(query: MultiRobotQuery, clearance: float, spec: _PlannerSpec) -> Mult
     log_level = ou.getLogLevel()
     ou.setLogLevel(ou.LOG_WARN)
     try:
-        path = _plan(query, checker, spec, started, deadline, stats)
+        path = _plan(query, checker, spec, settings, started, deadline, stats)
     finally:
         ou.setLogLevel(log_level)
     stats.collision_checks = checker.checks
@@ -282,8 +381,8 @@ def _solve(query: MultiRobotQuery, clearance: float, spec: _PlannerSpec) -> Mult
     return MultiRobotResult(QueryStatus.SOLVED, spec.name, path=path, stats=stats)
 
 
-def _plan(query: MultiRobotQuery, checker: CompositeChecker, spec: _PlannerSpec, started: float,
-          deadline: float, stats: QueryStats) -> np.ndarray | None:
+def _plan(query: MultiRobotQuery, checker: CompositeChecker, spec: _PlannerSpec, settings: OmplSettings,
+          started: float, deadline: float, stats: QueryStats) -> np.ndarray | None:
     """Build the OMPL problem, run the planner, fill ``stats`` (times, cost
     progress); returns the best path (m, k, 2) or None. OMPL objects die here."""
     robots = query.robots
@@ -336,7 +435,7 @@ def _plan(query: MultiRobotQuery, checker: CompositeChecker, spec: _PlannerSpec,
     problem.setOptimizationObjective(objective)
     planner = getattr(og, spec.ompl_class)(si)
     planner.setProblemDefinition(problem)
-    planner.setup()
+    _configure(planner, spec, settings)
 
     def solution() -> np.ndarray:
         return np.array([read(state) for state in problem.getSolutionPath().getStates()], float)
@@ -347,7 +446,7 @@ def _plan(query: MultiRobotQuery, checker: CompositeChecker, spec: _PlannerSpec,
         if problem.hasExactSolution():
             progress.offer(solution())
             remaining = deadline - time.perf_counter()
-            if remaining > 0.0:
+            if settings.simplify and remaining > 0.0:
                 og.PathSimplifier(si).simplify(problem.getSolutionPath(), remaining)
                 progress.offer(solution())
     elif spec.ompl_class in ("RRTstar", "AORRTC"):
@@ -381,6 +480,26 @@ def _plan(query: MultiRobotQuery, checker: CompositeChecker, spec: _PlannerSpec,
     stats.time_to_first = progress.time_to_first
     stats.cost_progress = progress.entries
     return progress.best_path
+
+
+def _configure(planner: ob.Planner, spec: _PlannerSpec, settings: OmplSettings) -> dict[str, Any]:
+    """Set the planner's parameters from ``settings``, run its ``setup``, and read
+    every accepted parameter back; returns the values in effect. Raises
+    RuntimeError when OMPL did not keep a value it was given."""
+    wanted = {name: getattr(settings, name) for name in spec.parameters if name in _OMPL_ACCESSORS}
+    for name, value in wanted.items():
+        if value is not None:
+            getattr(planner, _OMPL_ACCESSORS[name][0])(value)
+    planner.setup()
+    in_effect: dict[str, Any] = {name: getattr(planner, _OMPL_ACCESSORS[name][1])() for name in wanted}
+    for name, value in wanted.items():
+        if value is not None and not math.isclose(in_effect[name], value, rel_tol=1e-12, abs_tol=0.0):
+            raise RuntimeError(f"{spec.name}: OMPL set {name} to {in_effect[name]!r} instead of {value!r}")
+    if "simplify" in spec.parameters:
+        in_effect["simplify"] = settings.simplify
+    logger.debug("%s: OMPL parameters in effect: %s", spec.name,
+                 ", ".join(f"{name}={value!r}" for name, value in in_effect.items()) or "none")
+    return in_effect
 
 
 class _Progress:
