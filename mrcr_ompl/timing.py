@@ -681,6 +681,12 @@ def _toppra() -> Any:
     return toppra
 
 
+def toppra_module() -> Any:
+    """The ``toppra`` package, imported on first use with its logger quietened
+    (see :func:`_toppra`), for other modules that run TOPP-RA."""
+    return _toppra()
+
+
 @functools.cache
 def _planar_limits_constraint_class() -> type:
     """Build the toppra constraint class lazily (its base class lives in toppra)."""

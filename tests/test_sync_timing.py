@@ -2,8 +2,10 @@
 
 Everything is recomputed from the samples with numpy, sharing no code with the
 module: chord speeds and second differences of chord velocities the way the plan
-validator computes them, and where each sample lies on the geometric path (a
-segment and a fraction of it common to all robots).
+validator computes them, where each sample lies on the geometric path (a
+segment and a fraction of it common to all robots; "stop" timing), how far each
+robot is from its own polyline and how far along it ("blend" timing), and the
+gaps between robots on the chords between samples.
 """
 
 from __future__ import annotations
@@ -172,34 +174,36 @@ def _lower_bound(query: MultiRobotQuery, path: np.ndarray) -> float:
 
 def _stop_at_every_vertex(query: MultiRobotQuery, path: np.ndarray) -> float:
     """Duration (s) of the naive timing: every segment rest to rest on its own."""
-    return sum(time_synchronized(query, path[j:j + 2]).duration for j in range(len(path) - 1))
+    return sum(time_synchronized(query, path[j:j + 2], method="stop").duration for j in range(len(path) - 1))
 
 
 # -------------------------------------------------------------------- tests
 
 
+@pytest.mark.parametrize("method", ["blend", "stop"])
 @pytest.mark.parametrize("name", list(CASES))
-def test_trajectory_starts_and_ends_at_the_path_ends(name: str) -> None:
+def test_trajectory_starts_and_ends_at_the_path_ends(name: str, method: str) -> None:
     query, path = _case(name)
-    trajectory = time_synchronized(query, path)
+    trajectory = time_synchronized(query, path, method=method)
     np.testing.assert_array_equal(trajectory.xy[0], path[0])
     np.testing.assert_array_equal(trajectory.xy[-1], path[-1])
     assert trajectory.t[0] == 0.0
 
 
+@pytest.mark.parametrize("method", ["blend", "stop"])
 @pytest.mark.parametrize("name", list(CASES))
-def test_samples_are_at_most_the_interval_apart_and_increase(name: str) -> None:
+def test_samples_are_at_most_the_interval_apart_and_increase(name: str, method: str) -> None:
     query, path = _case(name)
     for interval in (0.05, 0.02):
-        t = time_synchronized(query, path, sample_interval=interval).t
+        t = time_synchronized(query, path, sample_interval=interval, method=method).t
         assert (np.diff(t) > 0).all()
         assert np.diff(t).max() <= interval
 
 
 @pytest.mark.parametrize("name", list(CASES))
-def test_every_sample_and_chord_lies_on_the_path_at_a_common_parameter(name: str) -> None:
+def test_stop_timing_keeps_every_sample_and_chord_on_the_path_at_a_common_parameter(name: str) -> None:
     query, path = _case(name)
-    trajectory = time_synchronized(query, path)
+    trajectory = time_synchronized(query, path, method="stop")
     progress = _locate_on_path(trajectory.xy, path)
     assert not np.isnan(progress).any(), f"samples off the path at t={trajectory.t[np.isnan(progress)]}"
     assert progress[0] == 0.0
@@ -214,11 +218,11 @@ def test_every_sample_and_chord_lies_on_the_path_at_a_common_parameter(name: str
 
 
 @pytest.mark.parametrize("name", list(CASES))
-def test_finite_difference_speed_and_accel_stay_within_each_robots_limits(name: str) -> None:
+def test_stop_timing_keeps_finite_difference_speed_and_accel_within_each_robots_limits(name: str) -> None:
     query, path = _case(name)
     speeds, accels = _limits(query)
     for interval in (0.05, 0.013):
-        speed, accel = _finite_differences(time_synchronized(query, path, sample_interval=interval))
+        speed, accel = _finite_differences(time_synchronized(query, path, sample_interval=interval, method="stop"))
         assert (speed <= speeds * SPEED_SLACK[0] + SPEED_SLACK[1]).all()
         assert (accel <= accels * ACCEL_SLACK[0] + ACCEL_SLACK[1]).all()
         # Exact, in fact: no slack is used (rounding aside).
@@ -231,7 +235,7 @@ def test_finite_difference_speed_and_accel_stay_within_each_robots_limits(name: 
 @pytest.mark.parametrize("name", list(CASES))
 def test_duration_lies_between_the_single_robot_bound_and_three_times_it(name: str) -> None:
     query, path = _case(name)
-    duration = time_synchronized(query, path).duration
+    duration = time_synchronized(query, path, method="stop").duration
     bound = _lower_bound(query, path)
     assert bound <= duration <= 3.0 * bound
 
@@ -239,7 +243,7 @@ def test_duration_lies_between_the_single_robot_bound_and_three_times_it(name: s
 @pytest.mark.parametrize("name", list(CASES))
 def test_merging_collinear_segments_is_never_slower_than_stopping_at_every_vertex(name: str) -> None:
     query, path = _case(name)
-    assert time_synchronized(query, path).duration <= _stop_at_every_vertex(query, path) + 1e-9
+    assert time_synchronized(query, path, method="stop").duration <= _stop_at_every_vertex(query, path) + 1e-9
 
 
 def test_robots_stop_only_where_the_composite_direction_changes() -> None:
@@ -255,7 +259,7 @@ def test_robots_stop_only_where_the_composite_direction_changes() -> None:
 def test_close_tandem_through_the_exit_stays_collision_free() -> None:
     query, path = _case("exit_tandem")
     assert query.checker().path_valid(path)
-    trajectory = time_synchronized(query, path)
+    trajectory = time_synchronized(query, path, method="stop")
     assert check_synchronized(query, trajectory) == []
     # The pass is tight: 6 mm more clearance and the checker names the pair.
     problems = check_synchronized(query, trajectory, clearance=0.006)
@@ -274,7 +278,7 @@ def test_independent_timing_of_the_same_paths_collides_and_is_reported() -> None
 
 def test_check_synchronized_names_the_robot_that_exceeds_its_limits() -> None:
     query, path = _case("two_robots_corners_wait")
-    trajectory = time_synchronized(query, path)
+    trajectory = time_synchronized(query, path, method="stop")
     hurried = SynchronizedTrajectory(trajectory.t * 0.7, trajectory.xy)
     problems = check_synchronized(query, hurried)
     assert any(line.startswith("r1 moves at") for line in problems)
@@ -285,9 +289,10 @@ def test_check_synchronized_names_the_robot_that_exceeds_its_limits() -> None:
 def test_a_path_that_never_moves_is_a_single_sample() -> None:
     query, _ = _case("two_robots_corners_wait")
     still = np.array([[[1.0, 1.0], [4.0, 1.0]]] * 3)
-    trajectory = time_synchronized(query, still)
-    assert trajectory.t.tolist() == [0.0] and trajectory.duration == 0.0
-    np.testing.assert_array_equal(trajectory.xy[0], still[0])
+    for method in ("blend", "stop"):
+        trajectory = time_synchronized(query, still, method=method)
+        assert trajectory.t.tolist() == [0.0] and trajectory.duration == 0.0
+        np.testing.assert_array_equal(trajectory.xy[0], still[0])
 
 
 @pytest.mark.parametrize("bad", [np.zeros((3, 3, 2)), np.zeros((0, 2, 2)), np.full((2, 2, 2), np.nan)])
@@ -310,10 +315,236 @@ def test_random_subdivided_paths_keep_the_limits_and_beat_the_naive_timing(seed:
         rows.extend(a + (b - a) * f for f in np.linspace(0, 1, pieces + 1)[1:])
     path = np.array(rows)
     query = _query(scene, path)
-    trajectory = time_synchronized(query, path)
+    trajectory = time_synchronized(query, path, method="stop")
     speeds, accels = _limits(query)
     speed, accel = _finite_differences(trajectory)
     assert (speed <= speeds * (1 + 1e-6)).all() and (accel <= accels * (1 + 1e-6)).all()
     assert not np.isnan(_locate_on_path(trajectory.xy, path)).any()
     assert _lower_bound(query, path) <= trajectory.duration
     assert trajectory.duration < _stop_at_every_vertex(query, path)
+
+
+# ------------------------------------------------------------ blended timing
+
+TOLERANCE = 0.008  # metres: the default blend tolerance
+
+
+def _reversal() -> np.ndarray:
+    """Both robots go out and come straight back (a 180-degree turn in 2k-D),
+    then turn a corner."""
+    return np.array([
+        [[1.0, 1.0], [4.0, 1.0]],
+        [[1.0, 2.5], [4.0, 2.0]],
+        [[1.0, 1.5], [4.0, 1.5]],   # straight back along the same lines
+        [[2.0, 1.5], [3.5, 2.5]],
+    ])
+
+
+def _drrt_style(seed: int, robots: int = 3) -> np.ndarray:
+    """Each robot walks its own random polyline in its own lane (lanes 0.8 m
+    apart, more than the 0.74 m two robots need with 2 cm of clearance); at every
+    composite step a random subset of the robots advances one vertex and the
+    others wait, so that nearly every composite vertex is a 2k-D corner."""
+    rng = np.random.default_rng(seed)
+    own = []
+    for robot in range(robots):
+        y_low = 0.4 + 1.3 * robot
+        own.append(np.column_stack([np.linspace(0.5, 4.5, 7) + rng.uniform(-0.2, 0.2, 7),
+                                    rng.uniform(y_low, y_low + 0.5, 7)]))
+    index = np.zeros(robots, int)
+    rows = [np.array([own[r][0] for r in range(robots)])]
+    while (index < 6).any():
+        movable = np.flatnonzero(index < 6)
+        chosen = movable[rng.random(len(movable)) < 0.6]
+        if chosen.size == 0:
+            chosen = movable[:1]
+        index[chosen] += 1
+        rows.append(np.array([own[r][index[r]] for r in range(robots)]))
+    return np.array(rows)
+
+
+BLEND_CASES = {
+    **CASES,
+    "reversal": (_reversal, [(0.8, 1.0), (0.8, 1.0)]),
+    "drrt_style_0": (lambda: _drrt_style(0), [(0.8, 1.0), (0.6, 0.8), (1.0, 1.2)]),
+    "drrt_style_1": (lambda: _drrt_style(1), [(0.8, 1.0)] * 3),
+}
+
+
+def _blend_case(name: str) -> tuple[MultiRobotQuery, np.ndarray]:
+    make_path, limits = BLEND_CASES[name]
+    path = make_path()
+    return _query(_scene_with_limits(path.shape[1], limits), path), path
+
+
+def _distance_to_polyline(points: np.ndarray, polyline: np.ndarray) -> np.ndarray:
+    """Distance (m) from points (n, 2) to a polyline (m, 2), m >= 1."""
+    if len(polyline) == 1:
+        return np.linalg.norm(points - polyline[0], axis=1)
+    a, b = polyline[:-1], polyline[1:]
+    ab = b - a
+    length_sq = np.maximum((ab ** 2).sum(axis=1), 1e-300)
+    fraction = np.clip(np.einsum("nsd,sd->ns", points[:, None] - a[None], ab) / length_sq, 0.0, 1.0)
+    return np.linalg.norm(points[:, None] - (a[None] + fraction[..., None] * ab[None]), axis=2).min(axis=1)
+
+
+def _progress_along_polyline(points: np.ndarray, polyline: np.ndarray, tolerance: float) -> np.ndarray:
+    """Arc length (m) along the polyline of each point: the smallest one, not
+    behind the previous point's, whose polyline point is within ``tolerance``;
+    NaN where there is none."""
+    a, b = polyline[:-1], polyline[1:]
+    ab = b - a
+    lengths = np.linalg.norm(ab, axis=1)
+    before = np.concatenate([[0.0], np.cumsum(lengths)])[:-1]
+    found = np.full(len(points), np.nan)
+    previous = 0.0
+    for index, point in enumerate(points):
+        # On each segment, the arc lengths within tolerance form an interval.
+        offset = point - a
+        along = (offset * ab).sum(axis=1) / np.maximum(lengths, 1e-300)
+        across_sq = np.maximum((offset ** 2).sum(axis=1) - along ** 2, 0.0)
+        half = np.sqrt(np.maximum(tolerance ** 2 - across_sq, 0.0))
+        low = before + np.clip(along - half, 0.0, lengths)
+        high = before + np.clip(along + half, 0.0, lengths)
+        near = ((across_sq <= tolerance ** 2) & (along - half <= lengths) & (along + half >= 0.0)
+                & (high >= previous - 1e-12) & (lengths > 0))
+        if near.any():
+            found[index] = previous = float(max(previous, low[near].min()))
+    return found
+
+
+def _pair_gaps_on_chords(xy: np.ndarray) -> np.ndarray:
+    """Smallest centre distance (m) of every robot pair on every chord (N-1, pairs)."""
+    first, second = np.triu_indices(xy.shape[1], 1)
+    start = xy[:-1, first] - xy[:-1, second]
+    end = xy[1:, first] - xy[1:, second]
+    step = end - start
+    fraction = np.clip(-(start * step).sum(axis=2) / np.maximum((step ** 2).sum(axis=2), 1e-300), 0.0, 1.0)
+    return np.linalg.norm(start + fraction[..., None] * step, axis=2)
+
+
+@pytest.mark.parametrize("name", list(BLEND_CASES))
+def test_blended_timing_keeps_limits_tolerance_order_and_gaps(name: str) -> None:
+    query, path = _blend_case(name)
+    trajectory = time_synchronized(query, path)
+    speeds, accels = _limits(query)
+    assert trajectory.t[0] == 0.0 and (np.diff(trajectory.t) > 0).all() and np.diff(trajectory.t).max() <= 0.05
+    np.testing.assert_array_equal(trajectory.xy[0], path[0])
+    np.testing.assert_array_equal(trajectory.xy[-1], path[-1])
+    speed, accel = _finite_differences(trajectory)
+    assert (speed <= speeds * SPEED_SLACK[0] + SPEED_SLACK[1]).all()
+    assert (accel <= accels * ACCEL_SLACK[0] + ACCEL_SLACK[1]).all()
+    midpoints = 0.5 * (trajectory.xy[:-1] + trajectory.xy[1:])
+    for robot in range(path.shape[1]):
+        polyline = path[:, robot]
+        for points in (trajectory.xy[:, robot], midpoints[:, robot]):
+            assert _distance_to_polyline(points, polyline).max() <= TOLERANCE
+        progress = _progress_along_polyline(trajectory.xy[:, robot], polyline, TOLERANCE)
+        assert not np.isnan(progress).any(), f"robot {robot} goes back along its path"
+        # (the smallest arc length within tolerance of the last sample, the path's end)
+        assert progress[-1] >= np.linalg.norm(np.diff(polyline, axis=0), axis=1).sum() - TOLERANCE - 1e-9
+    # Robot pairs never come closer than their radii on the chords between samples.
+    radii = query.radii
+    first, second = np.triu_indices(path.shape[1], 1)
+    assert (_pair_gaps_on_chords(trajectory.xy) >= radii[first] + radii[second]).all()
+    assert check_synchronized(query, trajectory) == []
+
+
+@pytest.mark.parametrize("name", ["two_robots_corners_wait", "three_robots", "zero_length_and_duplicates",
+                                  "reversal", "drrt_style_0", "drrt_style_1"])
+def test_blending_the_corners_is_faster_than_stopping_at_them(name: str) -> None:
+    query, path = _blend_case(name)
+    blended = time_synchronized(query, path)
+    stopped = time_synchronized(query, path, method="stop")
+    assert blended.method == "blend" and stopped.method == "stop"
+    assert blended.duration < stopped.duration
+    if name.startswith("drrt_style"):
+        # Nearly every vertex a corner: measured 0.67 and 0.57 of the stop-at-corners duration.
+        assert blended.duration < 0.85 * stopped.duration
+
+
+def test_robots_stop_exactly_at_a_reversal_of_the_composite_direction() -> None:
+    query, path = _blend_case("reversal")
+    trajectory = time_synchronized(query, path)
+    assert trajectory.method == "blend"
+    at_turn = np.flatnonzero(np.abs(trajectory.xy - path[1]).max(axis=(1, 2)) == 0.0)
+    assert at_turn.size == 1
+    speed, _ = _finite_differences(trajectory)
+    # From and to rest at the turn: the chords beside it are slower than a_max dt / 2.
+    assert speed[at_turn[0] - 1].max() <= 0.5 * 1.0 * 0.05 + 1e-9
+    assert speed[at_turn[0]].max() <= 0.5 * 1.0 * 0.05 + 1e-9
+
+
+def test_a_waiting_robot_stays_on_its_own_line_while_the_other_turns() -> None:
+    query, path = _blend_case("two_robots_corners_wait")
+    trajectory = time_synchronized(query, path)
+    assert trajectory.method == "blend"
+    # r2 waits at (4, 1) over the first two segments, then moves straight up and back down.
+    waiting = trajectory.xy[:, 1]
+    assert np.abs(waiting[:, 0] - 4.0).max() <= 1e-12
+
+
+def test_blends_keep_the_planners_check_on_a_path_planned_with_clearance() -> None:
+    """solve() checks a timing at half the 2 cm planning clearance."""
+    query, path = _blend_case("drrt_style_0")
+    assert query.checker(0.02).path_valid(path)
+    for check_clearance in (0.0, 0.01):
+        trajectory = time_synchronized(query, path, check_clearance=check_clearance)
+        assert trajectory.method == "blend"
+        assert check_synchronized(query, trajectory, clearance=0.01) == []
+
+
+def test_zero_tolerance_stops_at_every_corner() -> None:
+    query, path = _blend_case("drrt_style_0")
+    blended = time_synchronized(query, path, tolerance=0.0)
+    stopped = time_synchronized(query, path, method="stop")
+    assert blended.method == "stop"
+    np.testing.assert_array_equal(blended.t, stopped.t)
+    np.testing.assert_array_equal(blended.xy, stopped.xy)
+
+
+def test_a_toppra_failure_falls_back_to_stopping_at_every_corner(monkeypatch: pytest.MonkeyPatch,
+                                                                caplog: pytest.LogCaptureFixture) -> None:
+    from mrcr_ompl.coupled import sync_timing
+
+    class FailingMotion:
+        def __init__(self, *args: object) -> None:
+            raise sync_timing._BlendFailure("no parameterization")
+
+    monkeypatch.setattr(sync_timing, "_BlendMotion", FailingMotion)
+    query, path = _blend_case("three_robots")
+    with caplog.at_level("WARNING", logger="mrcr_ompl.coupled.sync_timing"):
+        trajectory = time_synchronized(query, path)
+    assert trajectory.method == "stop"
+    np.testing.assert_array_equal(trajectory.xy, time_synchronized(query, path, method="stop").xy)
+    assert "TOPP-RA failed" in caplog.text
+
+
+def test_a_blend_that_fails_its_check_falls_back_to_stopping_at_every_corner(
+        caplog: pytest.LogCaptureFixture) -> None:
+    """r1 turns 10 degrees on two lines that pass 1 mm from r2, standing still:
+    the corner is 1 mm + 2.7 mm out, so rounding it by 7.4 mm (the budget)
+    overlaps r2; the check says so and the robots stop at the corner instead."""
+    other = np.array([2.5, 2.5])
+    gap = 0.7 + 0.001
+    half_turn = math.radians(5.0)
+    corner = other + [0.0, gap / math.cos(half_turn)]
+    incoming, outgoing = np.array([math.cos(half_turn), math.sin(half_turn)]), np.array([math.cos(half_turn),
+                                                                                        -math.sin(half_turn)])
+    path = np.array([[corner - incoming, other], [corner, other], [corner + outgoing, other]])
+    query = _query(_scene_with_limits(2, [(0.8, 1.0), (0.8, 1.0)]), path)
+    assert query.checker().path_valid(path)
+    with caplog.at_level("INFO", logger="mrcr_ompl.coupled.sync_timing"):
+        blended = time_synchronized(query, path, method="blend")
+    assert blended.method == "stop"
+    assert "r1 and r2 come" in caplog.text  # the check's finding, logged
+    assert check_synchronized(query, blended) == []
+
+
+@pytest.mark.parametrize("keyword, value", [("method", "smooth"), ("tolerance", -0.001),
+                                            ("tolerance", math.nan), ("path_clearance", math.inf),
+                                            ("check_clearance", -0.01)])
+def test_bad_timing_options_are_refused(keyword: str, value: object) -> None:
+    query, path = _case("two_robots_corners_wait")
+    with pytest.raises(ValueError, match=keyword):
+        time_synchronized(query, path, **{keyword: value})

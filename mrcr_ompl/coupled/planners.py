@@ -227,7 +227,8 @@ def solve(query: MultiRobotQuery, name: str, clearance: float = PLANNING_CLEARAN
             return MultiRobotResult(QueryStatus.FAILED, name, stats=result.stats,
                                     message=f"{name} returned a path that collides or leaves the free space")
         result.stats.path_length = path_length(result.path)
-        trajectory = time_synchronized(query, result.path)
+        # A blend that would not pass this check falls back to the exact timing.
+        trajectory = time_synchronized(query, result.path, path_clearance=clearance, check_clearance=check_clearance)
         problems = check_synchronized(query, trajectory, check_clearance)
         if problems:
             return MultiRobotResult(QueryStatus.FAILED, name, stats=result.stats,

@@ -316,10 +316,14 @@ class QueryStats:
 @dataclass
 class SynchronizedTrajectory:
     """Timed motions of the query's robots on one clock: ``t`` (N,) seconds from
-    0, ``xy`` (N, k, 2) metres; straight lines between samples."""
+    0, ``xy`` (N, k, 2) metres; straight lines between samples. ``method`` says
+    how the timing was made: ``"blend"`` or ``"stop"``
+    (:func:`~mrcr_ompl.coupled.sync_timing.time_synchronized`), ``"unspecified"``
+    for a trajectory made elsewhere (e.g. simulated by vg-rvo)."""
 
     t: np.ndarray
     xy: np.ndarray
+    method: str = "unspecified"
 
     @property
     def duration(self) -> float:

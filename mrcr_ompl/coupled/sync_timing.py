@@ -4,12 +4,13 @@ A coupled planner returns a composite path (m, k, 2): rows are composite states,
 and between two rows every robot moves along its straight segment, all starting
 and arriving together (a robot may stand still). Its clearances were checked for
 exactly that motion (:class:`~mrcr_ompl.coupled.collision.CompositeChecker`), so
-the timing must keep every robot on its segment *at the same fraction of it* as
-the others: then each instant's composite configuration is one the checker
-accepted.
+a timing that keeps every robot on its segment *at the same fraction of it* as
+the others is collision-free: each instant's composite configuration is one the
+checker accepted. The ``"stop"`` timing does exactly that; the ``"blend"``
+timing (the default) rounds the corners and stays within a tolerance of it.
 
-How, and why it is exact
-------------------------
+Stop at corners: how, and why it is exact
+-----------------------------------------
 The composite path is a polyline in R^2k. All robots share one path parameter
 ``s`` (metres along the run, see below), so robot i's velocity is
 ``p_i'(s) sdot``. At a vertex where the 2k-D direction changes -- any moving
@@ -31,16 +32,14 @@ become the exact scalar limits
 over the robots that move on the run. The time-optimal rest-to-rest motion under
 such constant scalar limits is a one-degree-of-freedom point-to-point problem;
 ruckig (Berscheid and Kroeger, RSS 2021) solves it exactly, jerk-limited, as
-:mod:`mrcr_ompl.timing` does on a single robot's straight legs. TOPP-RA on the
-stacked 2k-D path would solve the same problem (without the jerk limit) only on
-a grid, with the limits holding at grid points; corner smoothing in 2k-D
-(fillets) would leave the checked straight lines, which the planners' clearance
-would then have to absorb. Neither is needed: on straight runs the exact answer
-is analytic.
+:mod:`mrcr_ompl.timing` does on a single robot's straight legs. This is the
+``"stop"`` timing; it is also what every straight stretch between two stops of
+the blended timing uses.
 
-What the validator sees (SPEC section 4): samples are uniform in time within each
-run and every stop is a sample, so the straight line between two samples lies on
-one run, that is on the checked geometric path. A chord speed is the mean of the
+What the validator sees of the ``"stop"`` timing (SPEC section 4): samples are
+uniform in time within each run and every stop is a sample, so the straight
+line between two samples lies on one run, that is on the checked geometric
+path. A chord speed is the mean of the
 continuous speed over its interval; within a run the second difference of chord
 velocities over equal intervals is a (triangle-weighted) mean of the continuous
 acceleration, and across a stop each chord's speed is at most ``a_i dt / 2``
@@ -48,25 +47,75 @@ acceleration, and across a stop each chord's speed is at most ``a_i dt / 2``
 finite-difference speeds and accelerations therefore never exceed the limits,
 with no slack needed.
 
-The price of exactness is a stop at every 2k-D corner; :func:`check_synchronized`
-re-checks a trajectory (limits and exact collisions between samples) for callers
-that want to verify one, whatever produced it.
+The price of exactness is a stop at every 2k-D corner; on dRRT*-style paths,
+where nearly every vertex is one, that is slow.
+
+Blended timing (the default)
+----------------------------
+At every corner ``V`` of the merged path the two runs are joined by a quadratic
+Bezier curve in R^2k with control point ``V``, from ``A = V + d b`` to
+``B = V + d f`` (``b``, ``f``: the unit directions, largest robot component 1,
+back to the previous and on to the next corner; ``d`` in metres of the largest
+robot displacement). Robot i then follows the planar Bezier ``A_i, V_i, B_i``,
+inside the triangle of its two segments, and all robots keep one parameter.
+TOPP-RA (Pham and Pham, IEEE T-RO 2018) times each stretch between stops on
+that stacked 2k-D path with every robot's own limits (below); straight
+stretches keep ruckig. The result is checked with :func:`check_synchronized`
+(at clearance 0 unless the caller asks for more) and replaced by the ``"stop"``
+timing if the check or TOPP-RA fails.
+
+*Deviation bound.* With ``t`` in [0, 1], the Bezier
+``q(t) = (1-t)^2 A + 2t(1-t) V + t^2 B`` and the polyline
+``l(t) = A + 2t (V - A)`` (t <= 1/2), ``V + (2t - 1)(B - V)`` (t >= 1/2), a
+point of the path, traversed together, differ by ``q - l = 2 min(t, 1-t)^2
+(M - V)``, ``M = (A + B) / 2``: at most ``|M - V| / 2 = d |b + f| / 4`` per
+robot, reached at ``t = 1/2``. So each robot stays within ``d |b_i + f_i| / 4``
+of its own polyline (a robot that starts, stops or keeps its line stays on it:
+that bound is tightened by sampling the planar distance, which scales with
+``d``), and each pair's relative position within ``d |s_i - s_j| / 4``
+(``s = b + f``) of one the planner checked. ``d`` is the largest value within
+half of either run that keeps each robot within ``tolerance`` of its polyline
+(the world's clearance shrinks by at most that) and each pair within the sum of
+their tolerances of the checked relative position, or within what the pair's
+gap on the path near the corner leaves above ``2 (path_clearance - tolerance)``.
+A part ``max_accel dt^2 / 4`` of every tolerance is kept for the chords between
+samples, which are within ``max_accel dt^2 / 8`` of the motion. Corners that
+would get less than :data:`MIN_BLEND_DISTANCE`, and near-reversals of the 2k-D
+direction (the blend's tangent would nearly vanish), stop the robots.
+
+*Limits.* In the joint parameter every piece is ``p(s) = P + D s + C s^2 / 2``
+(``C = 0`` on straight pieces, ``(f + b) / (2d)`` on blends). Robot i's
+velocity is ``p_i' sdot`` and its acceleration ``p_i' sddot + p_i'' sdot^2``:
+the speed limit is the bound ``x = sdot^2 <= min_i v_i^2 / |p_i'|^2`` (the
+exact Euclidean form of the per-axis bounds proportional to the direction
+cosines) and the acceleration limit a regular 16-gon inscribed in each robot's
+disc, linear in ``(sddot, x)``, at both ends of every grid interval. On
+straight pieces that holds between grid points too; on blends the profile is
+re-evaluated inside every interval and scaled down where it exceeds a limit.
+The profile is not jerk limited.
+
+:func:`check_synchronized` re-checks a trajectory (limits and exact collisions
+between samples) for callers that want to verify one, whatever produced it.
 """
 
 from __future__ import annotations
 
+import functools
 import logging
 import math
 from dataclasses import dataclass
+from typing import Any, Literal
 
 import numpy as np
 
 from mrcr_ompl.coupled.collision import CompositeChecker
 from mrcr_ompl.coupled.query import MultiRobotQuery, SynchronizedTrajectory
 from mrcr_ompl.geometry import point_segment_distance
-from mrcr_ompl.timing import RestToRest
+from mrcr_ompl.timing import ACCEL_POLYGON_SIDES, RestToRest, toppra_module
 
 logger = logging.getLogger(__name__)
+
+TimingChoice = Literal["blend", "stop"]
 
 __all__ = ["time_synchronized", "check_synchronized", "straight_runs"]
 
@@ -92,6 +141,39 @@ ACCEL_SLACK_ABSOLUTE = 1e-2
 #: Slack (seconds) on the sample interval and the start time.
 TIME_TOLERANCE = 1e-9
 
+#: Default ``tolerance`` of :func:`time_synchronized` (metres): how far a blended
+#: motion may be from the geometric path. Planners plan with 20 mm of clearance
+#: and :func:`mrcr_ompl.coupled.planners.solve` checks 10 mm, so the blends must
+#: stay below 10 mm; 8 mm leaves 2 mm for rounding.
+BLEND_TOLERANCE = 0.008
+
+#: Default ``path_clearance`` of :func:`time_synchronized` (metres): the clearance
+#: the coupled planners plan with (``mrcr_ompl.coupled.planners.PLANNING_CLEARANCE``).
+PATH_CLEARANCE = 0.02
+
+#: Corners whose blend would reach less than this (metres of the largest robot
+#: displacement) from the vertex are not worth rounding: the robots stop there.
+MIN_BLEND_DISTANCE = 1e-3
+
+#: Corners where the blend's tangent would shrink below this fraction of the
+#: straight legs' (the fastest robot's speed per unit of path parameter), near
+#: reversals of the 2k-D direction, are not rounded: the robots stop there.
+MIN_BLEND_TANGENT = 0.1
+
+#: Samples of a blend at which each robot's distance from its polyline is
+#: evaluated (with a bound between them, see _unit_blend_deviation).
+DEVIATION_SAMPLES = 513
+
+#: TOPP-RA grid: straight pieces split at about this spacing (metres of the
+#: largest robot displacement; the limits hold exactly between grid points
+#: there), every blend into this many equal intervals.
+LINE_GRID_SPACING = 0.05
+BLEND_GRID_INTERVALS = 16
+
+#: Interior points per blend grid interval at which the TOPP-RA profile is
+#: re-evaluated (and scaled down if it exceeds a limit there).
+BLEND_CHECK_POINTS = 3
+
 
 @dataclass(frozen=True)
 class _RobotLimits:
@@ -108,7 +190,9 @@ class _RobotLimits:
                    np.array([r.max_jerk for r in robots], float))
 
 
-def time_synchronized(query: MultiRobotQuery, path: np.ndarray, sample_interval: float = 0.05
+def time_synchronized(query: MultiRobotQuery, path: np.ndarray, sample_interval: float = 0.05,
+                      method: TimingChoice = "blend", tolerance: float = BLEND_TOLERANCE,
+                      path_clearance: float = PATH_CLEARANCE, check_clearance: float = 0.0
                       ) -> SynchronizedTrajectory:
     """Time a composite path for all of the query's robots together, rest to rest.
 
@@ -123,49 +207,113 @@ def time_synchronized(query: MultiRobotQuery, path: np.ndarray, sample_interval:
         straight-line motion between rows.
     sample_interval
         Largest time between samples, in seconds.
+    method
+        ``"blend"`` (the default): round the 2k-D corners and time the path with
+        TOPP-RA, checked, falling back to ``"stop"`` if TOPP-RA or the check
+        fails or no corner can be rounded. ``"stop"``: stop all robots at every
+        2k-D corner, exact and jerk-limited. See the module docstring.
+    tolerance
+        For ``"blend"``: how far, in metres, any robot's sampled motion (the
+        straight lines between samples included) may be from the composite
+        state of the geometric path it stands for, in that robot's coordinates.
+        The default 8 mm keeps 12 mm of a path planned with 20 mm of clearance,
+        more than the 10 mm :func:`mrcr_ompl.coupled.planners.solve` checks.
+        0 gives ``"stop"``.
+    path_clearance
+        For ``"blend"``: the clearance (m) the path was planned with. A pair of
+        robots whose gap on the path near a corner exceeds
+        ``2 (path_clearance - tolerance)`` over their radii may use the excess
+        for the blend (e.g. a robot starting while another, far away, turns).
+    check_clearance
+        For ``"blend"``: the clearance (m) :func:`check_synchronized` checks the
+        blended trajectory with before it is returned; a caller that checks the
+        result at some clearance should pass it here, so that a failing blend
+        falls back to ``"stop"`` instead of failing that caller's check.
 
     Returns
     -------
     SynchronizedTrajectory
         ``t`` from 0, strictly increasing, gaps at most ``sample_interval``;
-        ``xy[0]`` and ``xy[-1]`` exactly the path's first and last rows. Every
-        sample lies on the geometric path at a parameter common to all robots,
-        and so does the straight line between consecutive samples. A path that
-        never moves gives ``t = [0]``.
+        ``xy[0]`` and ``xy[-1]`` exactly the path's first and last rows;
+        ``method`` the timing that was used. With ``"stop"`` every sample lies
+        on the geometric path at a parameter common to all robots, and so does
+        the straight line between consecutive samples; with ``"blend"`` within
+        ``tolerance`` of such a point, in the path's order, and the trajectory
+        passed :func:`check_synchronized` at ``check_clearance``. A path that never
+        moves gives ``t = [0]``.
 
     Raises
     ------
     ValueError
         If ``path`` is not an (m, k, 2) array of finite numbers for the query's k
-        robots, or ``sample_interval`` is not positive and finite.
+        robots, ``sample_interval`` is not positive and finite, ``method`` is
+        unknown, or ``tolerance``, ``path_clearance`` or ``check_clearance``
+        negative or not finite.
     """
     points = _checked_path(query, path)
     if not (math.isfinite(sample_interval) and sample_interval > 0):
         raise ValueError(f"sample_interval must be a positive finite number, got {sample_interval!r}")
+    if method not in ("blend", "stop"):
+        raise ValueError(f"method must be 'blend' or 'stop', got {method!r}")
+    if not (math.isfinite(tolerance) and tolerance >= 0):
+        raise ValueError(f"tolerance must be a non-negative finite number, got {tolerance!r}")
+    if not (math.isfinite(path_clearance) and path_clearance >= 0):
+        raise ValueError(f"path_clearance must be a non-negative finite number, got {path_clearance!r}")
+    if not (math.isfinite(check_clearance) and check_clearance >= 0):
+        raise ValueError(f"check_clearance must be a non-negative finite number, got {check_clearance!r}")
     limits = _RobotLimits.of(query)
     runs = straight_runs(points)
     if not runs:
-        return SynchronizedTrajectory(np.zeros(1), points[:1].copy())
+        return SynchronizedTrajectory(np.zeros(1), points[:1].copy(), method)
+    if method == "blend":
+        corners = np.array([points[runs[0][0]]] + [points[last] for _, last in runs])
+        distances = _blend_distances(corners, query.radii, limits.max_accel, tolerance, path_clearance,
+                                     sample_interval)
+        if (distances > 0).any():
+            try:
+                trajectory = _blended_trajectory(corners, distances, limits, sample_interval)
+            except _BlendFailure as failure:
+                logger.warning("TOPP-RA failed on the blended path (%s); stopping at every corner instead", failure)
+            else:
+                problems = check_synchronized(query, trajectory, check_clearance, sample_interval)
+                if not problems:
+                    logger.debug("blended %d of %d corners: %.3f s, %d samples", int((distances > 0).sum()),
+                                 len(corners) - 2, trajectory.duration, len(trajectory.t))
+                    return trajectory
+                logger.info("the blended timing fails its check (%s; %d problems); stopping at every corner "
+                            "instead", problems[0], len(problems))
+    return _stop_at_corners(points, runs, limits, sample_interval)
 
+
+def _stop_at_corners(points: np.ndarray, runs: list[tuple[int, int]], limits: _RobotLimits,
+                     sample_interval: float) -> SynchronizedTrajectory:
+    """The exact timing: every run rest to rest by ruckig, one after the other."""
+    motions = [_RunMotion(points[first], points[last], limits) for first, last in runs]
+    ends = np.array([points[last] for _, last in runs])
+    t, xy = _sample_motions(points[runs[0][0]], motions, ends, sample_interval)
+    xy[-1] = points[-1]
+    logger.debug("timed %d composite vertices as %d straight runs: %.3f s, %d samples",
+                 len(points), len(runs), t[-1], len(t))
+    return SynchronizedTrajectory(t, xy, "stop")
+
+
+def _sample_motions(start: np.ndarray, motions: list["_RunMotion | _BlendMotion"], ends: np.ndarray,
+                    sample_interval: float) -> tuple[np.ndarray, np.ndarray]:
+    """Sample consecutive rest-to-rest motions uniformly, each ending exactly at
+    its end state (k, 2), so that every stop is a sample."""
     spacing = sample_interval * (1.0 - SAMPLE_SPACING_MARGIN)
     times = [np.zeros(1)]
-    positions = [points[:1].copy()]
+    positions = [start[None].copy()]
     clock = 0.0
-    for first, last in runs:
-        motion = _RunMotion(points[first], points[last], limits)
+    for motion, end in zip(motions, ends):
         count = max(1, math.ceil(motion.duration / spacing))
         local = np.linspace(0.0, motion.duration, count + 1)[1:]
         samples = motion.positions(local)
-        samples[-1] = points[last]  # the stop is exactly the vertex
+        samples[-1] = end
         times.append(clock + local)
         positions.append(samples)
         clock += motion.duration
-    t = np.concatenate(times)
-    xy = np.concatenate(positions)
-    xy[-1] = points[-1]
-    logger.debug("timed %d composite vertices as %d straight runs: %.3f s, %d samples",
-                 len(points), len(runs), clock, len(t))
-    return SynchronizedTrajectory(t, xy)
+    return np.concatenate(times), np.concatenate(positions)
 
 
 def straight_runs(path: np.ndarray) -> list[tuple[int, int]]:
@@ -386,3 +534,362 @@ def _collision_problems(query: MultiRobotQuery, t: np.ndarray, xy: np.ndarray, c
                                 f"t={t[worst]:.3f} s (need {needed:.6g}); too close between t={t[begin]:.3f} "
                                 f"and {t[min(end, len(t) - 1)]:.3f} s")
     return problems
+
+
+# ------------------------------------------------------------------ blended timing
+
+
+class _BlendFailure(RuntimeError):
+    """TOPP-RA gave no usable parameterization of a blended path."""
+
+
+def _max_norm(offsets: np.ndarray) -> np.ndarray:
+    """Largest robot displacement (m) of composite offsets (..., k, 2)."""
+    return np.hypot(offsets[..., 0], offsets[..., 1]).max(axis=-1)
+
+
+def _blend_distances(corners: np.ndarray, radii: np.ndarray, max_accel: np.ndarray, tolerance: float,
+                     path_clearance: float, sample_interval: float) -> np.ndarray:
+    """Blend distance ``d`` (m of the largest robot displacement) at every corner
+    of a path of straight runs; 0 at the ends and where the robots stop.
+
+    ``corners`` (n, k, 2) are the runs' end states. At corner ``V`` the blend
+    starts at ``A = V + d b`` and ends at ``B = V + d f``, ``b`` and ``f`` the
+    unit directions (largest robot component 1) back to the previous and on to
+    the next corner. ``d`` is the largest that keeps (module docstring, "Blended
+    timing"): half of either run; every robot within its budget
+    ``tolerance - max_accel_i sample_interval^2 / 4`` of its own polyline (the
+    rest is for the chords between samples); every pair's relative deviation
+    within the sum of their budgets, or within what the path's own gap near
+    the corner leaves above ``2 (path_clearance - tolerance)``.
+    """
+    distances = np.zeros(len(corners))
+    chord_reserve = max_accel * sample_interval**2 / 4.0
+    budget = tolerance - chord_reserve
+    if (budget < chord_reserve).any():
+        return distances  # too little left to round anything usefully
+    robots = corners.shape[1]
+    first, second = np.triu_indices(robots, 1)
+    segments = np.diff(corners, axis=0)
+    lengths = _max_norm(segments)
+    fractions = np.linspace(0.0, 1.0, DEVIATION_SAMPLES)[:, None, None]
+    for corner in range(1, len(corners) - 1):
+        back = -segments[corner - 1] / lengths[corner - 1]
+        ahead = segments[corner] / lengths[corner]
+        # The blend's tangent (per unit of s) runs linearly from -back to ahead.
+        tangents = (1.0 - fractions) * -back[None] + fractions * ahead[None]
+        if _max_norm(tangents).min() < MIN_BLEND_TANGENT:
+            continue
+        limit = 0.5 * min(lengths[corner - 1], lengths[corner])
+        # Robots: deviation from the own polyline, per metre of d.
+        deviation = _unit_blend_deviation(back, ahead)
+        with np.errstate(divide="ignore"):
+            limit = min(limit, float(np.min(np.where(deviation > 0, budget / deviation, np.inf))))
+        if robots > 1:
+            # Pairs: the relative position deviates from the matched one on the
+            # path by at most d |s_i - s_j| / 4, s = back + ahead.
+            spread = back + ahead
+            relative = np.hypot(*(spread[first] - spread[second]).T) / 4.0
+            gap = _pair_gaps_near(corners[corner] + limit * back, corners[corner], corners[corner] + limit * ahead,
+                                  first, second)
+            room = np.maximum(budget[first] + budget[second],
+                              gap - radii[first] - radii[second] - 2.0 * (path_clearance - tolerance)
+                              - chord_reserve[first] - chord_reserve[second])
+            with np.errstate(divide="ignore"):
+                limit = min(limit, float(np.min(np.where(relative > 0, room / relative, np.inf))))
+        if limit >= MIN_BLEND_DISTANCE:
+            distances[corner] = limit
+    return distances
+
+
+def _unit_blend_deviation(back: np.ndarray, ahead: np.ndarray) -> np.ndarray:
+    """Upper bound (k,) on each robot's distance from its own polyline along the
+    blend with d = 1 m (distances scale with d).
+
+    Robot i's blend is the quadratic Bezier ``V + (1-t)^2 b_i + t^2 f_i``. Its
+    distance from the polyline is at most ``|b_i + f_i| / 4`` (the module
+    docstring) and is sampled at DEVIATION_SAMPLES values of t: the distance
+    is 1-Lipschitz and the curve moves at most ``2 max(|b_i|, |f_i|)`` per unit
+    of t, so between samples it exceeds the larger neighbour by at most
+    ``max(|b_i|, |f_i|) / (DEVIATION_SAMPLES - 1)``. This is what lets a robot
+    that starts, stops or keeps its line at the corner blend widely.
+    """
+    t = np.linspace(0.0, 1.0, DEVIATION_SAMPLES)[:, None, None]
+    curve = (1.0 - t) ** 2 * back[None] + t**2 * ahead[None]           # relative to V: (S, k, 2)
+    zero = np.zeros_like(curve)
+    from_back = point_segment_distance(curve, zero, np.broadcast_to(back, curve.shape))
+    from_ahead = point_segment_distance(curve, zero, np.broadcast_to(ahead, curve.shape))
+    sampled = np.minimum(from_back, from_ahead).max(axis=0)
+    reach = np.maximum(np.hypot(*back.T), np.hypot(*ahead.T))
+    analytic = np.hypot(*(back + ahead).T) / 4.0
+    return np.minimum(sampled + reach / (DEVIATION_SAMPLES - 1), analytic)
+
+
+def _pair_gaps_near(before: np.ndarray, corner: np.ndarray, after: np.ndarray, first: np.ndarray,
+                    second: np.ndarray) -> np.ndarray:
+    """Smallest centre distance (m) of every robot pair on the two composite
+    segments before -> corner -> after (each (k, 2))."""
+    gaps = []
+    for start, stop in ((before, corner), (corner, after)):
+        relative_start, relative_stop = start[first] - start[second], stop[first] - stop[second]
+        gaps.append(point_segment_distance(np.zeros_like(relative_start), relative_start, relative_stop))
+    return np.minimum(*gaps)
+
+
+class _BlendedPath:
+    """A composite path of straight runs with quadratic blends at its corners,
+    in a joint parameter ``s`` (metres of the largest robot displacement on the
+    straight pieces).
+
+    Every piece is a quadratic ``p(s) = P + D (s - s0) + C (s - s0)^2 / 2`` in
+    R^2k: a straight piece has ``C = 0`` and ``D`` the run's unit direction
+    (largest robot component 1); the blend at corner ``V`` with distance ``d``
+    is the quadratic Bezier curve ``A, V, B`` parameterized over ``[0, 2d]``:
+    ``P = A``, ``D = -b`` (the incoming direction), ``C = (f + b) / (2d)``, so
+    that ``p'`` runs linearly from ``-b`` to ``f``: the path is C1 in ``s``.
+    It has the interface toppra expects of a geometric path.
+
+    Parameters
+    ----------
+    corners
+        Shape (n, k, 2), n >= 3. States where the straight runs meet, metres.
+    distances
+        Shape (n - 2,). Blend distance at every interior corner, positive, at
+        most half of either adjacent run.
+    """
+
+    def __init__(self, corners: np.ndarray, distances: np.ndarray) -> None:
+        self._shape = corners.shape[1:]
+        flat = corners.reshape(len(corners), -1)
+        segments = np.diff(corners, axis=0)
+        lengths = _max_norm(segments)
+        units = (segments / lengths[:, None, None]).reshape(len(segments), -1)
+        starts: list[np.ndarray] = []
+        tangents: list[np.ndarray] = []
+        curvatures: list[np.ndarray] = []
+        piece_lengths: list[float] = []
+        blends: list[bool] = []
+
+        def add_piece(start: np.ndarray, tangent: np.ndarray, curvature: np.ndarray, length: float,
+                      blend: bool) -> None:
+            if length > 1e-12:  # two blends may meet at the middle of a run
+                starts.append(start)
+                tangents.append(tangent)
+                curvatures.append(curvature)
+                piece_lengths.append(length)
+                blends.append(blend)
+
+        cursor = flat[0]
+        previous = 0.0
+        for corner in range(1, len(corners) - 1):
+            distance = float(distances[corner - 1])
+            incoming, outgoing = units[corner - 1], units[corner]
+            add_piece(cursor, incoming, np.zeros_like(incoming), lengths[corner - 1] - previous - distance, False)
+            add_piece(flat[corner] - distance * incoming, incoming, (outgoing - incoming) / (2.0 * distance),
+                      2.0 * distance, True)
+            cursor = flat[corner] + distance * outgoing
+            previous = distance
+        add_piece(cursor, units[-1], np.zeros_like(units[-1]), lengths[-1] - previous, False)
+
+        self._starts = np.array(starts)
+        self.tangents = np.array(tangents)
+        self.curvatures = np.array(curvatures)
+        self.blends = np.array(blends)
+        self.joints = np.concatenate([[0.0], np.cumsum(piece_lengths)])
+        self.length = float(self.joints[-1])
+
+    @property
+    def dof(self) -> int:
+        """Number of stacked coordinates (2k)."""
+        return int(np.prod(self._shape))
+
+    @property
+    def path_interval(self) -> np.ndarray:
+        return np.array([0.0, self.length])
+
+    @property
+    def duration(self) -> float:
+        """Parameter range in metres (toppra's name for it)."""
+        return self.length
+
+    def get_duration(self) -> float:
+        return self.length
+
+    def piece_index(self, s: np.ndarray) -> np.ndarray:
+        """Index of the piece each parameter falls on (joints go to the next piece)."""
+        return np.clip(np.searchsorted(self.joints, s, side="right") - 1, 0, len(self.tangents) - 1)
+
+    def tangent(self, s: np.ndarray, piece: np.ndarray) -> np.ndarray:
+        """``p'(s)`` (n, 2k) evaluated on the given pieces (for an interval's far end)."""
+        return self.tangents[piece] + self.curvatures[piece] * (s - self.joints[piece])[:, None]
+
+    def __call__(self, s: float | np.ndarray, order: int = 0) -> np.ndarray:
+        """Stacked state (order 0), ``p'`` (1) or ``p''`` (2) at parameters ``s``: (n, 2k) or (2k,)."""
+        if order not in (0, 1, 2):
+            raise ValueError(f"order must be 0, 1 or 2, got {order}")
+        query = np.asarray(s, dtype=float)
+        flat = np.clip(np.atleast_1d(query), 0.0, self.length)
+        piece = self.piece_index(flat)
+        along = (flat - self.joints[piece])[:, None]
+        if order == 0:
+            out = self._starts[piece] + self.tangents[piece] * along + 0.5 * self.curvatures[piece] * along**2
+        elif order == 1:
+            out = self.tangents[piece] + self.curvatures[piece] * along
+        else:
+            out = self.curvatures[piece]
+        return out[0] if query.ndim == 0 else out
+
+    def states(self, s: np.ndarray) -> np.ndarray:
+        """Composite states (n, k, 2), metres, at parameters ``s`` (n,)."""
+        return self(np.asarray(s, float), 0).reshape(len(s), *self._shape)
+
+    def grid(self) -> np.ndarray:
+        """TOPP-RA grid: every joint, blends split into BLEND_GRID_INTERVALS, straight
+        pieces at about LINE_GRID_SPACING."""
+        pieces = []
+        for start, stop, blend in zip(self.joints[:-1], self.joints[1:], self.blends):
+            count = BLEND_GRID_INTERVALS if blend else max(2, math.ceil((stop - start) / LINE_GRID_SPACING))
+            pieces.append(np.linspace(start, stop, count, endpoint=False))
+        grid = np.concatenate(pieces + [[self.length]])
+        grid[-1] = self.length
+        return grid
+
+
+@functools.cache
+def _stacked_limits_constraint_class() -> type:
+    """Build the toppra constraint class lazily (its base class lives in toppra)."""
+    toppra_module()
+    from toppra.constraint import DiscretizationType, LinearConstraint
+
+    class StackedPlanarLimits(LinearConstraint):  # type: ignore[misc, valid-type]
+        """Every robot's Euclidean speed and acceleration limits on a stacked path.
+
+        Robot i's acceleration is ``w_i = p_i' u + p_i'' x`` (``u = sddot``,
+        ``x = sdot^2``), kept inside a regular polygon inscribed in its disc of
+        radius ``max_accel_i``; its speed ``|p_i'| sqrt(x)`` is bounded through
+        ``x <= max_speed_i^2 / |p_i'|^2``. Parameters are precomputed per grid
+        point, with toppra's "interpolation" scheme (both ends of every interval
+        with the interval's own piece; see :func:`_stacked_constraint_params`).
+        """
+
+        def __init__(self, params: tuple, dof: int) -> None:
+            super().__init__()
+            self.dof = dof
+            self.identical = True
+            self.set_discretization_type(DiscretizationType.Interpolation)
+            self._params = params
+            self._format_string = f"    stacked planar limits of {dof // 2} robots\n"
+
+        def compute_constraint_params(self, path: Any, gridpoints: np.ndarray, *args: Any, **kwargs: Any) -> tuple:
+            return self._params
+
+    return StackedPlanarLimits
+
+
+def _stacked_constraint_params(path: _BlendedPath, grid: np.ndarray, limits: _RobotLimits) -> tuple:
+    """toppra's canonical ``a u + b x + c = w``, ``F w <= g`` and x bounds.
+
+    Row i holds interval i at both ends: ``w = p'(s_i) u + p'' x_i`` and
+    ``w' = p'(s_{i+1}) u + p'' x_{i+1} = (p'(s_{i+1}) + 2 delta_i p'') u + p'' x_i``,
+    ``p''`` the interval's own (it jumps where a blend meets a straight piece).
+    """
+    robots = len(limits.max_speed)
+    dof = 2 * robots
+    count = len(grid)
+    piece = path.piece_index(0.5 * (grid[:-1] + grid[1:]))
+    piece = np.append(piece, piece[-1])
+    step = np.append(np.diff(grid), 0.0)
+    near = path.tangent(grid, piece)
+    far = path.tangent(np.append(grid[1:], grid[-1]), piece)
+    curvature = path.curvatures[piece]
+    a = np.concatenate([near, far + 2.0 * step[:, None] * curvature], axis=1)
+    b = np.concatenate([curvature, curvature], axis=1)
+    c = np.zeros((count, 2 * dof))
+    sides = ACCEL_POLYGON_SIDES
+    angles = (2 * np.arange(sides) + 1) * np.pi / sides
+    normals = np.column_stack([np.cos(angles), np.sin(angles)])
+    F = np.zeros((2 * robots * sides, 2 * dof))
+    for block in range(2 * robots):  # (end, robot) blocks: each robot's polygon at both ends
+        F[block * sides:(block + 1) * sides, 2 * block:2 * block + 2] = normals
+    g = np.tile(np.repeat(limits.max_accel * math.cos(math.pi / sides), sides), 2)
+    tangent_sq = (near.reshape(count, robots, 2) ** 2).sum(axis=2)
+    with np.errstate(divide="ignore"):
+        speed_bound = np.where(tangent_sq > 0, limits.max_speed[None] ** 2 / tangent_sq, np.inf).min(axis=1)
+    xbound = np.column_stack([np.zeros(count), speed_bound])
+    return a, b, c, F, g, None, xbound
+
+
+class _BlendMotion:
+    """Time-optimal motion of all robots along a :class:`_BlendedPath`, by
+    TOPP-RA with every robot's own limits; rest to rest."""
+
+    def __init__(self, path: _BlendedPath, limits: _RobotLimits) -> None:
+        toppra = toppra_module()
+        self._path = path
+        grid = path.grid()
+        params = _stacked_constraint_params(path, grid, limits)
+        constraint = _stacked_limits_constraint_class()(params, path.dof)
+        instance = toppra.algorithm.TOPPRA([constraint], path, gridpoints=grid, solver_wrapper="seidel")
+        _, speed, _ = instance.compute_parameterization(0.0, 0.0)
+        if speed is None or not np.isfinite(speed).all():
+            raise _BlendFailure(f"TOPP-RA returned {instance.problem_data.return_code}")
+        squared = np.asarray(speed, float) ** 2
+        squared[0] = squared[-1] = 0.0
+        steps = np.diff(grid)
+        path_accel = (squared[1:] - squared[:-1]) / (2.0 * steps)
+        excess = self._excess(grid, squared, path_accel, limits)
+        if excess > 1.0:
+            if excess > 1.0 + 1e-6:
+                logger.debug("TOPP-RA profile exceeded the limits by a factor %.9g; scaling it down", excess)
+            squared, path_accel = squared / excess, path_accel / excess
+        speed = np.sqrt(np.maximum(squared, 0.0))
+        mean_speed = 0.5 * (speed[:-1] + speed[1:])
+        if (mean_speed <= 0).any():
+            raise _BlendFailure("the velocity profile stops inside the path")
+        self._grid = grid
+        self._speed = speed
+        self._path_accel = path_accel
+        self._times = np.concatenate([[0.0], np.cumsum(steps / mean_speed)])
+        self.duration = float(self._times[-1])
+
+    def _excess(self, grid: np.ndarray, squared: np.ndarray, path_accel: np.ndarray,
+                limits: _RobotLimits) -> float:
+        """Largest ratio of a robot's speed squared or acceleration to its limit,
+        at the grid points and BLEND_CHECK_POINTS points inside every interval
+        (the polygon and the grid leave small excesses inside blends; on straight
+        pieces the ends are the extremes)."""
+        robots = len(limits.max_speed)
+        piece = self._path.piece_index(0.5 * (grid[:-1] + grid[1:]))
+        fractions = np.linspace(0.0, 1.0, BLEND_CHECK_POINTS + 2)
+        s = grid[:-1, None] + fractions[None] * np.diff(grid)[:, None]       # (N-1, F)
+        x = squared[:-1, None] + fractions[None] * np.diff(squared)[:, None]
+        pieces = np.repeat(piece[:, None], len(fractions), axis=1)
+        tangent = self._path.tangent(s.ravel(), pieces.ravel()).reshape(*s.shape, robots, 2)
+        curvature = self._path.curvatures[pieces].reshape(*s.shape, robots, 2)
+        accel = tangent * path_accel[:, None, None, None] + curvature * x[..., None, None]
+        speed_sq = (tangent**2).sum(axis=3) * x[..., None]
+        return max(float((speed_sq / limits.max_speed**2).max()),
+                   float((np.hypot(accel[..., 0], accel[..., 1]) / limits.max_accel).max()), 1.0)
+
+    def positions(self, times: np.ndarray) -> np.ndarray:
+        """Shape (n, k, 2) composite states (m) at times in [0, duration] seconds."""
+        interval = np.clip(np.searchsorted(self._times, times, side="right") - 1, 0, len(self._grid) - 2)
+        elapsed = times - self._times[interval]
+        s = self._grid[interval] + self._speed[interval] * elapsed + 0.5 * self._path_accel[interval] * elapsed**2
+        s = np.clip(s, self._grid[interval], self._grid[interval + 1])
+        return self._path.states(np.maximum.accumulate(s))
+
+
+def _blended_trajectory(corners: np.ndarray, distances: np.ndarray, limits: _RobotLimits,
+                        sample_interval: float) -> SynchronizedTrajectory:
+    """Blend the corners with a positive distance, stop at the others: straight
+    stretches by ruckig (as with "stop"), blended ones by TOPP-RA."""
+    stops = [0] + [index for index in range(1, len(corners) - 1) if distances[index] == 0.0] + [len(corners) - 1]
+    motions: list[_RunMotion | _BlendMotion] = []
+    for first, last in zip(stops[:-1], stops[1:]):
+        if last == first + 1:
+            motions.append(_RunMotion(corners[first], corners[last], limits))
+        else:
+            motions.append(_BlendMotion(_BlendedPath(corners[first:last + 1], distances[first + 1:last]), limits))
+    t, xy = _sample_motions(corners[0], motions, corners[stops[1:]], sample_interval)
+    return SynchronizedTrajectory(t, xy, "blend")
