@@ -95,7 +95,7 @@ def plan_scene(scene: Scene, request: PlanRequest = PlanRequest(),
     if not task_plan.solved:
         raise PlanningFailure(task_plan.status, task_plan.message)
     planning_time = time.perf_counter() - started
-    stats = {"lower_bound": round(lower_bound, 6)}
+    stats = {"lower_bound": round(max(lower_bound, task_plan.lower_bound), 6)}
     if request.task == "single":
         stats["single_robot_makespan"] = round(task_plan.predicted_makespan, 6)
     if request.motion == "vg":

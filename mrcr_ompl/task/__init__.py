@@ -10,6 +10,7 @@ from __future__ import annotations
 from typing import Callable
 
 from mrcr_ompl.oracle import CostOracle
+from mrcr_ompl.task.cpsat import plan_cpsat
 from mrcr_ompl.task.dp import plan_dp
 from mrcr_ompl.task.exhaustive import plan_exhaustive
 from mrcr_ompl.task.greedy import plan_greedy
@@ -29,6 +30,7 @@ TASK_PLANNERS: dict[str, TaskPlanner] = {
     "dp": plan_dp,
     "single": _single,
     "exhaustive": plan_exhaustive,
+    "cpsat": plan_cpsat,
 }
 
 __all__ = ["TASK_PLANNERS", "Budget", "PlanStatus", "TaskPlanResult", "TaskPlanner"]

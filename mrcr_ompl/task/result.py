@@ -21,13 +21,16 @@ class PlanStatus(enum.Enum):
 @dataclass
 class TaskPlanResult:
     """A task plan: the trips in decision order and the makespan the planner
-    predicts for them (seconds). ``message`` explains a failure, naming objects."""
+    predicts for them (seconds). ``message`` explains a failure, naming objects.
+    ``lower_bound`` is a bound (s) the planner proved on the makespan of every
+    valid plan of the instance (0 when it proved none)."""
 
     status: PlanStatus
     trips: list[Retrieval] = field(default_factory=list)
     predicted_makespan: float = float("inf")
     message: str = ""
     expanded: int = 0
+    lower_bound: float = 0.0
 
     @property
     def solved(self) -> bool:
