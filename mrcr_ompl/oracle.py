@@ -24,8 +24,9 @@ DP cheap: over 2^n worlds only a few dozen Dijkstra runs per object are needed.
 from __future__ import annotations
 
 import logging
+import os
 from dataclasses import dataclass, field
-from typing import Mapping
+from typing import Any, Mapping
 
 import numpy as np
 
@@ -33,6 +34,8 @@ from mrcr_ompl.geometry import ObjectArrays
 from mrcr_ompl.motion.exit_reservation import (CONGESTION_PER_ROBOT, ExitReservation, Window,
                                                    congestion_stretch)
 from mrcr_ompl.motion.roadmap import Roadmap, RoadmapPath, RoadmapSettings
+from mrcr_ompl.grasp import GripperModel
+from mrcr_ompl.oracle_cache import OracleCache
 from mrcr_ompl.scene import Scene
 from mrcr_ompl.timing import MotionLimits, TimedPath, time_parameterize
 
@@ -88,6 +91,8 @@ class OracleStats:
     witness_hits: int = 0
     dijkstra_runs: int = 0
     timings: int = 0
+    #: Witnesses and drives read from the on-disk cache instead of computed.
+    disk_hits: int = 0
 
     @property
     def cache_hits(self) -> int:
@@ -129,6 +134,11 @@ class CostOracle:
     congestion_per_robot
         Model ``vg-exit``'s relative slow-down of a drive per other robot on a
         trip at the same time (:func:`~mrcr_ompl.motion.exit_reservation.congestion_stretch`).
+    cache
+        Path of an SQLite file that keeps the paths and drives across runs and
+        processes (:mod:`mrcr_ompl.oracle_cache`); None: in memory only. Rows
+        are written in batches: call :meth:`flush` (or :meth:`close`, or use the
+        oracle as a context manager) before a worker process returns.
 
     Examples
     --------
@@ -139,7 +149,8 @@ class CostOracle:
     """
 
     def __init__(self, scene: Scene, motion: str = "vg", settings: RoadmapSettings = RoadmapSettings(),
-                 congestion_per_robot: float = CONGESTION_PER_ROBOT) -> None:
+                 congestion_per_robot: float = CONGESTION_PER_ROBOT,
+                 cache: str | os.PathLike[str] | None = None) -> None:
         if motion not in ORACLE_MODELS:
             raise ValueError(f"motion: unknown oracle model {motion!r} (available: {', '.join(ORACLE_MODELS)})")
         if not (np.isfinite(congestion_per_robot) and congestion_per_robot >= 0.0):
@@ -165,6 +176,35 @@ class CostOracle:
         robots = len(scene.robots)
         self._parking_bits = [sum(1 << (self.n_objects + other) for other in range(robots) if other != robot)
                               for robot in range(robots)]
+        self._disk = None if cache is None else OracleCache(cache, self.cache_namespace())
+
+    # -- the persistent cache --------------------------------------------------------
+
+    def cache_namespace(self) -> dict[str, Any]:
+        """Everything a persisted answer depends on besides its query (hashed into
+        the cache's namespace, see :mod:`mrcr_ompl.oracle_cache`)."""
+        from mrcr_ompl import __version__
+
+        return {"scene": self.scene.model_dump(mode="json"), "model": self.motion, "settings": self.settings,
+                "gripper": GripperModel(), "limits": self._limits, "congestion_per_robot": self.congestion_per_robot,
+                "oracle_version": ORACLE_VERSION, "package_version": __version__}
+
+    def flush(self) -> None:
+        """Write the answers queued for the on-disk cache (no-op without one)."""
+        if self._disk is not None:
+            self._disk.flush()
+
+    def close(self) -> None:
+        """Flush and close the on-disk cache; the in-memory caches stay usable."""
+        if self._disk is not None:
+            self._disk.close()
+            self._disk = None
+
+    def __enter__(self) -> "CostOracle":
+        return self
+
+    def __exit__(self, *exc_info: object) -> None:
+        self.close()
 
     # -- the graph -----------------------------------------------------------------
 
@@ -203,7 +243,22 @@ class CostOracle:
             if witness & ~present == 0 and (answer is None or answer.conflicts & present == 0):
                 self.stats.witness_hits += 1
                 return witness, answer
-        return self._grow_witness(robot_index, object_index, present, witnesses)
+        if self._disk is not None:
+            # Witnesses other runs found; this process's own are in memory already.
+            known = {witness for witness, _ in witnesses}
+            found = None
+            for witness, answer in self._disk.witnesses(robot_index, object_index, known):
+                witnesses.append((witness, answer))
+                if found is None and witness & ~present == 0 and (answer is None or answer.conflicts & present == 0):
+                    found = witness, answer
+            if found is not None:
+                self.stats.witness_hits += 1
+                self.stats.disk_hits += 1
+                return found
+        witness, answer = self._grow_witness(robot_index, object_index, present, witnesses)
+        if self._disk is not None:
+            self._disk.add_witness(robot_index, object_index, witness, answer)
+        return witness, answer
 
     def _grow_witness(self, robot_index: int, object_index: int, present: int,
                       witnesses: list[tuple[int, RoadmapPath | None]]) -> tuple[int, RoadmapPath | None]:
@@ -228,11 +283,18 @@ class CostOracle:
         """The time-parameterized drive along ``path`` (rest to rest), cached."""
         key = (robot_index, path.nodes)
         timed = self._drives.get(key)
+        if timed is None and self._disk is not None:
+            timed = self._disk.drive(robot_index, path.nodes)
+            if timed is not None:
+                self.stats.disk_hits += 1
+                self._drives[key] = timed
         if timed is None:
             self.stats.timings += 1
             timed = time_parameterize(path.waypoints, self._limits[robot_index],
                                       corner_tolerance=self.settings.corner_tolerance)
             self._drives[key] = timed
+            if self._disk is not None:
+                self._disk.add_drive(robot_index, path.nodes, timed)
         return timed
 
     def drive_lower_bound(self, robot_index: int, path: RoadmapPath) -> float:

@@ -24,3 +24,18 @@ def test_readme_oracle_example_runs(monkeypatch):
     exec(compile(example, "README.md", "exec"), namespace)
     assert namespace["oracle"].accessible_objects("r1", namespace["world"]) == ["o1"]
     assert namespace["times"][-1] > 0 and os.path.exists("scenes/special/blocked-pair.json")
+
+
+def test_readme_tamp_example_runs_and_reuses_its_cache(tmp_path, monkeypatch, capsys):
+    text = (ROOT / "README.md").read_text()
+    section = text[text.index("### From TAMP code"):]
+    example = re.search(r"```python\n(.*?)```", section, re.S).group(1)
+    example = example.replace('"scenes/special/', f'"{ROOT}/scenes/special/')
+    monkeypatch.chdir(tmp_path)
+    for _ in range(2):
+        exec(compile(example, "README.md", "exec"), {})
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0].startswith("True ")
+    assert float(lines[0].split()[1]) >= float(lines[1]) > 0
+    assert lines[2].startswith("0 ") and int(lines[5].split()[0]) > 0
+    assert (tmp_path / "oracle.db").exists()

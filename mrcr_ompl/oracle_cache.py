@@ -1,0 +1,410 @@
+"""The oracle's persistent cache: its expensive answers in an SQLite file that
+survives restarts and is shared safely between processes (SPEC section 6).
+
+What is stored are the answers that are deterministic functions of the scene, the
+roadmap settings and the code: the path *witnesses* of
+:meth:`mrcr_ompl.oracle.CostOracle.witness` (a robot, an object, an obstacle mask
+W and the shortest path that is optimal in every world containing W and none of
+its conflicts, or None) and the timed drives of
+:meth:`mrcr_ompl.oracle.CostOracle.drive` (a robot and the path's roadmap nodes).
+Everything else the oracle answers is cheap arithmetic on these.
+
+Keys. A *namespace* is the sha256 of the canonical JSON of everything an answer
+depends on besides the query: the scene's content, the oracle model, the
+:class:`~mrcr_ompl.motion.roadmap.RoadmapSettings`, the gripper, each robot's
+limits, :data:`~mrcr_ompl.oracle.ORACLE_VERSION` and the package version. Each
+namespace is one row (scene hash, settings hash) of the ``namespaces`` table, and
+every answer row names its namespace, so a scene moved by 1 cm or a changed
+margin simply finds no rows. Canonical JSON sorts keys, drops spaces, quantizes
+floats to 12 significant digits (far below any length that matters, far above
+float noise such as ``0.1 + 0.2``), folds -0.0 into 0.0 and rejects NaN
+(:func:`canonical_json`).
+
+Concurrency. The file is in WAL mode (readers never block and are never blocked),
+writes are batched (:attr:`OracleCache.batch_size` rows, and at :meth:`flush`,
+:meth:`close`, garbage collection and interpreter exit) into one ``BEGIN
+IMMEDIATE`` transaction each -- the write lock is taken up front, so two writers
+cannot deadlock upgrading read locks -- and every connection waits up to
+``timeout`` seconds for the lock. Rows are only ever inserted (``INSERT OR
+IGNORE``): two processes computing the same answer write the same bytes. WAL needs
+a local file system (not NFS).
+
+A connection is never used across ``fork``: a child process that inherits a cache
+opens its own connection and leaves the parent's pending rows to the parent.
+Worker processes that exit through ``os._exit`` (``multiprocessing``) skip
+``atexit``: call :meth:`flush` (or ``CostOracle.flush``) before a worker returns.
+"""
+
+from __future__ import annotations
+
+import atexit
+import hashlib
+import json
+import logging
+import math
+import os
+import sqlite3
+import weakref
+from dataclasses import fields, is_dataclass
+from pathlib import Path
+from typing import Any, Container, Iterator, Mapping
+
+import numpy as np
+
+from mrcr_ompl.grasp import BasePose, TopGrasp
+from mrcr_ompl.motion.roadmap import RoadmapPath
+from mrcr_ompl.timing import TimedPath, _frozen
+
+logger = logging.getLogger(__name__)
+
+#: Written into every cache file; a file with another format is refused.
+CACHE_FORMAT = "mrcr-oracle-cache/1"
+
+#: SQLite ``application_id`` of a cache file ("MRCR" in ASCII).
+APPLICATION_ID = 0x4D524352
+
+#: Significant digits kept of every float in a key.
+KEY_DIGITS = 12
+
+_SCHEMA = """
+CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
+CREATE TABLE IF NOT EXISTS namespaces (
+    id INTEGER PRIMARY KEY,
+    scene_sha256 TEXT NOT NULL,
+    settings_sha256 TEXT NOT NULL,
+    description TEXT NOT NULL,
+    UNIQUE (scene_sha256, settings_sha256));
+CREATE TABLE IF NOT EXISTS witnesses (
+    namespace INTEGER NOT NULL REFERENCES namespaces (id),
+    robot INTEGER NOT NULL,
+    object INTEGER NOT NULL,
+    mask TEXT NOT NULL,
+    path BLOB,
+    PRIMARY KEY (namespace, robot, object, mask));
+CREATE TABLE IF NOT EXISTS drives (
+    namespace INTEGER NOT NULL REFERENCES namespaces (id),
+    key TEXT NOT NULL,
+    drive BLOB NOT NULL,
+    PRIMARY KEY (namespace, key));
+"""
+
+
+class OracleCacheError(RuntimeError):
+    """A cache file that cannot be used: corrupt, foreign or unreadable."""
+
+
+# -- keys ------------------------------------------------------------------------------
+
+
+def _canonical(value: Any) -> Any:
+    """``value`` as plain JSON data with quantized floats (see :func:`canonical_json`)."""
+    if isinstance(value, (bool, np.bool_)) or value is None or isinstance(value, str):
+        return bool(value) if isinstance(value, np.bool_) else value
+    if isinstance(value, (int, np.integer)):
+        return int(value)
+    if isinstance(value, (float, np.floating)):
+        number = float(value)
+        if math.isnan(number):
+            raise ValueError("cache key: NaN has no canonical form")
+        if math.isinf(number):
+            return "inf" if number > 0 else "-inf"
+        number = float(f"{number:.{KEY_DIGITS}g}")
+        return 0.0 if number == 0.0 else number  # folds -0.0
+    if isinstance(value, Mapping):
+        return {str(key): _canonical(item) for key, item in value.items()}
+    if is_dataclass(value) and not isinstance(value, type):
+        return {field.name: _canonical(getattr(value, field.name)) for field in fields(value)}
+    if isinstance(value, (list, tuple, np.ndarray)):
+        return [_canonical(item) for item in value]
+    raise TypeError(f"cache key: cannot canonicalize a {type(value).__name__}")
+
+
+def canonical_json(value: Any) -> str:
+    """Canonical JSON of ``value``: sorted keys, no spaces, floats rounded to
+    :data:`KEY_DIGITS` significant digits, -0.0 as 0.0, infinities as ``"inf"``.
+
+    Raises
+    ------
+    ValueError
+        If ``value`` contains a NaN.
+    """
+    return json.dumps(_canonical(value), sort_keys=True, separators=(",", ":"), allow_nan=False)
+
+
+def key_sha256(value: Any) -> str:
+    """Hex sha256 of :func:`canonical_json`."""
+    return hashlib.sha256(canonical_json(value).encode()).hexdigest()
+
+
+# -- serialization ---------------------------------------------------------------------
+
+
+def encode_path(path: RoadmapPath | None) -> bytes | None:
+    """A roadmap path as compact JSON (floats round-trip exactly); None stays None."""
+    if path is None:
+        return None
+    pose, grasp = path.base_pose, path.grasp
+    return json.dumps([path.robot_index, path.object_index, list(path.nodes), path.waypoints.tolist(),
+                       path.length, str(path.conflicts),
+                       [pose.object_index, pose.face, list(pose.xy), pose.yaw],
+                       [grasp.object_index, grasp.closing_axis, grasp.possible, str(grasp.conflicts), grasp.reason]],
+                      separators=(",", ":")).encode()
+
+
+def decode_path(blob: bytes | None) -> RoadmapPath | None:
+    """Inverse of :func:`encode_path`."""
+    if blob is None:
+        return None
+    robot, scene_object, nodes, waypoints, length, conflicts, pose, grasp = json.loads(blob)
+    return RoadmapPath(robot, scene_object, tuple(nodes), _frozen(np.array(waypoints, dtype=float).reshape(-1, 2)),
+                       length, int(conflicts), BasePose(pose[0], pose[1], (pose[2][0], pose[2][1]), pose[3]),
+                       TopGrasp(grasp[0], grasp[1], grasp[2], int(grasp[3]), grasp[4]))
+
+
+def encode_drive(drive: TimedPath) -> bytes:
+    """A timed drive as a JSON header line and its samples as little-endian float64."""
+    header = json.dumps([drive.method, drive.duration, len(drive.t)], separators=(",", ":")).encode()
+    return header + b"\n" + np.ascontiguousarray(drive.t, "<f8").tobytes() + \
+        np.ascontiguousarray(drive.xy, "<f8").tobytes()
+
+
+def decode_drive(blob: bytes) -> TimedPath:
+    """Inverse of :func:`encode_drive`."""
+    split = blob.index(b"\n")
+    method, duration, samples = json.loads(blob[:split])
+    values = np.frombuffer(blob, "<f8", offset=split + 1)
+    if values.size != 3 * samples:
+        raise ValueError(f"drive: {values.size} values for {samples} samples")
+    return TimedPath(_frozen(values[:samples]), _frozen(values[samples:].reshape(samples, 2)), duration, method)
+
+
+# -- the database ----------------------------------------------------------------------
+
+
+_OPEN_CACHES: "weakref.WeakSet[OracleCache]" = weakref.WeakSet()
+#: Connections inherited through fork: never used nor closed in the child (closing
+#: one could checkpoint or delete the parent's WAL under it).
+_ORPHANED: list[sqlite3.Connection] = []
+
+
+@atexit.register
+def _flush_open_caches() -> None:
+    for cache in list(_OPEN_CACHES):
+        try:
+            cache.close()
+        except Exception:  # noqa: BLE001 -- exit must go on; the rows are only a cache
+            logger.exception("oracle cache %s: could not write at exit", cache.path)
+
+
+class OracleCache:
+    """One namespace of an oracle cache file.
+
+    Parameters
+    ----------
+    path
+        The SQLite file; created if missing.
+    namespace
+        What the answers depend on besides the query, as JSON-able data with keys
+        ``"scene"`` and the rest (settings, model, versions); hashed into the
+        namespace row (see the module docstring).
+    batch_size
+        Rows kept in memory before they are written in one transaction.
+    timeout
+        Seconds a connection waits for another process's write lock.
+
+    Raises
+    ------
+    OracleCacheError
+        If the file is not an SQLite database, or one that is not an oracle cache.
+    ValueError
+        If ``namespace`` contains a NaN.
+    """
+
+    def __init__(self, path: str | os.PathLike[str], namespace: Mapping[str, Any], batch_size: int = 64,
+                 timeout: float = 30.0) -> None:
+        if batch_size < 1:
+            raise ValueError(f"batch_size: must be >= 1, got {batch_size!r}")
+        self.path = Path(path)
+        self.batch_size = batch_size
+        self.timeout = float(timeout)
+        rest = {key: value for key, value in namespace.items() if key != "scene"}
+        self.scene_sha256 = key_sha256(namespace.get("scene"))
+        self.settings_sha256 = key_sha256(rest)
+        self._description = canonical_json(rest)
+        self._pending_witnesses: list[tuple[int, int, int, str, bytes | None]] = []
+        self._pending_drives: list[tuple[int, str, bytes]] = []
+        self._connection: sqlite3.Connection | None = None
+        self._seen_rowid: dict[tuple[int, int], int] = {}
+        self._pid = os.getpid()
+        self.rows_written = 0
+        self._open()
+        _OPEN_CACHES.add(self)
+
+    # -- connection ---------------------------------------------------------------
+
+    def _error(self, what: str, error: BaseException) -> OracleCacheError:
+        return OracleCacheError(f"oracle cache {str(self.path)!r}: {what} ({error})")
+
+    def _open(self) -> None:
+        try:
+            connection = sqlite3.connect(self.path, timeout=self.timeout, isolation_level=None)
+        except sqlite3.Error as error:
+            raise self._error("cannot open", error) from error
+        try:
+            connection.execute(f"PRAGMA busy_timeout = {int(self.timeout * 1000)}")
+            tables = {row[0] for row in connection.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
+            application_id = connection.execute("PRAGMA application_id").fetchone()[0]
+            if tables and ("meta" not in tables or application_id != APPLICATION_ID):
+                raise OracleCacheError(f"oracle cache {str(self.path)!r}: an SQLite database that is not an oracle "
+                                       f"cache (tables: {', '.join(sorted(tables))}); refusing to write into it")
+            if connection.execute("PRAGMA journal_mode = WAL").fetchone()[0].lower() != "wal":
+                raise OracleCacheError(f"oracle cache {str(self.path)!r}: cannot switch to WAL mode")
+            connection.execute("PRAGMA synchronous = NORMAL")
+            connection.execute("BEGIN IMMEDIATE")
+            try:
+                # One by one: executescript() would commit the transaction.
+                for statement in _SCHEMA.split(";"):
+                    if statement.strip():
+                        connection.execute(statement)
+                connection.execute(f"PRAGMA application_id = {APPLICATION_ID}")
+                connection.execute("INSERT OR IGNORE INTO meta VALUES ('format', ?)", (CACHE_FORMAT,))
+                stored = connection.execute("SELECT value FROM meta WHERE key = 'format'").fetchone()[0]
+                if stored != CACHE_FORMAT:
+                    raise OracleCacheError(f"oracle cache {str(self.path)!r}: format {stored!r}, expected "
+                                           f"{CACHE_FORMAT!r}; delete the file to start afresh")
+                connection.execute("INSERT OR IGNORE INTO namespaces (scene_sha256, settings_sha256, description) "
+                                   "VALUES (?, ?, ?)", (self.scene_sha256, self.settings_sha256, self._description))
+                self.namespace_id = connection.execute(
+                    "SELECT id FROM namespaces WHERE scene_sha256 = ? AND settings_sha256 = ?",
+                    (self.scene_sha256, self.settings_sha256)).fetchone()[0]
+                connection.execute("COMMIT")
+            except BaseException:
+                connection.execute("ROLLBACK")
+                raise
+        except OracleCacheError:
+            connection.close()
+            raise
+        except sqlite3.DatabaseError as error:
+            connection.close()
+            raise self._error("not a usable oracle cache (corrupt or not SQLite); delete it to start afresh",
+                              error) from error
+        self._connection = connection
+
+    def _db(self) -> sqlite3.Connection:
+        if self._pid != os.getpid():
+            # Forked: the parent owns the inherited connection and its pending rows.
+            if self._connection is not None:
+                _ORPHANED.append(self._connection)
+            self._connection = None
+            self._pending_witnesses.clear()
+            self._pending_drives.clear()
+            self._pid = os.getpid()
+            self._open()
+        if self._connection is None:
+            raise OracleCacheError(f"oracle cache {str(self.path)!r}: closed")
+        return self._connection
+
+    # -- reads --------------------------------------------------------------------
+
+    def witnesses(self, robot_index: int, object_index: int,
+                  known: Container[int] = ()) -> Iterator[tuple[int, RoadmapPath | None]]:
+        """The stored witnesses (mask, path or None) of this robot and object that
+        this object has not returned before (rows written since the last call),
+        except those whose mask is in ``known`` (not even decoded)."""
+        seen = self._seen_rowid.get((robot_index, object_index), 0)
+        try:
+            rows = self._db().execute("SELECT rowid, mask, path FROM witnesses WHERE namespace = ? AND robot = ? AND "
+                                      "object = ? AND rowid > ?",
+                                      (self.namespace_id, robot_index, object_index, seen)).fetchall()
+            if rows:
+                self._seen_rowid[(robot_index, object_index)] = max(row[0] for row in rows)
+            masks = [int(mask, 16) for _, mask, _ in rows]
+            return iter([(mask, decode_path(row[2])) for mask, row in zip(masks, rows) if mask not in known])
+        except (sqlite3.DatabaseError, ValueError, TypeError, KeyError, IndexError) as error:
+            raise self._error("unreadable witness row", error) from error
+
+    def drive(self, robot_index: int, nodes: tuple[int, ...]) -> TimedPath | None:
+        """The stored drive along these roadmap nodes, or None."""
+        try:
+            row = self._db().execute("SELECT drive FROM drives WHERE namespace = ? AND key = ?",
+                                     (self.namespace_id, self._drive_key(robot_index, nodes))).fetchone()
+            return None if row is None else decode_drive(row[0])
+        except (sqlite3.DatabaseError, ValueError, TypeError) as error:
+            raise self._error("unreadable drive row", error) from error
+
+    # -- writes -------------------------------------------------------------------
+
+    @staticmethod
+    def _drive_key(robot_index: int, nodes: tuple[int, ...]) -> str:
+        return key_sha256({"robot": robot_index, "nodes": nodes})
+
+    def add_witness(self, robot_index: int, object_index: int, mask: int, path: RoadmapPath | None) -> None:
+        """Queue a witness for writing."""
+        self._db()
+        self._pending_witnesses.append((self.namespace_id, robot_index, object_index, format(mask, "x"),
+                                        encode_path(path)))
+        self._maybe_flush()
+
+    def add_drive(self, robot_index: int, nodes: tuple[int, ...], drive: TimedPath) -> None:
+        """Queue a drive for writing."""
+        self._db()
+        self._pending_drives.append((self.namespace_id, self._drive_key(robot_index, nodes), encode_drive(drive)))
+        self._maybe_flush()
+
+    @property
+    def pending(self) -> int:
+        """Rows queued and not yet written."""
+        return len(self._pending_witnesses) + len(self._pending_drives)
+
+    def _maybe_flush(self) -> None:
+        if self.pending >= self.batch_size:
+            self.flush()
+
+    def flush(self) -> None:
+        """Write the queued rows in one ``BEGIN IMMEDIATE`` transaction."""
+        if not self.pending or self._connection is None:
+            return
+        connection = self._db()
+        if not self.pending:  # forked: the rows were the parent's
+            return
+        try:
+            connection.execute("BEGIN IMMEDIATE")
+            try:
+                connection.executemany("INSERT OR IGNORE INTO witnesses VALUES (?, ?, ?, ?, ?)",
+                                       self._pending_witnesses)
+                connection.executemany("INSERT OR IGNORE INTO drives VALUES (?, ?, ?)", self._pending_drives)
+                connection.execute("COMMIT")
+            except BaseException:
+                connection.execute("ROLLBACK")
+                raise
+        except sqlite3.DatabaseError as error:
+            raise self._error("cannot write", error) from error
+        self.rows_written += self.pending
+        self._pending_witnesses.clear()
+        self._pending_drives.clear()
+
+    def close(self) -> None:
+        """Flush and close the connection (idempotent)."""
+        if self._connection is None:
+            return
+        if self._pid == os.getpid():
+            try:
+                self.flush()
+            finally:
+                self._connection.close()
+        else:
+            _ORPHANED.append(self._connection)
+        self._connection = None
+        _OPEN_CACHES.discard(self)
+
+    def __enter__(self) -> "OracleCache":
+        return self
+
+    def __exit__(self, *exc_info: object) -> None:
+        self.close()
+
+    def __del__(self) -> None:
+        try:
+            self.close()
+        except Exception:  # noqa: BLE001 -- a finalizer must not raise
+            pass

@@ -1,0 +1,125 @@
+"""Adapters from the cost oracle to the shape task-and-motion-planning frameworks
+expect: a cost (seconds, ``math.inf`` when infeasible), a feasibility test, an
+admissible heuristic, and a callable cost function, all by robot and object name
+on a :class:`~mrcr_ompl.oracle.WorldState` (SPEC section 6).
+
+Example
+-------
+>>> from mrcr_ompl import Scene
+>>> from mrcr_ompl.oracle import CostOracle
+>>> oracle = CostOracle(Scene.load("scenes/special/blocked-pair.json"))
+>>> world = oracle.initial_world()
+>>> can_retrieve(oracle, world, "r1", "o1")
+True
+>>> optimistic_retrieval_cost(oracle, "r1", "o1") <= retrieval_cost(oracle, world, "r1", "o1")
+True
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from mrcr_ompl.oracle import CostOracle, WorldState
+
+
+def retrieval_cost(oracle: CostOracle, world: WorldState, robot: str, scene_object: str,
+                   lookahead: bool = False) -> float:
+    """Seconds from ``world.time`` to the end of the object's drop (non-negative),
+    or ``math.inf`` when the robot cannot retrieve it from this world."""
+    return oracle.retrieval_time(robot, scene_object, world, lookahead)
+
+
+def can_retrieve(oracle: CostOracle, world: WorldState, robot: str, scene_object: str,
+                 lookahead: bool = False) -> bool:
+    """Whether the robot can grasp and carry out the object in this world."""
+    return oracle.accessible(robot, scene_object, world, lookahead)
+
+
+def rest_to_rest_time(distance: float, max_speed: float, max_accel: float) -> float:
+    """The least time (s) to move ``distance`` metres from rest to rest with speed at
+    most ``max_speed`` (m/s) and acceleration at most ``max_accel`` (m/s^2): the
+    bang-bang profile, ``d/v + v/a`` if it cruises (``d >= v^2/a``), else ``2 sqrt(d/a)``."""
+    if distance >= max_speed * max_speed / max_accel:
+        return distance / max_speed + max_speed / max_accel
+    return 2.0 * math.sqrt(distance / max_accel)
+
+
+def optimistic_retrieval_cost(oracle: CostOracle, robot: str, scene_object: str) -> float:
+    """A lower bound (s) on :func:`retrieval_cost` of this robot and object in *every*
+    world state (any objects present, any time, with or without lookahead), for
+    admissible heuristics; ``math.inf`` only when no world allows the retrieval.
+
+    The bound is ``2 T(d) + pick + drop``, where ``d`` is the straight-line distance
+    from the robot's parking spot to the nearest grasp base pose that is free in the
+    emptiest world E (only the target and the other robots' parking spots present)
+    and ``T`` is :func:`rest_to_rest_time` under the robot's limits.
+
+    Proof. Take any world Q in which the retrieval exists; its obstacles contain E
+    (the target is present while it is picked, and the parking spots always are).
+    (1) The trip ends no earlier than ``departure + 2 drive + pick + drop`` and
+    ``departure >= world.time``: exit bookings only delay a departure, lookahead
+    only delays it until a blocker is lifted, and the name-based API never stretches
+    a drive (congestion factor 1). (2) The drive is a rest-to-rest motion from the
+    parking spot to a base pose p free in Q, so p is free in E (fewer obstacles) and
+    ``|p - start| >= d``; the drive back is its time reverse. (3) A motion that
+    covers a net displacement of at least d with ``|v| <= v_max`` and
+    ``|a| <= a_max`` lasts at least T(d): the time-optimal 1-D profile of the
+    projected motion along the displacement is bang-bang (Pontryagin), and the
+    projection obeys the same bounds. Hence every retrieval time is at least
+    ``2 T(d) + pick + drop``. If no path exists even in E, the oracle's witness for E
+    is None, which by the witness property holds for every world containing E,
+    i.e. for every world: the bound ``inf`` is then exact.
+
+    The shortest *path* in E is deliberately not used: the timed drive fillets the
+    polyline's corners inside the clearance margin, so a drive in a fuller world may
+    be shorter than the emptiest world's polyline minus its fillet savings.
+    """
+    robot_index = oracle.scene.robot_index(robot)
+    object_index = oracle.scene.object_index(scene_object)
+    emptiest = oracle.obstacle_mask(robot_index, 1 << object_index)
+    if oracle.witness(robot_index, object_index, emptiest)[1] is None:
+        return math.inf
+    roadmap = oracle.roadmap(robot_index)
+    sinks = [sink for sink in roadmap.sinks_of_object[object_index]
+             if roadmap.node_alive[sink] and not int(roadmap.node_cover[sink]) & emptiest]
+    start = roadmap.node_xy[roadmap.start_nodes[robot_index]]
+    distance = float(np.min(np.linalg.norm(roadmap.node_xy[sinks] - start, axis=1)))
+    limits = oracle.scene.robots[robot_index]
+    return 2.0 * rest_to_rest_time(distance, limits.max_speed, limits.max_accel) + oracle.pick_time + \
+        oracle.drop_time
+
+
+class OracleCostFunction:
+    """A cost function ``cost(world, robot, object) -> seconds or inf`` over one
+    oracle, for planners that take a callable; ``heuristic(robot, object)`` is the
+    matching admissible lower bound (memoized: it depends on no world).
+
+    Parameters
+    ----------
+    oracle
+        The cost oracle (give it ``cache=...`` to share answers between runs).
+    lookahead
+        Whether objects other robots are about to lift count as gone from their
+        lift time (SPEC section 1).
+    """
+
+    def __init__(self, oracle: CostOracle, lookahead: bool = False) -> None:
+        self.oracle = oracle
+        self.lookahead = lookahead
+        self._heuristics: dict[tuple[str, str], float] = {}
+
+    def __call__(self, world: WorldState, robot: str, scene_object: str) -> float:
+        return retrieval_cost(self.oracle, world, robot, scene_object, self.lookahead)
+
+    def feasible(self, world: WorldState, robot: str, scene_object: str) -> bool:
+        """Whether the retrieval is possible in this world."""
+        return can_retrieve(self.oracle, world, robot, scene_object, self.lookahead)
+
+    def heuristic(self, robot: str, scene_object: str) -> float:
+        """A lower bound (s) on the cost in every world (:func:`optimistic_retrieval_cost`)."""
+        key = (robot, scene_object)
+        if key not in self._heuristics:
+            self._heuristics[key] = optimistic_retrieval_cost(self.oracle, robot, scene_object)
+        return self._heuristics[key]
