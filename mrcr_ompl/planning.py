@@ -7,6 +7,7 @@ an executed plan that fails validation is a bug, reported as such, never returne
 
 from __future__ import annotations
 
+import inspect
 import logging
 import time
 from dataclasses import dataclass
@@ -89,7 +90,10 @@ def plan_scene(scene: Scene, request: PlanRequest = PlanRequest(),
     oracle = CostOracle(scene, motion=SEARCH_MODELS[request.motion])
     check_feasible(oracle)
     lower_bound = makespan_lower_bound(scene)
-    task_plan = TASK_PLANNERS[request.task](oracle, request.lookahead, budget)
+    planner = TASK_PLANNERS[request.task]
+    seeded = "seed" in inspect.signature(planner).parameters
+    task_plan = (planner(oracle, request.lookahead, budget, seed=request.seed) if seeded
+                 else planner(oracle, request.lookahead, budget))
     if task_plan.status is PlanStatus.INFEASIBLE:
         raise InfeasibleScene(task_plan.message)
     if not task_plan.solved:

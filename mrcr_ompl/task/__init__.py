@@ -14,10 +14,12 @@ from mrcr_ompl.task.cpsat import plan_cpsat
 from mrcr_ompl.task.dp import plan_dp
 from mrcr_ompl.task.exhaustive import plan_exhaustive
 from mrcr_ompl.task.greedy import plan_greedy
+from mrcr_ompl.task.mcts import plan_mcts
 from mrcr_ompl.task.result import Budget, PlanStatus, TaskPlanResult
 from mrcr_ompl.task.single import plan_single
 
-TaskPlanner = Callable[[CostOracle, bool, Budget], TaskPlanResult]
+#: (oracle, lookahead, budget) -> plan; randomized planners also take a keyword ``seed``.
+TaskPlanner = Callable[..., TaskPlanResult]
 
 
 def _single(oracle: CostOracle, lookahead: bool, budget: Budget) -> TaskPlanResult:
@@ -31,6 +33,7 @@ TASK_PLANNERS: dict[str, TaskPlanner] = {
     "single": _single,
     "exhaustive": plan_exhaustive,
     "cpsat": plan_cpsat,
+    "mcts": plan_mcts,
 }
 
 __all__ = ["TASK_PLANNERS", "Budget", "PlanStatus", "TaskPlanResult", "TaskPlanner"]

@@ -27,7 +27,7 @@ def plan_greedy(oracle: CostOracle, lookahead: bool = True, budget: Budget | Non
         order = sorted(range(robots), key=lambda index: (max(state.ready[index], state.decision_time), index))
         best = None
         for robot_index in order:
-            best = _nearest(oracle, state, robot_index, lookahead)
+            best = nearest_retrieval(oracle, state, robot_index, lookahead)
             expanded += oracle.n_objects
             if best is not None:
                 break
@@ -40,7 +40,8 @@ def plan_greedy(oracle: CostOracle, lookahead: bool = True, budget: Budget | Non
     return TaskPlanResult(PlanStatus.SOLVED, state.trips(), state.makespan, expanded=expanded)
 
 
-def _nearest(oracle: CostOracle, state: ScheduleState, robot_index: int, lookahead: bool) -> ScheduleState | None:
+def nearest_retrieval(oracle: CostOracle, state: ScheduleState, robot_index: int,
+                      lookahead: bool) -> ScheduleState | None:
     """The state after the robot takes the object whose retrieval ends first.
 
     Timing a path is the expensive part, so candidates are timed in the order of
