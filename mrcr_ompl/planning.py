@@ -20,7 +20,8 @@ from mrcr_ompl.oracle import CostOracle
 from mrcr_ompl.plan import Plan
 from mrcr_ompl.scene import Scene
 from mrcr_ompl.task import TASK_PLANNERS, Budget, PlanStatus
-from mrcr_ompl.task.bounds import makespan_lower_bound
+from mrcr_ompl.task.bounds import ANY_PLAN_BOUNDS, best_lower_bound
+from mrcr_ompl.task.single import plan_single
 from mrcr_ompl.validate import validate_plan
 
 logger = logging.getLogger(__name__)
@@ -29,6 +30,9 @@ logger = logging.getLogger(__name__)
 #: plan in rounds of joint motions (:mod:`mrcr_ompl.coupled.execute_coupled`).
 #: ``vg-rvo`` answers motion queries too, but executes a task plan on its own.
 COUPLED_MOTION_PLANNERS = tuple(name for name in coupled_planner_names() if name != "vg-rvo")
+
+#: Objects up to which every plan reports the exact single-robot makespan.
+SINGLE_BASELINE_OBJECTS = 15
 
 MOTION_PLANNERS = ("vg", "vg-rvo", *COUPLED_MOTION_PLANNERS)
 
@@ -89,7 +93,6 @@ def plan_scene(scene: Scene, request: PlanRequest = PlanRequest(),
     budget = Budget(request.time_limit, progress)
     oracle = CostOracle(scene, motion=SEARCH_MODELS[request.motion])
     check_feasible(oracle)
-    lower_bound = makespan_lower_bound(scene)
     planner = TASK_PLANNERS[request.task]
     seeded = "seed" in inspect.signature(planner).parameters
     task_plan = (planner(oracle, request.lookahead, budget, seed=request.seed) if seeded
@@ -99,9 +102,20 @@ def plan_scene(scene: Scene, request: PlanRequest = PlanRequest(),
     if not task_plan.solved:
         raise PlanningFailure(task_plan.status, task_plan.message)
     planning_time = time.perf_counter() - started
-    stats = {"lower_bound": round(max(lower_bound, task_plan.lower_bound), 6)}
+    # Bounds: mrcr_ompl.task.bounds (model tier unless named in ANY_PLAN_BOUNDS).
+    lower_bound, breakdown = best_lower_bound(oracle, ("task_planner", task_plan.lower_bound))
+    stats: dict = {"lower_bound": round(lower_bound, 6),
+                   "lower_bound_any_plan": round(max(breakdown[name] for name in ANY_PLAN_BOUNDS), 6),
+                   "lower_bounds": {name: round(value, 6) for name, value in breakdown.items()}}
+    # The seed paper's baseline T (not a bound, see bounds.py). Exact DP costs about
+    # 1.5 s at n = 15 and doubles per object: computed for n <= 15, and only when the
+    # time limit leaves room (none, or at least 10 s).
     if request.task == "single":
         stats["single_robot_makespan"] = round(task_plan.predicted_makespan, 6)
+    elif oracle.n_objects <= SINGLE_BASELINE_OBJECTS and (request.time_limit is None or request.time_limit >= 10.0):
+        single = plan_single(oracle, 0, Budget(request.time_limit))
+        if single.solved:
+            stats["single_robot_makespan"] = round(single.predicted_makespan, 6)
     if request.motion == "vg":
         execution = execute_task_plan(oracle, task_plan, lookahead=request.lookahead, task_planner=request.task,
                                       motion_planner=request.motion, seed=request.seed,

@@ -1,37 +1,87 @@
-"""Lower bounds on the makespan that hold for every valid plan.
+"""Lower bounds on the makespan, each with its proof.
 
-For each object o, ``p(o)`` bounds from below the duration of *any* trip for it,
-by any robot, in any world:
+Two tiers, because two sets of plans are bounded:
 
-* the robot's centre starts at its parking spot h, must cross the exit wall
-  through the gap shrunk by its radius (it keeps at least its radius from the gap
-  ends), and must end within ``radius + reach`` of o's rectangle (the reach rule).
-  So the drive out is at least ``L = min over crossing points g of |h - g| +
-  max(0, dist(g, o) - radius - reach)``, and the drive back just as long;
-* no rest-to-rest motion over a distance L with |v| <= v_max and |a| <= a_max is
-  faster than the bang-bang profile: ``T(L) = L / v_max + v_max / a_max`` (or
-  ``2 sqrt(L / a_max)`` when it never reaches v_max);
-* so ``p(o) = min over robots of 2 T(L) + pick_time + drop_time``.
+* **any plan** (SPEC section 4): every plan the validator accepts. A robot starts
+  at rest at its parking spot h; for each of its objects it drives (rest to rest)
+  to a pose within ``radius + reach`` of the object's rectangle, picks, drives
+  (rest to rest) to *any* point of the depot, and drops. Robots are never slowed
+  down by each other in these bounds (interaction only adds constraints).
+* **model** (:mod:`mrcr_ompl.oracle`): plans whose trips start and end at the
+  robot's parking spot and whose picks use the oracle's grasp poses and roadmap
+  (the schedule model of :mod:`mrcr_ompl.task.schedule`; every plan this package
+  executes). Model bounds are stronger and hold for the model's optimum, but not
+  for a hypothetical plan that drops right behind the exit or grasps from a pose
+  the grasp model does not offer.
 
-The function minimized over g is 2-Lipschitz, so sampling it with spacing s and
-subtracting s keeps the bound valid. Then, for k robots:
+Free-space legs. The robot's centre enters and leaves the workspace by crossing
+the exit wall at a point g of the gap shrunk by its radius (the disc keeps its
+radius from the gap ends). With ``b(g, o) = max(0, dist(g, o) - radius - reach)``,
+a drive between the depot and a pick of o is at least ``B = min_g b(g, o)`` long,
+and one that starts (or ends) at h at least ``A = min_g |h - g| + b(g, o)``. No
+rest-to-rest motion over a path of length L with |v| <= v_max, |a| <= a_max is
+faster than the bang-bang profile ``T(L) = L / v_max + v_max / a_max`` (or
+``2 sqrt(L / a_max)`` when it never cruises); T is increasing. Both minimands
+are Lipschitz in g (constants 1 and 2), so sampling g with spacing s and
+subtracting s keeps them lower bounds. Per robot r and object o:
 
-* **longest trip**: whoever removes the object with the largest ``p`` finishes no
-  earlier, so ``makespan >= max_o p(o)``;
-* **total work / k**: the robots' trips do not overlap per robot and add up to at
-  least ``sum_o p(o)``, so one robot works at least the average:
-  ``makespan >= sum_o p(o) / k``.
+* any plan: a trip lasts at least ``q(r, o) = 2 T(B) + pick + drop``, and robot
+  r's first trip at least ``x_r(o) = T(A) - T(B) >= 0`` more; so a robot that
+  makes any trip finishes at least ``e_r = min_o x_r(o)`` after the sum of its
+  ``q``'s;
+* model: a trip lasts at least ``p(r, o) = 2 T(A) + pick + drop`` and ``e_r = 0``.
+
+With ``w(o) = min_r w(r, o)`` (w = q or p) and ``e = min_r e_r``, for k robots:
+
+* **longest trip**: whoever removes o finishes after ``e_r + w(r, o)``, so
+  ``makespan >= max_o min_r (e_r + w(r, o))``.
+* **work over k**: the m <= min(k, n) robots that work finish after
+  ``e_r + `` their trips' ``w``; the trips' ``w`` add up to at least
+  ``sum_o w(o)``, and the latest of m robots finishes no earlier than their
+  average: ``makespan >= sum_o w(o) / min(k, n) + e``.
+* **k-th plus (k+1)-th trip**: with n > k, among the k + 1 objects of largest
+  ``w(o)`` two go to one robot (pigeonhole), which then works at least ``e`` plus
+  both their ``w``'s, at least the two smallest of those k + 1: ``makespan >=
+  e + w_(k) + w_(k+1)`` (sorted in decreasing order). 0 when n <= k.
+* **blocking chain** (model only): b blocks a when no robot that can reach a in the
+  world {a} can reach it in {a, b} (other parking spots always included). Adding
+  obstacles never opens a path, so then a is inaccessible in every world holding
+  b, and a model trip for a has its pick begin no earlier than b's lift, even
+  with lookahead (a lookahead path through b leaves late enough to find b gone
+  on coming near it, which is before the pick begins). For a chain
+  b_1 -> b_2 -> ... -> b_m (each blocks the next) the lifts are thus sequential,
+  ``lift(b_{i+1}) >= lift(b_i) + pick``, whoever does them; b_1's lift comes after
+  some robot's drive out and pick, and b_m's drop after its drive back and drop:
+  ``makespan >= min_r T(A_r(b_1)) + m pick + min_r T(A_r(b_m)) + drop``. The bound
+  is the longest such chain (longest path in the blocking DAG).
+* **T/k is not proven** here, so it is not used: serializing a k-robot plan into
+  one robot's plan needs (1) that robot's trips to remain valid from its own
+  parking spot, where the oracle's worlds hold the *other* robots' parking spots
+  as obstacles, and (2) the oracle's trip time to be monotone in the world, but
+  it times the *shortest* path, which a smaller world may replace by a shorter
+  path with sharper corners that takes longer to drive. Neither holds in
+  general, and T itself is a roadmap-and-timing optimum, not a geometric one, so
+  T/k says nothing about *any plan* either. It is reported as the seed paper's
+  optimality baseline (``single_robot_makespan``), not as a bound.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+from functools import lru_cache
+
 import numpy as np
 
 from mrcr_ompl.geometry import ObjectArrays
+from mrcr_ompl.oracle import CostOracle
 from mrcr_ompl.scene import Scene
 
 #: Crossing points sampled along the exit gap.
 GAP_SAMPLES = 400
+
+#: The bounds that hold for every plan the validator accepts; the others hold in
+#: the oracle's model (see the module docstring).
+ANY_PLAN_BOUNDS = ("longest_trip_any_plan", "work_over_k_any_plan", "kth_plus_next_trip_any_plan")
 
 
 def bang_bang_time(distance: float, max_speed: float, max_accel: float) -> float:
@@ -43,32 +93,146 @@ def bang_bang_time(distance: float, max_speed: float, max_accel: float) -> float
     return 2.0 * float(np.sqrt(distance / max_accel))
 
 
-def trip_time_lower_bounds(scene: Scene) -> list[float]:
-    """``p(o)`` for every object, in seconds (see the module docstring)."""
+@dataclass(frozen=True)
+class LegBounds:
+    """Least drive times (s) of one robot, per object (see the module docstring):
+    ``from_parking[o] = T(A)`` between its parking spot and a pick of o,
+    ``from_depot[o] = T(B)`` between any depot point and a pick of o
+    (``inf`` when the robot does not fit through the exit)."""
+
+    from_parking: np.ndarray
+    from_depot: np.ndarray
+
+
+def leg_bounds(scene: Scene) -> list[LegBounds]:
+    """:class:`LegBounds` of every robot, in robot order."""
     (x0, y0), (x1, y1) = scene.exit_segment()
     objects = ObjectArrays.from_scene(scene)
-    fixed = scene.pick_duration + scene.drop_duration
-    bounds = [np.inf] * len(scene.objects)
+    n = len(scene.objects)
     gap_direction = np.array([x1 - x0, y1 - y0]) / scene.exit.width
+    legs = []
     for robot in scene.robots:
         usable = scene.exit.width - 2 * robot.radius
-        if usable < 0:
+        if usable < 0 or n == 0:
+            legs.append(LegBounds(np.full(n, np.inf), np.full(n, np.inf)))
             continue
         along = np.linspace(robot.radius, robot.radius + usable, GAP_SAMPLES)
         crossings = np.array([x0, y0]) + along[:, None] * gap_direction
         spacing = usable / (GAP_SAMPLES - 1)
         to_gap = np.linalg.norm(crossings - np.array(robot.start[:2]), axis=1)
         beyond = np.maximum(0.0, objects.distances(crossings) - robot.radius - robot.reach)
-        shortest = np.maximum(0.0, (to_gap[:, None] + beyond).min(axis=0) - spacing)
-        for index, distance in enumerate(shortest):
-            trip = 2 * bang_bang_time(float(distance), robot.max_speed, robot.max_accel) + fixed
-            bounds[index] = min(bounds[index], trip)
+        parking = np.maximum(0.0, (to_gap[:, None] + beyond).min(axis=0) - spacing)
+        depot = np.maximum(0.0, beyond.min(axis=0) - spacing)
+        timed = np.vectorize(lambda d: bang_bang_time(float(d), robot.max_speed, robot.max_accel), otypes=[float])
+        legs.append(LegBounds(timed(parking), timed(depot)))
+    return legs
+
+
+def trip_time_lower_bounds(scene: Scene) -> list[float]:
+    """Model tier: ``p(o) = min_r 2 T(A_r(o)) + pick + drop`` (s) for every object,
+    a bound on any trip from and back to the parking spot."""
+    fixed = scene.pick_duration + scene.drop_duration
+    legs = leg_bounds(scene)
+    return [min((2 * float(leg.from_parking[o]) + fixed for leg in legs), default=np.inf)
+            for o in range(len(scene.objects))]
+
+
+def _free_space_bounds(trips: np.ndarray, extra: np.ndarray, robots: int) -> tuple[float, float, float]:
+    """(longest trip, work over k, k-th plus (k+1)-th) from per-(robot, object) trip
+    bounds ``trips[r, o]`` and per-robot first-trip extras ``extra[r]``."""
+    n = trips.shape[1]
+    if n == 0:
+        return 0.0, 0.0, 0.0
+    cheapest = trips.min(axis=0)
+    least_extra = float(extra.min())
+    longest = float((trips + extra[:, None]).min(axis=0).max())
+    work = float(cheapest.sum()) / min(robots, n) + least_extra
+    ordered = np.sort(cheapest)[::-1]
+    pair = float(ordered[robots - 1] + ordered[robots]) + least_extra if n > robots else 0.0
+    return longest, work, pair
+
+
+def free_space_bounds(scene: Scene) -> dict[str, float]:
+    """The longest-trip, work-over-k and k-th plus (k+1)-th bounds (s) of both tiers."""
+    legs = leg_bounds(scene)
+    fixed = scene.pick_duration + scene.drop_duration
+    robots = len(scene.robots)
+    model = np.array([2 * leg.from_parking + fixed for leg in legs])
+    any_plan = np.array([2 * leg.from_depot + fixed for leg in legs])
+    with np.errstate(invalid="ignore"):
+        first_extra = np.array([np.nanmin(np.where(np.isfinite(leg.from_parking), leg.from_parking - leg.from_depot,
+                                                   np.inf)) if len(leg.from_depot) else 0.0 for leg in legs])
+    bounds = {}
+    for suffix, trips, extra in (("", model, np.zeros(robots)), ("_any_plan", any_plan, first_extra)):
+        longest, work, pair = _free_space_bounds(trips, extra, robots)
+        bounds["longest_trip" + suffix] = longest
+        bounds["work_over_k" + suffix] = work
+        bounds["kth_plus_next_trip" + suffix] = pair
     return bounds
 
 
 def makespan_lower_bound(scene: Scene) -> float:
-    """The larger of the longest-trip and total-work/k bounds (seconds)."""
+    """Model tier: the larger of the longest-trip and work-over-k bounds (s)."""
     bounds = trip_time_lower_bounds(scene)
     if not bounds:
         return 0.0
     return max(max(bounds), sum(bounds) / len(scene.robots))
+
+
+def blockers(oracle: CostOracle) -> list[list[int]]:
+    """``blockers[a]``: the objects b that block a for every robot (module docstring)."""
+    n = oracle.n_objects
+    robots = range(len(oracle.scene.robots))
+    reachable = {(r, a): oracle.path(r, a, 0) is not None for r in robots for a in range(n)}
+    found: list[list[int]] = []
+    for a in range(n):
+        able = [r for r in robots if reachable[r, a]]
+        found.append([b for b in range(n) if b != a and able
+                      and all(oracle.path(r, a, 1 << b) is None for r in able)])
+    return found
+
+
+def blocking_chain_bound(oracle: CostOracle) -> tuple[float, list[int]]:
+    """Model tier: the longest blocking chain's bound (s) and the chain (object
+    indices, first lifted first); (0, []) when no object blocks another for
+    every robot."""
+    scene = oracle.scene
+    legs = leg_bounds(scene)
+    drive = np.array([leg.from_parking for leg in legs]).min(axis=0) if legs else np.zeros(0)
+    blocked_by = blockers(oracle)
+    pick = scene.pick_duration
+
+    @lru_cache(maxsize=None)
+    def heaviest(a: int, visiting: frozenset[int]) -> tuple[float, tuple[int, ...]]:
+        """The largest first drive out + picks of a chain ending at a."""
+        best = (float(drive[a]) + pick, (a,))
+        for b in blocked_by[a]:
+            if b in visiting:  # a cycle: the instance is infeasible; cut it
+                continue
+            value, chain = heaviest(b, visiting | {a})
+            if value + pick > best[0]:
+                best = (value + pick, chain + (a,))
+        return best
+
+    result = (0.0, [])
+    for a in range(oracle.n_objects):
+        if not blocked_by[a]:
+            continue
+        value, chain = heaviest(a, frozenset())
+        total = value + float(drive[a]) + scene.drop_duration
+        if total > result[0]:
+            result = (total, list(chain))
+    return result
+
+
+def best_lower_bound(oracle: CostOracle, *extra: tuple[str, float]) -> tuple[float, dict[str, float]]:
+    """The best bound (s) and the breakdown (name -> s) it is the maximum of.
+
+    ``extra`` adds (name, seconds) pairs proven elsewhere, e.g. a task planner's
+    own bound. :data:`ANY_PLAN_BOUNDS` names the entries valid for any plan.
+    """
+    breakdown = free_space_bounds(oracle.scene)
+    breakdown["blocking_chain"] = blocking_chain_bound(oracle)[0]
+    for name, value in extra:
+        breakdown[name] = float(value)
+    return max(breakdown.values(), default=0.0), breakdown

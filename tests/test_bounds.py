@@ -1,0 +1,72 @@
+"""The lower bounds of mrcr_ompl.task.bounds against the brute-force optimum."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from mrcr_ompl.oracle import CostOracle
+from mrcr_ompl.planning import PlanRequest, plan_scene
+from mrcr_ompl.scene import Scene
+from mrcr_ompl.task.bounds import ANY_PLAN_BOUNDS, best_lower_bound, blocking_chain_bound, free_space_bounds
+from mrcr_ompl.task.exhaustive import plan_exhaustive
+from tests.conftest import make_scene, random_objects
+
+SPECIAL = Path(__file__).resolve().parents[1] / "scenes" / "special"
+TOLERANCE = 1e-6
+
+
+def assert_bounds_below_optimum(oracle: CostOracle, lookahead: bool) -> dict[str, float]:
+    optimum = plan_exhaustive(oracle, lookahead)
+    assert optimum.solved, optimum.message
+    best, breakdown = best_lower_bound(oracle)
+    for name, value in breakdown.items():
+        assert value <= optimum.predicted_makespan + TOLERANCE, (name, value, optimum.predicted_makespan)
+    assert best == max(breakdown.values())
+    return breakdown
+
+
+@pytest.mark.parametrize("lookahead", [True, False])
+@pytest.mark.parametrize("objects, robots, seed", [(4, 2, 0), (5, 2, 1), (6, 2, 2), (7, 2, 3),
+                                                   (4, 3, 4), (5, 3, 5), (6, 3, 6)])
+def test_every_bound_is_below_the_exhaustive_optimum(objects: int, robots: int, seed: int, lookahead: bool) -> None:
+    scene = make_scene(random_objects(objects, seed=seed, spacing=0.45), robots=robots)
+    assert_bounds_below_optimum(CostOracle(scene), lookahead)
+
+
+@pytest.mark.parametrize("lookahead", [True, False])
+@pytest.mark.parametrize("name", ["blocked-pair", "boxed-in"])
+def test_bounds_hold_on_the_blocking_scenes(name: str, lookahead: bool) -> None:
+    assert_bounds_below_optimum(CostOracle(Scene.load(SPECIAL / f"{name}.json")), lookahead)
+
+
+def test_blocking_chain_beats_the_trip_bounds_on_the_blocked_pair() -> None:
+    oracle = CostOracle(Scene.load(SPECIAL / "blocked-pair.json"))
+    chain_bound, chain = blocking_chain_bound(oracle)
+    assert len(chain) == 2
+    bounds = free_space_bounds(oracle.scene)
+    assert chain_bound > max(bounds.values()) > 0
+
+
+def test_any_plan_bounds_are_no_stronger_than_model_bounds() -> None:
+    bounds = free_space_bounds(make_scene(random_objects(6, seed=9), robots=2))
+    for name in ANY_PLAN_BOUNDS:
+        assert 0 < bounds[name] <= bounds[name.removesuffix("_any_plan")] + TOLERANCE
+
+
+def test_kth_plus_next_trip_is_zero_when_each_robot_can_take_one_object() -> None:
+    bounds = free_space_bounds(make_scene(random_objects(3, seed=2), robots=3))
+    assert bounds["kth_plus_next_trip"] == bounds["kth_plus_next_trip_any_plan"] == 0.0
+    bounds = free_space_bounds(make_scene(random_objects(4, seed=2), robots=3))
+    assert bounds["kth_plus_next_trip"] > bounds["longest_trip"]
+
+
+def test_plan_stats_carry_the_bounds_and_the_single_robot_makespan() -> None:
+    scene = make_scene(random_objects(5, seed=11, spacing=0.6), robots=2)
+    plan = plan_scene(scene, PlanRequest(task="greedy", motion="vg", lookahead=True, seed=0, time_limit=None))
+    stats = plan.stats
+    assert stats["lower_bound"] == pytest.approx(max(stats["lower_bounds"].values()))
+    assert stats["lower_bound_any_plan"] <= stats["lower_bound"]
+    assert stats["lower_bound"] <= plan.makespan + TOLERANCE
+    assert stats["single_robot_makespan"] >= stats["lower_bound"]
