@@ -10,6 +10,7 @@ from __future__ import annotations
 from typing import Callable
 
 from mrcr_ompl.oracle import CostOracle
+from mrcr_ompl.task.astar import plan_astar
 from mrcr_ompl.task.cpsat import plan_cpsat
 from mrcr_ompl.task.dp import plan_dp
 from mrcr_ompl.task.exhaustive import plan_exhaustive
@@ -34,6 +35,7 @@ TASK_PLANNERS: dict[str, TaskPlanner] = {
     "exhaustive": plan_exhaustive,
     "cpsat": plan_cpsat,
     "mcts": plan_mcts,
+    "astar": plan_astar,
 }
 
 __all__ = ["TASK_PLANNERS", "Budget", "PlanStatus", "TaskPlanResult", "TaskPlanner"]

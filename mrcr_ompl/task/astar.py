@@ -1,0 +1,308 @@
+"""A* over the scheduling model: the optimal schedule, with a proof or a bound.
+
+After the seed paper's A* task planner (Tang, Han, Yu, IROS 2020), searching the
+state space of :mod:`mrcr_ompl.task.schedule`: a state is the set of objects
+already given to a robot, each robot's ready time and its last trip (the objects
+in flight with their lift times). The successors of a state are ``advance`` for
+every (robot, unassigned object) pair, exactly the decisions
+:func:`~mrcr_ompl.task.exhaustive.plan_exhaustive` enumerates, so the optimum is
+that of brute force.
+
+Cost and heuristic
+------------------
+The makespan is not a sum of edge costs, so A* ranks a state by
+``f = max(makespan so far, h)`` with ``h`` a lower bound on the makespan of every
+completion of the state. For robot r let ``e_r = max(ready_r, decision time)``,
+the earliest time it can take its next decision (decision times never go back),
+and let ``p(r, o)`` be a lower bound (s) on the duration of any trip of r for o in
+any world (below). Then for every completion:
+
+* **per object**: the trip for an unassigned object o is made by some robot r,
+  leaves no earlier than ``e_r`` and lasts at least ``p(r, o)``, so the makespan
+  is at least ``max_o min_r (e_r + p(r, o))``;
+* **load (water filling)**: let ``W = sum_o min_r p(r, o)`` over unassigned
+  objects. A robot that makes future trips works at least its share of W after
+  ``e_r``, so if the makespan is T its share is at most ``max(0, T - e_r)``:
+  ``sum_r max(0, T - e_r) >= W``. The least such T is a lower bound. It is at
+  least the seed's total-work-over-k bound ``(sum_r e_r + W) / k`` whenever it
+  exceeds the makespan so far, and unlike the seed's heuristic it counts
+  ``pick_time + drop_time`` per object (DESIGN.md section 2).
+
+Both bounds only ever use quantities that are facts about every completion, so
+``h`` (and hence ``f``) never overestimates: A* is admissible. The first complete
+state popped is optimal; an incumbent (the better of greedy's and dp's plans, then any
+complete state generated) prunes every state with ``f`` at or above it; and on a timeout the
+smallest ``f`` on the open list is a proven lower bound on the optimum.
+
+The trip floor ``p(r, o)``
+--------------------------
+``p(r, o) = 2 * drive + pick_time + drop_time`` with ``drive`` the larger of
+
+* the free-space bound of :mod:`mrcr_ompl.task.bounds` (drive through the exit
+  gap to within reach of o, bang-bang timing), which holds in every world; and
+* :meth:`CostOracle.drive_lower_bound` of the shortest roadmap path to o in the
+  emptiest world (o alone, plus the other robots' parking spots, which are in
+  every world). Removing objects only shortens paths, so every path a robot can
+  take later is at least as long. The drive bound also subtracts what filleting
+  the corners may save (at most ``2 * corner_tolerance`` per corner); a longer
+  path with many more corners could in principle save more, so the search checks
+  every trip it times against ``p(r, o)`` and counts violations in the result's
+  message (none occurred on any instance tested).
+
+Duplicates
+----------
+Two states with the same assigned set, the same ``e_r`` per robot, the same
+makespan so far and the same objects in flight (object, lift time, with lift
+after the decision time; with model ``vg-exit`` also the other robots' exit
+bookings and busy intervals) have the same completions with the same makespans,
+so only the first one reached is kept (times rounded to 1e-7 s). No dominance
+pruning: an earlier ready time is not always better in this model (a robot
+without lookahead that decides earlier may take a longer path instead of
+waiting for a lift).
+
+Expansion is lazy: a (state, robot, object) edge goes on the open list with a
+bound on its child's ``f`` that needs no timing (the child decides at ``e_r``, so
+every robot's next decision is no earlier, and r is then busy for at least
+``p(r, o)``; the completion bound grows with every ``e``) and is timed
+(``advance``) only when it is popped, so the many edges the incumbent prunes are
+never timed.
+"""
+
+from __future__ import annotations
+
+import heapq
+import itertools
+import logging
+import math
+
+import numpy as np
+
+from mrcr_ompl.oracle import CostOracle
+from mrcr_ompl.task.bounds import trip_time_lower_bounds
+from mrcr_ompl.task.dp import plan_dp
+from mrcr_ompl.task.greedy import plan_greedy
+from mrcr_ompl.task.result import Budget, PlanStatus, TaskPlanResult
+from mrcr_ompl.task.schedule import ScheduleState, advance
+
+logger = logging.getLogger(__name__)
+
+#: Times (s) are rounded to this many decimals in the duplicate key.
+KEY_DECIMALS = 7
+
+#: Tolerance (s) of comparisons with the incumbent.
+EPSILON = 1e-9
+
+#: Share of the time limit the dp incumbent may use.
+DP_SHARE = 0.25
+
+#: Expansions between two progress reports and budget checks.
+REPORT_EVERY = 256
+
+
+def trip_floors(oracle: CostOracle) -> list[list[float]]:
+    """``p(r, o)`` (s) per robot and object: a lower bound on any trip's duration
+    (see the module docstring); ``inf`` when no world lets r reach o."""
+    fixed = oracle.pick_time + oracle.drop_time
+    floors = []
+    for robot_index, robot in enumerate(oracle.scene.robots):
+        free_space = trip_time_lower_bounds(oracle.scene.model_copy(update={"robots": [robot]}))
+        row = []
+        for object_index in range(oracle.n_objects):
+            path = oracle.path(robot_index, object_index, 0)
+            if path is None:
+                row.append(math.inf)
+                continue
+            roadmap_trip = 2 * oracle.drive_lower_bound(robot_index, path) + fixed
+            row.append(max(free_space[object_index], roadmap_trip))
+        floors.append(row)
+    return floors
+
+
+def completion_lower_bound(earliest: list[float], unassigned: list[int], floors: list[list[float]]) -> float:
+    """A lower bound (s) on the makespan of any completion, from each robot's
+    earliest next decision ``earliest`` (s) and the objects left: the larger of
+    the per-object and the water-filling load bounds (module docstring)."""
+    if not unassigned:
+        return 0.0
+    robots = range(len(earliest))
+    per_object = max(min(earliest[r] + floors[r][o] for r in robots) for o in unassigned)
+    work = sum(min(floors[r][o] for r in robots) for o in unassigned)
+    if math.isinf(work):
+        return math.inf
+    return max(per_object, _water_level(sorted(earliest), work))
+
+
+def _water_level(levels: list[float], work: float) -> float:
+    """The least T with ``sum_r max(0, T - e_r) >= work`` for sorted ``e``: with
+    c robots under water T would be (sum of the c smallest e + work) / c; every
+    such value is at least T (those c robots alone absorb the work by then) and
+    the right c gives T itself, so T is their minimum."""
+    total = 0.0
+    best = math.inf
+    for count, level in enumerate(levels, start=1):
+        total += level
+        best = min(best, (total + work) / count)
+    return best
+
+
+def _edge_bounds(earliest: np.ndarray, unassigned: np.ndarray, floors: np.ndarray) -> np.ndarray:
+    """Lower bounds (s) on f of every child, shape (robots, unassigned objects),
+    without timing a trip: the child giving object j to robot r decides at
+    ``e_r``, so every robot's next decision is no earlier, and r is busy for at
+    least ``p(r, j)``; then :func:`completion_lower_bound` of the objects left
+    (it only grows with the ``e``)."""
+    robots, count = floors.shape[0], len(unassigned)
+    left = floors[:, unassigned]                                    # (k, m)
+    ends = earliest[:, None] + left                                 # (k, m): e_r + p(r, j)
+    child = np.broadcast_to(np.maximum(earliest[None, :], earliest[:, None])[:, None, :],
+                            (robots, count, robots)).copy()         # (r, j, r')
+    child[np.arange(robots), :, np.arange(robots)] = ends
+    # Per object o != j: min over r' of child e_r' + p(r', o).
+    reach = (child[:, :, :, None] + left[None, None, :, :]).min(axis=2)    # (r, j, o)
+    reach[:, np.arange(count), np.arange(count)] = -np.inf
+    per_object = reach.max(axis=2) if count > 1 else np.zeros((robots, count))
+    cheapest = left.min(axis=0)
+    work = cheapest.sum() - cheapest                                 # (m,)
+    levels = np.sort(child, axis=2).cumsum(axis=2)
+    counts = np.arange(1, robots + 1)
+    load = ((levels + work[None, :, None]) / counts).min(axis=2)
+    load = np.where(work[None, :] > 0, load, 0.0)
+    return np.maximum(ends, np.maximum(per_object, load))
+
+
+def _earliest(state: ScheduleState) -> list[float]:
+    return [max(ready, state.decision_time) for ready in state.ready]
+
+
+def _duplicate_key(state: ScheduleState) -> tuple:
+    """Everything the completions of ``state`` depend on (module docstring)."""
+    now = state.decision_time
+    flying = sorted((trip.object_index, round(trip.lift, KEY_DECIMALS)) for trip in state.last_trip
+                    if trip is not None and trip.lift > now)
+    bookings = sorted((round(start, KEY_DECIMALS), round(end, KEY_DECIMALS)) for trip in state.last_trip
+                      if trip is not None for start, end in trip.passages if end > now)
+    busy = sorted((round(trip.departure, KEY_DECIMALS), round(trip.end, KEY_DECIMALS)) for trip in state.last_trip
+                  if trip is not None and trip.end > now and trip.passages)
+    return (state.assigned, tuple(round(time, KEY_DECIMALS) for time in _earliest(state)),
+            round(state.makespan, KEY_DECIMALS), tuple(flying), tuple(bookings), tuple(busy))
+
+
+def plan_astar(oracle: CostOracle, lookahead: bool = True, budget: Budget | None = None) -> TaskPlanResult:
+    """The optimal schedule of the model by A*, or on a timeout the best one found.
+
+    Parameters
+    ----------
+    oracle
+        Trip costs; any motion model (``vg`` is the one tested).
+    lookahead
+        Whether robots may count objects in flight as gone from their lift time.
+    budget
+        Wall-clock limit and progress sink.
+
+    Returns
+    -------
+    TaskPlanResult
+        SOLVED with a proven optimal plan; TIMEOUT with the incumbent's trips
+        (the better of greedy's and dp's at least, when they found one) and, in
+        ``message``, the proven lower bound on the optimum (``min f`` on the open
+        list); INFEASIBLE when no schedule removes every object.
+    """
+    budget = budget or Budget()
+    n = oracle.n_objects
+    robots = len(oracle.scene.robots)
+    floors = trip_floors(oracle)
+    floor_array = np.array(floors)
+    unreachable = [oracle.scene.objects[o].name for o in range(n) if min(row[o] for row in floors) == math.inf]
+    if unreachable:
+        return TaskPlanResult(PlanStatus.INFEASIBLE, message=f"objects {', '.join(unreachable)}: no robot can "
+                              "reach them even in an otherwise empty room")
+
+    incumbent, incumbent_trips = math.inf, []
+    # Both plans lie in the searched space; dp (not exact for k >= 2) is often the
+    # better one and cheap next to A*, so it gets a quarter of the time limit.
+    dp_budget = Budget(None if budget.seconds is None else budget.seconds * DP_SHARE)
+    for seed in (plan_greedy(oracle, lookahead, budget), plan_dp(oracle, lookahead, dp_budget)):
+        if seed.solved and seed.predicted_makespan < incumbent:
+            incumbent, incumbent_trips = seed.predicted_makespan, seed.trips
+
+    start = ScheduleState.initial(robots)
+    start_f = completion_lower_bound(_earliest(start), list(range(n)), floors)
+    order = itertools.count()
+    # Entries: (f, -depth, tie, state, edge); edge (robot, object) is a deferred
+    # successor of ``state`` not timed yet, None means ``state`` itself.
+    open_list: list[tuple[float, int, int, ScheduleState, tuple[int, int] | None]] = [
+        (start_f, 0, next(order), start, None)]
+    closed: set[tuple] = set()
+    expanded = 0
+    timed = 0
+    violations = 0
+
+    while open_list:
+        f, negative_depth, _, state, edge = open_list[0]
+        if f >= incumbent - EPSILON:
+            break  # nothing left can beat the incumbent
+        if budget.expired():
+            lower = min(f, incumbent)
+            return _timeout(incumbent, incumbent_trips, lower, expanded, timed, violations)
+        heapq.heappop(open_list)
+
+        if edge is not None:
+            robot_index, object_index = edge
+            timed += 1
+            child = advance(oracle, state, robot_index, object_index, lookahead)
+            if child is None:
+                continue
+            if child.trip.end - child.trip.departure < floors[robot_index][object_index] - 1e-6:
+                violations += 1
+                logger.warning("astar: trip of robot %d for object %d (%.4f s) beats its floor %.4f s",
+                               robot_index, object_index, child.trip.end - child.trip.departure,
+                               floors[robot_index][object_index])
+            if child.assigned == oracle.all_objects:
+                if child.makespan < incumbent - EPSILON:
+                    incumbent, incumbent_trips = child.makespan, child.trips()
+                continue
+            key = _duplicate_key(child)
+            if key in closed:
+                continue
+            unassigned = [o for o in range(n) if not child.assigned >> o & 1]
+            # Pathmax: the child's completions are the parent's too.
+            child_f = max(f, child.makespan, completion_lower_bound(_earliest(child), unassigned, floors))
+            if child_f < incumbent - EPSILON:
+                heapq.heappush(open_list, (child_f, negative_depth - 1, next(order), child, None))
+            continue
+
+        key = _duplicate_key(state)
+        if state.trip is not None:
+            if key in closed:
+                continue
+        closed.add(key)
+        expanded += 1
+        if expanded % REPORT_EVERY == 0:
+            budget.report(expanded, expanded + len(open_list))
+        unassigned = np.array([o for o in range(n) if not state.assigned >> o & 1])
+        edge_f = np.maximum(_edge_bounds(np.array(_earliest(state)), unassigned, floor_array), f)
+        for robot_index, column in zip(*np.nonzero(edge_f < incumbent - EPSILON)):
+            heapq.heappush(open_list, (float(edge_f[robot_index, column]), negative_depth - 1, next(order), state,
+                                       (int(robot_index), int(unassigned[column]))))
+
+    budget.report(expanded, expanded)
+    if math.isinf(incumbent):
+        return TaskPlanResult(PlanStatus.INFEASIBLE, message="no schedule removes every object",
+                              expanded=expanded)
+    message = f"optimal (proven); {timed} trips timed"
+    if violations:
+        message += f"; {violations} trips beat their floor, so optimality rests on a violated bound"
+    return TaskPlanResult(PlanStatus.SOLVED, incumbent_trips, incumbent, message=message, expanded=expanded)
+
+
+def _timeout(incumbent: float, trips: list, lower: float, expanded: int, timed: int,
+             violations: int) -> TaskPlanResult:
+    if math.isinf(incumbent):
+        message = f"astar ran out of time before finding a plan; optimum >= {lower:.3f} s (proven lower bound)"
+    else:
+        message = (f"astar ran out of time: best plan {incumbent:.3f} s, optimality not proven; "
+                   f"optimum >= {lower:.3f} s (proven lower bound, gap {incumbent - lower:.3f} s)")
+    message += f"; {timed} trips timed"
+    if violations:
+        message += f"; {violations} trips beat their floor"
+    return TaskPlanResult(PlanStatus.TIMEOUT, trips, incumbent, message=message, expanded=expanded)

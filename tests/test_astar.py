@@ -1,0 +1,111 @@
+"""A* task planner: its optimum is brute force's, its plans replay, its timeouts are safe."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from conftest import make_scene, random_objects
+from mrcr_ompl.oracle import CostOracle
+from mrcr_ompl.scene import Scene
+from mrcr_ompl.task.astar import completion_lower_bound, plan_astar, trip_floors
+from mrcr_ompl.task.exhaustive import plan_exhaustive
+from mrcr_ompl.task.result import Budget, PlanStatus
+from mrcr_ompl.task.schedule import ScheduleState, advance
+
+# (objects, robots, seed); k = 3 stops at 6 objects because brute force takes
+# 10-20 s there at 7.
+RANDOM_CASES = [(n, 2, seed) for n in (4, 5, 6, 7) for seed in (0, 1)] + [(n, 3, 0) for n in (4, 5, 6)]
+
+
+def _replay(oracle: CostOracle, trips, lookahead: bool) -> ScheduleState:
+    state = ScheduleState.initial(len(oracle.scene.robots))
+    for trip in trips:
+        state = advance(oracle, state, trip.robot_index, trip.object_index, lookahead)
+        assert state is not None
+    return state
+
+
+def _assert_optimal_and_replays(scene: Scene, lookahead: bool) -> None:
+    expected = plan_exhaustive(CostOracle(scene), lookahead)
+    oracle = CostOracle(scene)
+    result = plan_astar(oracle, lookahead)
+    assert result.status is expected.status
+    if not expected.solved:
+        return
+    assert "beat their floor" not in result.message
+    assert result.predicted_makespan == pytest.approx(expected.predicted_makespan, abs=1e-6)
+    replayed = _replay(oracle, result.trips, lookahead)
+    assert replayed.assigned == oracle.all_objects
+    assert replayed.makespan == pytest.approx(result.predicted_makespan, abs=1e-9)
+
+
+@pytest.mark.parametrize("lookahead", [True, False])
+@pytest.mark.parametrize("count,robots,seed", RANDOM_CASES)
+def test_astar_makespan_equals_exhaustive_on_random_scenes(count: int, robots: int, seed: int,
+                                                           lookahead: bool) -> None:
+    # Denser than the default spacing so that some objects block others.
+    scene = make_scene(random_objects(count, seed, spacing=0.42), robots=robots)
+    _assert_optimal_and_replays(scene, lookahead)
+
+
+@pytest.mark.parametrize("lookahead", [True, False])
+@pytest.mark.parametrize("name", ["blocked-pair", "boxed-in"])
+def test_astar_makespan_equals_exhaustive_on_special_scenes(name: str, lookahead: bool) -> None:
+    _assert_optimal_and_replays(Scene.load(f"scenes/special/{name}.json"), lookahead)
+
+
+def test_trip_floors_bound_every_timed_trip_in_the_full_world() -> None:
+    scene = make_scene(random_objects(6, 2, spacing=0.42), robots=2)
+    oracle = CostOracle(scene)
+    floors = trip_floors(oracle)
+    for robot_index in range(2):
+        for object_index in range(oracle.n_objects):
+            trip = oracle.retrieval(robot_index, object_index, oracle.all_objects, 0.0)
+            if trip is not None:
+                assert trip.duration >= floors[robot_index][object_index] - 1e-9
+
+
+def test_completion_lower_bound_water_fills_the_idle_robot_first() -> None:
+    # One robot free at 0, one at 10; 6 s of work: the first robot alone takes it.
+    floors = [[3.0, 3.0], [3.0, 3.0]]
+    assert completion_lower_bound([0.0, 10.0], [0, 1], floors) == pytest.approx(6.0)
+    # Both free at 0: 3 s each.
+    assert completion_lower_bound([0.0, 0.0], [0, 1], floors) == pytest.approx(3.0)
+    assert completion_lower_bound([0.0, 0.0], [0], [[math.inf], [math.inf]]) == math.inf
+
+
+def test_astar_with_no_time_returns_an_unproven_plan_without_crashing() -> None:
+    scene = make_scene(random_objects(7, 0, spacing=0.42), robots=2)
+    result = plan_astar(CostOracle(scene), True, Budget(0.0))
+    assert result.status in (PlanStatus.TIMEOUT, PlanStatus.SOLVED)
+    if result.status is PlanStatus.TIMEOUT:
+        assert "not proven" in result.message or "before finding a plan" in result.message
+        if result.trips:
+            assert math.isfinite(result.predicted_makespan)
+
+
+class _ExpiresAfter(Budget):
+    """A budget that runs out after a fixed number of checks (deterministic)."""
+
+    def __init__(self, checks: int) -> None:
+        super().__init__()
+        self.checks = checks
+
+    def expired(self) -> bool:
+        self.checks -= 1
+        return self.checks < 0
+
+
+def test_astar_timeout_after_greedy_returns_greedys_plan_with_a_lower_bound() -> None:
+    scene = make_scene(random_objects(7, 1, spacing=0.42), robots=2)
+    oracle = CostOracle(scene)
+    # Greedy checks once per decision (7), then A* gets a few pops.
+    result = plan_astar(oracle, True, _ExpiresAfter(7 + 5))
+    assert result.status is PlanStatus.TIMEOUT
+    assert "optimality not proven" in result.message and "lower bound" in result.message
+    replayed = _replay(oracle, result.trips, True)
+    assert replayed.assigned == oracle.all_objects
+    assert replayed.makespan == pytest.approx(result.predicted_makespan, abs=1e-9)
+    assert result.predicted_makespan >= plan_exhaustive(CostOracle(scene), True).predicted_makespan - 1e-6
