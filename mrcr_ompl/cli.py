@@ -110,6 +110,8 @@ def plan(scene_path: str, output: str, task: str, motion: str, lookahead: bool, 
         message = (f"{plan_path}: {task}/{motion} plan, makespan {result.makespan:.2f} s "
                    f"(predicted {result.stats['predicted_makespan']:.2f} s, lower bound "
                    f"{result.stats['lower_bound']:.2f} s), planned in {result.planning_time:.2f} s")
+        if result.stats.get("task_status") == "timeout-with-solution":
+            message += f"; the time limit cut the search, this is the best plan found ({result.stats['task_message']})"
         if figure_path is not None:
             from mrcr_ompl.plot import plot_plan
 

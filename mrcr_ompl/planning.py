@@ -106,7 +106,10 @@ def plan_scene(scene: Scene, request: PlanRequest = PlanRequest(),
     lower_bound, breakdown = best_lower_bound(oracle, ("task_planner", task_plan.lower_bound))
     stats: dict = {"lower_bound": round(lower_bound, 6),
                    "lower_bound_any_plan": round(max(breakdown[name] for name in ANY_PLAN_BOUNDS), 6),
-                   "lower_bounds": {name: round(value, 6) for name, value in breakdown.items()}}
+                   "lower_bounds": {name: round(value, 6) for name, value in breakdown.items()},
+                   "task_status": task_plan.status.value}
+    if task_plan.status is PlanStatus.TIMEOUT_WITH_SOLUTION:
+        stats["task_message"] = task_plan.message
     # The seed paper's baseline T (not a bound, see bounds.py). Exact DP costs about
     # 1.5 s at n = 15 and doubles per object: computed for n <= 15, and only when the
     # time limit leaves room (none, or at least 10 s).

@@ -79,11 +79,11 @@ def test_completion_lower_bound_water_fills_the_idle_robot_first() -> None:
 def test_astar_with_no_time_returns_an_unproven_plan_without_crashing() -> None:
     scene = make_scene(random_objects(7, 0, spacing=0.42), robots=2)
     result = plan_astar(CostOracle(scene), True, Budget(0.0))
-    assert result.status in (PlanStatus.TIMEOUT, PlanStatus.SOLVED)
+    assert result.status in (PlanStatus.TIMEOUT, PlanStatus.TIMEOUT_WITH_SOLUTION, PlanStatus.SOLVED)
+    if result.status is PlanStatus.TIMEOUT_WITH_SOLUTION:
+        assert "not proven" in result.message and result.trips and math.isfinite(result.predicted_makespan)
     if result.status is PlanStatus.TIMEOUT:
-        assert "not proven" in result.message or "before finding a plan" in result.message
-        if result.trips:
-            assert math.isfinite(result.predicted_makespan)
+        assert "before finding a plan" in result.message and not result.trips
 
 
 class _ExpiresAfter(Budget):
@@ -103,7 +103,7 @@ def test_astar_timeout_after_greedy_returns_greedys_plan_with_a_lower_bound() ->
     oracle = CostOracle(scene)
     # Greedy checks once per decision (7), then A* gets a few pops.
     result = plan_astar(oracle, True, _ExpiresAfter(7 + 5))
-    assert result.status is PlanStatus.TIMEOUT
+    assert result.status is PlanStatus.TIMEOUT_WITH_SOLUTION and result.solved
     assert "optimality not proven" in result.message and "lower bound" in result.message
     replayed = _replay(oracle, result.trips, True)
     assert replayed.assigned == oracle.all_objects

@@ -162,3 +162,19 @@ def test_plan_with_vg_rvo_motion_writes_a_valid_plan(runner, tmp_path):
 def test_unknown_motion_planner_exits_2(runner, scene_file, tmp_path):
     result = runner.invoke(main, ["plan", str(scene_file), "-o", str(tmp_path / "p.json"), "--motion", "teleport"])
     assert result.exit_code == 2 and "motion" in result.output
+
+
+def test_an_anytime_planner_cut_by_the_time_limit_writes_its_best_plan(tmp_path):
+    from mrcr_ompl.scene import Scene
+    from mrcr_ompl.validate import validate_plan
+
+    scene_path = Path(__file__).resolve().parent.parent / "scenes" / "exp1" / "clutter-k2-n15-s0.json"
+    output = tmp_path / "plan.json"
+    result = CliRunner().invoke(main, ["plan", str(scene_path), "-o", str(output), "--task", "astar",
+                                       "--time-limit", "2"])
+    assert result.exit_code == 0, result.output
+    assert "the time limit cut the search" in result.output
+    plan = json.loads(output.read_text())
+    assert plan["stats"]["task_status"] == "timeout-with-solution"
+    assert "optimality not proven" in plan["stats"]["task_message"]
+    assert validate_plan(plan, Scene.load(scene_path)).valid

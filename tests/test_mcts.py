@@ -85,7 +85,7 @@ def test_equals_the_brute_force_optimum_on_tiny_instances(count, seed):
 def test_expired_budget_still_returns_a_complete_plan():
     oracle = _oracle(7, seed=1)
     result = plan_mcts(oracle, budget=Budget(1e-9))
-    assert result.status is PlanStatus.SOLVED
+    assert result.status is PlanStatus.TIMEOUT_WITH_SOLUTION and result.solved
     assert "budget" in result.message
     assert _replayed_makespan(oracle, result.trips) == pytest.approx(result.predicted_makespan)
     assert result.predicted_makespan <= plan_greedy(oracle).predicted_makespan + 1e-9

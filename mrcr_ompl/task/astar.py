@@ -305,4 +305,5 @@ def _timeout(incumbent: float, trips: list, lower: float, expanded: int, timed: 
     message += f"; {timed} trips timed"
     if violations:
         message += f"; {violations} trips beat their floor"
-    return TaskPlanResult(PlanStatus.TIMEOUT, trips, incumbent, message=message, expanded=expanded)
+    status = PlanStatus.TIMEOUT if math.isinf(incumbent) else PlanStatus.TIMEOUT_WITH_SOLUTION
+    return TaskPlanResult(status, trips, incumbent, message=message, expanded=expanded)

@@ -157,7 +157,8 @@ def plan_mcts(oracle: CostOracle, lookahead: bool = True, budget: Budget | None 
                "the rest was completed greedily") if cut else ""
     logger.debug("mcts: %d rollouts, makespan %.3f s (greedy %.3f s)", search.rollouts, best.makespan,
                  greedy_end.makespan)
-    return TaskPlanResult(PlanStatus.SOLVED, best.trips(), best.makespan, message=message, expanded=search.expanded)
+    status = PlanStatus.TIMEOUT_WITH_SOLUTION if cut else PlanStatus.SOLVED
+    return TaskPlanResult(status, best.trips(), best.makespan, message=message, expanded=search.expanded)
 
 
 class _Search:

@@ -14,6 +14,9 @@ class PlanStatus(enum.Enum):
     """Outcome of a planner run."""
 
     SOLVED = "solved"
+    #: The time limit cut an anytime planner's search: the plan is the best complete
+    #: one found so far, not proven the planner's best.
+    TIMEOUT_WITH_SOLUTION = "timeout-with-solution"
     INFEASIBLE = "infeasible"
     TIMEOUT = "timeout"
 
@@ -34,7 +37,8 @@ class TaskPlanResult:
 
     @property
     def solved(self) -> bool:
-        return self.status is PlanStatus.SOLVED
+        """Whether the result holds a complete plan (possibly cut short by the time limit)."""
+        return self.status in (PlanStatus.SOLVED, PlanStatus.TIMEOUT_WITH_SOLUTION)
 
 
 class Budget:
