@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import argparse
 import statistics
-import sys
 import time
 from pathlib import Path
 
@@ -34,6 +33,8 @@ from mrcr_ompl.generate import generate_scene
 from mrcr_ompl.oracle import CostOracle
 from mrcr_ompl.scene import Scene
 from mrcr_ompl.task import TASK_PLANNERS, Budget
+
+from table import print_table  # tools/table.py (the scripts run from tools/)
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -50,23 +51,14 @@ def _time_planner(scene: Scene, task: str, runs: int, lookahead: bool = True) ->
     return statistics.median(times), makespan
 
 
-def _table(title: str, header: list[str], rows: list[list[str]]) -> None:
-    widths = [max(len(str(cell)) for cell in column) for column in zip(header, *rows)]
-    print(f"\n{title}")
-    print("  ".join(str(cell).rjust(width) for cell, width in zip(header, widths)))
-    print("  ".join("-" * width for width in widths))
-    for row in rows:
-        print("  ".join(str(cell).rjust(width) for cell, width in zip(row, widths)))
-    sys.stdout.flush()
-
-
 def bench_single(sizes: list[int], runs: int) -> None:
     rows = []
     for n in sizes:
         scene = generate_scene("clutter", 2, n, 0, feasibility=removable)
         median, makespan = _time_planner(scene, "single", runs if n <= 16 else 1)
         rows.append([n, f"{median:.2f}", f"{makespan:.1f}", runs if n <= 16 else 1])
-    _table("single: exact single-robot DP (clutter-k2-nN-s0, robot r1)", ["n", "time [s]", "makespan [s]", "runs"], rows)
+    print_table("single: exact single-robot DP (clutter-k2-nN-s0, robot r1)",
+                ["n", "time [s]", "makespan [s]", "runs"], rows)
 
 
 def bench_dp(sizes: list[int], runs: int) -> None:
@@ -75,7 +67,8 @@ def bench_dp(sizes: list[int], runs: int) -> None:
         scene = generate_scene("clutter", 2, n, 0, feasibility=removable)
         median, makespan = _time_planner(scene, "dp", runs)
         rows.append([n, f"{median:.2f}", f"{makespan:.1f}", runs])
-    _table("dp: k = 2, lookahead (clutter-k2-nN-s0)", ["n", "time [s]", "predicted makespan [s]", "runs"], rows)
+    print_table("dp: k = 2, lookahead (clutter-k2-nN-s0)",
+                ["n", "time [s]", "predicted makespan [s]", "runs"], rows)
 
 
 def bench_greedy(runs: int) -> None:
@@ -84,7 +77,8 @@ def bench_greedy(runs: int) -> None:
     for lookahead in (True, False):
         median, makespan = _time_planner(scene, "greedy", runs, lookahead)
         rows.append(["on" if lookahead else "off", f"{median:.3f}", f"{makespan:.1f}", runs])
-    _table("greedy: k = 5, n = 25 (scattered-k5-n25-s0)", ["lookahead", "time [s]", "predicted makespan [s]", "runs"], rows)
+    print_table("greedy: k = 5, n = 25 (scattered-k5-n25-s0)",
+                ["lookahead", "time [s]", "predicted makespan [s]", "runs"], rows)
 
 
 def bench_oracle(queries: int, runs: int) -> None:
@@ -111,8 +105,8 @@ def bench_oracle(queries: int, runs: int) -> None:
             cached.append(queries / (time.perf_counter() - started))
         rows.append([label, "uncached", f"{statistics.median(uncached):,.0f}", runs])
         rows.append([label, "cached", f"{statistics.median(cached):,.0f}", runs])
-    _table(f"oracle: queries per second ({queries} random (robot, object, world) queries, clutter-k2-n15-s1)",
-           ["query", "cache", "queries/s", "runs"], rows)
+    print_table(f"oracle: queries per second ({queries} random (robot, object, world) queries, clutter-k2-n15-s1)",
+                ["query", "cache", "queries/s", "runs"], rows)
 
 
 def bench_ratio(sizes: list[int], seeds: int, motion: str = "vg", tasks: tuple[str, ...] = ("dp",)) -> None:
@@ -148,9 +142,9 @@ def bench_ratio(sizes: list[int], seeds: int, motion: str = "vg", tasks: tuple[s
                 if ratios:
                     rows.append([kind, n, task, len(ratios), f"{statistics.median(predicted_ratios):.3f}",
                                  f"{statistics.median(ratios):.3f}", f"{min(ratios):.3f}", f"{max(ratios):.3f}"])
-    _table(f"optimality ratio: makespan (k = 2, lookahead, motion {motion}) / optimal single-robot makespan, "
-           "scenes/exp1", ["kind", "n", "task", "scenes", "predicted (median)", "executed (median)", "min", "max"],
-           rows)
+    print_table(f"optimality ratio: makespan (k = 2, lookahead, motion {motion}) / optimal single-robot makespan, "
+                "scenes/exp1", ["kind", "n", "task", "scenes", "predicted (median)", "executed (median)", "min", "max"],
+                rows)
 
 
 def main() -> None:

@@ -28,10 +28,11 @@ from __future__ import annotations
 
 import argparse
 import statistics
-import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
+
+from table import print_table  # tools/table.py (the scripts run from tools/)
 
 ROOT = Path(__file__).resolve().parent.parent
 DEFAULT_TASKS = ("greedy", "mcts", "dp", "astar", "cpsat")
@@ -71,16 +72,6 @@ def _one(job: tuple[str, str, bool, str, float]) -> dict:
         return row
     row.update(makespan=plan.makespan, single=single, bound=bound)
     return row
-
-
-def _table(title: str, header: list[str], rows: list[list[str]]) -> None:
-    widths = [max(len(str(cell)) for cell in column) for column in zip(header, *rows)]
-    print(f"\n{title}")
-    print("  ".join(str(cell).rjust(width) for cell, width in zip(header, widths)))
-    print("  ".join("-" * width for width in widths))
-    for row in rows:
-        print("  ".join(str(cell).rjust(width) for cell, width in zip(row, widths)))
-    sys.stdout.flush()
 
 
 def _figure(rows: list[dict], tasks: list[str], path: str) -> None:
@@ -152,9 +143,9 @@ def main() -> None:
                     else:
                         cells += ["-", "-", "-"]
                     table.append(cells)
-    _table(f"task planners on scenes/exp1 (k = 2), executed with {arguments.motion}; medians over seeds",
-           ["kind", "n", "task", "lookahead", "plans", "failed", "exec / single", "exec / lower bound",
-            "planning (s)"], table)
+    print_table(f"task planners on scenes/exp1 (k = 2), executed with {arguments.motion}; medians over seeds",
+                ["kind", "n", "task", "lookahead", "plans", "failed", "exec / single", "exec / lower bound",
+                "planning (s)"], table)
 
     gains = []
     for kind in ("clutter", "scattered"):
@@ -167,8 +158,8 @@ def main() -> None:
                         pairs.append(off[0]["makespan"] / r["makespan"])
             if pairs:
                 gains.append([kind, task, len(pairs), f"{statistics.median(pairs):.3f}", f"{max(pairs):.3f}"])
-    _table("lookahead gain: executed makespan without / with lookahead", ["kind", "task", "scenes", "median", "max"],
-           gains)
+    print_table("lookahead gain: executed makespan without / with lookahead",
+                ["kind", "task", "scenes", "median", "max"], gains)
     for r in rows:
         if r["makespan"] is None:
             print(f"  {r['scene']} {r['task']} lookahead={'on' if r['lookahead'] else 'off'}: {r.get('failure')}")
