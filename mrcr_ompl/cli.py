@@ -347,5 +347,68 @@ def compare(scene_options: tuple[str, ...], more_scenes: tuple[str, ...], planne
     _guard(body)
 
 
+@main.command()
+@click.option("--scenes", "scene_options", multiple=True, required=True, metavar="FILE...",
+              help="Scene files; several may follow one --scenes.")
+@click.argument("more_scenes", nargs=-1, type=click.Path(dir_okay=False), metavar="")
+@click.option("--tasks", "task_names", required=True, metavar="NAME[,NAME...]",
+              help="Task planners: greedy, mcts, dp, astar, exhaustive, single, cpsat.")
+@click.option("--motion", default="vg", show_default=True, help="Motion planner for every run (see mrcr plan).")
+@click.option("--lookahead", "lookahead_mode", flag_value="on", help="Only runs with lookahead.")
+@click.option("--no-lookahead", "lookahead_mode", flag_value="off", help="Only runs without lookahead.")
+@click.option("--both", "lookahead_mode", flag_value="both", default=True,
+              help="Runs with and without lookahead (the default).")
+@click.option("--runs", type=click.IntRange(min=1), default=1, show_default=True,
+              help="Runs per scene, task planner and lookahead; run i uses seed i.")
+@click.option("--time-limit", type=float, default=60.0, show_default=True, help="Seconds per run.")
+@click.option("--jobs", type=click.IntRange(min=1), default=1, show_default=True,
+              help="Runs at a time, each in its own process.")
+@click.option("--db", "db_output", required=True, help="SQLite database to write (.db).")
+@click.option("--csv", "csv_output", default=None, help="Also write one row per run (.csv).")
+def bench(scene_options: tuple[str, ...], more_scenes: tuple[str, ...], task_names: str, motion: str,
+          lookahead_mode: str, runs: int, time_limit: float, jobs: int, db_output: str,
+          csv_output: str | None) -> None:
+    """Benchmark task planners on scenes and write a SQLite database of the runs.
+
+    Every (scene, task planner, lookahead, run) runs mrcr plan's pipeline in a
+    fresh process with the same time limit; finished runs are kept in
+    OUT.db.runs.jsonl, so the same command run again resumes. Writes the tables
+    scenes and runs, the CSV if asked, and prints a summary per (task, lookahead).
+    """
+    from mrcr_ompl.scene import write_text_atomically
+    from mrcr_ompl.task import bench as benchmark
+
+    db_path = _check_output(db_output, (".db", ".sqlite", ".sqlite3"), "--db")
+    csv_path = _check_output(csv_output, (".csv",), "--csv") if csv_output else None
+    if not (time_limit > 0 and time_limit < float("inf")):
+        _fail(EXIT_BAD_INPUT, f"--time-limit {time_limit}: must be positive and finite")
+    try:
+        tasks = benchmark.parse_tasks(task_names)
+        benchmark.check_motion(motion)
+    except benchmark.BenchError as error:
+        _fail(EXIT_BAD_INPUT, str(error))
+    scenes = {path: _load_scene(path) for path in scene_options + more_scenes}
+    lookaheads = {"on": (True,), "off": (False,), "both": (True, False)}[lookahead_mode]
+
+    def body() -> None:
+        runs_to_do = benchmark.make_bench_tasks(list(scenes.values()), tasks, motion, lookaheads, runs, time_limit)
+        journal = benchmark.bench_journal_path(db_path)
+        todo = benchmark.pending_bench_count(runs_to_do, journal)
+        with tqdm(total=todo, desc="bench", unit="run", disable=None, leave=False) as bar:
+            def progress(record: benchmark.BenchRecord) -> None:
+                bar.set_postfix_str(f"{record.scene} {record.task} seed {record.seed}: {record.status}")
+                bar.update(1)
+
+            records = benchmark.run_bench(runs_to_do, jobs, journal, progress)
+        benchmark.write_database(db_path, benchmark.scene_rows(scenes), records)
+        if csv_path is not None:
+            write_text_atomically(csv_path, benchmark.csv_text(records))
+        click.echo(benchmark.summary_table(benchmark.summarize(records)))
+        written = f"{db_path} ({len(records)} runs, {todo} new; journal {journal}"
+        click.echo(written + (f"; {csv_path})" if csv_path else ")"))
+
+    _guard(body)
+
+
 if __name__ == "__main__":
     main()

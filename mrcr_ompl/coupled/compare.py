@@ -448,7 +448,7 @@ class Journal:
 # ----------------------------------------------------------------------------- running
 
 
-def _terminate_workers(pool: ProcessPoolExecutor) -> None:
+def terminate_workers(pool: ProcessPoolExecutor) -> None:
     # No public way to stop one worker before Python 3.14; the pool is rebuilt after.
     for process in list(getattr(pool, "_processes", {}).values()):
         try:
@@ -457,15 +457,19 @@ def _terminate_workers(pool: ProcessPoolExecutor) -> None:
             pass
 
 
-def run_tasks(tasks: Sequence[RunTask], jobs: int, on_record: Callable[[RunRecord], None]) -> None:
-    """Run ``tasks`` in fresh spawned processes, at most ``jobs`` at a time, and
-    hand each record to ``on_record`` as it comes (in the parent).
+def run_in_fresh_processes(tasks: Sequence[Any], jobs: int, execute: Callable[[Any], dict],
+                           parse: Callable[[dict], Any], failure: Callable[[Any, str, float, float], Any],
+                           on_record: Callable[[Any], None]) -> None:
+    """Run ``execute(task)`` for every task in a fresh spawned process, at most
+    ``jobs`` at a time, and hand ``parse(result)`` to ``on_record`` as it comes (in
+    the parent). Tasks need ``key``, ``guard_seconds`` and ``time_limit``.
 
     At most ``jobs`` tasks are submitted at once, so each starts at once and the
     parent knows how long it has been running. When a worker dies (its guard
     fired, or it crashed hard), the pool breaks and every run in flight fails:
-    a run that reached its guard is recorded as a crash; the others are run
-    again once in a new pool, and recorded as crashes if their worker dies again.
+    a run that reached its guard is recorded through ``failure(task, message,
+    started_at, elapsed)``; the others are run again once in a new pool, and
+    recorded as failures if their worker dies again.
     """
     pending = list(tasks)
     pending.reverse()
@@ -473,13 +477,13 @@ def run_tasks(tasks: Sequence[RunTask], jobs: int, on_record: Callable[[RunRecor
     context = multiprocessing.get_context("spawn")
     while pending:
         with ProcessPoolExecutor(max_workers=jobs, mp_context=context, max_tasks_per_child=1) as pool:
-            in_flight: dict[Future, tuple[RunTask, float, float]] = {}
+            in_flight: dict[Future, tuple[Any, float, float]] = {}
             broken = False
             while (pending and not broken) or in_flight:
                 while pending and not broken and len(in_flight) < jobs:
                     task = pending.pop()
                     try:
-                        future = pool.submit(execute_run, task)
+                        future = pool.submit(execute, task)
                     except BrokenProcessPool:
                         pending.append(task)
                         broken = True
@@ -490,27 +494,33 @@ def run_tasks(tasks: Sequence[RunTask], jobs: int, on_record: Callable[[RunRecor
                     task, started_at, started = in_flight.pop(future)
                     elapsed = time.monotonic() - started
                     try:
-                        record = RunRecord.from_dict(future.result())
+                        record = parse(future.result())
                     except BrokenProcessPool:
                         broken = True
                         if elapsed >= task.guard_seconds:
-                            record = _crash(task, f"stopped by the wall-clock guard after {elapsed:.1f} s "
-                                                  f"(time limit {task.time_limit:g} s)", started_at, elapsed)
+                            record = failure(task, f"stopped by the wall-clock guard after {elapsed:.1f} s "
+                                                   f"(time limit {task.time_limit:g} s)", started_at, elapsed)
                         elif retries[task.key] < 1:
                             retries[task.key] += 1
                             pending.append(task)
                             continue
                         else:
-                            record = _crash(task, "the worker process died (killed or crashed hard)",
-                                            started_at, elapsed)
+                            record = failure(task, "the worker process died (killed or crashed hard)",
+                                             started_at, elapsed)
                     except Exception as error:  # noqa: BLE001 - e.g. a result that does not unpickle
-                        record = _crash(task, f"{type(error).__name__}: {error}", started_at, elapsed)
+                        record = failure(task, f"{type(error).__name__}: {error}", started_at, elapsed)
                     on_record(record)
                 now = time.monotonic()
                 if any(now - started > task.guard_seconds + PARENT_GUARD_SLACK
                        for task, _, started in in_flight.values()):
                     logger.warning("a run did not stop at its guard; stopping the workers")
-                    _terminate_workers(pool)
+                    terminate_workers(pool)
+
+
+def run_tasks(tasks: Sequence[RunTask], jobs: int, on_record: Callable[[RunRecord], None]) -> None:
+    """Run comparison ``tasks`` in fresh processes (:func:`run_in_fresh_processes`);
+    a run whose worker dies is recorded as a crash."""
+    run_in_fresh_processes(tasks, jobs, execute_run, RunRecord.from_dict, _crash, on_record)
 
 
 def run_comparison(tasks: Sequence[RunTask], jobs: int, journal: Path,

@@ -1,0 +1,413 @@
+"""``mrcr bench``: run task planners on scenes, each run in a fresh process, and
+keep every run in a SQLite database (SPEC section 5).
+
+Every (scene, task planner, lookahead, run index) is one run of
+:func:`mrcr_ompl.planning.plan_scene` with seed = run index and the same time
+limit. The process machinery is :mod:`mrcr_ompl.coupled.compare`'s: spawned
+processes, one run each (a planner's memory and crashes stay in its process), a
+wall-clock guard that stops a run at :func:`~mrcr_ompl.coupled.compare.guard_seconds`
+of its limit, and a JSON-lines journal next to the database
+(:func:`~mrcr_ompl.coupled.compare.journal_path`) so that the same command run
+again only runs what the journal lacks. The journal key includes the scene's
+sha256, so an edited scene file is run again.
+
+The database (written whole, through a temporary file and a rename) has two
+tables: ``scenes`` (one row per scene) and ``runs`` (one row per run, columns
+:data:`RUN_COLUMNS`). Times in seconds.
+"""
+
+from __future__ import annotations
+
+import csv
+import faulthandler
+import io
+import json
+import logging
+import os
+import sqlite3
+import statistics
+import tempfile
+import time
+from dataclasses import asdict, dataclass, fields
+from pathlib import Path
+from typing import Any, Callable, Iterable, Mapping, Sequence
+
+from mrcr_ompl.coupled.compare import Journal, guard_seconds, journal_path, run_in_fresh_processes
+from mrcr_ompl.scene import Scene, move_into_place
+
+logger = logging.getLogger(__name__)
+logger.addHandler(logging.NullHandler())
+
+STATUS_SOLVED = "solved"
+STATUS_TIMEOUT_WITH_SOLUTION = "timeout-with-solution"
+STATUS_TIMEOUT = "timeout"
+STATUS_INFEASIBLE = "infeasible"
+STATUS_ERROR = "error"
+#: A run with one of these statuses produced a valid plan.
+SOLVED_STATUSES = (STATUS_SOLVED, STATUS_TIMEOUT_WITH_SOLUTION)
+
+#: Seconds per run when no time limit is given (the guard needs a finite one).
+DEFAULT_TIME_LIMIT = 60.0
+
+
+class BenchError(ValueError):
+    """Bad input to a benchmark; the message names the option or task name."""
+
+
+def parse_tasks(names: str) -> list[str]:
+    """The comma-separated task planner names, checked; raises :class:`BenchError`
+    naming the unknown one."""
+    from mrcr_ompl.task import TASK_PLANNERS
+
+    tasks = [name.strip() for name in names.split(",") if name.strip()]
+    if not tasks:
+        raise BenchError("--tasks: give at least one task planner")
+    for name in tasks:
+        if name not in TASK_PLANNERS:
+            raise BenchError(f"--tasks: unknown task planner {name!r} (available: {', '.join(TASK_PLANNERS)})")
+    if len(set(tasks)) != len(tasks):
+        raise BenchError(f"--tasks {names}: a task planner is named twice")
+    return tasks
+
+
+def check_motion(name: str) -> str:
+    """``name`` if it is a motion planner :func:`~mrcr_ompl.planning.plan_scene` knows."""
+    from mrcr_ompl.planning import MOTION_PLANNERS
+
+    if name not in MOTION_PLANNERS:
+        raise BenchError(f"--motion: unknown motion planner {name!r} (available: {', '.join(MOTION_PLANNERS)})")
+    return name
+
+
+# ----------------------------------------------------------------------------- runs
+
+
+#: (scene sha256, task, motion, lookahead, seed, time limit in s)
+BenchKey = tuple[str, str, str, bool, int, float]
+
+
+@dataclass(frozen=True)
+class BenchTask:
+    """One run for a worker process (plain data, so it pickles)."""
+
+    scene_document: dict
+    scene_name: str
+    scene_sha256: str
+    n_objects: int
+    k_robots: int
+    task: str
+    motion: str
+    lookahead: bool
+    seed: int
+    time_limit: float
+
+    @property
+    def guard_seconds(self) -> float:
+        return guard_seconds(self.time_limit)
+
+    @property
+    def key(self) -> BenchKey:
+        return (self.scene_sha256, self.task, self.motion, self.lookahead, self.seed, self.time_limit)
+
+
+@dataclass
+class BenchRecord:
+    """The outcome of one run, as the journal and the ``runs`` table keep it.
+
+    Makespans and times in seconds; ``None`` where there is no value.
+    ``executed_makespan`` is the validated plan's, ``predicted_makespan`` what
+    the task search believed, ``single_robot_makespan`` the one-robot baseline
+    (computed by :func:`~mrcr_ompl.planning.plan_scene` for n <= 15 when the time
+    limit is at least 10 s). ``planning_time`` is the plan's, ``wall_time`` the
+    worker's whole run.
+    """
+
+    scene: str
+    scene_sha256: str
+    n_objects: int
+    k_robots: int
+    task: str
+    motion: str
+    lookahead: bool
+    seed: int
+    time_limit: float
+    status: str
+    executed_makespan: float | None = None
+    predicted_makespan: float | None = None
+    lower_bound: float | None = None
+    single_robot_makespan: float | None = None
+    planning_time: float | None = None
+    wall_time: float = 0.0
+    message: str = ""
+
+    @property
+    def key(self) -> BenchKey:
+        return (self.scene_sha256, self.task, self.motion, bool(self.lookahead), int(self.seed),
+                float(self.time_limit))
+
+    @property
+    def solved(self) -> bool:
+        return self.status in SOLVED_STATUSES
+
+    def to_json(self) -> str:
+        return json.dumps(asdict(self), allow_nan=False, separators=(",", ":"))
+
+
+#: The columns of the ``runs`` table and the CSV, in order.
+RUN_COLUMNS = tuple(f.name for f in fields(BenchRecord))
+
+
+def _record(task: BenchTask, status: str, message: str = "", wall_time: float = 0.0,
+            **values: Any) -> BenchRecord:
+    return BenchRecord(task.scene_name, task.scene_sha256, task.n_objects, task.k_robots, task.task, task.motion,
+                       task.lookahead, task.seed, task.time_limit, status, wall_time=wall_time,
+                       message=" ".join(message.split()), **values)
+
+
+def _number(value: Any) -> float | None:
+    return None if value is None else float(value)
+
+
+def execute_bench_run(task: BenchTask) -> dict:
+    """Run one task in this (fresh) process; returns a :class:`BenchRecord` as a dict.
+
+    As in :func:`mrcr_ompl.coupled.compare.execute_run`, a C watchdog thread ends
+    the process at the task's guard even while a planner holds the GIL.
+    """
+    started = time.perf_counter()
+    faulthandler.dump_traceback_later(task.guard_seconds, exit=True)
+    try:
+        # Planners' C++ libraries print to stdout; the parent's stdout is for its results.
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, 1)
+        os.close(devnull)
+        from mrcr_ompl.planning import InfeasibleScene, InvalidPlanError, PlanningFailure, PlanRequest, plan_scene
+
+        request = PlanRequest(task.task, task.motion, task.lookahead, task.seed, task.time_limit)
+        try:
+            plan = plan_scene(Scene.from_dict(task.scene_document), request)
+        except InfeasibleScene as error:
+            return asdict(_record(task, STATUS_INFEASIBLE, str(error), time.perf_counter() - started))
+        except PlanningFailure as error:
+            return asdict(_record(task, STATUS_TIMEOUT, f"{error.status.value}: {error}",
+                                  time.perf_counter() - started))
+        except InvalidPlanError as error:
+            return asdict(_record(task, STATUS_ERROR, f"invalid plan (a bug): {error}",
+                                  time.perf_counter() - started))
+        except Exception as error:  # noqa: BLE001 - a planner's failure is a recorded error, not ours
+            return asdict(_record(task, STATUS_ERROR, f"{type(error).__name__}: {error}",
+                                  time.perf_counter() - started))
+        stats = plan.stats
+        timed_out = stats.get("task_status") == STATUS_TIMEOUT_WITH_SOLUTION
+        record = _record(task, STATUS_TIMEOUT_WITH_SOLUTION if timed_out else STATUS_SOLVED,
+                         str(stats.get("task_message", "")), time.perf_counter() - started,
+                         executed_makespan=float(plan.makespan),
+                         predicted_makespan=_number(stats.get("predicted_makespan")),
+                         lower_bound=_number(stats.get("lower_bound")),
+                         single_robot_makespan=_number(stats.get("single_robot_makespan")),
+                         planning_time=float(plan.planning_time))
+        return asdict(record)
+    finally:
+        faulthandler.cancel_dump_traceback_later()
+
+
+def make_bench_tasks(scenes: Sequence[Scene], tasks: Sequence[str], motion: str, lookaheads: Sequence[bool],
+                     runs: int, time_limit: float) -> list[BenchTask]:
+    """Every (scene, task planner, lookahead, run index) of a benchmark, in that
+    order; run i has seed i."""
+    bench_tasks = []
+    for scene in scenes:
+        document = scene.model_dump(mode="json")
+        sha = scene.sha256()
+        for task in tasks:
+            for lookahead in lookaheads:
+                for seed in range(runs):
+                    bench_tasks.append(BenchTask(document, scene.name, sha, len(scene.objects), len(scene.robots),
+                                                 task, motion, lookahead, seed, float(time_limit)))
+    return bench_tasks
+
+
+def run_bench_tasks(tasks: Sequence[BenchTask], jobs: int, on_record: Callable[[BenchRecord], None]) -> None:
+    """Run ``tasks`` in fresh spawned processes, at most ``jobs`` at a time
+    (:func:`mrcr_ompl.coupled.compare.run_in_fresh_processes`), handing each
+    record to ``on_record``; a run whose worker dies is recorded as an error."""
+    def failure(task: BenchTask, message: str, started_at: float, elapsed: float) -> BenchRecord:
+        return _record(task, STATUS_ERROR, message, elapsed)
+
+    run_in_fresh_processes(tasks, jobs, execute_bench_run, lambda result: BenchRecord(**result), failure, on_record)
+
+
+# ----------------------------------------------------------------------------- journal
+
+
+def read_bench_journal(path: Path) -> dict[BenchKey, BenchRecord]:
+    """The runs recorded in a journal by key (the latest wins); an unreadable line
+    (cut short by an interruption) is skipped."""
+    records: dict[BenchKey, BenchRecord] = {}
+    if not path.exists():
+        return records
+    for number, line in enumerate(path.read_text().splitlines(), 1):
+        if not line.strip():
+            continue
+        try:
+            record = BenchRecord(**json.loads(line))
+        except (json.JSONDecodeError, TypeError, ValueError):
+            logger.warning("%s:%d: unreadable run record skipped", path, number)
+            continue
+        records[record.key] = record
+    return records
+
+
+def pending_bench_count(tasks: Sequence[BenchTask], journal: Path) -> int:
+    """How many of ``tasks`` the journal does not hold yet."""
+    done = read_bench_journal(journal)
+    return sum(task.key not in done for task in tasks)
+
+
+def run_bench(tasks: Sequence[BenchTask], jobs: int, journal: Path,
+              progress: Callable[[BenchRecord], None] | None = None) -> list[BenchRecord]:
+    """Run the tasks the journal does not hold yet, appending each result to it,
+    and return the records of all ``tasks`` in task order."""
+    done = read_bench_journal(journal)
+    todo = [task for task in tasks if task.key not in done]
+    writer = Journal(journal)
+
+    def keep(record: BenchRecord) -> None:
+        writer.append(record)  # type: ignore[arg-type]  # Journal needs only to_json()
+        done[record.key] = record
+        if progress is not None:
+            progress(record)
+
+    try:
+        if todo:
+            run_bench_tasks(todo, jobs, keep)
+    finally:
+        writer.close()
+    return [done[task.key] for task in tasks]
+
+
+# ----------------------------------------------------------------------------- outputs
+
+
+_SQL_TYPES = {"scene": "TEXT", "scene_sha256": "TEXT", "n_objects": "INTEGER", "k_robots": "INTEGER",
+              "task": "TEXT", "motion": "TEXT", "lookahead": "INTEGER", "seed": "INTEGER", "status": "TEXT",
+              "message": "TEXT"}
+
+
+def write_database(path: Path, scenes: Iterable[tuple[str, Scene]], records: Sequence[BenchRecord]) -> None:
+    """Write the ``scenes`` and ``runs`` tables to ``path``, whole or not at all
+    (built in a temporary file next to it, then renamed over it)."""
+    descriptor, temporary = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    os.close(descriptor)
+    try:
+        connection = sqlite3.connect(temporary)
+        try:
+            connection.execute("CREATE TABLE scenes (name TEXT NOT NULL, sha256 TEXT PRIMARY KEY, file TEXT, "
+                               "n_objects INTEGER NOT NULL, k_robots INTEGER NOT NULL)")
+            connection.executemany("INSERT OR REPLACE INTO scenes VALUES (?, ?, ?, ?, ?)",
+                                   [(scene.name, scene.sha256(), file, len(scene.objects), len(scene.robots))
+                                    for file, scene in scenes])
+            columns = ", ".join(f"{name} {_SQL_TYPES.get(name, 'REAL')}" for name in RUN_COLUMNS)
+            connection.execute(f"CREATE TABLE runs (id INTEGER PRIMARY KEY, {columns}, "
+                               "FOREIGN KEY (scene_sha256) REFERENCES scenes (sha256))")
+            placeholders = ", ".join("?" for _ in RUN_COLUMNS)
+            connection.executemany(f"INSERT INTO runs ({', '.join(RUN_COLUMNS)}) VALUES ({placeholders})",
+                                   [tuple(getattr(r, name) for name in RUN_COLUMNS) for r in records])
+            connection.commit()
+        finally:
+            connection.close()
+    except BaseException:
+        Path(temporary).unlink(missing_ok=True)
+        raise
+    move_into_place(Path(temporary), path)
+
+
+def csv_text(records: Sequence[BenchRecord]) -> str:
+    """One CSV row per run (columns :data:`RUN_COLUMNS`; empty where no value)."""
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    writer.writerow(RUN_COLUMNS)
+    for record in records:
+        writer.writerow(["" if getattr(record, name) is None else getattr(record, name) for name in RUN_COLUMNS])
+    return buffer.getvalue()
+
+
+@dataclass(frozen=True)
+class BenchSummaryRow:
+    """Aggregates of one (task planner, lookahead) group; medians over the solved
+    runs (None if none, or no run has the baseline or bound)."""
+
+    task: str
+    lookahead: bool
+    runs: int
+    solved: int
+    makespan_over_single: float | None
+    makespan_over_lower_bound: float | None
+    planning_time: float | None
+
+    @property
+    def solved_share(self) -> float:
+        return self.solved / self.runs if self.runs else 0.0
+
+
+def _median(values: Iterable[float | None]) -> float | None:
+    present = [v for v in values if v is not None]
+    return statistics.median(present) if present else None
+
+
+def _ratio(numerator: float | None, denominator: float | None) -> float | None:
+    if numerator is None or denominator is None or denominator <= 0:
+        return None
+    return numerator / denominator
+
+
+def summarize(records: Sequence[BenchRecord]) -> list[BenchSummaryRow]:
+    """Solved share and medians per (task planner, lookahead), in first-seen order."""
+    groups: dict[tuple[str, bool], list[BenchRecord]] = {}
+    for record in records:
+        groups.setdefault((record.task, bool(record.lookahead)), []).append(record)
+    rows = []
+    for (task, lookahead), group in groups.items():
+        solved = [r for r in group if r.solved]
+        rows.append(BenchSummaryRow(
+            task, lookahead, len(group), len(solved),
+            _median(_ratio(r.executed_makespan, r.single_robot_makespan) for r in solved),
+            _median(_ratio(r.executed_makespan, r.lower_bound) for r in solved),
+            _median(r.planning_time for r in solved)))
+    return rows
+
+
+def summary_table(rows: Sequence[BenchSummaryRow]) -> str:
+    """The summary as an aligned text table."""
+    header = ("task", "lookahead", "runs", "solved", "makespan/single", "makespan/bound", "planning (s)")
+
+    def cell(value: float | None, digits: int) -> str:
+        return "-" if value is None else f"{value:.{digits}f}"
+
+    lines = [header] + [(r.task, "on" if r.lookahead else "off", str(r.runs), f"{100 * r.solved_share:.0f}%",
+                         cell(r.makespan_over_single, 3), cell(r.makespan_over_lower_bound, 3),
+                         cell(r.planning_time, 2)) for r in rows]
+    widths = [max(len(line[i]) for line in lines) for i in range(len(header))]
+    text = ["  ".join(value.ljust(widths[i]) if i == 0 else value.rjust(widths[i])
+                      for i, value in enumerate(line)).rstrip() for line in lines]
+    text.insert(1, "-" * len(text[0]))
+    return "\n".join(text) + ("\n(medians over solved runs of the executed makespan over the single-robot "
+                              "makespan and over the lower bound)")
+
+
+def bench_journal_path(database: Path) -> Path:
+    """Where the runs of a benchmark writing ``database`` are kept (OUT.db.runs.jsonl)."""
+    return journal_path(database)
+
+
+def scene_rows(scenes: Mapping[str, Scene]) -> list[tuple[str, Scene]]:
+    """(file, scene) pairs for :func:`write_database`, one per distinct scene content."""
+    seen: dict[str, tuple[str, Scene]] = {}
+    for file, scene in scenes.items():
+        seen.setdefault(scene.sha256(), (file, scene))
+    return list(seen.values())
+
+
+__all__ = ["BenchError", "BenchRecord", "BenchSummaryRow", "BenchTask", "RUN_COLUMNS", "SOLVED_STATUSES",
+           "bench_journal_path", "csv_text", "execute_bench_run", "make_bench_tasks", "parse_tasks", "run_bench",
+           "pending_bench_count", "summarize", "summary_table", "write_database"]

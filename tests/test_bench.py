@@ -1,0 +1,113 @@
+"""``mrcr bench``: task planners on real scenes, each run in a fresh process, kept in
+a SQLite database and a CSV, resumable from the journal."""
+
+from __future__ import annotations
+
+import csv
+import sqlite3
+from pathlib import Path
+
+import pytest
+from click.testing import CliRunner
+
+from mrcr_ompl.cli import main
+from mrcr_ompl.scene import Scene
+from mrcr_ompl.task import bench
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENES = (ROOT / "scenes" / "special" / "blocked-pair.json", ROOT / "scenes" / "exp1" / "clutter-k2-n5-s0.json")
+TASKS = ("greedy", "dp")
+
+
+def bench_args(folder: Path, tasks: str = ",".join(TASKS)) -> list[str]:
+    return ["bench", "--scenes", *map(str, SCENES), "--tasks", tasks, "--motion", "vg", "--runs", "1",
+            "--time-limit", "20", "--jobs", "2", "--db", str(folder / "out.db"), "--csv", str(folder / "out.csv")]
+
+
+def rows(db: Path, sql: str) -> list[tuple]:
+    with sqlite3.connect(db) as connection:
+        return connection.execute(sql).fetchall()
+
+
+@pytest.fixture(scope="module")
+def benchmarked(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str]:
+    folder = tmp_path_factory.mktemp("bench")
+    result = CliRunner().invoke(main, bench_args(folder))
+    assert result.exit_code == 0, result.output
+    return folder, result.output
+
+
+def test_runs_table_holds_every_scene_task_and_lookahead_once(benchmarked: tuple[Path, str]) -> None:
+    folder, _ = benchmarked
+    db = folder / "out.db"
+    columns = [row[1] for row in rows(db, "PRAGMA table_info(runs)")]
+    assert set(bench.RUN_COLUMNS) <= set(columns)
+    runs = rows(db, "SELECT scene, task, motion, lookahead, seed FROM runs")
+    expected = {(Scene.load(path).name, task, "vg", lookahead, 0)
+                for path in SCENES for task in TASKS for lookahead in (1, 0)}
+    assert sorted(runs) == sorted(expected)
+
+
+def test_runs_record_solved_valid_makespans_against_baseline_and_bound(benchmarked: tuple[Path, str]) -> None:
+    folder, _ = benchmarked
+    for status, executed, predicted, bound, single, planning, wall in rows(
+            folder / "out.db", "SELECT status, executed_makespan, predicted_makespan, lower_bound, "
+                               "single_robot_makespan, planning_time, wall_time FROM runs"):
+        assert status == "solved"
+        assert executed > 0 and predicted > 0 and single > 0
+        # A lower bound holds for the executed plan (which may only wait longer than predicted).
+        assert bound <= executed + 1e-6
+        assert 0 < planning <= wall
+
+
+def test_scenes_table_names_each_scene_by_content(benchmarked: tuple[Path, str]) -> None:
+    folder, _ = benchmarked
+    scenes = rows(folder / "out.db", "SELECT name, sha256, n_objects, k_robots FROM scenes")
+    loaded = [Scene.load(path) for path in SCENES]
+    assert sorted(scenes) == sorted((s.name, s.sha256(), len(s.objects), len(s.robots)) for s in loaded)
+    orphans = rows(folder / "out.db", "SELECT COUNT(*) FROM runs WHERE scene_sha256 NOT IN (SELECT sha256 FROM scenes)")
+    assert orphans == [(0,)]
+
+
+def test_csv_has_a_row_per_run_matching_the_database(benchmarked: tuple[Path, str]) -> None:
+    folder, _ = benchmarked
+    with open(folder / "out.csv", newline="") as stream:
+        table = list(csv.DictReader(stream))
+    assert list(table[0]) == list(bench.RUN_COLUMNS)
+    assert len(table) == len(rows(folder / "out.db", "SELECT id FROM runs")) == len(SCENES) * len(TASKS) * 2
+    assert {row["status"] for row in table} == {"solved"}
+
+
+def test_summary_reports_each_task_with_and_without_lookahead(benchmarked: tuple[Path, str]) -> None:
+    _, output = benchmarked
+    summary = [line.split() for line in output.splitlines()]
+    for task in TASKS:
+        for lookahead in ("on", "off"):
+            assert any(line[:4] == [task, lookahead, "2", "100%"] for line in summary), output
+
+
+def test_second_invocation_resumes_from_the_journal_and_runs_nothing(benchmarked: tuple[Path, str]) -> None:
+    folder, _ = benchmarked
+    journal = bench.bench_journal_path(folder / "out.db")
+    lines_before = journal.read_text().splitlines()
+    result = CliRunner().invoke(main, bench_args(folder))
+    assert result.exit_code == 0, result.output
+    assert "8 runs, 0 new" in result.output
+    assert journal.read_text().splitlines() == lines_before
+    assert len(rows(folder / "out.db", "SELECT id FROM runs")) == 8
+
+
+def test_unknown_task_planner_exits_2_naming_it_and_writes_nothing(tmp_path: Path) -> None:
+    result = CliRunner().invoke(main, bench_args(tmp_path, tasks="greedy,no-such-planner"))
+    assert result.exit_code == 2
+    assert "no-such-planner" in result.output
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_unreadable_scene_exits_2_naming_the_file_and_writes_nothing(tmp_path: Path) -> None:
+    missing = tmp_path / "missing.json"
+    result = CliRunner().invoke(main, ["bench", "--scenes", str(missing), "--tasks", "greedy",
+                                       "--db", str(tmp_path / "out.db")])
+    assert result.exit_code == 2
+    assert "missing.json" in result.output
+    assert list(tmp_path.iterdir()) == []
