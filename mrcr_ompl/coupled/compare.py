@@ -523,15 +523,17 @@ def run_tasks(tasks: Sequence[RunTask], jobs: int, on_record: Callable[[RunRecor
     run_in_fresh_processes(tasks, jobs, execute_run, RunRecord.from_dict, _crash, on_record)
 
 
-def run_comparison(tasks: Sequence[RunTask], jobs: int, journal: Path,
-                   progress: Callable[[RunRecord], None] | None = None) -> list[RunRecord]:
-    """Run the tasks the journal does not hold yet, appending each result to it,
-    and return the records of all ``tasks`` in task order."""
-    done = read_journal(journal)
+def run_journaled(tasks: Sequence[Any], jobs: int, journal: Path, read: Callable[[Path], dict],
+                  runner: Callable[[Sequence[Any], int, Callable[[Any], None]], None],
+                  progress: Callable[[Any], None] | None = None) -> list:
+    """Run with ``runner`` the tasks the journal does not hold yet (``read`` gives
+    its records by key), appending each result to it as it comes, and return the
+    records of all ``tasks`` in task order."""
+    done = read(journal)
     todo = [task for task in tasks if task.key not in done]
     writer = Journal(journal)
 
-    def keep(record: RunRecord) -> None:
+    def keep(record: Any) -> None:
         writer.append(record)
         done[record.key] = record
         if progress is not None:
@@ -539,10 +541,17 @@ def run_comparison(tasks: Sequence[RunTask], jobs: int, journal: Path,
 
     try:
         if todo:
-            run_tasks(todo, jobs, keep)
+            runner(todo, jobs, keep)
     finally:
         writer.close()
     return [done[task.key] for task in tasks]
+
+
+def run_comparison(tasks: Sequence[RunTask], jobs: int, journal: Path,
+                   progress: Callable[[RunRecord], None] | None = None) -> list[RunRecord]:
+    """Run the tasks the journal does not hold yet, appending each result to it,
+    and return the records of all ``tasks`` in task order."""
+    return run_journaled(tasks, jobs, journal, read_journal, run_tasks, progress)
 
 
 def pending_count(tasks: Sequence[RunTask], journal: Path) -> int:

@@ -32,7 +32,7 @@ from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 from typing import Any, Callable, Iterable, Mapping, Sequence
 
-from mrcr_ompl.coupled.compare import Journal, guard_seconds, journal_path, run_in_fresh_processes
+from mrcr_ompl.coupled.compare import guard_seconds, journal_path, run_in_fresh_processes, run_journaled
 from mrcr_ompl.scene import Scene, move_into_place
 
 logger = logging.getLogger(__name__)
@@ -268,22 +268,7 @@ def run_bench(tasks: Sequence[BenchTask], jobs: int, journal: Path,
               progress: Callable[[BenchRecord], None] | None = None) -> list[BenchRecord]:
     """Run the tasks the journal does not hold yet, appending each result to it,
     and return the records of all ``tasks`` in task order."""
-    done = read_bench_journal(journal)
-    todo = [task for task in tasks if task.key not in done]
-    writer = Journal(journal)
-
-    def keep(record: BenchRecord) -> None:
-        writer.append(record)  # type: ignore[arg-type]  # Journal needs only to_json()
-        done[record.key] = record
-        if progress is not None:
-            progress(record)
-
-    try:
-        if todo:
-            run_bench_tasks(todo, jobs, keep)
-    finally:
-        writer.close()
-    return [done[task.key] for task in tasks]
+    return run_journaled(tasks, jobs, journal, read_bench_journal, run_bench_tasks, progress)
 
 
 # ----------------------------------------------------------------------------- outputs
