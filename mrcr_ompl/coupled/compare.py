@@ -401,17 +401,18 @@ def journal_path(database: Path) -> Path:
     return database.with_name(database.name + ".runs.jsonl")
 
 
-def read_journal(path: Path) -> dict[RunKey, RunRecord]:
-    """The runs recorded in a journal by key (the latest wins); a line cut short by
-    an interruption is skipped."""
-    records: dict[RunKey, RunRecord] = {}
+def read_journal(path: Path, parse: Callable[[dict], Any] = RunRecord.from_dict) -> dict:
+    """The runs recorded in a journal by key (the latest wins), each line made a
+    record by ``parse`` (comparison records by default); a line cut short by an
+    interruption is skipped."""
+    records: dict = {}
     if not path.exists():
         return records
     for number, line in enumerate(path.read_text().splitlines(), 1):
         if not line.strip():
             continue
         try:
-            record = RunRecord.from_dict(json.loads(line))
+            record = parse(json.loads(line))
         except (json.JSONDecodeError, TypeError, ValueError):
             logger.warning("%s:%d: unreadable run record skipped", path, number)
             continue

@@ -22,7 +22,6 @@ import csv
 import faulthandler
 import io
 import json
-import logging
 import os
 import sqlite3
 import statistics
@@ -32,11 +31,10 @@ from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 from typing import Any, Callable, Iterable, Mapping, Sequence
 
-from mrcr_ompl.coupled.compare import guard_seconds, journal_path, run_in_fresh_processes, run_journaled
+from mrcr_ompl.coupled.compare import (guard_seconds, journal_path, read_journal, run_in_fresh_processes,
+                                      run_journaled)
 from mrcr_ompl.scene import Scene, move_into_place
 
-logger = logging.getLogger(__name__)
-logger.addHandler(logging.NullHandler())
 
 STATUS_SOLVED = "solved"
 STATUS_TIMEOUT_WITH_SOLUTION = "timeout-with-solution"
@@ -241,21 +239,8 @@ def run_bench_tasks(tasks: Sequence[BenchTask], jobs: int, on_record: Callable[[
 
 
 def read_bench_journal(path: Path) -> dict[BenchKey, BenchRecord]:
-    """The runs recorded in a journal by key (the latest wins); an unreadable line
-    (cut short by an interruption) is skipped."""
-    records: dict[BenchKey, BenchRecord] = {}
-    if not path.exists():
-        return records
-    for number, line in enumerate(path.read_text().splitlines(), 1):
-        if not line.strip():
-            continue
-        try:
-            record = BenchRecord(**json.loads(line))
-        except (json.JSONDecodeError, TypeError, ValueError):
-            logger.warning("%s:%d: unreadable run record skipped", path, number)
-            continue
-        records[record.key] = record
-    return records
+    """The runs recorded in a bench journal by key (the latest wins)."""
+    return read_journal(path, lambda document: BenchRecord(**document))
 
 
 def pending_bench_count(tasks: Sequence[BenchTask], journal: Path) -> int:
