@@ -9,7 +9,8 @@ import pytest
 from conftest import make_scene, random_objects
 from mrcr_ompl.oracle import CostOracle
 from mrcr_ompl.scene import Scene
-from mrcr_ompl.task.astar import completion_lower_bound, plan_astar, trip_floors
+from mrcr_ompl.task.astar import completion_lower_bound, plan_astar
+from mrcr_ompl.task.bounds import trip_floors
 from mrcr_ompl.task.exhaustive import plan_exhaustive
 from mrcr_ompl.task.result import Budget, PlanStatus
 from mrcr_ompl.task.schedule import ScheduleState, advance
@@ -27,9 +28,9 @@ def _replay(oracle: CostOracle, trips, lookahead: bool) -> ScheduleState:
     return state
 
 
-def _assert_optimal_and_replays(scene: Scene, lookahead: bool) -> None:
-    expected = plan_exhaustive(CostOracle(scene), lookahead)
-    oracle = CostOracle(scene)
+def _assert_optimal_and_replays(scene: Scene, lookahead: bool, motion: str = "vg") -> None:
+    expected = plan_exhaustive(CostOracle(scene, motion=motion), lookahead)
+    oracle = CostOracle(scene, motion=motion)
     result = plan_astar(oracle, lookahead)
     assert result.status is expected.status
     if not expected.solved:
@@ -48,6 +49,14 @@ def test_astar_makespan_equals_exhaustive_on_random_scenes(count: int, robots: i
     # Denser than the default spacing so that some objects block others.
     scene = make_scene(random_objects(count, seed, spacing=0.42), robots=robots)
     _assert_optimal_and_replays(scene, lookahead)
+
+
+@pytest.mark.parametrize("lookahead", [True, False])
+@pytest.mark.parametrize("count,seed", [(5, 1), (5, 2), (6, 0)])
+def test_astar_makespan_equals_exhaustive_under_the_congestion_model(count: int, seed: int, lookahead: bool) -> None:
+    # vg-exit: the heuristic counts the congestion stretch every trip but the last one gets.
+    scene = make_scene(random_objects(count, seed, spacing=0.42), robots=2)
+    _assert_optimal_and_replays(scene, lookahead, motion="vg-exit")
 
 
 @pytest.mark.parametrize("lookahead", [True, False])

@@ -70,3 +70,19 @@ def test_plan_stats_carry_the_bounds_and_the_single_robot_makespan() -> None:
     assert stats["lower_bound_any_plan"] <= stats["lower_bound"]
     assert stats["lower_bound"] <= plan.makespan + TOLERANCE
     assert stats["single_robot_makespan"] >= stats["lower_bound"]
+
+
+def test_two_robot_partition_bound_is_at_least_the_trip_and_work_bounds_and_below_astar() -> None:
+    from mrcr_ompl.task.astar import plan_astar
+
+    oracle = CostOracle(Scene.load(Path(__file__).resolve().parents[1] / "scenes" / "exp1" / "clutter-k2-n7-s0.json"))
+    _, breakdown = best_lower_bound(oracle)
+    assert breakdown["partition"] >= max(breakdown["longest_trip"], breakdown["work_over_k"]) - TOLERANCE
+    optimum = plan_astar(oracle, True)
+    assert optimum.status.value == "solved"
+    assert breakdown["partition"] <= optimum.predicted_makespan + TOLERANCE
+
+
+def test_partition_bound_is_only_for_two_robots() -> None:
+    _, breakdown = best_lower_bound(CostOracle(make_scene(random_objects(4, seed=3), robots=3)))
+    assert "partition" not in breakdown

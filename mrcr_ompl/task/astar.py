@@ -28,7 +28,14 @@ any world (below). Then for every completion:
   exceeds the makespan so far, and unlike the seed's heuristic it counts
   ``pick_time + drop_time`` per object (DESIGN.md section 2).
 
-Both bounds only ever use quantities that are facts about every completion, so
+* **partition** (k = 2, :mod:`mrcr_ompl.task.partition_bound`): the least over
+  every split of the objects left between the two robots of
+  ``max_r (e_r + sum of p(r, o) over r's share)``. It implies both bounds above
+  (the water filling is its fractional relaxation) and is what A* uses for two
+  robots: on the experiment-1 scenes with n = 9 it cut the states expanded from
+  186,514 to 488 (clutter) and 7,623 (scattered).
+
+All these bounds only ever use quantities that are facts about every completion, so
 ``h`` (and hence ``f``) never overestimates: A* is admissible. The first complete
 state popped is optimal; an incumbent (the better of greedy's and dp's plans, then any
 complete state generated) prunes every state with ``f`` at or above it; and on a timeout the
@@ -78,9 +85,10 @@ import math
 import numpy as np
 
 from mrcr_ompl.oracle import CostOracle
-from mrcr_ompl.task.bounds import trip_time_lower_bounds
+from mrcr_ompl.task.bounds import congested_trip_floors, trip_floors
 from mrcr_ompl.task.dp import plan_dp
 from mrcr_ompl.task.greedy import plan_greedy
+from mrcr_ompl.task.partition_bound import PartitionBound
 from mrcr_ompl.task.result import Budget, PlanStatus, TaskPlanResult
 from mrcr_ompl.task.schedule import ScheduleState, advance
 
@@ -97,25 +105,6 @@ DP_SHARE = 0.25
 
 #: Expansions between two progress reports and budget checks.
 REPORT_EVERY = 256
-
-
-def trip_floors(oracle: CostOracle) -> list[list[float]]:
-    """``p(r, o)`` (s) per robot and object: a lower bound on any trip's duration
-    (see the module docstring); ``inf`` when no world lets r reach o."""
-    fixed = oracle.pick_time + oracle.drop_time
-    floors = []
-    for robot_index, robot in enumerate(oracle.scene.robots):
-        free_space = trip_time_lower_bounds(oracle.scene.model_copy(update={"robots": [robot]}))
-        row = []
-        for object_index in range(oracle.n_objects):
-            path = oracle.path(robot_index, object_index, 0)
-            if path is None:
-                row.append(math.inf)
-                continue
-            roadmap_trip = 2 * oracle.drive_lower_bound(robot_index, path) + fixed
-            row.append(max(free_space[object_index], roadmap_trip))
-        floors.append(row)
-    return floors
 
 
 def completion_lower_bound(earliest: list[float], unassigned: list[int], floors: list[list[float]]) -> float:
@@ -168,6 +157,29 @@ def _edge_bounds(earliest: np.ndarray, unassigned: np.ndarray, floors: np.ndarra
     load = ((levels + work[None, :, None]) / counts).min(axis=2)
     load = np.where(work[None, :] > 0, load, 0.0)
     return np.maximum(ends, np.maximum(per_object, load))
+
+
+def _edge_bounds_two_robots(partition: PartitionBound, earliest: list[float], unassigned: int,
+                            floors: list[list[float]], congested: list[list[float]] | None
+                            ) -> list[tuple[float, int, int]]:
+    """(f bound, robot, object) of every child, for two robots: as
+    :func:`_edge_bounds` with the exact partition bound of the objects left. With
+    ``congested`` floors (model ``vg-exit``) the child's own trip, decided while
+    another object is unassigned, is stretched fully."""
+    bounds = []
+    for object_index in range(len(floors[0])):
+        if not unassigned >> object_index & 1:
+            continue
+        rest = unassigned & ~(1 << object_index)
+        trip_floor = congested if congested is not None and rest else floors
+        for robot_index in (0, 1):
+            end = earliest[robot_index] + trip_floor[robot_index][object_index]
+            if math.isinf(end):
+                continue
+            other = earliest[1 - robot_index]
+            child = (end, max(other, earliest[0])) if robot_index == 0 else (max(other, earliest[1]), end)
+            bounds.append((max(end, partition(rest, child)), robot_index, object_index))
+    return bounds
 
 
 def _earliest(state: ScheduleState) -> list[float]:
@@ -225,8 +237,17 @@ def plan_astar(oracle: CostOracle, lookahead: bool = True, budget: Budget | None
         if seed.solved and seed.predicted_makespan < incumbent:
             incumbent, incumbent_trips = seed.predicted_makespan, seed.trips
 
+    congested = congested_trip_floors(oracle, floors) if robots == 2 else None
+    partition = PartitionBound(floors, congested) if robots == 2 else None
+
+    def completion(state: ScheduleState) -> float:
+        unassigned = oracle.all_objects & ~state.assigned
+        if partition is not None:
+            return partition(unassigned, _earliest(state))
+        return completion_lower_bound(_earliest(state), [o for o in range(n) if unassigned >> o & 1], floors)
+
     start = ScheduleState.initial(robots)
-    start_f = completion_lower_bound(_earliest(start), list(range(n)), floors)
+    start_f = completion(start)
     order = itertools.count()
     # Entries: (f, -depth, tie, state, edge); edge (robot, object) is a deferred
     # successor of ``state`` not timed yet, None means ``state`` itself.
@@ -264,9 +285,8 @@ def plan_astar(oracle: CostOracle, lookahead: bool = True, budget: Budget | None
             key = _duplicate_key(child)
             if key in closed:
                 continue
-            unassigned = [o for o in range(n) if not child.assigned >> o & 1]
             # Pathmax: the child's completions are the parent's too.
-            child_f = max(f, child.makespan, completion_lower_bound(_earliest(child), unassigned, floors))
+            child_f = max(f, child.makespan, completion(child))
             if child_f < incumbent - EPSILON:
                 heapq.heappush(open_list, (child_f, negative_depth - 1, next(order), child, None))
             continue
@@ -279,6 +299,13 @@ def plan_astar(oracle: CostOracle, lookahead: bool = True, budget: Budget | None
         expanded += 1
         if expanded % REPORT_EVERY == 0:
             budget.report(expanded, expanded + len(open_list))
+        if partition is not None:
+            for bound, robot_index, object_index in _edge_bounds_two_robots(
+                    partition, _earliest(state), oracle.all_objects & ~state.assigned, floors, congested):
+                if max(bound, f) < incumbent - EPSILON:
+                    heapq.heappush(open_list, (max(bound, f), negative_depth - 1, next(order), state,
+                                               (robot_index, object_index)))
+            continue
         unassigned = np.array([o for o in range(n) if not state.assigned >> o & 1])
         edge_f = np.maximum(_edge_bounds(np.array(_earliest(state)), unassigned, floor_array), f)
         for robot_index, column in zip(*np.nonzero(edge_f < incumbent - EPSILON)):

@@ -54,6 +54,12 @@ With ``w(o) = min_r w(r, o)`` (w = q or p) and ``e = min_r e_r``, for k robots:
   some robot's drive out and pick, and b_m's drop after its drive back and drop:
   ``makespan >= min_r T(A_r(b_1)) + m pick + min_r T(A_r(b_m)) + drop``. The bound
   is the longest such chain (longest path in the blocking DAG).
+* **partition** (model only, k = 2): every plan splits the objects between the
+  two robots, and a robot's trips follow one another, each lasting at least its
+  floor ``p(r, o)`` (:func:`trip_floors`, which also counts the emptiest-world
+  roadmap path). So the makespan is at least the least, over every split, of the
+  larger robot's sum of floors (:mod:`mrcr_ompl.task.partition_bound`, computed
+  exactly); it implies the longest-trip and work-over-k bounds of the same floors.
 * **T/k is not proven** here, so it is not used: serializing a k-robot plan into
   one robot's plan needs (1) that robot's trips to remain valid from its own
   parking spot, where the oracle's worlds hold the *other* robots' parking spots
@@ -75,6 +81,7 @@ import numpy as np
 from mrcr_ompl.geometry import ObjectArrays
 from mrcr_ompl.oracle import CostOracle
 from mrcr_ompl.scene import Scene
+from mrcr_ompl.task.partition_bound import PartitionBound
 
 #: Crossing points sampled along the exit gap.
 GAP_SAMPLES = 400
@@ -135,6 +142,52 @@ def trip_time_lower_bounds(scene: Scene) -> list[float]:
     legs = leg_bounds(scene)
     return [min((2 * float(leg.from_parking[o]) + fixed for leg in legs), default=np.inf)
             for o in range(len(scene.objects))]
+
+
+def trip_floors(oracle: CostOracle) -> list[list[float]]:
+    """``p(r, o)`` (s) per robot and object, model tier: a lower bound on the
+    duration of any trip of robot r for object o in any world; ``inf`` when no
+    world lets r reach o.
+
+    ``p(r, o) = 2 * drive + pick + drop`` with ``drive`` the larger of the
+    free-space leg ``T(A_r(o))`` and :meth:`CostOracle.drive_lower_bound` of the
+    shortest roadmap path to o in the emptiest world (o alone, plus the other
+    robots' parking spots, which are in every world): removing objects only
+    shortens paths, so every path the robot can take later is at least as long.
+    The drive bound subtracts what filleting may save per corner; a longer path
+    with many more corners could in principle save more, which is why
+    :func:`mrcr_ompl.task.astar.plan_astar` checks every trip it times against
+    ``p(r, o)`` and reports any violation.
+    """
+    fixed = oracle.pick_time + oracle.drop_time
+    floors = []
+    for robot_index, robot in enumerate(oracle.scene.robots):
+        free_space = trip_time_lower_bounds(oracle.scene.model_copy(update={"robots": [robot]}))
+        row = []
+        for object_index in range(oracle.n_objects):
+            path = oracle.path(robot_index, object_index, 0)
+            if path is None:
+                row.append(math.inf)
+                continue
+            roadmap_trip = 2 * oracle.drive_lower_bound(robot_index, path) + fixed
+            row.append(max(free_space[object_index], roadmap_trip))
+        floors.append(row)
+    return floors
+
+
+def congested_trip_floors(oracle: CostOracle, floors: list[list[float]]) -> list[list[float]] | None:
+    """Floors (s) of the trips the ``vg-exit`` model stretches fully, in the model's
+    own terms (not a bound on any plan): a trip decided while at least k - 1 other
+    objects are unassigned has its drives stretched by exactly
+    ``1 + c (k - 1)`` (:func:`mrcr_ompl.motion.exit_reservation.congestion_stretch`),
+    so its floor is ``pick + drop + (p(r, o) - pick - drop) (1 + c (k - 1))``.
+    None when the oracle's model has no congestion (or there is one robot)."""
+    robots = len(oracle.scene.robots)
+    if oracle.exit_model is None or robots < 2 or oracle.congestion_per_robot <= 0:
+        return None
+    fixed = oracle.pick_time + oracle.drop_time
+    stretch = 1.0 + oracle.congestion_per_robot * (robots - 1)
+    return [[fixed + (floor - fixed) * stretch for floor in row] for row in floors]
 
 
 def _free_space_bounds(trips: np.ndarray, extra: np.ndarray, robots: int) -> tuple[float, float, float]:
@@ -233,6 +286,8 @@ def best_lower_bound(oracle: CostOracle, *extra: tuple[str, float]) -> tuple[flo
     """
     breakdown = free_space_bounds(oracle.scene)
     breakdown["blocking_chain"] = blocking_chain_bound(oracle)[0]
+    if len(oracle.scene.robots) == 2 and oracle.n_objects:
+        breakdown["partition"] = PartitionBound(trip_floors(oracle))(oracle.all_objects, (0.0, 0.0))
     for name, value in extra:
         breakdown[name] = float(value)
     return max(breakdown.values(), default=0.0), breakdown
