@@ -1,80 +1,65 @@
 """Benchmark of the task planners on the experiment-1 suites (Tang, Han, Yu, IROS 2020).
 
-For every scene of ``scenes/exp1`` (k = 2, n = 5..15, clutter and scattered) and
-every task planner, with lookahead on and off: the plan is made on the oracle's
-``vg`` model and executed with the waiting executor (``vg``) or with ``vg-rvo``
-(``--motion vg-rvo``: search on ``vg-exit``). Prints, per kind, n, planner and
-lookahead, the medians over seeds of
+For every scene of ``scenes/exp1`` (k = 2, n = 5..15, clutter and scattered),
+every task planner and lookahead on and off, one run of ``mrcr plan``'s pipeline
+(:func:`mrcr_ompl.planning.plan_scene`: plan, execute, validate) in a fresh
+process, through ``mrcr bench``'s machinery (:mod:`mrcr_ompl.task.bench`). Runs
+are kept in a journal next to ``--db``, so the same command run again only runs
+what is missing. Prints, per kind, n, planner and lookahead, the medians over
+seeds of
 
 * the executed makespan over the optimal single-robot makespan (the paper's
-  optimality ratio; ``single`` is exact up to n = 24),
-* the executed makespan over the best proven lower bound
-  (:func:`mrcr_ompl.task.bounds.best_lower_bound`, with the planner's own bound),
+  optimality ratio),
+* the executed makespan over the best lower bound (``stats.lower_bound``: the
+  bounds of :mod:`mrcr_ompl.task.bounds` and the planner's own),
 * the planning time (s),
 
-then the lookahead gain (makespan without / with), and writes a figure in the
-style of the paper's (ratio against n, one line per planner) when ``--figure``
-is given. Every executed plan is validated by the executor; a planner that
-fails or runs out of time on a scene is counted in the ``failed`` column.
+then the lookahead gain (executed makespan without / with lookahead, per scene)
+and, with ``--figure``, a figure in the style of the paper's (ratio against n,
+one line per planner). A run that fails or times out without a plan is counted
+in the ``failed`` column; one cut by its time limit with a plan is counted in
+``cut``.
 
 Usage::
 
-    python tools/bench_tasks.py --quick                      # n = 5, 9; seeds 0-1; 4 planners
-    python tools/bench_tasks.py --figure out/ratio.pdf       # everything (long: about 1 h)
-    python tools/bench_tasks.py --tasks greedy,mcts --sizes 15 --seeds 5
+    python tools/bench_tasks.py --quick                          # n = 5, 9; 2 seeds; 4 planners
+    python tools/bench_tasks.py --motion vg-rvo --figure out/ratio.pdf
+    python tools/bench_tasks.py --tasks greedy,mcts --sizes 15 --seeds 5 --limits astar=400
 """
 
 from __future__ import annotations
 
 import argparse
 import statistics
-import time
-from concurrent.futures import ProcessPoolExecutor
+import sys
 from pathlib import Path
 
 from table import print_table  # tools/table.py (the scripts run from tools/)
 
 ROOT = Path(__file__).resolve().parent.parent
 DEFAULT_TASKS = ("greedy", "mcts", "dp", "astar", "cpsat")
+#: Per-planner time limits (s); anytime planners use all of theirs on hard scenes.
+DEFAULT_LIMITS = {"greedy": 60.0, "mcts": 60.0, "dp": 60.0, "astar": 60.0, "cpsat": 15.0}
 
 
-def _one(job: tuple[str, str, bool, str, float]) -> dict:
-    """Plan and execute one (scene, planner, lookahead); a row of results."""
-    from mrcr_ompl.execute import execute_task_plan
-    from mrcr_ompl.motion.vg_rvo import VgRvoStatus, execute_vg_rvo
-    from mrcr_ompl.oracle import CostOracle
-    from mrcr_ompl.scene import Scene
-    from mrcr_ompl.task import TASK_PLANNERS, Budget
-    from mrcr_ompl.task.bounds import best_lower_bound
-
-    path, task, lookahead, motion, time_limit = job
-    scene = Scene.load(path)
-    row = {"scene": Path(path).stem, "kind": scene.name.split("-")[0], "n": len(scene.objects), "task": task,
-           "lookahead": lookahead, "makespan": None}
-    single = TASK_PLANNERS["single"](CostOracle(scene), False, Budget()).predicted_makespan
-    oracle = CostOracle(scene, motion="vg-exit" if motion == "vg-rvo" else "vg")
-    started = time.perf_counter()
-    task_plan = TASK_PLANNERS[task](oracle, lookahead, Budget(time_limit))
-    row["planning_time"] = time.perf_counter() - started
-    if not task_plan.solved:
-        row["failure"] = f"{task_plan.status.value}: {task_plan.message[:80]}"
-        return row
-    bound, _ = best_lower_bound(CostOracle(scene), ("task_planner", task_plan.lower_bound))
-    if motion == "vg-rvo":
-        result = execute_vg_rvo(oracle, task_plan, lookahead=lookahead, task_planner=task, seed=0,
-                                planning_time=row["planning_time"])
-        plan = result.plan if result.status is VgRvoStatus.SOLVED else None
-    else:
-        plan = execute_task_plan(oracle, task_plan, lookahead=lookahead, task_planner=task, motion_planner="vg",
-                                 seed=0, planning_time=row["planning_time"]).plan
-    if plan is None:
-        row["failure"] = "execution failed"
-        return row
-    row.update(makespan=plan.makespan, single=single, bound=bound)
-    return row
+def _parse_limits(text: str) -> dict[str, float]:
+    limits = dict(DEFAULT_LIMITS)
+    for item in filter(None, (part.strip() for part in text.split(","))):
+        name, _, value = item.partition("=")
+        try:
+            limits[name] = float(value)
+        except ValueError:
+            raise SystemExit(f"--limits {item!r}: expected planner=seconds") from None
+        if not limits[name] > 0:
+            raise SystemExit(f"--limits {item!r}: the time limit must be positive")
+    return limits
 
 
-def _figure(rows: list[dict], tasks: list[str], path: str) -> None:
+def _kind(record) -> str:
+    return record.scene.split("-")[0]
+
+
+def _figure(records: list, tasks: list[str], path: Path) -> None:
     """Optimality ratio against n per planner (lookahead on), one panel per kind."""
     from matplotlib import rcParams
     from matplotlib.figure import Figure
@@ -84,13 +69,12 @@ def _figure(rows: list[dict], tasks: list[str], path: str) -> None:
     axes = figure.subplots(1, 2, sharey=True)
     for axis, kind in zip(axes, ("clutter", "scattered")):
         for task in tasks:
-            points = sorted({r["n"] for r in rows if r["kind"] == kind and r["task"] == task})
-            medians = []
-            for n in points:
-                ratios = [r["makespan"] / r["single"] for r in rows if r["kind"] == kind and r["task"] == task
-                          and r["n"] == n and r["lookahead"] and r["makespan"] is not None]
-                medians.append(statistics.median(ratios) if ratios else float("nan"))
-            axis.plot(points, medians, marker="o", label=task)
+            runs = [r for r in records if _kind(r) == kind and r.task == task and r.lookahead and r.solved
+                    and r.single_robot_makespan]
+            sizes = sorted({r.n_objects for r in runs})
+            medians = [statistics.median(r.executed_makespan / r.single_robot_makespan for r in runs
+                                         if r.n_objects == n) for n in sizes]
+            axis.plot(sizes, medians, marker="o", label=task)
         axis.axhline(0.5, color="0.6", linewidth=0.8, linestyle="--")
         axis.set_title(kind)
         axis.set_xlabel("objects n")
@@ -99,15 +83,58 @@ def _figure(rows: list[dict], tasks: list[str], path: str) -> None:
     figure.savefig(path)
 
 
+def _ratio_table(records: list, tasks: list[str], sizes: list[int]) -> list[list]:
+    rows = []
+    for kind in ("clutter", "scattered"):
+        for n in sizes:
+            for task in tasks:
+                for lookahead in (True, False):
+                    group = [r for r in records if (_kind(r), r.n_objects, r.task, r.lookahead) ==
+                             (kind, n, task, lookahead)]
+                    done = [r for r in group if r.solved]
+                    cut = sum(r.status == "timeout-with-solution" for r in done)
+                    cells = [kind, n, task, "on" if lookahead else "off", len(done), cut, len(group) - len(done)]
+                    if done:
+                        with_single = [r for r in done if r.single_robot_makespan]
+                        cells += [f"{statistics.median(r.executed_makespan / r.single_robot_makespan for r in with_single):.3f}"
+                                  if with_single else "-",
+                                  f"{statistics.median(r.executed_makespan / r.lower_bound for r in done):.3f}",
+                                  f"{statistics.median(r.predicted_makespan / r.lower_bound for r in done):.3f}",
+                                  f"{statistics.median(r.planning_time for r in done):.2f}"]
+                    else:
+                        cells += ["-"] * 4
+                    rows.append(cells)
+    return rows
+
+
+def _gain_table(records: list, tasks: list[str]) -> list[list]:
+    by_key = {(r.scene, r.task, r.lookahead): r for r in records}
+    rows = []
+    for kind in ("clutter", "scattered"):
+        for task in tasks:
+            gains = []
+            for r in records:
+                off = by_key.get((r.scene, task, False))
+                if (_kind(r), r.task, r.lookahead) == (kind, task, True) and r.solved and off and off.solved:
+                    gains.append(off.executed_makespan / r.executed_makespan)
+            if gains:
+                rows.append([kind, task, len(gains), f"{statistics.median(gains):.3f}", f"{min(gains):.3f}",
+                             f"{max(gains):.3f}"])
+    return rows
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--quick", action="store_true", help="n = 5 and 9, seeds 0-1, greedy/mcts/dp/cpsat")
+    parser.add_argument("--quick", action="store_true", help="n = 5 and 9, 2 seeds, greedy/mcts/dp/cpsat")
     parser.add_argument("--tasks", default=",".join(DEFAULT_TASKS))
     parser.add_argument("--sizes", default="5,7,9,11,13,15")
-    parser.add_argument("--seeds", type=int, default=5)
+    parser.add_argument("--seeds", type=int, default=5, help="scenes per (kind, n): seeds 0..N-1 of scenes/exp1")
     parser.add_argument("--motion", choices=["vg", "vg-rvo"], default="vg")
-    parser.add_argument("--time-limit", type=float, default=400.0, help="per planning run (s)")
+    parser.add_argument("--limits", default="", help="per-planner time limits, e.g. astar=400,cpsat=30 (s); "
+                        f"defaults {DEFAULT_LIMITS}")
     parser.add_argument("--jobs", type=int, default=2)
+    parser.add_argument("--db", default=None, help="the runs database (default out/bench-tasks-MOTION.db); "
+                        "its journal makes a repeated command resume")
     parser.add_argument("--figure", default=None, help="write the ratio figure (.pdf/.png)")
     arguments = parser.parse_args()
     tasks = arguments.tasks.split(",")
@@ -115,57 +142,49 @@ def main() -> None:
     seeds = arguments.seeds
     if arguments.quick:
         tasks, sizes, seeds = ["greedy", "mcts", "dp", "cpsat"], [5, 9], 2
-    from mrcr_ompl.task import TASK_PLANNERS
+    limits = _parse_limits(arguments.limits)
 
-    unknown = [task for task in tasks if task not in TASK_PLANNERS]
-    if unknown:
-        parser.error(f"--tasks: unknown task planners {', '.join(unknown)} (available: {', '.join(TASK_PLANNERS)})")
-    jobs = [(str(path), task, lookahead, arguments.motion, arguments.time_limit)
-            for kind in ("clutter", "scattered") for n in sizes
-            for path in sorted((ROOT / "scenes" / "exp1").glob(f"{kind}-k2-n{n}-s*.json"))[:seeds]
-            for task in tasks for lookahead in (True, False)]
-    with ProcessPoolExecutor(arguments.jobs) as pool:
-        rows = list(pool.map(_one, jobs))
+    from tqdm import tqdm
 
-    table = []
-    for kind in ("clutter", "scattered"):
-        for n in sizes:
-            for task in tasks:
-                for lookahead in (True, False):
-                    group = [r for r in rows if (r["kind"], r["n"], r["task"], r["lookahead"]) == (kind, n, task,
-                                                                                              lookahead)]
-                    done = [r for r in group if r["makespan"] is not None]
-                    cells = [kind, n, task, "on" if lookahead else "off", len(done), len(group) - len(done)]
-                    if done:
-                        cells += [f"{statistics.median(r['makespan'] / r['single'] for r in done):.3f}",
-                                  f"{statistics.median(r['makespan'] / r['bound'] for r in done):.3f}",
-                                  f"{statistics.median(r['planning_time'] for r in done):.2f}"]
-                    else:
-                        cells += ["-", "-", "-"]
-                    table.append(cells)
-    print_table(f"task planners on scenes/exp1 (k = 2), executed with {arguments.motion}; medians over seeds",
-                ["kind", "n", "task", "lookahead", "plans", "failed", "exec / single", "exec / lower bound",
-                "planning (s)"], table)
+    from mrcr_ompl.scene import Scene
+    from mrcr_ompl.task import bench
 
-    gains = []
-    for kind in ("clutter", "scattered"):
-        for task in tasks:
-            pairs = []
-            for r in rows:
-                if (r["kind"], r["task"], r["lookahead"]) == (kind, task, True) and r["makespan"] is not None:
-                    off = [o for o in rows if (o["scene"], o["task"], o["lookahead"]) == (r["scene"], task, False)]
-                    if off and off[0]["makespan"] is not None:
-                        pairs.append(off[0]["makespan"] / r["makespan"])
-            if pairs:
-                gains.append([kind, task, len(pairs), f"{statistics.median(pairs):.3f}", f"{max(pairs):.3f}"])
-    print_table("lookahead gain: executed makespan without / with lookahead",
-                ["kind", "task", "scenes", "median", "max"], gains)
-    for r in rows:
-        if r["makespan"] is None:
-            print(f"  {r['scene']} {r['task']} lookahead={'on' if r['lookahead'] else 'off'}: {r.get('failure')}")
+    try:
+        bench.parse_tasks(",".join(tasks))
+    except bench.BenchError as error:
+        parser.error(str(error))
+    files = [path for kind in ("clutter", "scattered") for n in sizes
+             for path in sorted((ROOT / "scenes" / "exp1").glob(f"{kind}-k2-n{n}-s*.json"))[:seeds]]
+    scenes = {str(path.relative_to(ROOT)): Scene.load(path) for path in files}
+    runs = [run for task in tasks for run in bench.make_bench_tasks(list(scenes.values()), [task], arguments.motion,
+                                                                    (True, False), 1, limits[task])]
+    db_path = Path(arguments.db or ROOT / "out" / f"bench-tasks-{arguments.motion}.db")
+    db_path.parent.mkdir(parents=True, exist_ok=True)
+    journal = bench.bench_journal_path(db_path)
+    todo = bench.pending_bench_count(runs, journal)
+    print(f"{len(runs)} runs, {todo} to do (journal {journal})", file=sys.stderr)
+    with tqdm(total=todo, desc="bench", unit="run", disable=None) as bar:
+        def progress(record: bench.BenchRecord) -> None:
+            bar.set_postfix_str(f"{record.scene} {record.task}: {record.status}")
+            bar.update(1)
+
+        records = bench.run_bench(runs, arguments.jobs, journal, progress)
+    bench.write_database(db_path, bench.scene_rows(scenes), records)
+
+    print_table(f"task planners on scenes/exp1 (k = 2), executed with {arguments.motion}; medians over seeds "
+                f"(time limits: {', '.join(f'{t} {limits[t]:g} s' for t in tasks)})",
+                ["kind", "n", "task", "lookahead", "plans", "cut", "failed", "exec / single",
+                 "exec / lower bound", "predicted / lower bound", "planning (s)"],
+                _ratio_table(records, tasks, sizes))
+    print_table("lookahead gain: executed makespan without / with lookahead, per scene",
+                ["kind", "task", "scenes", "median", "min", "max"], _gain_table(records, tasks))
+    for r in records:
+        if not r.solved:
+            print(f"  {r.scene} {r.task} lookahead={'on' if r.lookahead else 'off'}: {r.status} {r.message[:100]}")
+    print(f"\nruns: {db_path}")
     if arguments.figure:
-        _figure(rows, tasks, arguments.figure)
-        print(f"\nfigure: {arguments.figure}")
+        _figure(records, tasks, Path(arguments.figure))
+        print(f"figure: {arguments.figure}")
 
 
 if __name__ == "__main__":

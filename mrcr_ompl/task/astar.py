@@ -77,6 +77,7 @@ never timed.
 
 from __future__ import annotations
 
+import gc
 import heapq
 import itertools
 import logging
@@ -205,7 +206,7 @@ def plan_astar(oracle: CostOracle, lookahead: bool = True, budget: Budget | None
     Parameters
     ----------
     oracle
-        Trip costs; any motion model (``vg`` is the one tested).
+        Trip costs; any motion model (``vg`` and ``vg-exit`` are tested against brute force).
     lookahead
         Whether robots may count objects in flight as gone from their lift time.
     budget
@@ -214,11 +215,25 @@ def plan_astar(oracle: CostOracle, lookahead: bool = True, budget: Budget | None
     Returns
     -------
     TaskPlanResult
-        SOLVED with a proven optimal plan; TIMEOUT with the incumbent's trips
-        (the better of greedy's and dp's at least, when they found one) and, in
+        SOLVED with a proven optimal plan; TIMEOUT_WITH_SOLUTION with the
+        incumbent's trips (the better of greedy's and dp's at least; TIMEOUT when
+        neither finished) and, in
         ``message``, the proven lower bound on the optimum (``min f`` on the open
         list); INFEASIBLE when no schedule removes every object.
     """
+    # The search allocates millions of small acyclic objects, which reference
+    # counting frees; the cyclic collector's passes over them cost a quarter of
+    # the time (scattered n = 13: 74 s with it, 56 s without).
+    collecting = gc.isenabled()
+    gc.disable()
+    try:
+        return _search(oracle, lookahead, budget)
+    finally:
+        if collecting:
+            gc.enable()
+
+
+def _search(oracle: CostOracle, lookahead: bool, budget: Budget | None) -> TaskPlanResult:
     budget = budget or Budget()
     n = oracle.n_objects
     robots = len(oracle.scene.robots)
