@@ -67,7 +67,9 @@ def main() -> None:
 @main.command()
 @click.argument("scene_path", metavar="SCENE", type=click.Path(dir_okay=False))
 @click.option("-o", "--output", required=True, help="Plan file to write (.json).")
-@click.option("--task", default="dp", show_default=True, help="Task planner: greedy, dp, single, exhaustive.")
+@click.option("--task", default="dp", show_default=True,
+              help="Task planner: greedy, mcts (seeded), dp, astar (optimal for the model, or its best plan "
+                   "and a proven bound at the time limit), cpsat, single, exhaustive (n <= 9).")
 @click.option("--motion", default="vg", show_default=True,
               help="Motion planner: vg (robots wait at the depot until their trip is clear), vg-rvo "
                    "(robots move at once, ORCA resolves conflicts), or a coupled planner for k <= 4 "

@@ -65,7 +65,7 @@ def _figure(records: list, tasks: list[str], path: Path) -> None:
     from matplotlib.figure import Figure
 
     rcParams["pdf.fonttype"] = 42
-    figure = Figure(figsize=(7.0, 2.8), constrained_layout=True)
+    figure = Figure(figsize=(8.0, 2.8), layout="constrained")
     axes = figure.subplots(1, 2, sharey=True)
     for axis, kind in zip(axes, ("clutter", "scattered")):
         for task in tasks:
@@ -75,20 +75,27 @@ def _figure(records: list, tasks: list[str], path: Path) -> None:
             medians = [statistics.median(r.executed_makespan / r.single_robot_makespan for r in runs
                                          if r.n_objects == n) for n in sizes]
             axis.plot(sizes, medians, marker="o", label=task)
-        axis.axhline(0.5, color="0.6", linewidth=0.8, linestyle="--")
+        # The best lower bound over the same baseline: no plan of the model can go below it.
+        bounded = [r for r in records if _kind(r) == kind and r.lookahead and r.solved and r.single_robot_makespan]
+        sizes = sorted({r.n_objects for r in bounded})
+        axis.plot(sizes, [statistics.median(r.lower_bound / r.single_robot_makespan for r in bounded
+                                            if r.n_objects == n) for n in sizes],
+                  color="black", linestyle="--", linewidth=1.0, label="lower bound")
+        axis.axhline(0.5, color="0.6", linewidth=0.8, linestyle=":")
         axis.set_title(kind)
         axis.set_xlabel("objects n")
     axes[0].set_ylabel("makespan / single robot")
-    axes[1].legend(frameon=False)
+    handles, labels = axes[0].get_legend_handles_labels()
+    figure.legend(handles, labels, loc="outside right upper", frameon=False)
     figure.savefig(path)
 
 
-def _ratio_table(records: list, tasks: list[str], sizes: list[int]) -> list[list]:
+def _ratio_table(records: list, tasks: list[str]) -> list[list]:
     rows = []
-    for kind in ("clutter", "scattered"):
-        for n in sizes:
+    for kind in sorted({_kind(r) for r in records}):
+        for n in sorted({r.n_objects for r in records if _kind(r) == kind}):
             for task in tasks:
-                for lookahead in (True, False):
+                for lookahead in sorted({r.lookahead for r in records}, reverse=True):
                     group = [r for r in records if (_kind(r), r.n_objects, r.task, r.lookahead) ==
                              (kind, n, task, lookahead)]
                     done = [r for r in group if r.solved]
@@ -110,7 +117,7 @@ def _ratio_table(records: list, tasks: list[str], sizes: list[int]) -> list[list
 def _gain_table(records: list, tasks: list[str]) -> list[list]:
     by_key = {(r.scene, r.task, r.lookahead): r for r in records}
     rows = []
-    for kind in ("clutter", "scattered"):
+    for kind in sorted({_kind(r) for r in records}):
         for task in tasks:
             gains = []
             for r in records:
@@ -132,6 +139,9 @@ def main() -> None:
     parser.add_argument("--motion", choices=["vg", "vg-rvo"], default="vg")
     parser.add_argument("--limits", default="", help="per-planner time limits, e.g. astar=400,cpsat=30 (s); "
                         f"defaults {DEFAULT_LIMITS}")
+    parser.add_argument("--scenes", nargs="+", default=None,
+                        help="scene files to run instead of the scenes/exp1 suites (--sizes and --seeds then unused)")
+    parser.add_argument("--lookahead", choices=["on", "off", "both"], default="both")
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--db", default=None, help="the runs database (default out/bench-tasks-MOTION.db); "
                         "its journal makes a repeated command resume")
@@ -143,6 +153,7 @@ def main() -> None:
     if arguments.quick:
         tasks, sizes, seeds = ["greedy", "mcts", "dp", "cpsat"], [5, 9], 2
     limits = _parse_limits(arguments.limits)
+    lookaheads = {"on": (True,), "off": (False,), "both": (True, False)}[arguments.lookahead]
 
     from tqdm import tqdm
 
@@ -153,11 +164,14 @@ def main() -> None:
         bench.parse_tasks(",".join(tasks))
     except bench.BenchError as error:
         parser.error(str(error))
-    files = [path for kind in ("clutter", "scattered") for n in sizes
-             for path in sorted((ROOT / "scenes" / "exp1").glob(f"{kind}-k2-n{n}-s*.json"))[:seeds]]
-    scenes = {str(path.relative_to(ROOT)): Scene.load(path) for path in files}
+    if arguments.scenes:
+        files = [Path(file).resolve() for file in arguments.scenes]
+    else:
+        files = [path for kind in ("clutter", "scattered") for n in sizes
+                 for path in sorted((ROOT / "scenes" / "exp1").glob(f"{kind}-k2-n{n}-s*.json"))[:seeds]]
+    scenes = {str(path.relative_to(ROOT) if path.is_relative_to(ROOT) else path): Scene.load(path) for path in files}
     runs = [run for task in tasks for run in bench.make_bench_tasks(list(scenes.values()), [task], arguments.motion,
-                                                                    (True, False), 1, limits[task])]
+                                                                    lookaheads, 1, limits[task])]
     db_path = Path(arguments.db or ROOT / "out" / f"bench-tasks-{arguments.motion}.db")
     db_path.parent.mkdir(parents=True, exist_ok=True)
     journal = bench.bench_journal_path(db_path)
@@ -171,11 +185,12 @@ def main() -> None:
         records = bench.run_bench(runs, arguments.jobs, journal, progress)
     bench.write_database(db_path, bench.scene_rows(scenes), records)
 
-    print_table(f"task planners on scenes/exp1 (k = 2), executed with {arguments.motion}; medians over seeds "
+    print_table(f"task planners on {'the given scenes' if arguments.scenes else 'scenes/exp1 (k = 2)'}, executed "
+                f"with {arguments.motion}; medians over seeds "
                 f"(time limits: {', '.join(f'{t} {limits[t]:g} s' for t in tasks)})",
                 ["kind", "n", "task", "lookahead", "plans", "cut", "failed", "exec / single",
                  "exec / lower bound", "predicted / lower bound", "planning (s)"],
-                _ratio_table(records, tasks, sizes))
+                _ratio_table(records, tasks))
     print_table("lookahead gain: executed makespan without / with lookahead, per scene",
                 ["kind", "task", "scenes", "median", "min", "max"], _gain_table(records, tasks))
     for r in records:
