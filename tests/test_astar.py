@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import time
 
 import pytest
 
@@ -118,3 +119,14 @@ def test_astar_timeout_after_greedy_returns_greedys_plan_with_a_lower_bound() ->
     assert replayed.assigned == oracle.all_objects
     assert replayed.makespan == pytest.approx(result.predicted_makespan, abs=1e-9)
     assert result.predicted_makespan >= plan_exhaustive(CostOracle(scene), True).predicted_makespan - 1e-6
+
+
+def test_astar_stops_in_time_to_free_its_search_within_the_limit() -> None:
+    # Scattered n = 11 is far from proven in 3 s; the search must stop early enough
+    # that freeing its open list still fits in the limit.
+    oracle = CostOracle(Scene.load("scenes/exp1/scattered-k2-n11-s0.json"))
+    started = time.monotonic()
+    result = plan_astar(oracle, True, Budget(3.0))
+    assert time.monotonic() - started <= 3.0 + 1.0
+    assert result.status is PlanStatus.TIMEOUT_WITH_SOLUTION
+    assert "optimum >=" in result.message

@@ -101,11 +101,22 @@ KEY_DECIMALS = 7
 #: Tolerance (s) of comparisons with the incumbent.
 EPSILON = 1e-9
 
-#: Share of the time limit the dp incumbent may use.
+#: Share of the remaining time limit the dp incumbent may use.
 DP_SHARE = 0.25
 
 #: Expansions between two progress reports and budget checks.
 REPORT_EVERY = 256
+
+#: Seconds it takes to free one open-list entry or closed key when the search
+#: returns (measured: 855k entries took 3.0 s on a busy 2-core machine); the
+#: search stops early enough for that to fit in the time limit.
+TEARDOWN_SECONDS_PER_ENTRY = 4e-6
+
+
+def _teardown_due(budget: Budget, entries: int) -> bool:
+    """Whether freeing ``entries`` search entries would overrun the time limit."""
+    remaining = budget.remaining()
+    return remaining is not None and remaining < TEARDOWN_SECONDS_PER_ENTRY * entries
 
 
 def completion_lower_bound(earliest: list[float], unassigned: list[int], floors: list[list[float]]) -> float:
@@ -247,7 +258,7 @@ def _search(oracle: CostOracle, lookahead: bool, budget: Budget | None) -> TaskP
     incumbent, incumbent_trips = math.inf, []
     # Both plans lie in the searched space; dp (not exact for k >= 2) is often the
     # better one and cheap next to A*, so it gets a quarter of the time limit.
-    dp_budget = Budget(None if budget.seconds is None else budget.seconds * DP_SHARE)
+    dp_budget = Budget(None if budget.seconds is None else budget.remaining() * DP_SHARE)
     for seed in (plan_greedy(oracle, lookahead, budget), plan_dp(oracle, lookahead, dp_budget)):
         if seed.solved and seed.predicted_makespan < incumbent:
             incumbent, incumbent_trips = seed.predicted_makespan, seed.trips
@@ -277,7 +288,7 @@ def _search(oracle: CostOracle, lookahead: bool, budget: Budget | None) -> TaskP
         f, negative_depth, _, state, edge = open_list[0]
         if f >= incumbent - EPSILON:
             break  # nothing left can beat the incumbent
-        if budget.expired():
+        if budget.expired() or (expanded % REPORT_EVERY == 0 and _teardown_due(budget, len(open_list) + len(closed))):
             lower = min(f, incumbent)
             return _timeout(incumbent, incumbent_trips, lower, expanded, timed, violations)
         heapq.heappop(open_list)

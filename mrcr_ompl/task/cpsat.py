@@ -278,7 +278,7 @@ def plan_cpsat(oracle: CostOracle, lookahead: bool = True, budget: Budget | None
         Passed to the replay, and lets the schedule model leave before a blocker's
         lift (by the time the robot needs to come near it).
     budget
-        ``budget.seconds`` is the whole time limit (s), shared between the
+        What remains of ``budget`` (s) is shared between the
         preparation, the bound model (:data:`BOUND_SHARE`) and the schedule model;
         :data:`DEFAULT_SECONDS` without one.
     exit_resource
@@ -296,7 +296,8 @@ def plan_cpsat(oracle: CostOracle, lookahead: bool = True, budget: Budget | None
     """
     started = time.monotonic()
     budget = budget or Budget()
-    seconds = budget.seconds if budget.seconds is not None else DEFAULT_SECONDS
+    # What is left of the limit: the caller may have spent some of it already.
+    seconds = budget.remaining() if budget.seconds is not None else DEFAULT_SECONDS
     if exit_resource is None:
         exit_resource = oracle.exit_model is not None
     exit_model = oracle.exit_model or ExitReservation.from_scene(oracle.scene)

@@ -58,6 +58,10 @@ class Budget:
     def expired(self) -> bool:
         return self._end is not None and time.monotonic() > self._end
 
+    def remaining(self) -> float | None:
+        """Seconds left (0 once expired); None without a limit."""
+        return None if self._end is None else max(0.0, self._end - time.monotonic())
+
     def report(self, done: int, total: int) -> None:
         if self.progress is not None:
             self.progress(done, total)
