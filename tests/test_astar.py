@@ -52,6 +52,15 @@ def test_astar_makespan_equals_exhaustive_on_random_scenes(count: int, robots: i
     _assert_optimal_and_replays(scene, lookahead)
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize("lookahead", [True, False])
+@pytest.mark.parametrize("seed", [0, 1])
+def test_astar_makespan_equals_exhaustive_for_three_robots_and_seven_objects(seed: int, lookahead: bool) -> None:
+    # Brute force takes 10-20 s a case here, so this is outside CI (pytest -m slow).
+    scene = make_scene(random_objects(7, seed, spacing=0.42), robots=3)
+    _assert_optimal_and_replays(scene, lookahead)
+
+
 @pytest.mark.parametrize("lookahead", [True, False])
 @pytest.mark.parametrize("count,seed", [(5, 1), (5, 2), (6, 0)])
 def test_astar_makespan_equals_exhaustive_under_the_congestion_model(count: int, seed: int, lookahead: bool) -> None:
