@@ -168,10 +168,12 @@ def test_an_anytime_planner_cut_by_the_time_limit_writes_its_best_plan(tmp_path)
     from mrcr_ompl.scene import Scene
     from mrcr_ompl.validate import validate_plan
 
-    scene_path = Path(__file__).resolve().parent.parent / "scenes" / "exp1" / "clutter-k2-n15-s0.json"
+    # A* needs over 400 s to prove this scene; greedy's incumbent needs about 1 s,
+    # so 8 s leaves room for a busy machine.
+    scene_path = Path(__file__).resolve().parent.parent / "scenes" / "exp1" / "scattered-k2-n15-s0.json"
     output = tmp_path / "plan.json"
     result = CliRunner().invoke(main, ["plan", str(scene_path), "-o", str(output), "--task", "astar",
-                                       "--time-limit", "2"])
+                                       "--time-limit", "8"])
     assert result.exit_code == 0, result.output
     assert "the time limit cut the search" in result.output
     plan = json.loads(output.read_text())

@@ -33,17 +33,21 @@ any world (below). Then for every completion:
   ``max_r (e_r + sum of p(r, o) over r's share)``. It implies both bounds above
   (the water filling is its fractional relaxation) and is what A* uses for two
   robots: on the experiment-1 scenes with n = 9 it cut the states expanded from
-  186,514 to 488 (clutter) and 7,623 (scattered).
+  186,514 to 488 (clutter) and 7,623 (scattered), and A* now proves every n = 13
+  scene of experiment 1 on model ``vg`` (clutter 1.3-5.9 s, scattered 70-114 s;
+  before, n = 11 ran out at 120 s). On model ``vg-exit`` it also counts the
+  congestion stretch that every trip but the last one decided is certain to get.
 
 All these bounds only ever use quantities that are facts about every completion, so
 ``h`` (and hence ``f``) never overestimates: A* is admissible. The first complete
-state popped is optimal; an incumbent (the better of greedy's and dp's plans, then any
-complete state generated) prunes every state with ``f`` at or above it; and on a timeout the
+state popped is optimal; an incumbent (greedy's plan, dp's once the search has
+used a third of its time limit, then any complete state generated) prunes every state with ``f`` at or above it; and on a timeout the
 smallest ``f`` on the open list is a proven lower bound on the optimum.
 
 The trip floor ``p(r, o)``
 --------------------------
-``p(r, o) = 2 * drive + pick_time + drop_time`` with ``drive`` the larger of
+:func:`mrcr_ompl.task.bounds.trip_floors`: ``p(r, o) = 2 * drive + pick_time +
+drop_time`` with ``drive`` the larger of
 
 * the free-space bound of :mod:`mrcr_ompl.task.bounds` (drive through the exit
   gap to within reach of o, bang-bang timing), which holds in every world; and
@@ -73,6 +77,9 @@ every robot's next decision is no earlier, and r is then busy for at least
 ``p(r, o)``; the completion bound grows with every ``e``) and is timed
 (``advance``) only when it is popped, so the many edges the incumbent prunes are
 never timed.
+
+On a time limit the search stops early enough that freeing its open list and
+closed set (:data:`TEARDOWN_SECONDS_PER_ENTRY`) still fits in the limit.
 """
 
 from __future__ import annotations
@@ -82,6 +89,7 @@ import heapq
 import itertools
 import logging
 import math
+import time
 
 import numpy as np
 
@@ -101,16 +109,24 @@ KEY_DECIMALS = 7
 #: Tolerance (s) of comparisons with the incumbent.
 EPSILON = 1e-9
 
-#: Share of the remaining time limit the dp incumbent may use.
-DP_SHARE = 0.25
 
 #: Expansions between two progress reports and budget checks.
 REPORT_EVERY = 256
+
+#: With a time limit, a search still running after this share of it runs dp
+#: once, for at most :data:`DP_SHARE` of the limit, to get a better incumbent.
+DP_AFTER_SHARE = 0.3
+DP_SHARE = 0.2
 
 #: Seconds it takes to free one open-list entry or closed key when the search
 #: returns (measured: 855k entries took 3.0 s on a busy 2-core machine); the
 #: search stops early enough for that to fit in the time limit.
 TEARDOWN_SECONDS_PER_ENTRY = 4e-6
+
+
+def _dp_due(budget: Budget, started: float) -> bool:
+    """Whether the search has used :data:`DP_AFTER_SHARE` of its time limit."""
+    return budget.seconds is not None and time.monotonic() - started >= DP_AFTER_SHARE * budget.seconds
 
 
 def _teardown_due(budget: Budget, entries: int) -> bool:
@@ -227,8 +243,8 @@ def plan_astar(oracle: CostOracle, lookahead: bool = True, budget: Budget | None
     -------
     TaskPlanResult
         SOLVED with a proven optimal plan; TIMEOUT_WITH_SOLUTION with the
-        incumbent's trips (the better of greedy's and dp's at least; TIMEOUT when
-        neither finished) and, in
+        incumbent's trips (at least as good as greedy's and, past a third of the
+        limit, dp's; TIMEOUT when no plan was found) and, in
         ``message``, the proven lower bound on the optimum (``min f`` on the open
         list); INFEASIBLE when no schedule removes every object.
     """
@@ -246,6 +262,7 @@ def plan_astar(oracle: CostOracle, lookahead: bool = True, budget: Budget | None
 
 def _search(oracle: CostOracle, lookahead: bool, budget: Budget | None) -> TaskPlanResult:
     budget = budget or Budget()
+    started = time.monotonic()
     n = oracle.n_objects
     robots = len(oracle.scene.robots)
     floors = trip_floors(oracle)
@@ -256,12 +273,13 @@ def _search(oracle: CostOracle, lookahead: bool, budget: Budget | None) -> TaskP
                               "reach them even in an otherwise empty room")
 
     incumbent, incumbent_trips = math.inf, []
-    # Both plans lie in the searched space; dp (not exact for k >= 2) is often the
-    # better one and cheap next to A*, so it gets a quarter of the time limit.
-    dp_budget = Budget(None if budget.seconds is None else budget.remaining() * DP_SHARE)
-    for seed in (plan_greedy(oracle, lookahead, budget), plan_dp(oracle, lookahead, dp_budget)):
-        if seed.solved and seed.predicted_makespan < incumbent:
-            incumbent, incumbent_trips = seed.predicted_makespan, seed.trips
+    # Greedy's plan lies in the searched space. dp's is often better, but with the
+    # partition heuristic it pruned nothing up front (the same states were expanded
+    # at clutter n = 15 and scattered n = 11) and cost 10-15 s at n = 15, so dp only
+    # runs once the search proves hard (DP_AFTER_SHARE).
+    seed = plan_greedy(oracle, lookahead, budget)
+    if seed.solved:
+        incumbent, incumbent_trips = seed.predicted_makespan, seed.trips
 
     congested = congested_trip_floors(oracle, floors) if robots == 2 else None
     partition = PartitionBound(floors, congested) if robots == 2 else None
@@ -283,6 +301,7 @@ def _search(oracle: CostOracle, lookahead: bool, budget: Budget | None) -> TaskP
     expanded = 0
     timed = 0
     violations = 0
+    dp_tried = False
 
     while open_list:
         f, negative_depth, _, state, edge = open_list[0]
@@ -325,6 +344,13 @@ def _search(oracle: CostOracle, lookahead: bool, budget: Budget | None) -> TaskP
         expanded += 1
         if expanded % REPORT_EVERY == 0:
             budget.report(expanded, expanded + len(open_list))
+            if not dp_tried and _dp_due(budget, started):
+                # A hard instance: dp's plan (often better than greedy's) is what a
+                # timeout would return, and a lower incumbent stops the search sooner.
+                dp_tried = True
+                fallback = plan_dp(oracle, lookahead, Budget(DP_SHARE * budget.seconds))
+                if fallback.solved and fallback.predicted_makespan < incumbent - EPSILON:
+                    incumbent, incumbent_trips = fallback.predicted_makespan, fallback.trips
         if partition is not None:
             for bound, robot_index, object_index in _edge_bounds_two_robots(
                     partition, _earliest(state), oracle.all_objects & ~state.assigned, floors, congested):
