@@ -34,7 +34,7 @@ any world (below). Then for every completion:
   (the water filling is its fractional relaxation) and is what A* uses for two
   robots: on the experiment-1 scenes with n = 9 it cut the states expanded from
   186,514 to 488 (clutter) and 7,623 (scattered), and A* now proves every n = 13
-  scene of experiment 1 on model ``vg`` (clutter 1.3-5.9 s, scattered 70-114 s;
+  scene of experiment 1 on model ``vg`` (clutter 1.4-7.2 s, scattered 65-129 s;
   before, n = 11 ran out at 120 s). On model ``vg-exit`` it also counts the
   congestion stretch that every trip but the last one decided is certain to get.
 
