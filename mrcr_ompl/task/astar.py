@@ -116,7 +116,7 @@ REPORT_EVERY = 256
 #: With a time limit, a search still running after this share of it runs dp
 #: once, for at most :data:`DP_SHARE` of the limit, to get a better incumbent.
 DP_AFTER_SHARE = 0.3
-DP_SHARE = 0.2
+DP_SHARE = 0.4
 
 #: Seconds it takes to free one open-list entry or closed key when the search
 #: returns (measured: 855k entries took 3.0 s on a busy 2-core machine); the
