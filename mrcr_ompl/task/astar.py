@@ -41,7 +41,7 @@ any world (below). Then for every completion:
 All these bounds only ever use quantities that are facts about every completion, so
 ``h`` (and hence ``f``) never overestimates: A* is admissible. The first complete
 state popped is optimal; an incumbent (greedy's plan, dp's once the search has
-used a third of its time limit, then any complete state generated) prunes every state with ``f`` at or above it; and on a timeout the
+used 30 % of its time limit, then any complete state generated) prunes every state with ``f`` at or above it; and on a timeout the
 smallest ``f`` on the open list is a proven lower bound on the optimum.
 
 The trip floor ``p(r, o)``
@@ -243,7 +243,7 @@ def plan_astar(oracle: CostOracle, lookahead: bool = True, budget: Budget | None
     -------
     TaskPlanResult
         SOLVED with a proven optimal plan; TIMEOUT_WITH_SOLUTION with the
-        incumbent's trips (at least as good as greedy's and, past a third of the
+        incumbent's trips (at least as good as greedy's and, past 30 % of the
         limit, dp's; TIMEOUT when no plan was found) and, in
         ``message``, the proven lower bound on the optimum (``min f`` on the open
         list); INFEASIBLE when no schedule removes every object.
