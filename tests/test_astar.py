@@ -139,3 +139,13 @@ def test_astar_stops_in_time_to_free_its_search_within_the_limit() -> None:
     assert time.monotonic() - started <= 3.0 + 1.0
     assert result.status is PlanStatus.TIMEOUT_WITH_SOLUTION
     assert "optimum >=" in result.message
+
+
+def test_astar_names_the_objects_no_robot_can_reach_even_in_an_empty_room() -> None:
+    # The exit is narrower than a robot: every trip floor is infinite.
+    scene = make_scene([{"name": "o1", "x": 2.5, "y": 3.0}], exit_width=0.72)
+    floors = trip_floors(CostOracle(scene))
+    assert all(math.isinf(floor) for row in floors for floor in row)
+    result = plan_astar(CostOracle(scene), True)
+    assert result.status is PlanStatus.INFEASIBLE
+    assert "o1" in result.message

@@ -73,6 +73,7 @@ With ``w(o) = min_r w(r, o)`` (w = q or p) and ``e = min_r e_r``, for k robots:
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from functools import lru_cache
 
