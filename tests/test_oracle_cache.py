@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mrcr_ompl.motion.roadmap import RoadmapPath, RoadmapSettings
+from mrcr_ompl.motion.roadmap import RoadmapSettings
 from mrcr_ompl.oracle import CostOracle, RobotCommitment, WorldState
 from mrcr_ompl.oracle_cache import OracleCacheError, canonical_json, key_sha256
 from mrcr_ompl.scene import Scene

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import functools
 import math
-import shutil
 import subprocess
 import sys
 import textwrap
