@@ -291,7 +291,7 @@ def compare(scene_options: tuple[str, ...], more_scenes: tuple[str, ...], planne
     from mrcr_ompl.coupled import compare as comparison
     from mrcr_ompl.coupled.benchmark_log import BenchmarkLogError, build_database, format_benchmark_log
     from mrcr_ompl.coupled.query import MultiRobotQuery, QueryError
-    from mrcr_ompl.scene import write_text_atomically
+    from mrcr_ompl.documents import write_text_atomically
 
     db_path = _check_output(db_output, (".db", ".sqlite", ".sqlite3"), "--db")
     csv_path = _check_output(csv_output, (".csv",), "--csv") if csv_output else None
@@ -377,7 +377,7 @@ def bench(scene_options: tuple[str, ...], more_scenes: tuple[str, ...], task_nam
     OUT.db.runs.jsonl, so the same command run again resumes. Writes the tables
     scenes and runs, the CSV if asked, and prints a summary per (task, lookahead).
     """
-    from mrcr_ompl.scene import write_text_atomically
+    from mrcr_ompl.documents import write_text_atomically
     from mrcr_ompl.task import bench as benchmark
 
     db_path = _check_output(db_output, (".db", ".sqlite", ".sqlite3"), "--db")

@@ -16,7 +16,8 @@ from typing import Any, Literal
 
 import numpy as np
 
-from mrcr_ompl.scene import Scene, write_text_atomically
+from mrcr_ompl.documents import write_text_atomically
+from mrcr_ompl.scene import Scene
 
 PLAN_FORMAT = "mrcr-plan/1"
 

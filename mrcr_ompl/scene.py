@@ -15,13 +15,13 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-import os
-import tempfile
 from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from mrcr_ompl.documents import describe_validation_error, write_text_atomically
 
 SCENE_FORMAT = "mrcr-scene/1"
 
@@ -218,7 +218,7 @@ class Scene(_Strict):
         try:
             return cls.model_validate(data)
         except ValidationError as error:
-            raise SceneError(_describe_validation_error(error)) from None
+            raise SceneError(describe_validation_error(error, {"format": SCENE_FORMAT})) from None
 
     @classmethod
     def load(cls, path: str | Path) -> "Scene":
@@ -239,64 +239,6 @@ class Scene(_Strict):
     def save(self, path: str | Path) -> None:
         """Write the scene as indented JSON, atomically (no half-written file)."""
         write_text_atomically(Path(path), json.dumps(self.model_dump(mode="json", exclude_none=True), indent=2) + "\n")
-
-
-def write_text_atomically(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` through a temporary file in the same folder and a
-    rename, so readers see the old file or the whole new one, never a part."""
-    descriptor, temporary = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(descriptor, "w") as stream:
-            stream.write(text)
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
-        raise
-    move_into_place(Path(temporary), path)
-
-
-def move_into_place(temporary: Path, path: Path) -> None:
-    """Rename a finished temporary file (made by ``tempfile.mkstemp`` in the same
-    folder) onto ``path`` atomically, with the mode a plain ``open()`` would give;
-    the temporary file is removed if that fails."""
-    try:
-        # mkstemp makes the file private.
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(temporary, 0o666 & ~umask)
-        os.replace(temporary, path)
-    except BaseException:
-        temporary.unlink(missing_ok=True)
-        raise
-
-
-def _describe_validation_error(error: ValidationError) -> str:
-    lines = []
-    for item in error.errors():
-        location = _format_location(item["loc"])
-        message = item["msg"]
-        if item["type"] == "extra_forbidden":
-            message = "unknown field"
-        elif item["type"] == "missing":
-            message = "missing field"
-        elif item["type"] == "literal_error" and location == "format":
-            message = f"must be {SCENE_FORMAT!r}, got {item.get('input')!r}"
-        elif message.startswith("Value error, "):
-            message = message[len("Value error, "):]
-        if location:
-            lines.append(f"{location}: {message}")
-        else:
-            lines.append(message)
-    return "; ".join(lines)
-
-
-def _format_location(location: tuple[Any, ...]) -> str:
-    text = ""
-    for part in location:
-        if isinstance(part, int):
-            text += f"[{part}]"
-        else:
-            text += ("." if text else "") + str(part)
-    return text
 
 
 def wall_length(workspace: Workspace, side: str) -> float:

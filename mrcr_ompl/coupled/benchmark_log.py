@@ -58,7 +58,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Sequence
 
-from mrcr_ompl.scene import move_into_place
+from mrcr_ompl.documents import move_into_place
 
 #: Names of OMPL's ``base::PlannerStatus`` values in enum order (the ``status ENUM``
 #: column stores the index).

@@ -136,7 +136,7 @@ def resolve_planner(name: str) -> PlannerChoice:
     """A built-in planner name or a preset file path as a :class:`PlannerChoice`;
     raises :class:`CompareError` naming it."""
     from mrcr_ompl.coupled.planners import coupled_planner_names, validate_params
-    from mrcr_ompl.scene import _describe_validation_error
+    from mrcr_ompl.documents import describe_validation_error
 
     builtins = coupled_planner_names()
     if name in builtins:
@@ -155,7 +155,7 @@ def resolve_planner(name: str) -> PlannerChoice:
     try:
         preset = PlannerPreset.model_validate(document)
     except ValidationError as error:
-        raise CompareError(f"--planners {name}: {_describe_validation_error(error)}") from None
+        raise CompareError(f"--planners {name}: {describe_validation_error(error)}") from None
     if preset.planner not in builtins:
         raise CompareError(f"--planners {name}: planner: unknown planner {preset.planner!r} "
                            f"(built-in: {', '.join(builtins)})")

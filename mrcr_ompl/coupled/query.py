@@ -36,7 +36,8 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from mrcr_ompl.coupled.collision import CompositeChecker
 from mrcr_ompl.geometry import FreeSpace, ObjectArrays
-from mrcr_ompl.scene import SCENE_FORMAT, Scene, SceneError, _format_location, write_text_atomically
+from mrcr_ompl.documents import describe_validation_error, write_text_atomically
+from mrcr_ompl.scene import SCENE_FORMAT, Scene, SceneError
 
 QUERY_FORMAT = "mrcr-query/1"
 
@@ -223,7 +224,8 @@ class MultiRobotQuery:
         try:
             document = QueryDocument.model_validate(data)
         except ValidationError as error:
-            raise QueryError(_describe_query_error(error)) from None
+            formats = {"format": QUERY_FORMAT, "scene.format": SCENE_FORMAT}
+            raise QueryError(describe_validation_error(error, formats)) from None
         return cls.from_document(document)
 
     @classmethod
@@ -262,26 +264,6 @@ class MultiRobotQuery:
     def save(self, path: str | Path) -> None:
         """Write the query as indented JSON, atomically."""
         write_text_atomically(Path(path), json.dumps(self.to_dict(), indent=2) + "\n")
-
-
-def _describe_query_error(error: ValidationError) -> str:
-    """'field: reason' for every problem, as the scene loader words them, with the
-    query's own format tag (the scene loader's would name ``mrcr-scene/1``)."""
-    lines = []
-    for item in error.errors():
-        location = _format_location(item["loc"])
-        if item["type"] == "literal_error" and location == "format":
-            lines.append(f"format: must be {QUERY_FORMAT!r}, got {item.get('input')!r}")
-        elif item["type"] == "literal_error" and location == "scene.format":
-            lines.append(f"scene.format: must be {SCENE_FORMAT!r}, got {item.get('input')!r}")
-        elif item["type"] == "extra_forbidden":
-            lines.append(f"{location}: unknown field")
-        elif item["type"] == "missing":
-            lines.append(f"{location}: missing field")
-        else:
-            message = item["msg"].removeprefix("Value error, ")
-            lines.append(f"{location}: {message}" if location else message)
-    return "; ".join(lines)
 
 
 @dataclass

@@ -33,7 +33,8 @@ from typing import Any, Callable, Iterable, Mapping, Sequence
 
 from mrcr_ompl.coupled.compare import (guard_seconds, journal_path, read_journal, run_in_fresh_processes,
                                       run_journaled)
-from mrcr_ompl.scene import Scene, move_into_place
+from mrcr_ompl.documents import move_into_place
+from mrcr_ompl.scene import Scene
 
 
 STATUS_SOLVED = "solved"
