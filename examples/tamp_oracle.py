@@ -23,7 +23,7 @@ def main() -> None:
     parser.add_argument("--cache", type=Path, default=Path("oracle-cache.db"), help="SQLite cache file")
     arguments = parser.parse_args()
 
-    with CostOracle(Scene.load(arguments.scene), motion="vg", cache=arguments.cache) as oracle:
+    with CostOracle(Scene.load(arguments.scene), model="vg", cache=arguments.cache) as oracle:
         world = oracle.initial_world()
         cost = OracleCostFunction(oracle, lookahead=True)
         for robot in (r.name for r in oracle.scene.robots):

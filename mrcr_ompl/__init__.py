@@ -3,7 +3,7 @@
 The importable surface is the scene model and the cost oracle::
 
     from mrcr_ompl import Scene, CostOracle, VgRvoModel
-    oracle = CostOracle(Scene.load("scenes/special/blocked-pair.json"), motion="vg")
+    oracle = CostOracle(Scene.load("scenes/special/blocked-pair.json"), model="vg")
 
 ``VgRvoModel(oracle)`` answers retrieval times by simulating the robots together
 (model ``vg-rvo``); see :mod:`mrcr_ompl.motion.vg_rvo_model`.

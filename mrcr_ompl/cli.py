@@ -83,7 +83,7 @@ def main() -> None:
 def plan(scene_path: str, output: str, task: str, motion: str, lookahead: bool, seed: int,
          time_limit: float | None, figure: str | None) -> None:
     """Plan SCENE and write a validated mrcr-plan/1 file."""
-    from mrcr_ompl.planning import InfeasibleScene, InvalidPlanError, PlanningFailure, PlanRequest, plan_scene
+    from mrcr_ompl.pipeline import InfeasibleScene, InvalidPlanError, PlanningFailure, PlanRequest, plan_scene
 
     scene = _load_scene(scene_path)
     plan_path = _check_output(output, (".json",), "--output")

@@ -12,7 +12,7 @@ replays those decisions in order and makes the motion real:
   spots as obstacles. A trip delayed this way is still collision-free against the
   objects, since objects only ever disappear.
 
-The result is a :class:`~mrcr_ompl.plan.Plan` whose makespan is the *executed*
+The result is a :class:`~mrcr_ompl.plan_format.Plan` whose makespan is the *executed*
 one; the planner's belief goes into ``stats.predicted_makespan``.
 """
 
@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mrcr_ompl.oracle import CostOracle, Retrieval, trip_samples
-from mrcr_ompl.plan import MAX_SAMPLE_INTERVAL, Event, Plan, RobotTrajectory
+from mrcr_ompl.plan_format import MAX_SAMPLE_INTERVAL, Event, Plan, RobotTrajectory
 from mrcr_ompl.task.result import PlanStatus, TaskPlanResult
 from mrcr_ompl.task.schedule import plan_retrieval
 

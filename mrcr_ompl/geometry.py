@@ -23,6 +23,11 @@ from shapely.geometry import LineString, MultiLineString, Polygon, box
 
 from mrcr_ompl.scene import Scene
 
+#: Extra distance (m) by which a robot relying on lookahead keeps off an object
+#: another robot is about to lift, until it is lifted: the cost model times the
+#: trips by it and the concurrent executor holds robots to it.
+LOOKAHEAD_CLEARANCE = 0.02
+
 #: Segments per quarter circle in inflated polygons: 16-gon corners, at most
 #: 1 - cos(pi/12) = 3.4 % of the radius of over-approximation.
 QUARTER_SEGMENTS = 3

@@ -180,7 +180,7 @@ class TimedPath:
         t = self.duration - self.t[::-1]
         t[0] = 0.0
         t[-1] = self.duration
-        return TimedPath(_frozen(t), _frozen(self.xy[::-1]), self.duration, self.method)
+        return TimedPath(read_only_array(t), read_only_array(self.xy[::-1]), self.duration, self.method)
 
     def sample(self, times: np.ndarray) -> np.ndarray:
         """Positions at the given times, in metres.
@@ -262,7 +262,7 @@ def time_parameterize(
     _require_positive(sample_interval, "sample_interval")
 
     if len(points) == 1:
-        return TimedPath(_frozen(np.zeros(1)), _frozen(points.copy()), 0.0, "stationary")
+        return TimedPath(read_only_array(np.zeros(1)), read_only_array(points.copy()), 0.0, "stationary")
 
     # The straight lines between samples cut slightly inside the fillets (and,
     # around a small fillet, across it); keep part of the tolerance for that.
@@ -289,7 +289,7 @@ def time_parameterize(
     t, xy = _sample_motions(motions, sample_interval)
     xy[0] = points[0]
     xy[-1] = points[-1]
-    return TimedPath(_frozen(t), _frozen(xy), float(t[-1]), method)
+    return TimedPath(read_only_array(t), read_only_array(xy), float(t[-1]), method)
 
 
 # --------------------------------------------------------------------------- input
@@ -790,7 +790,9 @@ def _sample_motions(motions: list[_Motion], sample_interval: float) -> tuple[np.
     return t, np.concatenate(positions)
 
 
-def _frozen(array: np.ndarray) -> np.ndarray:
+def read_only_array(array: np.ndarray) -> np.ndarray:
+    """A float copy of ``array`` that cannot be written to (timed paths are shared
+    between caches and callers)."""
     frozen = np.array(array, dtype=float)
     frozen.flags.writeable = False
     return frozen

@@ -29,9 +29,9 @@ def _replay(oracle: CostOracle, trips, lookahead: bool) -> ScheduleState:
     return state
 
 
-def _assert_optimal_and_replays(scene: Scene, lookahead: bool, motion: str = "vg") -> None:
-    expected = plan_exhaustive(CostOracle(scene, motion=motion), lookahead)
-    oracle = CostOracle(scene, motion=motion)
+def _assert_optimal_and_replays(scene: Scene, lookahead: bool, model: str = "vg") -> None:
+    expected = plan_exhaustive(CostOracle(scene, model=model), lookahead)
+    oracle = CostOracle(scene, model=model)
     result = plan_astar(oracle, lookahead)
     assert result.status is expected.status
     if not expected.solved:
@@ -66,7 +66,7 @@ def test_astar_makespan_equals_exhaustive_for_three_robots_and_seven_objects(see
 def test_astar_makespan_equals_exhaustive_under_the_congestion_model(count: int, seed: int, lookahead: bool) -> None:
     # vg-exit: the heuristic counts the congestion stretch every trip but the last one gets.
     scene = make_scene(random_objects(count, seed, spacing=0.42), robots=2)
-    _assert_optimal_and_replays(scene, lookahead, motion="vg-exit")
+    _assert_optimal_and_replays(scene, lookahead, model="vg-exit")
 
 
 @pytest.mark.parametrize("lookahead", [True, False])

@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 from mrcr_ompl.oracle import CostOracle
-from mrcr_ompl.planning import PlanRequest, plan_scene
+from mrcr_ompl.pipeline import PlanRequest, plan_scene
 from mrcr_ompl.scene import Scene
 from mrcr_ompl.task.bounds import ANY_PLAN_BOUNDS, best_lower_bound, blocking_chain_bound, free_space_bounds
 from mrcr_ompl.task.exhaustive import plan_exhaustive

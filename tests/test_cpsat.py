@@ -118,7 +118,7 @@ def test_executed_cpsat_plan_validates(lookahead, blocked_pair):
 
 
 def test_exit_resource_keeps_passages_within_capacity():
-    oracle = CostOracle(make_scene(random_objects(5, seed=2)), motion="vg-exit")
+    oracle = CostOracle(make_scene(random_objects(5, seed=2)), model="vg-exit")
     result = plan_cpsat(oracle, budget=Budget(5.0))
     assert result.solved, result.message
     passages = sorted(window for trip in result.trips for window in trip.passages)

@@ -15,7 +15,7 @@ from mrcr_ompl.cli import main
 from mrcr_ompl.coupled.execute_coupled import CoupledStatus, execute_coupled
 from mrcr_ompl.coupled.query import MultiRobotQuery
 from mrcr_ompl.oracle import CostOracle
-from mrcr_ompl.planning import MOTION_PLANNERS, SEARCH_MODELS, PlanRequest, plan_scene
+from mrcr_ompl.pipeline import MOTION_PLANNERS, SEARCH_MODELS, PlanRequest, plan_scene
 from mrcr_ompl.scene import Scene
 from mrcr_ompl.task import TASK_PLANNERS, Budget
 from mrcr_ompl.validate import validate_plan

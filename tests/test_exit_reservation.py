@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from mrcr_ompl.motion.exit_reservation import ExitReservation, congestion_stretch
+from mrcr_ompl.oracle.exit_reservation import ExitReservation, congestion_stretch
 from mrcr_ompl.oracle import CostOracle, trip_samples
 from mrcr_ompl.scene import Scene
 from mrcr_ompl.task.dp import plan_dp
@@ -43,7 +43,7 @@ def test_earliest_departure_waits_for_a_booked_passage():
 @pytest.mark.parametrize("name", ["exp1/clutter-k2-n7-s1", "exp2/scattered-wide-k3-n10-s0"])
 def test_planned_passages_never_exceed_the_capacity(planner, name):
     scene = Scene.load(SCENES / f"{name}.json")
-    oracle = CostOracle(scene, motion="vg-exit")
+    oracle = CostOracle(scene, model="vg-exit")
     result = planner(oracle, True)
     assert result.solved
     windows = [w for trip in result.trips for w in trip.passages]
@@ -66,7 +66,7 @@ def test_congestion_stretch_counts_overlapping_trips_and_pending_objects():
 
 def test_congestion_slows_scheduled_trips_but_not_the_name_api():
     scene = Scene.load(SCENES / "exp2" / "scattered-wide-k3-n10-s0.json")
-    oracle = CostOracle(scene, motion="vg-exit")
+    oracle = CostOracle(scene, model="vg-exit")
     alone = oracle.retrieval(0, 0, oracle.all_objects, 0.0)
     scheduled = oracle.retrieval(0, 0, oracle.all_objects, 0.0, busy=())
     # Nine objects wait and two other robots exist: two concurrent trips.
@@ -82,4 +82,4 @@ def test_congestion_slows_scheduled_trips_but_not_the_name_api():
 def test_congestion_constant_must_be_non_negative(value):
     scene = Scene.load(SCENES / "exp1" / "clutter-k2-n7-s1.json")
     with pytest.raises(ValueError, match="congestion_per_robot"):
-        CostOracle(scene, motion="vg-exit", congestion_per_robot=value)
+        CostOracle(scene, model="vg-exit", congestion_per_robot=value)

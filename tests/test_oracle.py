@@ -85,9 +85,15 @@ def test_public_api_answers_by_name(scattered_scene):
     assert oracle.retrieval_time("r1", names[0], later) == pytest.approx(duration + 10.0)
 
 
-def test_unknown_motion_model_is_refused(scattered_scene):
-    with pytest.raises(ValueError, match="motion"):
-        CostOracle(scattered_scene, motion="teleport")
+def test_unknown_cost_model_is_refused_naming_the_keyword(scattered_scene):
+    with pytest.raises(ValueError, match="^model: unknown cost model 'teleport'"):
+        CostOracle(scattered_scene, model="teleport")
+
+
+def test_the_former_motion_keyword_still_names_the_model_with_a_warning(scattered_scene):
+    with pytest.warns(DeprecationWarning, match="model="):
+        oracle = CostOracle(scattered_scene, motion="vg-exit")
+    assert oracle.model == "vg-exit" and oracle.exit_model is not None
 
 
 def test_lifting_blocker_makes_object_accessible_with_lookahead():

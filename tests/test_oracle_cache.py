@@ -1,4 +1,4 @@
-"""The oracle's persistent SQLite cache (mrcr_ompl.oracle_cache) and the TAMP
+"""The oracle's persistent SQLite cache (mrcr_ompl.oracle.cache) and the TAMP
 adapters on top of the oracle (mrcr_ompl.tamp)."""
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ import pytest
 
 from mrcr_ompl.motion.roadmap import RoadmapSettings
 from mrcr_ompl.oracle import CostOracle, RobotCommitment, WorldState
-from mrcr_ompl.oracle_cache import OracleCacheError, canonical_json, key_sha256
+from mrcr_ompl.oracle.cache import OracleCacheError, canonical_json, key_sha256
 from mrcr_ompl.scene import Scene
 from mrcr_ompl.tamp import OracleCostFunction, can_retrieve, optimistic_retrieval_cost, retrieval_cost
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from mrcr_ompl.oracle import CostOracle
-from mrcr_ompl.planning import PlanRequest, plan_scene
+from mrcr_ompl.pipeline import PlanRequest, plan_scene
 from mrcr_ompl.task import Budget, PlanStatus
 from mrcr_ompl.task.dp import plan_dp
 from mrcr_ompl.task.exhaustive import plan_exhaustive
@@ -177,7 +177,7 @@ def test_lower_bound_never_exceeds_the_optimum(seed):
 
 def test_pruned_greedy_equals_the_reference_on_the_congested_exit_model():
     scene = Scene.load(Path(__file__).resolve().parent.parent / "scenes" / "exp2" / "scattered-wide-k3-n10-s0.json")
-    decisions, makespan = _reference_greedy(CostOracle(scene, motion="vg-exit"), True)
-    pruned = plan_greedy(CostOracle(scene, motion="vg-exit"), True)
+    decisions, makespan = _reference_greedy(CostOracle(scene, model="vg-exit"), True)
+    pruned = plan_greedy(CostOracle(scene, model="vg-exit"), True)
     assert [(t.robot_index, t.object_index) for t in pruned.trips] == decisions
     assert pruned.predicted_makespan == pytest.approx(makespan)

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from mrcr_ompl.planning import PlanRequest, plan_scene
+from mrcr_ompl.pipeline import PlanRequest, plan_scene
 from mrcr_ompl.scene import Scene
 from mrcr_ompl.validate import validate_plan
 

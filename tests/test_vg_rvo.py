@@ -11,7 +11,8 @@ from mrcr_ompl.execute import execute_task_plan
 from mrcr_ompl.geometry import ObjectArrays, segment_box_distance
 from mrcr_ompl.motion import vg_rvo
 from mrcr_ompl.motion.vg_rvo import VgRvoSettings, VgRvoSimulation, VgRvoStatus, execute_vg_rvo
-from mrcr_ompl.oracle import LOOKAHEAD_CLEARANCE, CostOracle
+from mrcr_ompl.geometry import LOOKAHEAD_CLEARANCE
+from mrcr_ompl.oracle import CostOracle
 from mrcr_ompl.scene import Scene
 from mrcr_ompl.task.greedy import plan_greedy
 from mrcr_ompl.task.result import PlanStatus, TaskPlanResult
@@ -237,7 +238,7 @@ def test_a_robot_pushed_off_its_leg_heads_on_along_the_path_not_back():
     from mrcr_ompl.generate import generate_scene
 
     scene = generate_scene("clutter", 5, 12, 107, feasibility=removable)
-    oracle = CostOracle(scene, motion="vg-exit")
+    oracle = CostOracle(scene, model="vg-exit")
     simulation = VgRvoSimulation(oracle, plan_greedy(oracle, True), True, VgRvoSettings(),
                                  np.random.default_rng(0))
     robot = simulation.robots[2]

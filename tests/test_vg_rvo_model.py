@@ -28,7 +28,7 @@ def _names(scene: Scene, trips) -> list[tuple[str, str]]:
 
 
 def test_a_lone_trip_takes_about_the_time_of_the_robot_alone(scene):
-    oracle = CostOracle(scene, motion="vg-exit")
+    oracle = CostOracle(scene, model="vg-exit")
     model = VgRvoModel(oracle)
     world = oracle.initial_world()
     for scene_object in scene.objects:
@@ -39,7 +39,7 @@ def test_a_lone_trip_takes_about_the_time_of_the_robot_alone(scene):
 
 
 def test_simulating_a_whole_plan_gives_the_executed_drop_times(scene):
-    oracle = CostOracle(scene, motion="vg-exit")
+    oracle = CostOracle(scene, model="vg-exit")
     task_plan = plan_greedy(oracle, True)
     executed = execute_vg_rvo(oracle, task_plan, lookahead=True, task_planner="greedy", seed=0, planning_time=0.0)
     decisions = _names(scene, task_plan.trips)
@@ -56,7 +56,7 @@ def test_simulating_a_whole_plan_gives_the_executed_drop_times(scene):
 def test_a_robot_following_another_through_a_single_file_exit_is_later_than_alone():
     # The blocked-pair room has a single-file exit and a plank in front of o2.
     scene = Scene.load(SCENES / "special" / "blocked-pair.json")
-    oracle = CostOracle(scene, motion="vg-exit")
+    oracle = CostOracle(scene, model="vg-exit")
     model = VgRvoModel(oracle)
     alone = model.retrieval_time([], "r1", "o1")
     after_the_other = model.retrieval_time([("r2", "o1")], "r1", "o2")
@@ -68,7 +68,7 @@ def test_a_robot_following_another_through_a_single_file_exit_is_later_than_alon
 
 
 def test_trajectory_runs_from_the_previous_drop_to_this_one(scene):
-    oracle = CostOracle(scene, motion="vg-exit")
+    oracle = CostOracle(scene, model="vg-exit")
     task_plan = plan_greedy(oracle, True)
     decisions = _names(scene, task_plan.trips)
     robot = decisions[0][0]
@@ -89,7 +89,7 @@ def test_trajectory_runs_from_the_previous_drop_to_this_one(scene):
 
 def test_an_impossible_order_is_inf_and_a_repeated_object_is_an_error():
     boxed = Scene.load(SCENES / "special" / "boxed-in.json")
-    oracle = CostOracle(boxed, motion="vg-exit")
+    oracle = CostOracle(boxed, model="vg-exit")
     model = VgRvoModel(oracle, lookahead=False)
     world = oracle.initial_world()
     inner = [o.name for o in boxed.objects if not oracle.accessible("r1", o.name, world)]

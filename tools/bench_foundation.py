@@ -126,7 +126,7 @@ def bench_ratio(sizes: list[int], seeds: int, motion: str = "vg", tasks: tuple[s
                 for path in paths:
                     scene = Scene.load(path)
                     single = TASK_PLANNERS["single"](CostOracle(scene), False, Budget()).predicted_makespan
-                    oracle = CostOracle(scene, motion="vg-exit" if motion == "vg-rvo" else "vg")
+                    oracle = CostOracle(scene, model="vg-exit" if motion == "vg-rvo" else "vg")
                     started = time.perf_counter()
                     task_plan = TASK_PLANNERS[task](oracle, True, Budget())
                     elapsed = time.perf_counter() - started

@@ -2,7 +2,7 @@
 
 For every scene of ``scenes/exp1`` (k = 2, n = 5..15, clutter and scattered),
 every task planner and lookahead on and off, one run of ``mrcr plan``'s pipeline
-(:func:`mrcr_ompl.planning.plan_scene`: plan, execute, validate) in a fresh
+(:func:`mrcr_ompl.pipeline.plan_scene`: plan, execute, validate) in a fresh
 process, through ``mrcr bench``'s machinery (:mod:`mrcr_ompl.task.bench`). Runs
 are kept in a journal next to ``--db``, so the same command run again only runs
 what is missing. Prints, per kind, n, planner and lookahead, the medians over

@@ -33,7 +33,7 @@ def _one(job: tuple[str, int, int, int, str]) -> dict:
 
     kind, robots, objects, seed, task = job
     scene = generate_scene(kind, robots, objects, seed, feasibility=removable)
-    oracle = CostOracle(scene, motion="vg-exit")
+    oracle = CostOracle(scene, model="vg-exit")
     started = time.perf_counter()
     task_plan = TASK_PLANNERS[task](oracle, True, None)
     planning = time.perf_counter() - started

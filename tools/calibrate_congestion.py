@@ -1,7 +1,7 @@
 """Measure the congestion constant of the ``vg-exit`` model against ``vg-rvo``.
 
 For each candidate ``congestion_per_robot`` (see
-:mod:`mrcr_ompl.motion.exit_reservation`), plans generated scenes with greedy on
+:mod:`mrcr_ompl.oracle.exit_reservation`), plans generated scenes with greedy on
 ``vg-exit``, executes the plans with ``vg-rvo`` and prints the median signed and
 absolute relative error of the predicted makespan against the executed one, and
 the executed makespans' sum (the constant changes the plans too). The scenes use
@@ -32,7 +32,7 @@ def _one(job: tuple[str, int, int, int, float]) -> tuple[float, float, float | N
 
     kind, robots, objects, seed, constant = job
     scene = generate_scene(kind, robots, objects, seed, feasibility=removable)
-    oracle = CostOracle(scene, motion="vg-exit", congestion_per_robot=constant)
+    oracle = CostOracle(scene, model="vg-exit", congestion_per_robot=constant)
     task_plan = TASK_PLANNERS["greedy"](oracle, True, None)
     result = execute_vg_rvo(oracle, task_plan, lookahead=True, task_planner="greedy", seed=seed, planning_time=0.0)
     executed = result.plan.makespan if result.status is VgRvoStatus.SOLVED else None

@@ -44,7 +44,7 @@ import numpy as np
 from mrcr_ompl.coupled.planners import PLANNING_CLEARANCE, coupled_planner_names, solve
 from mrcr_ompl.coupled.query import MultiRobotQuery, MultiRobotResult
 from mrcr_ompl.oracle import CostOracle
-from mrcr_ompl.plan import MAX_SAMPLE_INTERVAL, Event, Plan, RobotTrajectory
+from mrcr_ompl.plan_format import MAX_SAMPLE_INTERVAL, Event, Plan, RobotTrajectory
 from mrcr_ompl.scene import Scene
 from mrcr_ompl.task.result import TaskPlanResult
 from mrcr_ompl.validate import validate_plan

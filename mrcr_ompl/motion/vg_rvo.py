@@ -56,7 +56,7 @@ Where no other robot is near, a robot follows its preferred velocity directly
 (ORCA would only make it creep along walls it already clears).
 
 Picks and drops are events during which the robot stands still; an object leaves
-the world at the end of its pick. The resulting :class:`~mrcr_ompl.plan.Plan` is
+the world at the end of its pick. The resulting :class:`~mrcr_ompl.plan_format.Plan` is
 checked by :func:`mrcr_ompl.validate.validate_plan` before it is returned as
 ``SOLVED``; a plan that fails is returned as ``INVALID`` with the validator's
 summary, never silently.
@@ -89,8 +89,9 @@ import pyrvo
 
 from mrcr_ompl.geometry import (ObjectArrays, point_segment_distance, segment_rectangle_distances,
                                 segment_segment_distance, wall_segments)
-from mrcr_ompl.oracle import LOOKAHEAD_CLEARANCE, CostOracle
-from mrcr_ompl.plan import MAX_SAMPLE_INTERVAL, Event, Plan, RobotTrajectory
+from mrcr_ompl.geometry import LOOKAHEAD_CLEARANCE
+from mrcr_ompl.oracle import CostOracle
+from mrcr_ompl.plan_format import MAX_SAMPLE_INTERVAL, Event, Plan, RobotTrajectory
 from mrcr_ompl.scene import Scene
 from mrcr_ompl.task.result import PlanStatus, TaskPlanResult
 from mrcr_ompl.validate import validate_plan

@@ -25,7 +25,7 @@ import numpy as np
 
 from mrcr_ompl.motion.vg_rvo import VgRvoSettings, VgRvoStatus, simulate
 from mrcr_ompl.oracle import CostOracle
-from mrcr_ompl.plan import Event, RobotTrajectory
+from mrcr_ompl.plan_format import Event, RobotTrajectory
 from mrcr_ompl.task.result import PlanStatus, TaskPlanResult
 from mrcr_ompl.task.schedule import ScheduleState, advance
 
@@ -76,7 +76,7 @@ class VgRvoModel:
     Examples
     --------
     >>> from mrcr_ompl import Scene
-    >>> model = VgRvoModel(CostOracle(Scene.load("scenes/special/blocked-pair.json"), motion="vg-exit"))
+    >>> model = VgRvoModel(CostOracle(Scene.load("scenes/special/blocked-pair.json"), model="vg-exit"))
     >>> model.retrieval_time([], "r1", "o2") > 0
     True
     """

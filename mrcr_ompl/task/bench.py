@@ -2,7 +2,7 @@
 keep every run in a SQLite database (SPEC section 5).
 
 Every (scene, task planner, lookahead, run index) is one run of
-:func:`mrcr_ompl.planning.plan_scene` with seed = run index and the same time
+:func:`mrcr_ompl.pipeline.plan_scene` with seed = run index and the same time
 limit. The process machinery is :mod:`mrcr_ompl.coupled.compare`'s: spawned
 processes, one run each (a planner's memory and crashes stay in its process), a
 wall-clock guard that stops a run at :func:`~mrcr_ompl.coupled.compare.guard_seconds`
@@ -70,8 +70,8 @@ def parse_tasks(names: str) -> list[str]:
 
 
 def check_motion(name: str) -> str:
-    """``name`` if it is a motion planner :func:`~mrcr_ompl.planning.plan_scene` knows."""
-    from mrcr_ompl.planning import MOTION_PLANNERS
+    """``name`` if it is a motion planner :func:`~mrcr_ompl.pipeline.plan_scene` knows."""
+    from mrcr_ompl.pipeline import MOTION_PLANNERS
 
     if name not in MOTION_PLANNERS:
         raise BenchError(f"--motion: unknown motion planner {name!r} (available: {', '.join(MOTION_PLANNERS)})")
@@ -116,7 +116,7 @@ class BenchRecord:
     Makespans and times in seconds; ``None`` where there is no value.
     ``executed_makespan`` is the validated plan's, ``predicted_makespan`` what
     the task search believed, ``single_robot_makespan`` the one-robot baseline
-    (computed by :func:`~mrcr_ompl.planning.plan_scene` for n <= 15 when the time
+    (computed by :func:`~mrcr_ompl.pipeline.plan_scene` for n <= 15 when the time
     limit is at least 10 s). ``planning_time`` is the plan's, ``wall_time`` the
     worker's whole run.
     """
@@ -180,7 +180,7 @@ def execute_bench_run(task: BenchTask) -> dict:
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, 1)
         os.close(devnull)
-        from mrcr_ompl.planning import InfeasibleScene, InvalidPlanError, PlanningFailure, PlanRequest, plan_scene
+        from mrcr_ompl.pipeline import InfeasibleScene, InvalidPlanError, PlanningFailure, PlanRequest, plan_scene
 
         request = PlanRequest(task.task, task.motion, task.lookahead, task.seed, task.time_limit)
         try:

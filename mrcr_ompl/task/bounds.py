@@ -180,7 +180,7 @@ def congested_trip_floors(oracle: CostOracle, floors: list[list[float]]) -> list
     """Floors (s) of the trips the ``vg-exit`` model stretches fully, in the model's
     own terms (not a bound on any plan): a trip decided while at least k - 1 other
     objects are unassigned has its drives stretched by exactly
-    ``1 + c (k - 1)`` (:func:`mrcr_ompl.motion.exit_reservation.congestion_stretch`),
+    ``1 + c (k - 1)`` (:func:`mrcr_ompl.oracle.exit_reservation.congestion_stretch`),
     so its floor is ``pick + drop + (p(r, o) - pick - drop) (1 + c (k - 1))``.
     None when the oracle's model has no congestion (or there is one robot)."""
     robots = len(oracle.scene.robots)

@@ -57,7 +57,7 @@ from dataclasses import dataclass
 
 from ortools.sat.python import cp_model
 
-from mrcr_ompl.motion.exit_reservation import ExitReservation
+from mrcr_ompl.oracle.exit_reservation import ExitReservation
 from mrcr_ompl.motion.roadmap import RoadmapPath
 from mrcr_ompl.oracle import CostOracle
 from mrcr_ompl.task.bounds import makespan_lower_bound, trip_time_lower_bounds
@@ -283,7 +283,7 @@ def plan_cpsat(oracle: CostOracle, lookahead: bool = True, budget: Budget | None
         :data:`DEFAULT_SECONDS` without one.
     exit_resource
         Model the exit as a cumulative resource of
-        :class:`~mrcr_ompl.motion.exit_reservation.ExitReservation` capacity over
+        :class:`~mrcr_ompl.oracle.exit_reservation.ExitReservation` capacity over
         each trip's two passages. Default: only when the oracle books the exit
         (model ``vg-exit``), since otherwise the replay ignores the exit.
 

@@ -17,7 +17,7 @@ that takes o finishes after ``e_r + p(r, o)``) and the water-filling bound (its
 fractional relaxation).
 
 Congestion (model ``vg-exit``): the model stretches a trip's drives by
-``1 + c * min(k - 1, overlap + pending)`` (:func:`mrcr_ompl.motion.exit_reservation.
+``1 + c * min(k - 1, overlap + pending)`` (:func:`mrcr_ompl.oracle.exit_reservation.
 congestion_stretch`), with ``pending`` the objects nobody has taken besides the
 trip's own. For two robots every trip decided while another object is still
 unassigned is thus stretched by exactly ``1 + c``; of the trips of a completion

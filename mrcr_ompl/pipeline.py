@@ -17,7 +17,7 @@ from mrcr_ompl.coupled.planners import coupled_planner_names
 from mrcr_ompl.execute import execute_task_plan
 from mrcr_ompl.feasibility import InfeasibleScene, check_feasible
 from mrcr_ompl.oracle import CostOracle
-from mrcr_ompl.plan import Plan
+from mrcr_ompl.plan_format import Plan
 from mrcr_ompl.scene import Scene
 from mrcr_ompl.task import TASK_PLANNERS, Budget, PlanStatus
 from mrcr_ompl.task.bounds import ANY_PLAN_BOUNDS, best_lower_bound
@@ -91,7 +91,7 @@ def plan_scene(scene: Scene, request: PlanRequest = PlanRequest(),
         check_coupled_size(scene, request.motion)
     started = time.perf_counter()
     budget = Budget(request.time_limit, progress)
-    oracle = CostOracle(scene, motion=SEARCH_MODELS[request.motion])
+    oracle = CostOracle(scene, model=SEARCH_MODELS[request.motion])
     check_feasible(oracle)
     planner = TASK_PLANNERS[request.task]
     seeded = "seed" in inspect.signature(planner).parameters

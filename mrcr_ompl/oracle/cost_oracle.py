@@ -25,17 +25,19 @@ from __future__ import annotations
 
 import logging
 import os
-from dataclasses import dataclass, field
-from typing import Any, Mapping
+import warnings
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
-from mrcr_ompl.geometry import ObjectArrays
-from mrcr_ompl.motion.exit_reservation import (CONGESTION_PER_ROBOT, ExitReservation, Window,
-                                                   congestion_stretch)
-from mrcr_ompl.motion.roadmap import Roadmap, RoadmapPath, RoadmapSettings
+from mrcr_ompl.geometry import LOOKAHEAD_CLEARANCE, ObjectArrays
 from mrcr_ompl.grasp import GripperModel
-from mrcr_ompl.oracle_cache import OracleCache
+from mrcr_ompl.motion.roadmap import Roadmap, RoadmapPath, RoadmapSettings
+from mrcr_ompl.oracle.cache import OracleCache
+from mrcr_ompl.oracle.exit_reservation import CONGESTION_PER_ROBOT, ExitReservation, Window, congestion_stretch
+from mrcr_ompl.oracle.retrieval import Retrieval, trip_samples
+from mrcr_ompl.oracle.world import RobotCommitment, WorldState
 from mrcr_ompl.scene import Scene
 from mrcr_ompl.timing import MotionLimits, TimedPath, time_parameterize
 
@@ -44,42 +46,10 @@ logger = logging.getLogger(__name__)
 #: Bumped whenever an answer of the oracle could change for the same inputs.
 ORACLE_VERSION = 2
 
-#: The oracle's motion models: ``vg`` ignores the other robots; ``vg-exit`` also
+#: The oracle's cost models: ``vg`` ignores the other robots; ``vg-exit`` also
 #: books the exit and stretches drives by congestion
-#: (:mod:`mrcr_ompl.motion.exit_reservation`).
+#: (:mod:`mrcr_ompl.oracle.exit_reservation`).
 ORACLE_MODELS = ("vg", "vg-exit")
-
-#: Extra distance (m) by which a lookahead robot keeps off a not-yet-lifted object.
-LOOKAHEAD_CLEARANCE = 0.02
-
-
-@dataclass(frozen=True)
-class Retrieval:
-    """One planned trip of a robot for an object (times in seconds).
-
-    ``departure`` is when the robot leaves its parking spot, ``lift`` the end of the
-    pick (when the object leaves the world), ``end`` the end of the drop.
-    ``waited_for`` lists the objects the trip relies on being lifted by others;
-    ``passages`` the absolute intervals (s) it books in the exit and ``stretch``
-    the congestion factor on its drive times (model ``vg-exit`` only; the
-    ``drive`` itself is the robot's motion alone).
-    """
-
-    robot_index: int
-    object_index: int
-    departure: float
-    lift: float
-    end: float
-    path: RoadmapPath
-    drive: TimedPath
-    waited_for: tuple[int, ...] = ()
-    passages: tuple[Window, ...] = ()
-    stretch: float = 1.0
-
-    @property
-    def duration(self) -> float:
-        """Seconds from departure to the end of the drop."""
-        return self.end - self.departure
 
 
 @dataclass
@@ -99,26 +69,6 @@ class OracleStats:
         return self.exact_hits + self.witness_hits
 
 
-@dataclass(frozen=True)
-class RobotCommitment:
-    """What a robot is doing in a world state: free from ``ready_time`` (s) on, and
-    possibly on its way to lift ``lifting`` at ``lift_time`` (s)."""
-
-    ready_time: float = 0.0
-    lifting: str | None = None
-    lift_time: float | None = None
-
-
-@dataclass(frozen=True)
-class WorldState:
-    """A world for the public oracle API: the objects still present at ``time``
-    (seconds) and each robot's commitment, by name."""
-
-    present: frozenset[str]
-    robots: Mapping[str, RobotCommitment] = field(default_factory=dict)
-    time: float = 0.0
-
-
 class CostOracle:
     """Retrieval feasibility, time and trajectory for MRCR task planners.
 
@@ -126,19 +76,22 @@ class CostOracle:
     ----------
     scene
         The instance.
-    motion
-        The motion model: ``"vg"`` (visibility graph, other robots ignored) or
+    model
+        The cost model: ``"vg"`` (visibility graph, other robots ignored) or
         ``"vg-exit"`` (the same trips, delayed until the exit is free).
     settings
         Roadmap margins; part of every cache key.
     congestion_per_robot
         Model ``vg-exit``'s relative slow-down of a drive per other robot on a
-        trip at the same time (:func:`~mrcr_ompl.motion.exit_reservation.congestion_stretch`).
+        trip at the same time (:func:`~mrcr_ompl.oracle.exit_reservation.congestion_stretch`).
     cache
         Path of an SQLite file that keeps the paths and drives across runs and
-        processes (:mod:`mrcr_ompl.oracle_cache`); None: in memory only. Rows
+        processes (:mod:`mrcr_ompl.oracle.cache`); None: in memory only. Rows
         are written in batches: call :meth:`flush` (or :meth:`close`, or use the
         oracle as a context manager) before a worker process returns.
+    motion
+        The former name of ``model``: still accepted, with a DeprecationWarning,
+        for one release.
 
     Examples
     --------
@@ -148,16 +101,20 @@ class CostOracle:
     True
     """
 
-    def __init__(self, scene: Scene, motion: str = "vg", settings: RoadmapSettings = RoadmapSettings(),
+    def __init__(self, scene: Scene, model: str = "vg", settings: RoadmapSettings = RoadmapSettings(),
                  congestion_per_robot: float = CONGESTION_PER_ROBOT,
-                 cache: str | os.PathLike[str] | None = None) -> None:
-        if motion not in ORACLE_MODELS:
-            raise ValueError(f"motion: unknown oracle model {motion!r} (available: {', '.join(ORACLE_MODELS)})")
+                 cache: str | os.PathLike[str] | None = None, *, motion: str | None = None) -> None:
+        if motion is not None:
+            warnings.warn("CostOracle(motion=...) is now CostOracle(model=...): it names a cost model, not a "
+                          "motion planner", DeprecationWarning, stacklevel=2)
+            model = motion
+        if model not in ORACLE_MODELS:
+            raise ValueError(f"model: unknown cost model {model!r} (available: {', '.join(ORACLE_MODELS)})")
         if not (np.isfinite(congestion_per_robot) and congestion_per_robot >= 0.0):
             raise ValueError(f"congestion_per_robot: must be a finite number >= 0, got {congestion_per_robot!r}")
         self.congestion_per_robot = float(congestion_per_robot)
         self.scene = scene
-        self.motion = motion
+        self.model = model
         self.settings = settings
         self.n_objects = len(scene.objects)
         self.all_objects = (1 << self.n_objects) - 1
@@ -171,7 +128,7 @@ class CostOracle:
         self._witnesses: dict[tuple[int, int], list[tuple[int, RoadmapPath | None]]] = {}
         self._drives: dict[tuple[int, tuple[int, ...]], TimedPath] = {}
         self._reach_times: dict[tuple[int, tuple[int, ...], int], float] = {}
-        self.exit_model = ExitReservation.from_scene(scene) if motion == "vg-exit" else None
+        self.exit_model = ExitReservation.from_scene(scene) if model == "vg-exit" else None
         self._passages: dict[tuple[int, tuple[int, ...]], Window | None] = {}
         robots = len(scene.robots)
         self._parking_bits = [sum(1 << (self.n_objects + other) for other in range(robots) if other != robot)
@@ -182,10 +139,10 @@ class CostOracle:
 
     def cache_namespace(self) -> dict[str, Any]:
         """Everything a persisted answer depends on besides its query (hashed into
-        the cache's namespace, see :mod:`mrcr_ompl.oracle_cache`)."""
+        the cache's namespace, see :mod:`mrcr_ompl.oracle.cache`)."""
         from mrcr_ompl import __version__
 
-        return {"scene": self.scene.model_dump(mode="json"), "model": self.motion, "settings": self.settings,
+        return {"scene": self.scene.model_dump(mode="json"), "model": self.model, "settings": self.settings,
                 "gripper": GripperModel(), "limits": self._limits, "congestion_per_robot": self.congestion_per_robot,
                 "oracle_version": ORACLE_VERSION, "package_version": __version__}
 
@@ -510,38 +467,3 @@ class CostOracle:
         if retrieval is None:
             return None
         return trip_samples(retrieval, self.pick_time, self.drop_time)
-
-
-def trip_samples(retrieval: Retrieval, pick_time: float, drop_time: float,
-                 sample_interval: float = 0.05) -> tuple[np.ndarray, np.ndarray]:
-    """Samples (t, xy) of a whole trip: drive out, stand for the pick, drive back,
-    stand for the drop; absolute times in seconds, at most ``sample_interval`` apart.
-
-    Only for trips timed alone (``stretch`` 1): a congested ``vg-exit`` trip is a
-    prediction, and its motion is what ``vg-rvo`` executes."""
-    if retrieval.stretch != 1.0:
-        raise ValueError(f"retrieval.stretch: {retrieval.stretch:.3f} is a congestion prediction, not a motion; "
-                         "only trips timed alone have trip samples")
-    drive = retrieval.drive
-    back = drive.reversed()
-
-    def dwell(start: float, duration: float, point: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        steps = max(1, int(np.ceil(duration / sample_interval - 1e-9)))
-        times = start + np.linspace(0.0, duration, steps + 1)[1:]
-        return times, np.repeat(point[None, :], len(times), axis=0)
-
-    pieces_t = [retrieval.departure + drive.t]
-    pieces_xy = [drive.xy]
-    t_pick_start = retrieval.departure + drive.duration
-    if pick_time > 0:
-        times, points = dwell(t_pick_start, pick_time, drive.xy[-1])
-        pieces_t.append(times)
-        pieces_xy.append(points)
-    t_back = t_pick_start + pick_time
-    pieces_t.append(t_back + back.t[1:])
-    pieces_xy.append(back.xy[1:])
-    if drop_time > 0:
-        times, points = dwell(t_back + back.duration, drop_time, back.xy[-1])
-        pieces_t.append(times)
-        pieces_xy.append(points)
-    return np.concatenate(pieces_t), np.concatenate(pieces_xy)
