@@ -6,7 +6,7 @@ The importable surface is the scene model and the cost oracle::
     oracle = CostOracle(Scene.load("scenes/special/blocked-pair.json"), model="vg")
 
 ``VgRvoModel(oracle)`` answers retrieval times by simulating the robots together
-(model ``vg-rvo``); see :mod:`mrcr_ompl.motion.vg_rvo_model`.
+(model ``vg-rvo``); see :mod:`mrcr_ompl.execution.vg_rvo_model`.
 """
 
 import logging
@@ -26,7 +26,7 @@ def __getattr__(name: str):
 
         return CostOracle
     if name == "VgRvoModel":
-        from mrcr_ompl.motion.vg_rvo_model import VgRvoModel
+        from mrcr_ompl.execution.vg_rvo_model import VgRvoModel
 
         return VgRvoModel
     raise AttributeError(name)

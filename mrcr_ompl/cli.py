@@ -18,7 +18,9 @@ from typing import Callable, NoReturn
 import click
 from tqdm import tqdm
 
+from mrcr_ompl.execution.registry import motion_planner_help
 from mrcr_ompl.scene import Scene, SceneError
+from mrcr_ompl.task.registry import task_planner_help
 
 EXIT_OK, EXIT_INTERNAL, EXIT_BAD_INPUT, EXIT_INFEASIBLE, EXIT_TIMEOUT = 0, 1, 2, 3, 4
 
@@ -67,14 +69,8 @@ def main() -> None:
 @main.command()
 @click.argument("scene_path", metavar="SCENE", type=click.Path(dir_okay=False))
 @click.option("-o", "--output", required=True, help="Plan file to write (.json).")
-@click.option("--task", default="dp", show_default=True,
-              help="Task planner: greedy, mcts (seeded), dp, astar (optimal for the model, or its best plan "
-                   "and a proven bound at the time limit), cpsat, single, exhaustive (n <= 9).")
-@click.option("--motion", default="vg", show_default=True,
-              help="Motion planner: vg (robots wait at the depot until their trip is clear), vg-rvo "
-                   "(robots move at once, ORCA resolves conflicts), or a coupled planner for k <= 4 "
-                   "(drrt-star, drrt, ompl-rrtconnect, ompl-rrtstar, ompl-prmstar, ompl-kpiece, ompl-bitstar, "
-                   "ompl-aorrtc: robots move in rounds of joint motions).")
+@click.option("--task", default="dp", show_default=True, help=f"Task planner: {task_planner_help()}.")
+@click.option("--motion", default="vg", show_default=True, help=f"Motion planner: {motion_planner_help()}.")
 @click.option("--lookahead/--no-lookahead", default=True, show_default=True,
               help="Count objects other robots are about to lift as gone from their lift time.")
 @click.option("--seed", default=0, show_default=True, type=int, help="Random seed (recorded in the plan).")

@@ -7,7 +7,7 @@ import re
 import pytest
 
 from conftest import make_scene, random_objects
-from mrcr_ompl.execute import execute_task_plan
+from mrcr_ompl.pipeline import PlanRequest, execute_plan
 from mrcr_ompl.oracle import CostOracle
 from mrcr_ompl.scene import Scene
 from mrcr_ompl.task.cpsat import blocker_set, plan_cpsat, replay, solve_bound
@@ -109,12 +109,10 @@ def test_executed_cpsat_plan_validates(lookahead, blocked_pair):
     for instance in (scene, blocked_pair):
         result = plan_cpsat(CostOracle(instance), lookahead=lookahead, budget=Budget(5.0))
         assert result.solved, result.message
-        executed = execute_task_plan(CostOracle(instance), result, lookahead=lookahead, task_planner="cpsat",
-                                     motion_planner="vg", seed=0, planning_time=0.0)
-        assert executed.status is PlanStatus.SOLVED, executed.message
-        report = validate_plan(executed.plan.to_json(), instance)
-        assert report.valid, report.summary()
-        assert executed.plan.makespan >= proven_bound(result.message) - 1e-3
+        # execute_plan validates the plan, raising if the validator refuses it.
+        plan = execute_plan(CostOracle(instance), result, PlanRequest("cpsat", "vg", lookahead))
+        assert validate_plan(plan.to_json(), instance).valid
+        assert plan.makespan >= proven_bound(result.message) - 1e-3
 
 
 def test_exit_resource_keeps_passages_within_capacity():

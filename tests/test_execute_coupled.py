@@ -12,10 +12,11 @@ import pytest
 from click.testing import CliRunner
 
 from mrcr_ompl.cli import main
-from mrcr_ompl.coupled.execute_coupled import CoupledStatus, execute_coupled
 from mrcr_ompl.coupled.query import MultiRobotQuery
+from mrcr_ompl.execution import EXECUTORS, ExecutionStatus
+from mrcr_ompl.execution.rounds import execute_in_rounds
 from mrcr_ompl.oracle import CostOracle
-from mrcr_ompl.pipeline import MOTION_PLANNERS, SEARCH_MODELS, PlanRequest, plan_scene
+from mrcr_ompl.pipeline import PlanRequest, plan_scene
 from mrcr_ompl.scene import Scene
 from mrcr_ompl.task import TASK_PLANNERS, Budget
 from mrcr_ompl.validate import validate_plan
@@ -46,7 +47,7 @@ def _assert_complete_and_valid(plan: dict, scene: Scene) -> None:
 
 def test_every_coupled_planner_is_a_motion_planner_searched_on_vg():
     for name in ("drrt-star", "drrt", "ompl-rrtconnect", "ompl-rrtstar", "ompl-prmstar", "ompl-bitstar"):
-        assert name in MOTION_PLANNERS and SEARCH_MODELS[name] == "vg"
+        assert EXECUTORS[name].search_model == "vg" and EXECUTORS[name].function == "execute_in_rounds"
 
 
 def test_greedy_with_drrt_star_gives_a_valid_plan_with_events_for_every_object():
@@ -103,10 +104,9 @@ def test_blocked_object_waits_a_round_until_its_blocker_is_lifted():
 def test_an_exhausted_time_limit_is_a_timeout_not_a_plan():
     scene = make_scene(THREE_OBJECTS, name="coupled-timeout")
     oracle = CostOracle(scene)
-    task_plan = TASK_PLANNERS["greedy"](oracle, True, Budget(30.0))
-    result = execute_coupled(oracle, task_plan, "drrt", lookahead=True, task_planner="greedy", seed=0,
-                             planning_time=0.0, time_limit=1e-9)
-    assert result.status is CoupledStatus.TIMEOUT and result.plan is None
+    task_plan = TASK_PLANNERS["greedy"](oracle, lookahead=True, budget=Budget(30.0), seed=0)
+    result = execute_in_rounds(oracle, task_plan, motion_planner="drrt", lookahead=True, seed=0, time_limit=1e-9)
+    assert result.status is ExecutionStatus.TIMEOUT and not result.events
     assert "time limit" in result.message
 
 

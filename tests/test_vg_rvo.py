@@ -7,12 +7,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mrcr_ompl.execute import execute_task_plan
-from mrcr_ompl.geometry import ObjectArrays, segment_box_distance
+from mrcr_ompl.execution import ExecutionResult, ExecutionStatus, assemble_plan
+from mrcr_ompl.execution.concurrent import execute_concurrently
+from mrcr_ompl.execution.waiting import execute_with_waiting
+from mrcr_ompl.geometry import LOOKAHEAD_CLEARANCE, ObjectArrays, segment_box_distance
 from mrcr_ompl.motion import vg_rvo
-from mrcr_ompl.motion.vg_rvo import VgRvoSettings, VgRvoSimulation, VgRvoStatus, execute_vg_rvo
-from mrcr_ompl.geometry import LOOKAHEAD_CLEARANCE
+from mrcr_ompl.motion.vg_rvo import VgRvoSettings, VgRvoSimulation, VgRvoStatus
 from mrcr_ompl.oracle import CostOracle
+from mrcr_ompl.plan_format import Plan
 from mrcr_ompl.scene import Scene
 from mrcr_ompl.task.greedy import plan_greedy
 from mrcr_ompl.task.result import PlanStatus, TaskPlanResult
@@ -23,23 +25,29 @@ from conftest import make_scene
 SCENES = Path(__file__).resolve().parent.parent / "scenes"
 
 
-def _execute(scene: Scene, task_plan: TaskPlanResult, oracle: CostOracle, lookahead: bool, seed: int = 0):
-    return execute_vg_rvo(oracle, task_plan, lookahead=lookahead, task_planner="test", seed=seed, planning_time=0.0)
+def _execute(scene: Scene, task_plan: TaskPlanResult, oracle: CostOracle, lookahead: bool,
+             seed: int = 0) -> tuple[ExecutionResult, Plan | None]:
+    """The vg-rvo execution and, when it is solved, its plan (not validated)."""
+    result = execute_concurrently(oracle, task_plan, lookahead=lookahead, seed=seed)
+    if not result.solved:
+        return result, None
+    return result, assemble_plan(oracle, task_plan, result, task_planner="test", motion_planner="vg-rvo",
+                                 lookahead=lookahead, seed=seed)
 
 
 def _waiting_makespan(scene: Scene, task_plan: TaskPlanResult, lookahead: bool) -> float:
-    baseline = execute_task_plan(CostOracle(scene), task_plan, lookahead=lookahead, task_planner="test",
-                                 motion_planner="vg", seed=0, planning_time=0.0)
-    return baseline.plan.makespan
+    baseline = execute_with_waiting(CostOracle(scene), task_plan, lookahead=lookahead)
+    assert baseline.solved, baseline.message
+    return baseline.makespan
 
 
-def _assert_valid(result, scene: Scene) -> None:
-    assert result.status is VgRvoStatus.SOLVED, result.message
-    report = validate_plan(result.plan.to_json(), scene)
+def _assert_valid(result: ExecutionResult, scene: Scene, plan: Plan) -> None:
+    assert result.status is ExecutionStatus.SOLVED, result.message
+    report = validate_plan(plan.to_json(), scene)
     assert report.valid, report.summary()
-    assert result.plan.motion_planner == "vg-rvo"
-    assert result.plan.stats["steps"] == result.steps
-    assert result.plan.stats["stalls_resolved"] == result.stalls_resolved
+    assert plan.motion_planner == "vg-rvo"
+    assert plan.stats["steps"] == result.stats["steps"] > 0
+    assert plan.stats["stalls_resolved"] == result.stats["stalls_resolved"]
 
 
 def _blocked_pair_swap(lookahead: bool) -> tuple[Scene, CostOracle, TaskPlanResult]:
@@ -58,9 +66,8 @@ def _blocked_pair_swap(lookahead: bool) -> tuple[Scene, CostOracle, TaskPlanResu
 @pytest.mark.parametrize("lookahead", [False, True])
 def test_doorway_swap_one_robot_enters_while_the_other_leaves(lookahead):
     scene, oracle, task_plan = _blocked_pair_swap(lookahead)
-    result = _execute(scene, task_plan, oracle, lookahead)
-    _assert_valid(result, scene)
-    plan = result.plan
+    result, plan = _execute(scene, task_plan, oracle, lookahead)
+    _assert_valid(result, scene, plan)
     r1, r2 = plan.trajectories["r1"], plan.trajectories["r2"]
     moved = np.hypot(r2.x - r2.x[0], r2.y - r2.y[0]) > 1e-3
     departure = r2.t[np.argmax(moved)]
@@ -141,22 +148,22 @@ def test_scattered_scenes_with_three_to_five_robots_execute_validly(name):
     scene = Scene.load(SCENES / "exp2" / f"{name}.json")
     oracle = CostOracle(scene)
     task_plan = plan_greedy(oracle, True)
-    result = _execute(scene, task_plan, oracle, True)
-    _assert_valid(result, scene)
-    assert result.plan.stats["predicted_makespan"] == pytest.approx(task_plan.predicted_makespan, abs=1e-6)
+    result, plan = _execute(scene, task_plan, oracle, True)
+    _assert_valid(result, scene, plan)
+    assert plan.stats["predicted_makespan"] == pytest.approx(task_plan.predicted_makespan, abs=1e-6)
     # In these 5 m rooms every trip crosses the exit, and the greedy plan sends all
     # robots out at once; ORCA crowding there costs more than the waiting executor's
     # serialisation (see the report). Pin the current gap so regressions show.
-    assert result.plan.makespan < 1.5 * _waiting_makespan(scene, task_plan, True)
+    assert plan.makespan < 1.5 * _waiting_makespan(scene, task_plan, True)
 
 
 def test_concurrent_execution_beats_the_waiting_executor_in_a_larger_room():
     scene = Scene.load(SCENES / "exp2" / "scattered-wide-k4-n20-s0.json")
     oracle = CostOracle(scene)
     task_plan = plan_greedy(oracle, True)
-    result = _execute(scene, task_plan, oracle, True)
-    _assert_valid(result, scene)
-    assert result.plan.makespan < _waiting_makespan(scene, task_plan, True)
+    result, plan = _execute(scene, task_plan, oracle, True)
+    _assert_valid(result, scene, plan)
+    assert plan.makespan < _waiting_makespan(scene, task_plan, True)
 
 
 @pytest.mark.parametrize("name", ["blocked-pair", "boxed-in"])
@@ -165,9 +172,9 @@ def test_special_scenes_execute_validly(name, lookahead):
     scene = Scene.load(SCENES / "special" / f"{name}.json")
     oracle = CostOracle(scene)
     task_plan = plan_greedy(oracle, lookahead)
-    result = _execute(scene, task_plan, oracle, lookahead)
-    _assert_valid(result, scene)
-    assert result.plan.lookahead is lookahead
+    result, plan = _execute(scene, task_plan, oracle, lookahead)
+    _assert_valid(result, scene, plan)
+    assert plan.lookahead is lookahead
 
 
 def test_a_robot_whose_object_never_becomes_accessible_is_reported_stuck():
@@ -175,16 +182,16 @@ def test_a_robot_whose_object_never_becomes_accessible_is_reported_stuck():
     oracle = CostOracle(scene)
     # Only r2's trip for o2, which o1 blocks, and nobody ever lifts o1.
     trip = oracle.retrieval(1, 1, oracle.all_objects & ~1, 0.0)
-    result = _execute(scene, TaskPlanResult(PlanStatus.SOLVED, [trip], trip.end), oracle, False)
-    assert result.status is VgRvoStatus.STUCK
-    assert result.plan is None
+    result, plan = _execute(scene, TaskPlanResult(PlanStatus.SOLVED, [trip], trip.end), oracle, False)
+    assert result.status is ExecutionStatus.STUCK
+    assert plan is None and not result.events
     assert "r2" in result.message and "o2" in result.message
 
 
 def test_same_seed_gives_the_same_plan():
     scene, oracle, task_plan = _blocked_pair_swap(True)
-    first = _execute(scene, task_plan, oracle, True, seed=3).plan.to_json()
-    second = _execute(scene, task_plan, CostOracle(scene), True, seed=3).plan.to_json()
+    first = _execute(scene, task_plan, oracle, True, seed=3)[1].to_json()
+    second = _execute(scene, task_plan, CostOracle(scene), True, seed=3)[1].to_json()
     first["stats"].pop("oracle_queries"), first["stats"].pop("cache_hits")
     second["stats"].pop("oracle_queries"), second["stats"].pop("cache_hits")
     assert first == second
@@ -223,10 +230,10 @@ def test_a_robot_given_no_objects_does_not_hold_up_the_run():
     scene = Scene.load(Path(__file__).resolve().parent.parent / "scenes" / "special" / "exit-west-k2-n5.json")
     oracle = CostOracle(scene)
     task_plan = plan_single(oracle)
-    result = execute_vg_rvo(oracle, task_plan, lookahead=False, task_planner="single", seed=0, planning_time=0.0)
-    assert result.status is VgRvoStatus.SOLVED, result.message
-    assert result.plan.assignments["r2"] == []
-    assert validate_plan(result.plan.to_json(), scene).valid
+    result, plan = _execute(scene, task_plan, oracle, False)
+    assert result.status is ExecutionStatus.SOLVED, result.message
+    assert plan.assignments["r2"] == []
+    assert validate_plan(plan.to_json(), scene).valid
 
 
 def test_a_robot_pushed_off_its_leg_heads_on_along_the_path_not_back():

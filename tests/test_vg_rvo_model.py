@@ -7,8 +7,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mrcr_ompl.motion.vg_rvo import execute_vg_rvo
-from mrcr_ompl.motion.vg_rvo_model import VgRvoModel
+from mrcr_ompl.execution.vg_rvo_model import VgRvoModel
+from mrcr_ompl.pipeline import PlanRequest, execute_plan
 from mrcr_ompl.oracle import CostOracle
 from mrcr_ompl.scene import Scene
 from mrcr_ompl.task.greedy import plan_greedy
@@ -41,15 +41,15 @@ def test_a_lone_trip_takes_about_the_time_of_the_robot_alone(scene):
 def test_simulating_a_whole_plan_gives_the_executed_drop_times(scene):
     oracle = CostOracle(scene, model="vg-exit")
     task_plan = plan_greedy(oracle, True)
-    executed = execute_vg_rvo(oracle, task_plan, lookahead=True, task_planner="greedy", seed=0, planning_time=0.0)
+    executed = execute_plan(oracle, task_plan, PlanRequest("greedy", "vg-rvo", lookahead=True, seed=0))
     decisions = _names(scene, task_plan.trips)
     model = VgRvoModel(oracle)
     *committed, (robot, last) = decisions
-    drops = {e.object: e.end for e in executed.plan.events if e.kind == "drop"}
+    drops = {e.object: e.end for e in executed.events if e.kind == "drop"}
     assert model.retrieval_time(committed, robot, last) == pytest.approx(drops[last], abs=1e-9)
     schedule = model.simulate([(t.robot_index, t.object_index) for t in task_plan.trips])
     assert schedule.drop_end == pytest.approx(drops, abs=1e-9)
-    assert schedule.makespan == pytest.approx(executed.plan.makespan, abs=1e-9)
+    assert schedule.makespan == pytest.approx(executed.makespan, abs=1e-9)
     assert model.cache_hits == 1
 
 

@@ -27,10 +27,10 @@ from pathlib import Path
 
 import numpy as np
 
-from mrcr_ompl.execute import execute_task_plan
-from mrcr_ompl.feasibility import removable
+from mrcr_ompl.feasibility import InfeasibleScene, removable
 from mrcr_ompl.generate import generate_scene
 from mrcr_ompl.oracle import CostOracle
+from mrcr_ompl.pipeline import PlanningFailure
 from mrcr_ompl.scene import Scene
 from mrcr_ompl.task import TASK_PLANNERS, Budget
 
@@ -45,7 +45,7 @@ def _time_planner(scene: Scene, task: str, runs: int, lookahead: bool = True) ->
     for _ in range(runs):
         oracle = CostOracle(scene)
         started = time.perf_counter()
-        result = TASK_PLANNERS[task](oracle, lookahead, Budget())
+        result = TASK_PLANNERS[task](oracle, lookahead=lookahead, budget=Budget(), seed=0)
         times.append(time.perf_counter() - started)
         makespan = result.predicted_makespan
     return statistics.median(times), makespan
@@ -113,9 +113,9 @@ def bench_ratio(sizes: list[int], seeds: int, motion: str = "vg", tasks: tuple[s
     """Executed makespan over the optimal single-robot makespan, per kind and n.
 
     With ``motion="vg-rvo"`` the search runs on the exit-reservation model and the
-    plan is executed with ORCA (:mod:`mrcr_ompl.motion.vg_rvo`).
+    plan is executed with ORCA (:mod:`mrcr_ompl.execution.concurrent`).
     """
-    from mrcr_ompl.motion.vg_rvo import execute_vg_rvo
+    from mrcr_ompl.pipeline import PlanRequest, execute_plan
 
     rows = []
     for kind in ("clutter", "scattered"):
@@ -125,17 +125,14 @@ def bench_ratio(sizes: list[int], seeds: int, motion: str = "vg", tasks: tuple[s
                 ratios, predicted_ratios = [], []
                 for path in paths:
                     scene = Scene.load(path)
-                    single = TASK_PLANNERS["single"](CostOracle(scene), False, Budget()).predicted_makespan
+                    single = TASK_PLANNERS["single"](CostOracle(scene), lookahead=False, budget=Budget(),
+                                                     seed=0).predicted_makespan
                     oracle = CostOracle(scene, model="vg-exit" if motion == "vg-rvo" else "vg")
-                    started = time.perf_counter()
-                    task_plan = TASK_PLANNERS[task](oracle, True, Budget())
-                    elapsed = time.perf_counter() - started
-                    if motion == "vg-rvo":
-                        plan = execute_vg_rvo(oracle, task_plan, lookahead=True, task_planner=task, seed=0,
-                                              planning_time=elapsed).plan
-                    else:
-                        plan = execute_task_plan(oracle, task_plan, lookahead=True, task_planner=task,
-                                                 motion_planner="vg", seed=0, planning_time=elapsed).plan
+                    task_plan = TASK_PLANNERS[task](oracle, lookahead=True, budget=Budget(), seed=0)
+                    try:
+                        plan = execute_plan(oracle, task_plan, PlanRequest(task, motion, lookahead=True))
+                    except (InfeasibleScene, PlanningFailure):
+                        plan = None
                     if plan is not None:
                         ratios.append(plan.makespan / single)
                         predicted_ratios.append(task_plan.predicted_makespan / single)

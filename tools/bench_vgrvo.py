@@ -21,7 +21,6 @@ import statistics
 import time
 from concurrent.futures import ProcessPoolExecutor
 
-from mrcr_ompl.execute import execute_task_plan
 from mrcr_ompl.feasibility import removable
 from mrcr_ompl.generate import generate_scene
 from mrcr_ompl.oracle import CostOracle
@@ -29,22 +28,23 @@ from mrcr_ompl.task import TASK_PLANNERS
 
 
 def _one(job: tuple[str, int, int, int, str]) -> dict:
-    from mrcr_ompl.motion.vg_rvo import VgRvoStatus, execute_vg_rvo
+    from mrcr_ompl.execution.concurrent import execute_concurrently
+    from mrcr_ompl.execution.waiting import execute_with_waiting
 
     kind, robots, objects, seed, task = job
     scene = generate_scene(kind, robots, objects, seed, feasibility=removable)
     oracle = CostOracle(scene, model="vg-exit")
     started = time.perf_counter()
-    task_plan = TASK_PLANNERS[task](oracle, True, None)
-    planning = time.perf_counter() - started
+    task_plan = TASK_PLANNERS[task](oracle, lookahead=True, budget=None, seed=0)
     row = {"kind": kind, "k": robots, "n": objects, "seed": seed, "predicted": task_plan.predicted_makespan}
-    result = execute_vg_rvo(oracle, task_plan, lookahead=True, task_planner=task, seed=seed, planning_time=planning)
-    row.update(status=result.status.value, steps=result.steps, wall=result.wall_time, stalls=result.stalls_resolved,
-               executed=result.plan.makespan if result.status is VgRvoStatus.SOLVED else float("nan"))
+    started = time.perf_counter()
+    result = execute_concurrently(oracle, task_plan, lookahead=True, seed=seed)
+    row.update(status=result.status.value, steps=result.stats["steps"], wall=time.perf_counter() - started,
+               stalls=result.stats["stalls_resolved"], executed=result.makespan if result.solved else float("nan"))
     plain = CostOracle(scene)
-    waiting = execute_task_plan(plain, TASK_PLANNERS[task](plain, True, None), lookahead=True, task_planner=task,
-                                motion_planner="vg", seed=seed, planning_time=0.0)
-    row["waiting"] = waiting.plan.makespan
+    waiting = execute_with_waiting(plain, TASK_PLANNERS[task](plain, lookahead=True, budget=None, seed=0),
+                                   lookahead=True)
+    row["waiting"] = waiting.makespan
     return row
 
 

@@ -28,14 +28,14 @@ from mrcr_ompl.task import TASK_PLANNERS
 
 def _one(job: tuple[str, int, int, int, float]) -> tuple[float, float, float | None]:
     """(constant, predicted, executed or None) for one scene."""
-    from mrcr_ompl.motion.vg_rvo import VgRvoStatus, execute_vg_rvo
+    from mrcr_ompl.execution.concurrent import execute_concurrently
 
     kind, robots, objects, seed, constant = job
     scene = generate_scene(kind, robots, objects, seed, feasibility=removable)
     oracle = CostOracle(scene, model="vg-exit", congestion_per_robot=constant)
-    task_plan = TASK_PLANNERS["greedy"](oracle, True, None)
-    result = execute_vg_rvo(oracle, task_plan, lookahead=True, task_planner="greedy", seed=seed, planning_time=0.0)
-    executed = result.plan.makespan if result.status is VgRvoStatus.SOLVED else None
+    task_plan = TASK_PLANNERS["greedy"](oracle, lookahead=True, budget=None, seed=0)
+    result = execute_concurrently(oracle, task_plan, lookahead=True, seed=seed)
+    executed = result.makespan if result.solved else None
     return constant, task_plan.predicted_makespan, executed
 
 

@@ -56,10 +56,8 @@ Where no other robot is near, a robot follows its preferred velocity directly
 (ORCA would only make it creep along walls it already clears).
 
 Picks and drops are events during which the robot stands still; an object leaves
-the world at the end of its pick. The resulting :class:`~mrcr_ompl.plan_format.Plan` is
-checked by :func:`mrcr_ompl.validate.validate_plan` before it is returned as
-``SOLVED``; a plan that fails is returned as ``INVALID`` with the validator's
-summary, never silently.
+the world at the end of its pick. The executor of :mod:`mrcr_ompl.execution.concurrent`
+turns a solved simulation into a plan.
 
 **Query mode** (:class:`TransitSimulation`, :func:`simulate_transit`): the same
 machinery answers a multi-robot motion query of :mod:`mrcr_ompl.coupled`. Each
@@ -91,14 +89,11 @@ from mrcr_ompl.geometry import (ObjectArrays, point_segment_distance, segment_re
                                 segment_segment_distance, wall_segments)
 from mrcr_ompl.geometry import LOOKAHEAD_CLEARANCE
 from mrcr_ompl.oracle import CostOracle
-from mrcr_ompl.plan_format import MAX_SAMPLE_INTERVAL, Event, Plan, RobotTrajectory
+from mrcr_ompl.plan_format import MAX_SAMPLE_INTERVAL, Event, RobotTrajectory
 from mrcr_ompl.scene import Scene
 from mrcr_ompl.task.result import PlanStatus, TaskPlanResult
-from mrcr_ompl.validate import validate_plan
 
 logger = logging.getLogger(__name__)
-
-MOTION_PLANNER_NAME = "vg-rvo"
 
 #: Clearance (m) kept between two robot discs beyond the sum of their radii.
 ROBOT_BUFFER = 1e-3
@@ -215,41 +210,11 @@ class VgRvoSettings:
 
 
 class VgRvoStatus(enum.Enum):
-    """Outcome of a VG-RVO execution."""
+    """Outcome of a VG-RVO simulation."""
 
     SOLVED = "solved"
     STUCK = "stuck"
-    INVALID = "invalid"
     TIMEOUT = "timeout"
-
-
-@dataclass
-class VgRvoResult:
-    """What :func:`execute_vg_rvo` returns.
-
-    Attributes
-    ----------
-    status
-        SOLVED (``plan`` is valid), STUCK, INVALID (``plan`` is the rejected plan,
-        ``message`` the validator's summary) or TIMEOUT.
-    plan
-        The executed plan (None unless SOLVED or INVALID).
-    message
-        Why the run failed, naming robots and objects; empty when solved.
-    steps
-        Simulation steps taken.
-    stalls_resolved
-        How many stalls the resolution rule handled.
-    wall_time
-        Seconds of wall-clock time the simulation (with validation) took.
-    """
-
-    status: VgRvoStatus
-    plan: Plan | None
-    message: str
-    steps: int
-    stalls_resolved: int
-    wall_time: float
 
 
 def _braking_points(position: np.ndarray, velocity: np.ndarray, max_accel: float, dt: float) -> np.ndarray:
@@ -1337,8 +1302,9 @@ def simulate(oracle: CostOracle, task_plan: TaskPlanResult, *, lookahead: bool, 
              settings: VgRvoSettings = VgRvoSettings()) -> SimulationRun:
     """Simulate a task plan (possibly covering only some objects) with the retry
     rule of the module docstring; the events and trajectories are in
-    ``run.simulation``. No plan is made or validated: :func:`execute_vg_rvo`
-    does that, and the ``vg-rvo`` oracle model reads the events."""
+    ``run.simulation``. No plan is made or validated: the executor
+    (:func:`mrcr_ompl.execution.concurrent.execute_concurrently`) does that, and the
+    simulated cost model (:mod:`mrcr_ompl.execution.vg_rvo_model`) reads the events."""
     return _simulate_with_retries(
         lambda attempt: VgRvoSimulation(oracle, task_plan, lookahead, attempt, np.random.default_rng(seed)),
         settings)
@@ -1353,68 +1319,3 @@ def simulate_transit(oracle: CostOracle, legs: Mapping[int, np.ndarray], present
     return _simulate_with_retries(
         lambda attempt: TransitSimulation(oracle, legs, present, attempt, np.random.default_rng(seed), deadline),
         settings)
-
-
-def execute_vg_rvo(oracle: CostOracle, task_plan: TaskPlanResult, *, lookahead: bool, task_planner: str, seed: int,
-                   planning_time: float, stats: dict | None = None,
-                   settings: VgRvoSettings = VgRvoSettings()) -> VgRvoResult:
-    """Execute a task plan with all robots moving at once under VG-RVO.
-
-    Parameters
-    ----------
-    oracle
-        The cost oracle the task plan was made with (its roadmaps give the paths).
-    task_plan
-        A solved task plan; each robot removes its objects in the order they
-        appear in ``task_plan.trips``.
-    lookahead
-        Whether robots may leave for objects that become accessible once the
-        objects other robots are on their way to lift are gone (SPEC section 1).
-    task_planner
-        Name of the task planner, recorded in the plan.
-    seed
-        Seeds the only random choice (sideways pushes of stalled robots).
-    planning_time
-        Seconds spent before execution, recorded in the plan.
-    stats
-        Extra entries for the plan's ``stats``.
-    settings
-        Simulation parameters.
-
-    Returns
-    -------
-    VgRvoResult
-        SOLVED with a plan that passed :func:`mrcr_ompl.validate.validate_plan`,
-        or STUCK / TIMEOUT with a message naming the robots, or INVALID with the
-        rejected plan and the validator's summary.
-
-    References
-    ----------
-    J. van den Berg, S. J. Guy, M. Lin, D. Manocha, "Reciprocal n-Body Collision
-    Avoidance", Robotics Research (ISRR 2009), Springer STAR 70, 2011.
-    """
-    if not task_plan.solved:
-        raise ValueError(f"task_plan: status {task_plan.status.value}, only a solved task plan can be executed")
-    started = time.perf_counter()
-    run = simulate(oracle, task_plan, lookahead=lookahead, seed=seed, settings=settings)
-    simulation, steps, stalls, failures, horizon = run.simulation, run.steps, run.stalls, run.failures, run.horizon
-    if run.status is not VgRvoStatus.SOLVED:
-        return VgRvoResult(run.status, None, "; ".join(failures), steps, stalls, time.perf_counter() - started)
-    scene = oracle.scene
-    makespan = simulation.makespan()
-    events = sorted(simulation.events, key=lambda event: (event.start, event.robot))
-    assignments = {robot.name: [scene.objects[index].name for index in simulation.robots[i].assigned]
-                   for i, robot in enumerate(scene.robots)}
-    plan_stats: dict = {"predicted_makespan": round(task_plan.predicted_makespan, 6), "steps": steps,
-                        "stalls_resolved": stalls, "runs": len(failures) + 1,
-                        "obstacle_time_horizon": horizon, "oracle_queries": oracle.stats.queries,
-                        "cache_hits": oracle.stats.cache_hits}
-    plan_stats.update(stats or {})
-    plan = Plan(scene.name, scene.sha256(), task_planner, MOTION_PLANNER_NAME, lookahead, seed, makespan,
-                planning_time, assignments, events, simulation.trajectories(makespan), plan_stats)
-    report = validate_plan(plan.to_json(), scene)
-    wall_time = time.perf_counter() - started
-    if not report.valid:
-        logger.error("vg-rvo produced an invalid plan for %s:\n%s", scene.name, report.summary())
-        return VgRvoResult(VgRvoStatus.INVALID, plan, report.summary(), steps, stalls, wall_time)
-    return VgRvoResult(VgRvoStatus.SOLVED, plan, "", steps, stalls, wall_time)

@@ -227,7 +227,8 @@ def _duplicate_key(state: ScheduleState) -> tuple:
             round(state.makespan, KEY_DECIMALS), tuple(flying), tuple(bookings), tuple(busy))
 
 
-def plan_astar(oracle: CostOracle, lookahead: bool = True, budget: Budget | None = None) -> TaskPlanResult:
+def plan_astar(oracle: CostOracle, lookahead: bool = True, budget: Budget | None = None, *,
+               seed: int = 0) -> TaskPlanResult:
     """The optimal schedule of the model by A*, or on a timeout the best one found.
 
     Parameters
@@ -238,6 +239,8 @@ def plan_astar(oracle: CostOracle, lookahead: bool = True, budget: Budget | None
         Whether robots may count objects in flight as gone from their lift time.
     budget
         Wall-clock limit and progress sink.
+    seed
+        Unused: the search is deterministic (accepted, as by every task planner).
 
     Returns
     -------

@@ -71,10 +71,11 @@ def parse_tasks(names: str) -> list[str]:
 
 def check_motion(name: str) -> str:
     """``name`` if it is a motion planner :func:`~mrcr_ompl.pipeline.plan_scene` knows."""
-    from mrcr_ompl.pipeline import MOTION_PLANNERS
+    from mrcr_ompl.execution import motion_planner_names
 
-    if name not in MOTION_PLANNERS:
-        raise BenchError(f"--motion: unknown motion planner {name!r} (available: {', '.join(MOTION_PLANNERS)})")
+    if name not in motion_planner_names():
+        raise BenchError(f"--motion: unknown motion planner {name!r} (available: "
+                         f"{', '.join(motion_planner_names())})")
     return name
 
 

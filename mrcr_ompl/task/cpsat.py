@@ -266,7 +266,7 @@ def solve_bound(oracle: CostOracle, seconds: float) -> CpsatBound:
     return CpsatBound(bound / _MS, answer.status == cp_model.OPTIMAL, answer.seconds)
 
 
-def plan_cpsat(oracle: CostOracle, lookahead: bool = True, budget: Budget | None = None,
+def plan_cpsat(oracle: CostOracle, lookahead: bool = True, budget: Budget | None = None, *, seed: int = 0,
                exit_resource: bool | None = None) -> TaskPlanResult:
     """Plan with CP-SAT: solve the schedule model, replay its order, bound the makespan.
 
@@ -281,6 +281,9 @@ def plan_cpsat(oracle: CostOracle, lookahead: bool = True, budget: Budget | None
         What remains of ``budget`` (s) is shared between the
         preparation, the bound model (:data:`BOUND_SHARE`) and the schedule model;
         :data:`DEFAULT_SECONDS` without one.
+    seed
+        Unused: CP-SAT runs with its own fixed seed (accepted, as by every task
+        planner).
     exit_resource
         Model the exit as a cumulative resource of
         :class:`~mrcr_ompl.oracle.exit_reservation.ExitReservation` capacity over

@@ -16,8 +16,12 @@ from mrcr_ompl.task.result import Budget, PlanStatus, TaskPlanResult
 from mrcr_ompl.task.schedule import ScheduleState, plan_retrieval, successor
 
 
-def plan_dp(oracle: CostOracle, lookahead: bool = True, budget: Budget | None = None) -> TaskPlanResult:
-    """Plan by DP over subsets, layer by layer (subsets of equal size)."""
+def plan_dp(oracle: CostOracle, lookahead: bool = True, budget: Budget | None = None, *,
+            seed: int = 0) -> TaskPlanResult:
+    """Plan by DP over subsets, layer by layer (subsets of equal size).
+
+    Deterministic: ``seed`` is accepted, as by every task planner, and unused.
+    """
     budget = budget or Budget()
     robots = len(oracle.scene.robots)
     layer: dict[int, ScheduleState] = {0: ScheduleState.initial(robots)}

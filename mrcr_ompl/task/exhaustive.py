@@ -17,8 +17,12 @@ from mrcr_ompl.task.schedule import ScheduleState, advance
 MAX_EXHAUSTIVE_OBJECTS = 9
 
 
-def plan_exhaustive(oracle: CostOracle, lookahead: bool = True, budget: Budget | None = None) -> TaskPlanResult:
-    """The optimal schedule of the model, by exhaustive search."""
+def plan_exhaustive(oracle: CostOracle, lookahead: bool = True, budget: Budget | None = None, *,
+                    seed: int = 0) -> TaskPlanResult:
+    """The optimal schedule of the model, by exhaustive search.
+
+    Deterministic: ``seed`` is accepted, as by every task planner, and unused.
+    """
     budget = budget or Budget()
     n = oracle.n_objects
     if n > MAX_EXHAUSTIVE_OBJECTS:

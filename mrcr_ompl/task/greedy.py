@@ -14,9 +14,13 @@ from mrcr_ompl.task.result import Budget, PlanStatus, TaskPlanResult
 from mrcr_ompl.task.schedule import ScheduleState, advance, retrieval_end_bound
 
 
-def plan_greedy(oracle: CostOracle, lookahead: bool = True, budget: Budget | None = None) -> TaskPlanResult:
-    """Plan greedily; deterministic. Fails (INFEASIBLE) when at some point no
-    robot can retrieve any remaining object even after every lift in flight."""
+def plan_greedy(oracle: CostOracle, lookahead: bool = True, budget: Budget | None = None, *,
+                seed: int = 0) -> TaskPlanResult:
+    """Plan greedily. Fails (INFEASIBLE) when at some point no robot can retrieve
+    any remaining object even after every lift in flight.
+
+    Deterministic: ``seed`` is accepted, as by every task planner, and unused.
+    """
     budget = budget or Budget()
     robots = len(oracle.scene.robots)
     state = ScheduleState.initial(robots)

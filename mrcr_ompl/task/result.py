@@ -5,9 +5,10 @@ from __future__ import annotations
 import enum
 import time
 from dataclasses import dataclass, field
-from typing import Callable
+from typing import TYPE_CHECKING, Callable
 
-from mrcr_ompl.oracle import Retrieval
+if TYPE_CHECKING:  # the oracle is heavy to import; a result only holds its retrievals
+    from mrcr_ompl.oracle import Retrieval
 
 
 class PlanStatus(enum.Enum):

@@ -53,8 +53,13 @@ def trip_table(oracle: CostOracle, robot_index: int, object_index: int, budget: 
     return table
 
 
-def plan_single(oracle: CostOracle, robot_index: int = 0, budget: Budget | None = None) -> TaskPlanResult:
-    """The optimal plan for robot ``robot_index`` alone (the others stay parked)."""
+def plan_single(oracle: CostOracle, lookahead: bool = True, budget: Budget | None = None, *, seed: int = 0,
+                robot_index: int = 0) -> TaskPlanResult:
+    """The optimal plan for robot ``robot_index`` alone (the others stay parked).
+
+    ``lookahead`` and ``seed`` are accepted, as by every task planner, and
+    unused: one robot has nobody to look ahead to, and the DP is exact.
+    """
     budget = budget or Budget()
     n = oracle.n_objects
     if n > MAX_SINGLE_OBJECTS:

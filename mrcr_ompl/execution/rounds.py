@@ -26,13 +26,10 @@ small but real version of coupled execution, built to be simple and valid:
 
 Rounds synchronize all robots, so the makespan is usually longer than that of the
 ``vg`` and ``vg-rvo`` executors, which let robots start and stop independently.
-The plan is validated with :func:`mrcr_ompl.validate.validate_plan` before it is
-returned as solved.
 """
 
 from __future__ import annotations
 
-import enum
 import logging
 import math
 import time
@@ -41,19 +38,15 @@ from typing import Callable
 
 import numpy as np
 
-from mrcr_ompl.coupled.planners import PLANNING_CLEARANCE, coupled_planner_names, solve
+from mrcr_ompl.coupled.planners import PLANNING_CLEARANCE, solve
 from mrcr_ompl.coupled.query import MultiRobotQuery, MultiRobotResult
+from mrcr_ompl.execution.registry import check_scene
+from mrcr_ompl.execution.result import ExecutionResult, ExecutionStatus
 from mrcr_ompl.oracle import CostOracle
-from mrcr_ompl.plan_format import MAX_SAMPLE_INTERVAL, Event, Plan, RobotTrajectory
-from mrcr_ompl.scene import Scene
+from mrcr_ompl.plan_format import MAX_SAMPLE_INTERVAL, Event, RobotTrajectory
 from mrcr_ompl.task.result import TaskPlanResult
-from mrcr_ompl.validate import validate_plan
 
 logger = logging.getLogger(__name__)
-
-#: The most robots a coupled execution plans together: the composite space has
-#: 2k dimensions, and coupled planners slow down sharply with k.
-MAX_COUPLED_ROBOTS = 4
 
 #: Seconds one coupled query may take at most (less when the overall limit is near).
 QUERY_TIME_LIMIT = 10.0
@@ -61,42 +54,6 @@ QUERY_TIME_LIMIT = 10.0
 #: Standing samples are spaced a little under the plan format's interval, so that
 #: rounding times to 1e-9 s when a plan is written never exceeds it.
 _STANDING_SPACING = MAX_SAMPLE_INTERVAL * (1.0 - 1e-6)
-
-
-class CoupledStatus(enum.Enum):
-    """Outcome of a coupled execution."""
-
-    SOLVED = "solved"
-    STUCK = "stuck"            # no robot could move in some round
-    TIMEOUT = "timeout"        # the overall time limit ran out
-    INVALID = "invalid"        # the executed plan failed validation (a bug)
-
-
-@dataclass
-class CoupledExecutionResult:
-    """What :func:`execute_coupled` returns.
-
-    Attributes
-    ----------
-    status
-        SOLVED (``plan`` is valid), STUCK, TIMEOUT or INVALID (``plan`` is the
-        rejected plan, ``message`` the validator's summary).
-    plan
-        The executed plan (None unless SOLVED or INVALID).
-    message
-        Why the run failed, naming robots and objects; empty when solved.
-    rounds
-        Rounds executed.
-    queries_solved, queries_failed
-        Coupled queries answered with a motion, and without.
-    """
-
-    status: CoupledStatus
-    plan: Plan | None = None
-    message: str = ""
-    rounds: int = 0
-    queries_solved: int = 0
-    queries_failed: int = 0
 
 
 @dataclass(frozen=True)
@@ -109,24 +66,6 @@ class _Leg:
     outbound: bool
     goal: np.ndarray
     rank: int
-
-
-def check_coupled_size(scene: Scene, planner: str) -> None:
-    """Refuse what a coupled execution cannot take.
-
-    Raises
-    ------
-    ValueError
-        Naming the field ``motion``: an unknown coupled planner, or more robots
-        than :data:`MAX_COUPLED_ROBOTS`.
-    """
-    if planner not in coupled_planner_names():
-        raise ValueError(f"motion: {planner!r} is not a coupled planner (available: "
-                         f"{', '.join(coupled_planner_names())})")
-    if len(scene.robots) > MAX_COUPLED_ROBOTS:
-        raise ValueError(f"motion: coupled planner {planner!r} plans all robots in one composite space and takes "
-                         f"at most {MAX_COUPLED_ROBOTS} robots; the scene has {len(scene.robots)} "
-                         "(use vg or vg-rvo)")
 
 
 def _standing_times(start: float, end: float) -> np.ndarray:
@@ -302,6 +241,14 @@ class _RoundExecutor:
         self.rounds += 1
         self.most_robots_together = max(self.most_robots_together, len(legs))
 
+    def stats(self, started: float) -> dict[str, object]:
+        """The execution's counters for the plan's ``stats``; ``started`` is its
+        ``time.perf_counter`` start."""
+        return {"coupled_planner": self.planner, "rounds": self.rounds,
+                "coupled_queries_solved": self.queries_solved, "coupled_queries_failed": self.queries_failed,
+                "most_robots_per_round": self.most_robots_together,
+                "execution_time": round(time.perf_counter() - started, 6)}
+
     def trajectories(self) -> dict[str, RobotTrajectory]:
         t = np.concatenate(self.times)
         xy = np.concatenate(self.samples)
@@ -310,10 +257,10 @@ class _RoundExecutor:
                 for index, robot in enumerate(self.scene.robots)}
 
 
-def execute_coupled(oracle: CostOracle, task_plan: TaskPlanResult, planner: str, *, lookahead: bool,
-                    task_planner: str, seed: int, planning_time: float, stats: dict | None = None,
-                    time_limit: float | None = None, query_time_limit: float = QUERY_TIME_LIMIT,
-                    progress: Callable[[int, int], None] | None = None) -> CoupledExecutionResult:
+def execute_in_rounds(oracle: CostOracle, task_plan: TaskPlanResult, *, motion_planner: str, lookahead: bool,
+                      seed: int, time_limit: float | None = None,
+                      progress: Callable[[int, int], None] | None = None,
+                      query_time_limit: float = QUERY_TIME_LIMIT) -> ExecutionResult:
     """Execute a task plan in rounds of joint motions by a coupled planner.
 
     Parameters
@@ -323,68 +270,61 @@ def execute_coupled(oracle: CostOracle, task_plan: TaskPlanResult, planner: str,
     task_plan
         A solved task plan; each robot removes its objects in the order they
         appear in ``task_plan.trips``.
-    planner
+    motion_planner
         A coupled planner name of :func:`mrcr_ompl.coupled.planners.solve`
-        (``drrt-star``, ``drrt``, ``ompl-rrtconnect``, ...); recorded as the
-        plan's ``motion_planner``.
+        (``drrt-star``, ``drrt``, ``ompl-rrtconnect``, ...).
     lookahead
-        Recorded in the plan; execution itself starts a leg only when its object
-        is accessible in the present world.
-    task_planner
-        Name of the task planner, recorded in the plan.
+        Recorded only: execution starts a leg only when its object is
+        accessible in the present world.
     seed
         Seeds the coupled queries (round r uses ``seed + r``).
-    planning_time
-        Seconds spent before execution, recorded in the plan.
-    stats
-        Extra entries for the plan's ``stats``.
     time_limit
         Wall-clock seconds the whole execution may take (None: no limit).
+    progress
+        Receives (legs done, legs in all) after each round.
     query_time_limit
         Seconds one coupled query may take (anytime planners use all of it
         unless they prove their answer optimal on their roadmaps first).
-    progress
-        Receives (legs done, legs in all) after each round.
 
     Returns
     -------
-    CoupledExecutionResult
-        SOLVED with a plan that passed :func:`mrcr_ompl.validate.validate_plan`,
-        STUCK or TIMEOUT with a message naming robots and objects, or INVALID
-        with the rejected plan and the validator's summary.
+    ExecutionResult
+        SOLVED, or STUCK / TIMEOUT with a message naming robots and objects.
+        ``stats`` holds the planner, the rounds, the coupled queries solved and
+        failed, the most robots in one round and the execution's wall time (s).
 
     Raises
     ------
     ValueError
-        For a task plan that is not solved, an unknown planner or more than
-        :data:`MAX_COUPLED_ROBOTS` robots (naming the field ``motion``).
+        For a task plan that is not solved, an unknown planner or more robots
+        than a coupled planner takes (naming the field ``motion``).
     """
+    planner = motion_planner
     if not task_plan.solved:
         raise ValueError(f"task_plan: status {task_plan.status.value}, only a solved task plan can be executed")
     scene = oracle.scene
-    check_coupled_size(scene, planner)
+    check_scene(planner, scene)
     started = time.perf_counter()
     deadline = None if time_limit is None else started + time_limit
     executor = _RoundExecutor(oracle, task_plan, planner, seed, deadline, query_time_limit)
     total_legs = 2 * len(task_plan.trips)
 
-    def failure(status: CoupledStatus, message: str) -> CoupledExecutionResult:
+    def failure(status: ExecutionStatus, message: str) -> ExecutionResult:
         logger.info("coupled execution with %s: %s", planner, message)
-        return CoupledExecutionResult(status, None, message, executor.rounds, executor.queries_solved,
-                                      executor.queries_failed)
+        return ExecutionResult(status, stats=executor.stats(started), message=message)
 
     while not executor.finished:
         if executor.remaining_time() <= 0:
-            return failure(CoupledStatus.TIMEOUT, f"the time limit of {time_limit:g} s ran out after "
-                                                  f"{executor.rounds} rounds ({executor.legs_done} of "
-                                                  f"{total_legs} legs done)")
+            return failure(ExecutionStatus.TIMEOUT, f"the time limit of {time_limit:g} s ran out after "
+                                                    f"{executor.rounds} rounds ({executor.legs_done} of "
+                                                    f"{total_legs} legs done)")
         legs, waiting = executor.next_legs()
         moving, result, retired = executor.plan_round(legs)
         if result is None:
             if executor.remaining_time() <= 0:
-                return failure(CoupledStatus.TIMEOUT, f"the time limit of {time_limit:g} s ran out in round "
-                                                      f"{executor.rounds + 1} ({executor.legs_done} of "
-                                                      f"{total_legs} legs done)")
+                return failure(ExecutionStatus.TIMEOUT, f"the time limit of {time_limit:g} s ran out in round "
+                                                        f"{executor.rounds + 1} ({executor.legs_done} of "
+                                                        f"{total_legs} legs done)")
             reasons = {**waiting, **retired}
             names = [robot.name for robot in scene.robots]
             objects = [o.name for o in scene.objects]
@@ -395,32 +335,12 @@ def execute_coupled(oracle: CostOracle, task_plan: TaskPlanResult, planner: str,
                 what = (f"to {'pick' if leg.outbound else 'drop'} {objects[leg.object_index]}" if leg
                         else f"to pick {objects[executor.queues[robot_index][0][0]]}")
                 lines.append(f"{names[robot_index]} ({what}): {reasons[robot_index]}")
-            return failure(CoupledStatus.STUCK, f"no robot can move in round {executor.rounds + 1}: "
-                                                + "; ".join(lines))
+            return failure(ExecutionStatus.STUCK, f"no robot can move in round {executor.rounds + 1}: "
+                                                  + "; ".join(lines))
         for robot_index, reason in {**waiting, **retired}.items():
             logger.debug("round %d: %s waits (%s)", executor.rounds + 1, scene.robots[robot_index].name, reason)
         executor.execute_round(moving, result)
         if progress is not None:
             progress(executor.legs_done, total_legs)
-
-    makespan = executor.clock
-    events = sorted(executor.events, key=lambda event: (event.start, event.robot))
-    assignments = {robot.name: [] for robot in scene.robots}
-    for trip in task_plan.trips:
-        assignments[scene.robots[trip.robot_index].name].append(scene.objects[trip.object_index].name)
-    plan_stats = {"predicted_makespan": round(task_plan.predicted_makespan, 6),
-                  "oracle_queries": oracle.stats.queries, "cache_hits": oracle.stats.cache_hits,
-                  "coupled_planner": planner, "rounds": executor.rounds,
-                  "coupled_queries_solved": executor.queries_solved,
-                  "coupled_queries_failed": executor.queries_failed,
-                  "most_robots_per_round": executor.most_robots_together,
-                  "execution_time": round(time.perf_counter() - started, 6)}
-    plan_stats.update(stats or {})
-    plan = Plan(scene.name, scene.sha256(), task_planner, planner, lookahead, seed, makespan, planning_time,
-                assignments, events, executor.trajectories(), plan_stats)
-    report = validate_plan(plan.to_json(), scene)
-    if not report.valid:
-        return CoupledExecutionResult(CoupledStatus.INVALID, plan, report.summary(), executor.rounds,
-                                      executor.queries_solved, executor.queries_failed)
-    return CoupledExecutionResult(CoupledStatus.SOLVED, plan, "", executor.rounds, executor.queries_solved,
-                                  executor.queries_failed)
+    return ExecutionResult(ExecutionStatus.SOLVED, list(executor.events), executor.trajectories(),
+                           executor.stats(started))

@@ -1,6 +1,6 @@
-"""The executor: a task plan becomes timed trajectories for every robot.
+"""The ``vg`` executor: robots keep apart by waiting at the depot.
 
-The task planner decides who takes which object in which order; the executor
+The task planner decides who takes which object in which order; this executor
 replays those decisions in order and makes the motion real:
 
 * each trip is re-planned in the world as it actually is at its decision time
@@ -12,21 +12,23 @@ replays those decisions in order and makes the motion real:
   spots as obstacles. A trip delayed this way is still collision-free against the
   objects, since objects only ever disappear.
 
-The result is a :class:`~mrcr_ompl.plan_format.Plan` whose makespan is the *executed*
-one; the planner's belief goes into ``stats.predicted_makespan``.
+The makespan of the result is the *executed* one; the planner's belief stays
+in the task plan.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import logging
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
+from mrcr_ompl.execution.result import ExecutionResult, ExecutionStatus
 from mrcr_ompl.oracle import CostOracle, Retrieval, trip_samples
-from mrcr_ompl.plan_format import MAX_SAMPLE_INTERVAL, Event, Plan, RobotTrajectory
-from mrcr_ompl.task.result import PlanStatus, TaskPlanResult
+from mrcr_ompl.plan_format import MAX_SAMPLE_INTERVAL, Event, RobotTrajectory
+from mrcr_ompl.task.result import TaskPlanResult
 from mrcr_ompl.task.schedule import plan_retrieval
 
 logger = logging.getLogger(__name__)
@@ -55,15 +57,6 @@ class CommittedTrip:
         return float(self.times[-1])
 
 
-@dataclass
-class ExecutionResult:
-    """The executed plan, or why there is none."""
-
-    status: PlanStatus
-    plan: Plan | None = None
-    message: str = ""
-
-
 def _shift(retrieval: Retrieval, delay: float) -> Retrieval:
     """The same trip ``delay`` seconds later (every time field moves together)."""
     return dataclasses.replace(retrieval, departure=retrieval.departure + delay, lift=retrieval.lift + delay,
@@ -71,7 +64,7 @@ def _shift(retrieval: Retrieval, delay: float) -> Retrieval:
                                passages=tuple((start + delay, end + delay) for start, end in retrieval.passages))
 
 
-class Executor:
+class WaitingExecutor:
     """Replays task decisions with the ``vg`` motion model and waiting.
 
     Parameters
@@ -188,28 +181,44 @@ def _parked_times(start: float, end: float) -> np.ndarray:
     return start + (end - start) * np.arange(1, steps + 1) / steps
 
 
-def execute_task_plan(oracle: CostOracle, task_plan: TaskPlanResult, *, lookahead: bool, task_planner: str,
-                      motion_planner: str, seed: int, planning_time: float,
-                      stats: dict | None = None) -> ExecutionResult:
-    """Turn a solved task plan into an mrcr-plan/1 :class:`Plan` (not yet validated)."""
+def execute_with_waiting(oracle: CostOracle, task_plan: TaskPlanResult, *, motion_planner: str = "vg",
+                         lookahead: bool, seed: int = 0, time_limit: float | None = None,
+                         progress: Callable[[int, int], None] | None = None) -> ExecutionResult:
+    """Execute a solved task plan, each trip delayed until it is clear of the others.
+
+    Parameters
+    ----------
+    oracle
+        The oracle whose roadmaps and timing the trips use.
+    task_plan
+        A solved task plan, replayed in decision order.
+    motion_planner
+        Always ``vg``.
+    lookahead
+        Execute with the accessibility rule the task planner assumed.
+    seed, time_limit
+        Unused: the execution is deterministic and takes milliseconds per trip.
+    progress
+        Receives (trips done, trips in all).
+
+    Returns
+    -------
+    ExecutionResult
+        SOLVED, or INFEASIBLE naming the object a robot cannot retrieve in the
+        executed world.
+    """
     scene = oracle.scene
-    executor = Executor(oracle, lookahead)
+    executor = WaitingExecutor(oracle, lookahead)
     events: list[Event] = []
-    assignments: dict[str, list[str]] = {robot.name: [] for robot in scene.robots}
-    for trip in task_plan.trips:
+    for done, trip in enumerate(task_plan.trips):
         robot, scene_object = scene.robots[trip.robot_index], scene.objects[trip.object_index]
         executed = executor.commit(trip.robot_index, trip.object_index)
         if executed is None:
-            return ExecutionResult(PlanStatus.INFEASIBLE, message=f"{scene_object.name}: robot {robot.name} cannot "
-                                   "retrieve it in the executed world")
-        assignments[robot.name].append(scene_object.name)
+            return ExecutionResult(ExecutionStatus.INFEASIBLE, message=f"{scene_object.name}: robot {robot.name} "
+                                   "cannot retrieve it in the executed world")
         events.append(Event(robot.name, "pick", scene_object.name, executed.lift - oracle.pick_time, executed.lift))
         events.append(Event(robot.name, "drop", scene_object.name, executed.end - oracle.drop_time, executed.end))
+        if progress is not None:
+            progress(done + 1, len(task_plan.trips))
     makespan = max((event.end for event in events), default=0.0)
-    events.sort(key=lambda event: (event.start, event.robot))
-    plan_stats = {"predicted_makespan": round(task_plan.predicted_makespan, 6),
-                  "oracle_queries": oracle.stats.queries, "cache_hits": oracle.stats.cache_hits}
-    plan_stats.update(stats or {})
-    plan = Plan(scene.name, scene.sha256(), task_planner, motion_planner, lookahead, seed, makespan, planning_time,
-                assignments, events, executor.trajectories(makespan), plan_stats)
-    return ExecutionResult(PlanStatus.SOLVED, plan)
+    return ExecutionResult(ExecutionStatus.SOLVED, events, executor.trajectories(makespan))

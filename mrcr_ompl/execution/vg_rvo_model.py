@@ -1,10 +1,10 @@
-"""Oracle model ``vg-rvo``: retrieval times by simulating the robots together.
+"""Cost model ``vg-rvo``: retrieval times by simulating the robots together.
 
 The cheap models of :class:`~mrcr_ompl.oracle.CostOracle` time a trip alone
 (``vg``) or with the exit booked and a congestion stretch (``vg-exit``). This
 model answers the same question -- when does robot r's retrieval of object o
 end, given what the robots are already committed to -- by running the
-concurrent executor of :mod:`mrcr_ompl.motion.vg_rvo` on the committed trips
+concurrent simulation of :mod:`mrcr_ompl.motion.vg_rvo` on the committed trips
 followed by the candidate, and reading the end of the candidate's drop. It is
 what execution will do, at the price of one simulation per question (about 0.1
 to 2 s): use it to check or refine a handful of decisions, and the cheap model

@@ -1,0 +1,70 @@
+"""The ``vg-rvo`` executor: every robot drives at once, ORCA keeps them apart.
+
+Each robot works through its objects in the order of the task plan, on the
+visibility-graph paths of the cost oracle, in the VG-RVO simulation of
+:mod:`mrcr_ompl.motion.vg_rvo`: ORCA (van den Berg, Guy, Lin, Manocha,
+"Reciprocal n-Body Collision Avoidance", ISRR 2009, Springer STAR 70, 2011)
+resolves robot-robot conflicts, the speed and acceleration limits hold in the
+loop, a braking safety layer commits only motions that can still stop without
+contact, stalls are resolved, and a run that ends stuck is simulated again with
+other obstacle time horizons. The samples of the simulation, one per time step,
+are the plan's trajectories.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+from mrcr_ompl.execution.result import ExecutionResult, ExecutionStatus
+from mrcr_ompl.motion.vg_rvo import VgRvoSettings, VgRvoStatus, simulate
+from mrcr_ompl.oracle import CostOracle
+from mrcr_ompl.task.result import TaskPlanResult
+
+#: The executor's outcome for each outcome of the simulation.
+_STATUS = {VgRvoStatus.SOLVED: ExecutionStatus.SOLVED, VgRvoStatus.STUCK: ExecutionStatus.STUCK,
+           VgRvoStatus.TIMEOUT: ExecutionStatus.TIMEOUT}
+
+
+def execute_concurrently(oracle: CostOracle, task_plan: TaskPlanResult, *, motion_planner: str = "vg-rvo",
+                         lookahead: bool, seed: int, time_limit: float | None = None,
+                         progress: Callable[[int, int], None] | None = None,
+                         settings: VgRvoSettings = VgRvoSettings()) -> ExecutionResult:
+    """Execute a solved task plan with all robots moving at once under VG-RVO.
+
+    Parameters
+    ----------
+    oracle
+        The cost oracle the task plan was made with (its roadmaps give the paths).
+    task_plan
+        A solved task plan; each robot removes its objects in the order they
+        appear in ``task_plan.trips``.
+    motion_planner
+        Always ``vg-rvo``.
+    lookahead
+        Whether robots may leave for objects that become accessible once the
+        objects other robots are on their way to lift are gone.
+    seed
+        Seeds the only random choice (sideways pushes of stalled robots).
+    time_limit, progress
+        Unused: the simulation is bounded by simulated time
+        (``settings.max_seconds``) and reports no progress.
+    settings
+        Simulation parameters.
+
+    Returns
+    -------
+    ExecutionResult
+        SOLVED, or STUCK / TIMEOUT with a message naming the robots, one line per
+        failed run. ``stats`` holds the simulation steps, the stalls resolved,
+        the runs it took and the obstacle time horizon of the last one.
+    """
+    if not task_plan.solved:
+        raise ValueError(f"task_plan: status {task_plan.status.value}, only a solved task plan can be executed")
+    run = simulate(oracle, task_plan, lookahead=lookahead, seed=seed, settings=settings)
+    stats = {"steps": run.steps, "stalls_resolved": run.stalls, "runs": len(run.failures) + 1,
+             "obstacle_time_horizon": run.horizon}
+    if run.status is not VgRvoStatus.SOLVED:
+        return ExecutionResult(_STATUS[run.status], stats=stats, message="; ".join(run.failures))
+    simulation = run.simulation
+    return ExecutionResult(ExecutionStatus.SOLVED, list(simulation.events),
+                           simulation.trajectories(simulation.makespan()), stats)
