@@ -39,3 +39,15 @@ def test_readme_tamp_example_runs_and_reuses_its_cache(tmp_path, monkeypatch, ca
     assert float(lines[0].split()[1]) >= float(lines[1]) > 0
     assert lines[2].startswith("0 ") and int(lines[5].split()[0]) > 0
     assert (tmp_path / "oracle.db").exists()
+
+
+def test_readme_pipeline_example_plans_and_saves_a_valid_plan(tmp_path, monkeypatch):
+    from mrcr_ompl.validate import validate_plan_file
+
+    text = (ROOT / "README.md").read_text()
+    example = next(block for block in re.findall(r"```python\n(.*?)```", text, re.S) if "plan_scene" in block)
+    example = example.replace('"scenes/special/', f'"{ROOT}/scenes/special/')
+    monkeypatch.chdir(tmp_path)
+    exec(compile(example, "README.md", "exec"), {})
+    report = validate_plan_file(tmp_path / "plan.json", ROOT / "scenes" / "special" / "blocked-pair.json")
+    assert report.valid, report.summary()
