@@ -1,4 +1,4 @@
-"""The ``mrcr`` command line (SPEC section 5), thin over the library.
+"""The ``mrcr`` command line, thin over the library.
 
 Exit codes: 0 done; 2 bad input (the message names the field); 3 the instance is
 infeasible (the message names the object or robot); 4 no solution within the time
@@ -124,7 +124,7 @@ def plan(scene_path: str, output: str, task: str, motion: str, lookahead: bool, 
 @click.argument("plan_path", metavar="PLAN", type=click.Path(dir_okay=False))
 @click.option("--scene", "scene_path", required=True, type=click.Path(dir_okay=False), help="The plan's scene.")
 def validate(plan_path: str, scene_path: str) -> None:
-    """Check PLAN against every rule of SPEC section 4 (exit 0 valid, 2 invalid)."""
+    """Check PLAN against every rule of the plan format (exit 0 valid, 2 invalid)."""
     from mrcr_ompl.validate import validate_plan
 
     scene = _load_scene(scene_path)

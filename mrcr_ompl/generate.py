@@ -5,7 +5,7 @@ High-Quality Clutter Removal Solutions for Multiple Robots" (IROS 2020): *clutte
 scenes sample the objects close together in one or two clusters, so inner objects
 are blocked until outer ones are gone; *scattered* scenes disperse them with gaps a
 robot can drive through. The paper gives no dimensions; ours are youBot-like
-(DESIGN section 2): disc robots of radius 0.35 m, a 5 m x 5 m room for up to 15
+(the youBot base is 580 x 380 mm, about 0.35 m circumscribed): disc robots of radius 0.35 m, a 5 m x 5 m room for up to 15
 objects, an exit of 1.5 robot diameters for k <= 2 that is widened so two robots
 pass side by side for k >= 3.
 
@@ -112,7 +112,7 @@ YOUBOT = RobotModel()
 def default_room_side(objects: int) -> float:
     """Side of the square room in metres for ``objects`` objects.
 
-    5 m up to 15 objects (DESIGN section 2), 6 m up to 20 and 7 m up to 25, so that
+    5 m up to 15 objects (the paper's experiment scale), 6 m up to 20 and 7 m up to 25, so that
     scattered scenes, whose objects keep a robot diameter apart, still fit; beyond
     that the side grows with the square root of the count.
     """
@@ -584,7 +584,8 @@ def generate_scene(kind: SceneKind, robots: int, objects: int, seed: int, *,
     Returns
     -------
     Scene
-        A validated scene; pick and drop times are left to the SPEC default.
+        A validated scene; pick and drop times are left to the scene format's default
+        (the time to travel half the longer room side at the slowest robot's speed).
 
     Raises
     ------

@@ -1,7 +1,7 @@
 """World geometry: the free space of a scene and fast disc-versus-shape checks.
 
 The free space is the workspace rectangle, the exit gap and the depot rectangle;
-the walls are zero-thickness segments (SPEC section 3). A disc robot of radius r is
+the walls are zero-thickness segments. A disc robot of radius r is
 collision-free when its centre lies in the *configuration space* of that radius:
 the free space eroded by r. Everything here is in metres.
 

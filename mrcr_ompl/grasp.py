@@ -5,8 +5,8 @@ pose*) and closing a parallel two-finger gripper over it from above. A grasp is
 possible when
 
 * some base pose is collision-free (checked with the motion planner's inflated
-  obstacles; see :mod:`mrcr_ompl.motion.roadmap`), within reach (SPEC section 3:
-  the distance from the robot centre to the object's rectangle is at most
+  obstacles; see :mod:`mrcr_ompl.motion.roadmap`), within reach (the scene's
+  reach rule: the distance from the robot centre to the object's rectangle is at most
   radius + reach), and reachable from the depot; and
 * the open fingers and the palm, lowered around the object, miss every
   neighbouring cuboid *in 3D*: a low neighbour under the palm is fine, a tall one

@@ -1,4 +1,4 @@
-"""Plans in the ``mrcr-plan/1`` format (SPEC section 4): the data a planner writes.
+"""Plans in the ``mrcr-plan/1`` format (docs/formats.md): the data a planner writes.
 
 A plan names its scene by name and content hash, lists which robot removes which
 objects in which order, the pick and drop events, and a timed trajectory per robot

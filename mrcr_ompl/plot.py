@@ -1,6 +1,6 @@
 """Figures of scenes and plans, drawn with matplotlib's Figure API (no pyplot).
 
-:func:`draw_scene` draws a scene (SPEC section 3) into any matplotlib ``Axes``;
+:func:`draw_scene` draws a scene into any matplotlib ``Axes``;
 :func:`plot_scene` and :func:`plot_plan` write a finished figure to a file whose
 suffix picks the format: ``.png`` (raster, 170 dpi), ``.pdf`` (vector, fonts
 embedded as TrueType so papers accept them) or ``.svg``. Lengths on the axes are
@@ -215,7 +215,7 @@ def draw_scene(ax: Axes, scene: Scene, *, present: set[str] | None = None, label
     ax : matplotlib.axes.Axes
         Where to draw.
     scene : Scene
-        The scene (SPEC section 3).
+        The scene.
     present : set of str, optional
         Names of the objects still in the world. Objects not in it are drawn as
         dotted outlines. ``None`` (the default) means all objects are present.
@@ -398,7 +398,7 @@ def plot_plan(scene: Scene, plan: dict, output: str | Path, *, times: Sequence[f
     scene : Scene
         The scene the plan solves.
     plan : dict
-        A parsed ``mrcr-plan/1`` document (SPEC section 4). It is drawn, not
+        A parsed ``mrcr-plan/1`` document. It is drawn, not
         checked: missing trajectories, events or assignments are left out, robots
         or objects the scene does not know are skipped.
     output : str or Path
@@ -656,7 +656,7 @@ def plot_spacetime(scene: Scene, plan: dict, output: str | Path) -> ExitOccupanc
     scene : Scene
         The scene the plan solves.
     plan : dict
-        A parsed ``mrcr-plan/1`` document (SPEC section 4); drawn, not checked.
+        A parsed ``mrcr-plan/1`` document; drawn, not checked.
         Broken trajectories and events are left out.
     output : str or Path
         The file to write; its suffix picks the format (``.png``, ``.pdf``, ``.svg``).
@@ -806,8 +806,8 @@ def kinematic_profiles(t: np.ndarray, x: np.ndarray,
                        y: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Speed and acceleration of a sampled trajectory, as the validator sees them.
 
-    The motion between samples is the straight line between them (SPEC section
-    4), so the speed over interval k is the chord length over its duration,
+    The motion between samples is the straight line between them (the plan
+    format's rule), so the speed over interval k is the chord length over its duration,
     |p[k+1] - p[k]| / (t[k+1] - t[k]), belonging to the interval's midpoint.
     The acceleration at interior sample k+1 is the change of velocity vector
     between intervals k and k+1 divided by the time between their midpoints,
@@ -870,7 +870,7 @@ def plot_profiles(scene: Scene, plan: dict, output: str | Path) -> dict[str, Pro
     scene : Scene
         The scene the plan solves (for the limits).
     plan : dict
-        A parsed ``mrcr-plan/1`` document (SPEC section 4); drawn, not checked.
+        A parsed ``mrcr-plan/1`` document; drawn, not checked.
     output : str or Path
         The file to write; its suffix picks the format (``.png``, ``.pdf``, ``.svg``).
 
@@ -1068,7 +1068,7 @@ def animate_plan(scene: Scene, plan: dict, output: str | Path, *, fps: float = 1
     scene : Scene
         The scene the plan solves.
     plan : dict
-        A parsed ``mrcr-plan/1`` document (SPEC section 4); drawn, not checked.
+        A parsed ``mrcr-plan/1`` document; drawn, not checked.
         Robots the scene does not know are left out (their size is unknown).
     output : str or Path
         The file to write: ``.gif`` (Pillow) or ``.mp4`` (needs ffmpeg).

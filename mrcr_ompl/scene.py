@@ -1,7 +1,7 @@
 """Scenes in the ``mrcr-scene/1`` format: pydantic models, loading and saving.
 
 A scene is a walled rectangular room with one exit gap, a depot outside that gap,
-disc robots parked in the depot and cuboid objects in the room (SPEC section 3).
+disc robots parked in the depot and cuboid objects in the room (docs/formats.md).
 All lengths are in metres, times in seconds, angles in radians; x points east and
 y north, yaw is counter-clockwise from +x.
 
@@ -134,7 +134,7 @@ class SceneObject(_Strict):
 
 
 class Scene(_Strict):
-    """A complete MRCR instance (SPEC section 3)."""
+    """A complete MRCR instance."""
 
     format: Literal["mrcr-scene/1"]
     name: str = Field(min_length=1)

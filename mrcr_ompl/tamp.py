@@ -1,7 +1,7 @@
 """Adapters from the cost oracle to the shape task-and-motion-planning frameworks
 expect: a cost (seconds, ``math.inf`` when infeasible), a feasibility test, an
 admissible heuristic, and a callable cost function, all by robot and object name
-on a :class:`~mrcr_ompl.oracle.WorldState` (SPEC section 6).
+on a :class:`~mrcr_ompl.oracle.WorldState`.
 
 Example
 -------
@@ -102,7 +102,7 @@ class OracleCostFunction:
         The cost oracle (give it ``cache=...`` to share answers between runs).
     lookahead
         Whether objects other robots are about to lift count as gone from their
-        lift time (SPEC section 1).
+        lift time.
     """
 
     def __init__(self, oracle: CostOracle, lookahead: bool = False) -> None:

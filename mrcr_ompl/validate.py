@@ -1,4 +1,4 @@
-"""An independent checker of ``mrcr-plan/1`` plans against their scene (SPEC section 4).
+"""An independent checker of ``mrcr-plan/1`` plans against their scene (docs/formats.md).
 
 The validator shares no code with the planners: it imports only the scene data
 model, numpy and the standard library, parses the raw plan JSON itself and does
@@ -63,7 +63,7 @@ BoolArray = NDArray[np.bool_]
 
 PLAN_FORMAT = "mrcr-plan/1"
 
-#: The largest time between consecutive trajectory samples, in seconds (SPEC section 4).
+#: The largest time between consecutive trajectory samples, in seconds (the plan format's rule).
 MAX_SAMPLE_INTERVAL = 0.05
 #: Slack on :data:`MAX_SAMPLE_INTERVAL`, in seconds, for times rounded when written.
 SAMPLE_INTERVAL_SLACK = 1e-9
@@ -180,7 +180,7 @@ def validate_plan_file(plan_path: str | Path, scene_path: str | Path) -> Validat
 
 
 def validate_plan(plan: Any, scene: Scene) -> ValidationReport:
-    """Check every rule of SPEC section 4.
+    """Check every rule of the plan format (the rule ids of the module docstring).
 
     Parameters
     ----------

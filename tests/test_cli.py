@@ -1,4 +1,4 @@
-"""The ``mrcr`` command line: files written whole, exit codes as SPEC section 5."""
+"""The ``mrcr`` command line: files written whole, the documented exit codes."""
 
 from __future__ import annotations
 

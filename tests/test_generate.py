@@ -69,7 +69,7 @@ def reachable_free_space(scene: Scene, radius: float, removed: tuple[str, ...] =
 
 def accessible(scene: Scene, name: str, radius: float, removed: tuple[str, ...] = ()) -> bool:
     """Whether some reachable robot centre is within radius + reach of the object
-    (the SPEC's reach rule, the most permissive grasp model)."""
+    (the scene format's reach rule, the most permissive grasp model)."""
     target = Polygon(scene.objects[scene.object_index(name)].corners())
     within_reach = target.buffer(radius + scene.robots[0].reach, quad_segs=32)
     return reachable_free_space(scene, radius, removed).intersection(within_reach).area > 1e-6

@@ -1,4 +1,4 @@
-"""Every plan made on the committed suites validates (SPEC section 4).
+"""Every plan made on the committed suites validates.
 
 CI runs greedy on every committed scene (both lookahead modes) and dp and single
 on the small ones; the full sweep (dp on every k = 2 scene and on experiment 2 up

@@ -1,5 +1,5 @@
 """The plan validator: a hand-made valid plan passes, and each way of breaking a
-rule of SPEC section 4 is caught under its rule id, including collisions that
+rule of the plan format is caught under its rule id, including collisions that
 happen only between samples."""
 
 from __future__ import annotations

@@ -4,7 +4,7 @@ The clutter changes as objects are removed, and the task planners ask for paths
 in thousands of different worlds (the exact single-robot DP asks for every subset
 of objects). Rebuilding a visibility graph per world is far too slow, so this
 module builds *one* graph over every obstacle that can ever exist: each object's
-inflated footprint and the parking spots of the other robots (DESIGN.md section 2).
+inflated footprint and the parking spots of the other robots.
 Every node carries a bit mask of the obstacles that cover it and every edge a mask
 of the obstacles whose interior it crosses. The graph of a world with present
 obstacles ``P`` is the subgraph whose masks do not meet ``P``; a Dijkstra on it

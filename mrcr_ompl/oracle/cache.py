@@ -1,5 +1,5 @@
 """The oracle's persistent cache: its expensive answers in an SQLite file that
-survives restarts and is shared safely between processes (SPEC section 6).
+survives restarts and is shared safely between processes.
 
 What is stored are the answers that are deterministic functions of the scene, the
 roadmap settings and the code: the path *witnesses* of

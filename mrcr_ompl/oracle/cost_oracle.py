@@ -1,5 +1,5 @@
 """The cost oracle: can robot r retrieve object o from this world, when does the
-retrieval end, and what is its timed trajectory (SPEC section 6).
+retrieval end, and what is its timed trajectory.
 
 A *retrieval* (a trip) starts at the robot's parking spot in the depot: drive to a
 grasp pose beside the object, pick (``pick_time``), drive back, drop at the
@@ -9,7 +9,7 @@ other robots' parking spots as obstacles, ignores moving robots, and times it wi
 :mod:`mrcr_ompl.timing`. The drive back retraces the drive out, so a trip lasts
 ``2 * drive + pick + drop``.
 
-Lookahead (SPEC section 1): objects that other robots are about to lift count as
+Lookahead: objects that other robots are about to lift count as
 gone from their lift time. The robot may then use a path through them, departing
 late enough to reach each such object's footprint only after its lift.
 
@@ -414,7 +414,7 @@ class CostOracle:
         back = duration + self.pick_time
         return [(first, last), (back + duration - last, back + duration - first)]
 
-    # -- the public, name-based API (SPEC section 6) ----------------------------------
+    # -- the public, name-based API --------------------------------------------------
 
     def initial_world(self) -> WorldState:
         """Every object present, every robot parked and free at t = 0."""
@@ -444,7 +444,8 @@ class CostOracle:
         return self.retrieval(robot_index, object_index, present, start, in_flight, lookahead)
 
     def accessible(self, robot: str, scene_object: str, world: WorldState, lookahead: bool = False) -> bool:
-        """Whether the robot can grasp the object in this world (SPEC section 1)."""
+        """Whether the robot can grasp the object in this world (a free, reachable base
+        pose beside it and a top grasp that misses its neighbours)."""
         return self.query(robot, scene_object, world, lookahead) is not None
 
     def accessible_objects(self, robot: str, world: WorldState, lookahead: bool = False) -> list[str]:

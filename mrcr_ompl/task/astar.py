@@ -26,7 +26,8 @@ any world (below). Then for every completion:
   ``sum_r max(0, T - e_r) >= W``. The least such T is a lower bound. It is at
   least the seed's total-work-over-k bound ``(sum_r e_r + W) / k`` whenever it
   exceeds the makespan so far, and unlike the seed's heuristic it counts
-  ``pick_time + drop_time`` per object (DESIGN.md section 2).
+  ``pick_time + drop_time`` per object, which keeps it admissible and makes it much
+  tighter.
 
 * **partition** (k = 2, :mod:`mrcr_ompl.task.partition_bound`): the least over
   every split of the objects left between the two robots of

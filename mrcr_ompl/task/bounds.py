@@ -2,7 +2,7 @@
 
 Two tiers, because two sets of plans are bounded:
 
-* **any plan** (SPEC section 4): every plan the validator accepts. A robot starts
+* **any plan**: every plan the validator accepts. A robot starts
   at rest at its parking spot h; for each of its objects it drives (rest to rest)
   to a pose within ``radius + reach`` of the object's rectangle, picks, drives
   (rest to rest) to *any* point of the depot, and drops. Robots are never slowed

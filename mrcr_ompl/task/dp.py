@@ -2,7 +2,8 @@
 
 Tang, Han and Yu (IROS 2020) extend the single-robot subset DP to k robots by
 keeping, for each subset of removed objects, when each robot becomes available.
-The subset alone is not a sufficient state (DESIGN.md section 2), so this is an
+The subset alone is not a sufficient state (which robot is free when, and
+where, matters too), so this is an
 approximation: for each subset only the best state is kept, ranked by makespan
 and then by total robot availability time. Every (object, robot) extension of a
 kept state is tried, with the transition of :mod:`mrcr_ompl.task.schedule`. With

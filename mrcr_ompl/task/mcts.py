@@ -7,7 +7,7 @@ leaves are valued by a greedy rollout; and once the tree below the root is three
 decisions deep (or the per-decision iteration budget is spent) the planner
 commits to the most visited child, re-roots there and repeats.
 
-Two departures from the paper, both from DESIGN section 2:
+Two departures from the paper:
 
 * the selection rule *minimizes* makespan. A rollout ending at makespan ``m`` is
   rewarded ``(upper - m) / (upper - lower)`` clipped to [0, 1], where ``lower``

@@ -10,7 +10,7 @@ Because decisions are ordered in time, the only objects whose lift lies in the
 future at a decision are the ones on the last trip of each other robot, so a
 state needs per robot just its ready time and its last trip.
 
-Accessibility at a decision (SPEC section 1):
+Accessibility at a decision:
 
 * without lookahead, a robot sees the world as it is: objects other robots are
   about to lift are obstacles. If its object is not accessible yet, the robot
