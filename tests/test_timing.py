@@ -1,4 +1,4 @@
-"""Tests of mrcr_ompl.timing: limits, geometry, ends, reversal, input checks.
+"""Tests of mrcr_ompl.timing.planar: limits, geometry, ends, reversal, input checks.
 
 The checks recompute everything from the samples the way the plan validator
 does (SPEC section 4): chord speeds, second differences of chord velocities and
@@ -12,7 +12,7 @@ import math
 import numpy as np
 import pytest
 
-from mrcr_ompl import timing
+from mrcr_ompl.timing import planar
 from mrcr_ompl.timing import FilletPath, MotionLimits, TimedPath, time_parameterize
 
 YOUBOT = MotionLimits(max_speed=0.8, max_accel=1.0, max_jerk=5.0)
@@ -180,8 +180,8 @@ def test_l_shape_cornering_is_close_to_time_optimal(timed_paths: dict[str, Timed
 def test_coarse_toppra_grid_is_within_half_a_percent_of_a_fine_grid(monkeypatch: pytest.MonkeyPatch) -> None:
     points = PATHS["visibility_graph_like"]
     coarse = time_parameterize(points, YOUBOT, TOLERANCE).duration
-    monkeypatch.setattr(timing, "GRID_SPACING", 0.005)
-    monkeypatch.setattr(timing, "MAX_GRID_POINTS", 10_000)
+    monkeypatch.setattr(planar, "GRID_SPACING", 0.005)
+    monkeypatch.setattr(planar, "MAX_GRID_POINTS", 10_000)
     fine = time_parameterize(points, YOUBOT, TOLERANCE).duration
     assert fine <= coarse <= 1.005 * fine
 
@@ -256,7 +256,7 @@ def test_u_turn_stops_at_the_turning_point(timed_paths: dict[str, TimedPath]) ->
 
 def test_fillet_path_is_tangent_continuous_and_cuts_corners_within_tolerance() -> None:
     points = PATHS["visibility_graph_like"]
-    radii = timing._fillet_radii(points, TOLERANCE)[1:-1]
+    radii = planar._fillet_radii(points, TOLERANCE)[1:-1]
     fillet = FilletPath(points, radii)
     joints = fillet.joints[1:-1]
     before, after = joints - 1e-9, joints + 1e-9
@@ -285,11 +285,11 @@ def test_tolerance_too_small_for_the_chords_stops_at_every_corner() -> None:
 def test_toppra_failure_falls_back_to_stopping_at_corners(monkeypatch: pytest.MonkeyPatch,
                                                           caplog: pytest.LogCaptureFixture) -> None:
     def fail(*args: object) -> np.ndarray:
-        raise timing._ToppraFailure("forced")
+        raise planar._ToppraFailure("forced")
 
-    monkeypatch.setattr(timing, "_toppra_squared_speed", fail)
+    monkeypatch.setattr(planar, "_toppra_squared_speed", fail)
     points = PATHS["zigzag_sharp"]
-    with caplog.at_level("WARNING", logger="mrcr_ompl.timing"):
+    with caplog.at_level("WARNING", logger="mrcr_ompl.timing.planar"):
         path = time_parameterize(points, YOUBOT, TOLERANCE)
     assert "TOPP-RA failed" in caplog.text
     assert path.method == "ruckig"
