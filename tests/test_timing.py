@@ -12,8 +12,8 @@ import math
 import numpy as np
 import pytest
 
-from mrcr_ompl.timing import planar
-from mrcr_ompl.timing import FilletPath, MotionLimits, TimedPath, time_parameterize
+from mrcr_ompl.timing import FilletPath, MotionLimits, TimedPath, planar, time_parameterize
+from mrcr_ompl.timing.toppra_path import ToppraFailure
 
 YOUBOT = MotionLimits(max_speed=0.8, max_accel=1.0, max_jerk=5.0)
 TOLERANCE = 0.015
@@ -285,7 +285,7 @@ def test_tolerance_too_small_for_the_chords_stops_at_every_corner() -> None:
 def test_toppra_failure_falls_back_to_stopping_at_corners(monkeypatch: pytest.MonkeyPatch,
                                                           caplog: pytest.LogCaptureFixture) -> None:
     def fail(*args: object) -> np.ndarray:
-        raise planar._ToppraFailure("forced")
+        raise ToppraFailure("forced")
 
     monkeypatch.setattr(planar, "_toppra_squared_speed", fail)
     points = PATHS["zigzag_sharp"]

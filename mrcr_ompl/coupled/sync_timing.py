@@ -111,7 +111,8 @@ import numpy as np
 from mrcr_ompl.coupled.collision import CompositeChecker
 from mrcr_ompl.coupled.query import MultiRobotQuery, SynchronizedTrajectory
 from mrcr_ompl.geometry import point_segment_distance
-from mrcr_ompl.timing.planar import ACCEL_POLYGON_SIDES, RestToRest, toppra_module
+from mrcr_ompl.timing.rest_to_rest import RestToRest
+from mrcr_ompl.timing.toppra_path import ACCEL_POLYGON_SIDES, toppra_module
 
 logger = logging.getLogger(__name__)
 

@@ -1,4 +1,4 @@
-"""Time parameterization of planar robot paths, rest to rest.
+"""Time parameterization of one robot's planar path, rest to rest.
 
 A disc robot with an omnidirectional base follows the polyline a visibility
 graph gives it. This module turns the polyline into a timed path: positions
@@ -9,23 +9,20 @@ ending at rest, whose Euclidean speed and acceleration stay within
 Two engines do the work:
 
 - A straight segment is a one-degree-of-freedom point-to-point motion along the
-  segment, solved jerk-limited and time-optimal by ruckig (Berscheid and
-  Kroeger, "Jerk-limited Real-time Trajectory Generation with Arbitrary Target
-  States", RSS 2021). Ruckig's intermediate waypoints go through a remote
-  service and are never used.
+  segment, solved jerk-limited and time-optimal by ruckig
+  (:mod:`mrcr_ompl.timing.rest_to_rest`).
 - A polyline with corners is first made C1: every interior corner is replaced
   by a circular fillet, the largest that cuts at most ``corner_tolerance``
   (less a small reserve for the chords between samples, see below) into the
   corner and leaves at least half of each adjacent segment to its neighbours.
   The filleted path, parameterized by arc length, is then timed by
-  TOPP-RA (Pham and Pham, "A New Approach to Time-Optimal Path
-  Parameterization Based on Reachability Analysis", IEEE T-RO 2018) as
-  implemented in the ``toppra`` package. It is not jerk limited.
+  TOPP-RA (:mod:`mrcr_ompl.timing.toppra_path`). It is not jerk limited.
 
 Why the TOPP-RA formulation holds the limits between grid points, not only at
-them, with no safety factor below the limits (the toppra field note in
-DESIGN.md section 3: with a spline path, limits hold only at grid points, and
-per-axis bounds let the diagonal speed reach 0.96 m/s under a 0.8 m/s limit):
+them, with no safety factor below the limits (toppra's usual setup falls short
+on both counts: with a spline fitted through the waypoints, limits hold only at
+grid points, and per-axis bounds let the diagonal speed reach 0.96 m/s under a
+0.8 m/s limit):
 
 - The path is evaluated exactly (lines and arcs), not through a spline fit, so
   ``|p'(s)| = 1`` and ``p''(s) = kappa(s) n(s)`` with a piecewise constant
@@ -39,20 +36,24 @@ per-axis bounds let the diagonal speed reach 0.96 m/s under a 0.8 m/s limit):
   inscribed in the disc ``|(sddot, kappa x)| <= a_max`` in the (tangent, normal)
   frame, with vertices on both axes so that pure braking and pure cornering
   reach the full limit (mixed directions lose at most 1 - cos(pi/16) = 2 %).
-  Both are linear in ``(u, x) = (sddot, sdot^2)``, which is what TOPP-RA needs.
+  Both are linear in ``(u, x) = (sddot, sdot^2)``, which is what TOPP-RA needs:
+  in toppra's canonical form ``a_i u + b_i x + c_i = w``, ``F w <= g``, ``w`` is
+  the acceleration in the (tangent, normal) frame, ``a_i = (1, 0)``,
+  ``b_i = (0, kappa_i)``, ``c_i = 0``.
 - TOPP-RA's "interpolation" discretization holds the constraint at both ends
-  of every interval with the interval's constant ``u``. Inside an interval
+  of every interval with the interval's constant ``u`` (and, here, the
+  interval's own curvature at both ends). Inside an interval
   ``x`` is linear in ``s`` and ``kappa`` constant, so ``|a|^2 = u^2 +
   kappa^2 x^2`` is convex along it and is largest at an end: the limits hold in
   continuous time. A final check rescales the profile if numerical slop in the
   solver's forward pass left any excess.
 
-The validator (SPEC section 4) differentiates the samples: chord speeds and
-second differences of chord velocities are weighted averages of the continuous
+The plan validator differentiates the samples: chord speeds and second
+differences of chord velocities are weighted averages of the continuous
 velocity and acceleration (the motion is C1), so they never exceed the
 continuous peaks. Samples are spaced uniformly between stops (``duration / n <=
-sample_interval``) so that no sliver interval amplifies rounding in those
-differences.
+sample_interval``, :mod:`mrcr_ompl.timing.sampling`) so that no sliver interval
+amplifies rounding in those differences.
 
 The motion the validator checks is the straight line between samples, which
 cuts slightly inside a fillet: by at most ``kappa l^2 / 8`` for a chord of arc
@@ -61,24 +62,26 @@ speed ``sqrt(a_max / kappa)``, and somewhat more where a chord spans a small
 fillet and the lines beside it. The fillets are therefore sized for
 ``corner_tolerance - a_max dt^2 / 4`` (random tests used at most 0.12 a_max dt^2
 of that reserve).
-
-toppra is imported on first use: it takes about a second to import and pulls
-in ``matplotlib.pyplot``.
 """
 
 from __future__ import annotations
 
-import functools
 import logging
 import math
 from dataclasses import dataclass
-from typing import Any, Literal, Protocol
+from typing import Literal
 
 import numpy as np
 
+from mrcr_ompl.timing.rest_to_rest import RestToRest
+from mrcr_ompl.timing.sampling import RestToRestMotion, sample_motions
+from mrcr_ompl.timing.toppra_path import (ConstraintParams, ToppraFailure, ToppraPath, ToppraProfile,
+                                          acceleration_polygon, path_acceleration, precomputed_constraint,
+                                          toppra_squared_speed)
+
 logger = logging.getLogger(__name__)
 
-__all__ = ["MotionLimits", "TimedPath", "FilletPath", "time_parameterize"]
+__all__ = ["FilletPath", "MotionLimits", "TimedPath", "read_only_array", "time_parameterize"]
 
 TimingMethod = Literal["ruckig", "toppra", "stationary"]
 
@@ -94,10 +97,6 @@ COLLINEAR_SINE = 1e-9
 #: stops at such a corner instead and the path keeps the exact polyline there.
 MIN_FILLET_RADIUS = 1e-3
 
-#: Number of half-planes of the polygon inscribed in the acceleration disc.
-#: A multiple of four puts vertices on the tangent and normal axes.
-ACCEL_POLYGON_SIDES = 16
-
 #: Target spacing of TOPP-RA grid points along the path, in metres. TOPP-RA's
 #: cost is linear in the number of grid points (about 15 us each here); the
 #: limits hold for any grid (see the module docstring), the spacing only trades
@@ -110,11 +109,6 @@ MIN_INTERVALS_PER_PIECE = 2
 
 #: Most grid points on one path; the spacing widens on long paths to stay below.
 MAX_GRID_POINTS = 300
-
-#: Samples are spaced at most ``sample_interval * (1 - SAMPLE_SPACING_MARGIN)``
-#: apart, so that rounding the times (plan files keep 9 decimals) never pushes
-#: a gap over the limit.
-SAMPLE_SPACING_MARGIN = 1e-6
 
 
 @dataclass(frozen=True)
@@ -273,7 +267,7 @@ def time_parameterize(
     if fillet_tolerance < chord_reserve:
         fillet_tolerance = 0.0
     radii = _fillet_radii(points, fillet_tolerance)
-    motions: list[_Motion] = []
+    motions: list[RestToRestMotion] = []
     for start, stop in _stop_free_stretches(radii):
         stretch = points[start : stop + 1]
         if len(stretch) == 2:
@@ -281,12 +275,12 @@ def time_parameterize(
             continue
         try:
             motions.append(_FilletMotion(FilletPath(stretch, radii[start + 1 : stop]), limits))
-        except _ToppraFailure as failure:
+        except ToppraFailure as failure:
             logger.warning("TOPP-RA failed (%s); stopping at each of %d corners instead", failure, len(stretch) - 2)
             motions.extend(_StraightMotion(a, b, limits) for a, b in zip(stretch[:-1], stretch[1:]))
 
     method: TimingMethod = "toppra" if any(isinstance(m, _FilletMotion) for m in motions) else "ruckig"
-    t, xy = _sample_motions(motions, sample_interval)
+    t, xy = sample_motions(motions[0].positions(np.zeros(1)), motions, sample_interval)
     xy[0] = points[0]
     xy[-1] = points[-1]
     return TimedPath(read_only_array(t), read_only_array(xy), float(t[-1]), method)
@@ -388,12 +382,13 @@ def _stop_free_stretches(radii: np.ndarray) -> list[tuple[int, int]]:
     return list(zip(stops[:-1], stops[1:]))
 
 
-class FilletPath:
+class FilletPath(ToppraPath):
     """A polyline with circular fillets at its corners, parameterized by arc length.
 
     The path is C1 (continuous tangent) and made of straight pieces and arcs,
     so its curvature is piecewise constant. It has the interface toppra expects
-    of a geometric path (``__call__(s, order)``, ``dof``, ``path_interval``).
+    of a geometric path (:class:`~mrcr_ompl.timing.toppra_path.ToppraPath`;
+    ``dof`` is 2, x and y).
 
     Parameters
     ----------
@@ -410,6 +405,8 @@ class FilletPath:
     joints
         Shape (p + 1,). Arc length at the start of every piece and at the end
         of the path, in metres.
+    length
+        Arc length of the whole path, in metres.
     curvature
         Shape (p,). Unsigned curvature of every piece, in 1/metres (0 on
         straight pieces).
@@ -451,35 +448,11 @@ class FilletPath:
             cursor = points[corner] + tangent_length * outgoing
         add_piece(cursor, directions[-1], 0.0, float(np.hypot(*(points[-1] - cursor))))
 
+        super().__init__(np.concatenate([[0.0], np.cumsum(piece_lengths)]), dof=2)
         self._starts = np.array(starts)
         self._headings = np.array(headings)
         self._signed_curvature = np.array(curvatures)
-        self.joints = np.concatenate([[0.0], np.cumsum(piece_lengths)])
         self.curvature = np.abs(self._signed_curvature)
-        self.length = float(self.joints[-1])
-
-    @property
-    def dof(self) -> int:
-        """Number of coordinates (2: x and y)."""
-        return 2
-
-    @property
-    def path_interval(self) -> np.ndarray:
-        """First and last arc length, in metres."""
-        return np.array([0.0, self.length])
-
-    @property
-    def duration(self) -> float:
-        """Path length in metres (toppra's name for the parameter range)."""
-        return self.length
-
-    def get_duration(self) -> float:
-        """Path length in metres (older toppra versions call this)."""
-        return self.length
-
-    def piece_index(self, s: np.ndarray) -> np.ndarray:
-        """Index of the piece each arc length falls on (joints go to the next piece)."""
-        return np.clip(np.searchsorted(self.joints, s, side="right") - 1, 0, len(self.curvature) - 1)
 
     def __call__(self, s: float | np.ndarray, order: int = 0) -> np.ndarray:
         """Position (order 0), unit tangent (1) or curvature vector (2) at arc lengths ``s``.
@@ -527,61 +500,6 @@ class FilletPath:
 # ------------------------------------------------------------------------- motions
 
 
-class _Motion(Protocol):
-    """A rest-to-rest motion that can report its positions at any time."""
-
-    duration: float
-
-    def positions(self, times: np.ndarray) -> np.ndarray:
-        """Shape (k, 2) positions in metres at times in ``[0, duration]`` seconds."""
-        ...
-
-
-class _ToppraFailure(RuntimeError):
-    """TOPP-RA returned no parameterization."""
-
-
-class RestToRest:
-    """Jerk-limited time-optimal rest-to-rest motion of one scalar from 0 to
-    ``length`` (ruckig, exact limits): the distance along a straight segment.
-
-    Parameters
-    ----------
-    length
-        Distance to cover (> 0), in metres.
-    max_velocity, max_acceleration, max_jerk
-        Limits on the scalar, in m/s, m/s^2 and m/s^3.
-    what
-        Names the motion in the error raised if ruckig fails.
-    """
-
-    def __init__(self, length: float, max_velocity: float, max_acceleration: float, max_jerk: float,
-                 what: str = "segment") -> None:
-        import ruckig
-
-        self.length = float(length)
-        problem = ruckig.InputParameter(1)
-        problem.current_position = [0.0]
-        problem.current_velocity = [0.0]
-        problem.current_acceleration = [0.0]
-        problem.target_position = [self.length]
-        problem.target_velocity = [0.0]
-        problem.target_acceleration = [0.0]
-        problem.max_velocity = [float(max_velocity)]
-        problem.max_acceleration = [float(max_acceleration)]
-        problem.max_jerk = [float(max_jerk)]
-        self._trajectory = ruckig.Trajectory(1)
-        result = ruckig.Ruckig(1).calculate(problem, self._trajectory)
-        if result not in (ruckig.Result.Working, ruckig.Result.Finished):
-            raise RuntimeError(f"ruckig failed on a {self.length:.6g} m {what}: {result}")
-        self.duration = float(self._trajectory.duration)
-
-    def along(self, times: np.ndarray) -> np.ndarray:
-        """Distance covered (m) at each time (s) in [0, duration], clipped to [0, length]."""
-        at_time = self._trajectory.at_time
-        return np.clip(np.array([at_time(float(t))[0][0] for t in times]), 0.0, self.length)
-
-
 class _StraightMotion:
     """Jerk-limited time-optimal motion along one segment, by ruckig.
 
@@ -617,38 +535,20 @@ class _FilletMotion:
         interval_curvature = path.curvature[path.piece_index(0.5 * (grid[:-1] + grid[1:]))]
         squared_speed = _toppra_squared_speed(path, grid, interval_curvature, limits)
 
-        # Re-derive the exact profile the samples will follow and scale it down
-        # if the solver's forward pass left any excess over the limits.
-        steps = np.diff(grid)
-        path_accel = (squared_speed[1:] - squared_speed[:-1]) / (2.0 * steps)
+        # Re-derive the exact profile the samples will follow; it is scaled
+        # down if the solver's forward pass left any excess over the limits.
+        path_accel = path_acceleration(grid, squared_speed)
         accel_norm = np.maximum(
             np.hypot(path_accel, interval_curvature * squared_speed[:-1]),
             np.hypot(path_accel, interval_curvature * squared_speed[1:]),
         )
         excess = max(float(np.max(accel_norm)) / limits.max_accel,
                      float(np.max(squared_speed)) / limits.max_speed**2, 1.0)
-        if excess > 1.0:
-            if excess > 1.0 + 1e-6:
-                logger.debug("TOPP-RA profile exceeded the limits by a factor %.9g; scaling it down", excess)
-            squared_speed = squared_speed / excess
-            path_accel = path_accel / excess
-
-        speed = np.sqrt(np.maximum(squared_speed, 0.0))
-        mean_speed = 0.5 * (speed[:-1] + speed[1:])
-        if (mean_speed <= 0).any():
-            raise _ToppraFailure("the velocity profile stops inside the path")
-        self._grid = grid
-        self._speed = speed
-        self._path_accel = path_accel
-        self._times = np.concatenate([[0.0], np.cumsum(steps / mean_speed)])
-        self.duration = float(self._times[-1])
+        self._profile = ToppraProfile(grid, squared_speed, path_accel, excess)
+        self.duration = self._profile.duration
 
     def positions(self, times: np.ndarray) -> np.ndarray:
-        interval = np.clip(np.searchsorted(self._times, times, side="right") - 1, 0, len(self._grid) - 2)
-        elapsed = times - self._times[interval]
-        s = self._grid[interval] + self._speed[interval] * elapsed + 0.5 * self._path_accel[interval] * elapsed**2
-        s = np.clip(s, self._grid[interval], self._grid[interval + 1])
-        return self._path(s)
+        return self._path(self._profile.parameters(times))
 
 
 def _grid_points(path: FilletPath) -> np.ndarray:
@@ -664,88 +564,45 @@ def _grid_points(path: FilletPath) -> np.ndarray:
     return grid
 
 
-@functools.cache
-def _toppra() -> Any:
-    """Import toppra on first use, and quiet its info/warning chatter.
+def _planar_constraint_params(grid: np.ndarray, curvature: np.ndarray, max_speed: float,
+                              max_accel: float) -> ConstraintParams:
+    """toppra's canonical parameters of the Euclidean speed and acceleration
+    limits on an arc-length path (see the module docstring).
 
-    toppra logs at INFO and WARNING during normal operation (solver choice,
-    recovered numerical hiccups). Its logger is raised to ERROR unless the
-    application has already set a level for it.
+    ``w`` is the acceleration in the path's (tangent, normal) frame: ``a_i = (1,
+    0)``, ``b_i = (0, kappa_i)``, ``c_i = 0``, and ``F, g`` the polygon inscribed
+    in the disc of radius ``max_accel``. The speed limit is the bound ``x <=
+    max_speed^2`` (the path has unit speed in ``s``). ``curvature`` (1/m) has
+    one value per grid interval.
     """
-    import toppra
-    import toppra.algorithm  # noqa: F401  (registers the submodule)
-
-    toppra_logger = logging.getLogger("toppra")
-    if toppra_logger.level == logging.NOTSET:
-        toppra_logger.setLevel(logging.ERROR)
-    return toppra
-
-
-def toppra_module() -> Any:
-    """The ``toppra`` package, imported on first use with its logger quietened
-    (see :func:`_toppra`), for other modules that run TOPP-RA."""
-    return _toppra()
-
-
-@functools.cache
-def _planar_limits_constraint_class() -> type:
-    """Build the toppra constraint class lazily (its base class lives in toppra)."""
-    _toppra()
-    from toppra.constraint import DiscretizationType, LinearConstraint
-
-    class PlanarLimitsConstraint(LinearConstraint):  # type: ignore[misc, valid-type]
-        """Euclidean speed and acceleration limits on an arc-length path.
-
-        In toppra's canonical form ``a_i u + b_i x + c_i = w``, ``F w <= g``,
-        ``w`` is the acceleration in the path's (tangent, normal) frame:
-        ``a_i = (1, 0)``, ``b_i = (0, kappa_i)``, ``c_i = 0``. ``F, g`` describe a
-        regular polygon inscribed in the disc of radius ``max_accel`` with
-        vertices on the axes. The speed limit is the bound ``x <= max_speed^2``
-        (the path has unit speed in ``s``).
-        """
-
-        def __init__(self, curvature: np.ndarray, max_speed: float, max_accel: float) -> None:
-            super().__init__()
-            self.dof = 2
-            self.identical = True
-            self.set_discretization_type(DiscretizationType.Interpolation)
-            sides = ACCEL_POLYGON_SIDES
-            normal_angles = (2 * np.arange(sides) + 1) * np.pi / sides
-            self._normals = np.column_stack([np.cos(normal_angles), np.sin(normal_angles)])
-            self._offsets = np.full(sides, max_accel * math.cos(math.pi / sides))
-            self._curvature = curvature
-            self._max_speed = max_speed
-            self._format_string = f"    planar limits: speed {max_speed} m/s, accel {max_accel} m/s^2\n"
-
-        def compute_constraint_params(self, path: Any, gridpoints: np.ndarray, *args: Any, **kwargs: Any) -> tuple:
-            # toppra's "interpolation" scheme: row i constrains interval i's
-            # control u_i at both of its ends, w = a[:2] u + b[:2] x_i and
-            # w' = a[2:] u + b[2:] (x_i + 2 delta_i u) = a[2:] u + b[2:] x_{i+1}.
-            # Unlike toppra's own conversion (canlinear_colloc_to_interpolate),
-            # both ends use the curvature of interval i itself: the acceleration
-            # may jump where a line meets an arc, and a shared value at the joint
-            # would force the line's last interval to coast at the arc's speed.
-            count = len(gridpoints)
-            steps = np.diff(gridpoints)
-            kappa = np.append(self._curvature, self._curvature[-1])
-            step = np.append(steps, 0.0)
-            a = np.zeros((count, 4))
-            a[:, 0] = 1.0
-            a[:, 2] = 1.0
-            a[:, 3] = 2.0 * step * kappa
-            b = np.zeros((count, 4))
-            b[:, 1] = kappa
-            b[:, 3] = kappa
-            c = np.zeros((count, 4))
-            sides = len(self._offsets)
-            F = np.zeros((2 * sides, 4))
-            F[:sides, :2] = self._normals
-            F[sides:, 2:] = self._normals
-            g = np.concatenate([self._offsets, self._offsets])
-            xbound = np.column_stack([np.zeros(count), np.full(count, self._max_speed**2)])
-            return a, b, c, F, g, None, xbound
-
-    return PlanarLimitsConstraint
+    # toppra's "interpolation" scheme: row i constrains interval i's
+    # control u_i at both of its ends, w = a[:2] u + b[:2] x_i and
+    # w' = a[2:] u + b[2:] (x_i + 2 delta_i u) = a[2:] u + b[2:] x_{i+1}.
+    # Unlike toppra's own conversion (canlinear_colloc_to_interpolate),
+    # both ends use the curvature of interval i itself: the acceleration
+    # may jump where a line meets an arc, and a shared value at the joint
+    # would force the line's last interval to coast at the arc's speed.
+    normals, inradius = acceleration_polygon(max_accel)
+    sides = len(normals)
+    offsets = np.full(sides, inradius)
+    count = len(grid)
+    steps = np.diff(grid)
+    kappa = np.append(curvature, curvature[-1])
+    step = np.append(steps, 0.0)
+    a = np.zeros((count, 4))
+    a[:, 0] = 1.0
+    a[:, 2] = 1.0
+    a[:, 3] = 2.0 * step * kappa
+    b = np.zeros((count, 4))
+    b[:, 1] = kappa
+    b[:, 3] = kappa
+    c = np.zeros((count, 4))
+    F = np.zeros((2 * sides, 4))
+    F[:sides, :2] = normals
+    F[sides:, 2:] = normals
+    g = np.concatenate([offsets, offsets])
+    xbound = np.column_stack([np.zeros(count), np.full(count, max_speed**2)])
+    return a, b, c, F, g, None, xbound
 
 
 def _toppra_squared_speed(path: FilletPath, grid: np.ndarray, curvature: np.ndarray,
@@ -754,40 +611,10 @@ def _toppra_squared_speed(path: FilletPath, grid: np.ndarray, curvature: np.ndar
 
     ``curvature`` has one value (1/m) per grid interval.
     """
-    toppra = _toppra()
-    constraint = _planar_limits_constraint_class()(curvature, float(limits.max_speed), float(limits.max_accel))
-    instance = toppra.algorithm.TOPPRA([constraint], path, gridpoints=grid, solver_wrapper="seidel")
-    _, speed, _ = instance.compute_parameterization(0.0, 0.0)
-    if speed is None or not np.isfinite(speed).all():
-        raise _ToppraFailure(str(instance.problem_data.return_code))
-    squared = np.asarray(speed, dtype=float) ** 2
-    squared[0] = squared[-1] = 0.0
-    return squared
-
-
-# ------------------------------------------------------------------------ sampling
-
-
-def _sample_motions(motions: list[_Motion], sample_interval: float) -> tuple[np.ndarray, np.ndarray]:
-    """Sample consecutive rest-to-rest motions, each uniformly, end to end.
-
-    Each motion gets ``n = ceil(duration / sample_interval)`` equal intervals,
-    so the stops between motions (corners the robot halts at) are samples and
-    the straight line between samples never cuts them.
-    """
-    spacing = sample_interval * (1.0 - SAMPLE_SPACING_MARGIN)
-    times = [np.zeros(1)]
-    positions = [motions[0].positions(np.zeros(1))]
-    start = 0.0
-    for motion in motions:
-        count = max(1, math.ceil(motion.duration / spacing))
-        local = np.linspace(0.0, motion.duration, count + 1)[1:]
-        times.append(start + local)
-        positions.append(motion.positions(local))
-        start += motion.duration
-    t = np.concatenate(times)
-    t[-1] = start
-    return t, np.concatenate(positions)
+    max_speed, max_accel = float(limits.max_speed), float(limits.max_accel)
+    params = _planar_constraint_params(grid, curvature, max_speed, max_accel)
+    constraint = precomputed_constraint(params, 2, f"planar limits: speed {max_speed} m/s, accel {max_accel} m/s^2")
+    return toppra_squared_speed(constraint, path, grid)
 
 
 def read_only_array(array: np.ndarray) -> np.ndarray:
