@@ -19,6 +19,7 @@ from mrcr_ompl.coupled.query import MultiRobotQuery, SynchronizedTrajectory
 from mrcr_ompl.coupled.sync_timing import check_synchronized, straight_runs, time_synchronized
 from mrcr_ompl.scene import Scene
 from mrcr_ompl.timing import MotionLimits, time_parameterize
+from mrcr_ompl.timing.toppra_path import ToppraFailure
 
 from conftest import make_scene
 
@@ -509,7 +510,7 @@ def test_a_toppra_failure_falls_back_to_stopping_at_every_corner(monkeypatch: py
 
     class FailingMotion:
         def __init__(self, *args: object) -> None:
-            raise sync_timing._BlendFailure("no parameterization")
+            raise ToppraFailure("no parameterization")
 
     monkeypatch.setattr(sync_timing, "_BlendMotion", FailingMotion)
     query, path = _blend_case("three_robots")

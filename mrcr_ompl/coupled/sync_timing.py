@@ -100,11 +100,10 @@ between samples) for callers that want to verify one, whatever produced it.
 
 from __future__ import annotations
 
-import functools
 import logging
 import math
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import Literal
 
 import numpy as np
 
@@ -112,7 +111,10 @@ from mrcr_ompl.coupled.collision import CompositeChecker
 from mrcr_ompl.coupled.query import MultiRobotQuery, SynchronizedTrajectory
 from mrcr_ompl.geometry import point_segment_distance
 from mrcr_ompl.timing.rest_to_rest import RestToRest
-from mrcr_ompl.timing.toppra_path import ACCEL_POLYGON_SIDES, toppra_module
+from mrcr_ompl.timing.sampling import sample_motions
+from mrcr_ompl.timing.toppra_path import (ConstraintParams, ToppraFailure, ToppraPath, ToppraProfile,
+                                          acceleration_polygon, path_acceleration, precomputed_constraint,
+                                          toppra_squared_speed)
 
 logger = logging.getLogger(__name__)
 
@@ -127,10 +129,6 @@ DUPLICATE_DISTANCE = 1e-9
 #: A vertex within this distance (metres, per robot) of the straight 2k-D line
 #: through its run, and between its ends, does not stop the robots.
 COLLINEAR_DISTANCE = 1e-9
-
-#: Samples are spaced at most ``sample_interval * (1 - SAMPLE_SPACING_MARGIN)``
-#: apart, so that rounding times when a plan is written never exceeds the interval.
-SAMPLE_SPACING_MARGIN = 1e-6
 
 #: The plan validator's slack over the limits (SPEC section 4), which
 #: :func:`check_synchronized` applies too: ``limit * (1 + fraction) + absolute``.
@@ -273,7 +271,7 @@ def time_synchronized(query: MultiRobotQuery, path: np.ndarray, sample_interval:
         if (distances > 0).any():
             try:
                 trajectory = _blended_trajectory(corners, distances, limits, sample_interval)
-            except _BlendFailure as failure:
+            except ToppraFailure as failure:
                 logger.warning("TOPP-RA failed on the blended path (%s); stopping at every corner instead", failure)
             else:
                 problems = check_synchronized(query, trajectory, check_clearance, sample_interval)
@@ -291,30 +289,11 @@ def _stop_at_corners(points: np.ndarray, runs: list[tuple[int, int]], limits: _R
     """The exact timing: every run rest to rest by ruckig, one after the other."""
     motions = [_RunMotion(points[first], points[last], limits) for first, last in runs]
     ends = np.array([points[last] for _, last in runs])
-    t, xy = _sample_motions(points[runs[0][0]], motions, ends, sample_interval)
+    t, xy = sample_motions(points[runs[0][0]][None].copy(), motions, sample_interval, ends)
     xy[-1] = points[-1]
     logger.debug("timed %d composite vertices as %d straight runs: %.3f s, %d samples",
                  len(points), len(runs), t[-1], len(t))
     return SynchronizedTrajectory(t, xy, "stop")
-
-
-def _sample_motions(start: np.ndarray, motions: list["_RunMotion | _BlendMotion"], ends: np.ndarray,
-                    sample_interval: float) -> tuple[np.ndarray, np.ndarray]:
-    """Sample consecutive rest-to-rest motions uniformly, each ending exactly at
-    its end state (k, 2), so that every stop is a sample."""
-    spacing = sample_interval * (1.0 - SAMPLE_SPACING_MARGIN)
-    times = [np.zeros(1)]
-    positions = [start[None].copy()]
-    clock = 0.0
-    for motion, end in zip(motions, ends):
-        count = max(1, math.ceil(motion.duration / spacing))
-        local = np.linspace(0.0, motion.duration, count + 1)[1:]
-        samples = motion.positions(local)
-        samples[-1] = end
-        times.append(clock + local)
-        positions.append(samples)
-        clock += motion.duration
-    return np.concatenate(times), np.concatenate(positions)
 
 
 def straight_runs(path: np.ndarray) -> list[tuple[int, int]]:
@@ -540,10 +519,6 @@ def _collision_problems(query: MultiRobotQuery, t: np.ndarray, xy: np.ndarray, c
 # ------------------------------------------------------------------ blended timing
 
 
-class _BlendFailure(RuntimeError):
-    """TOPP-RA gave no usable parameterization of a blended path."""
-
-
 def _max_norm(offsets: np.ndarray) -> np.ndarray:
     """Largest robot displacement (m) of composite offsets (..., k, 2)."""
     return np.hypot(offsets[..., 0], offsets[..., 1]).max(axis=-1)
@@ -637,7 +612,7 @@ def _pair_gaps_near(before: np.ndarray, corner: np.ndarray, after: np.ndarray, f
     return np.minimum(*gaps)
 
 
-class _BlendedPath:
+class _BlendedPath(ToppraPath):
     """A composite path of straight runs with quadratic blends at its corners,
     in a joint parameter ``s`` (metres of the largest robot displacement on the
     straight pieces).
@@ -648,7 +623,8 @@ class _BlendedPath:
     is the quadratic Bezier curve ``A, V, B`` parameterized over ``[0, 2d]``:
     ``P = A``, ``D = -b`` (the incoming direction), ``C = (f + b) / (2d)``, so
     that ``p'`` runs linearly from ``-b`` to ``f``: the path is C1 in ``s``.
-    It has the interface toppra expects of a geometric path.
+    It has the interface toppra expects of a geometric path
+    (:class:`~mrcr_ompl.timing.toppra_path.ToppraPath`; ``dof`` is 2k).
 
     Parameters
     ----------
@@ -692,33 +668,11 @@ class _BlendedPath:
             previous = distance
         add_piece(cursor, units[-1], np.zeros_like(units[-1]), lengths[-1] - previous, False)
 
+        super().__init__(np.concatenate([[0.0], np.cumsum(piece_lengths)]), dof=int(np.prod(self._shape)))
         self._starts = np.array(starts)
         self.tangents = np.array(tangents)
         self.curvatures = np.array(curvatures)
         self.blends = np.array(blends)
-        self.joints = np.concatenate([[0.0], np.cumsum(piece_lengths)])
-        self.length = float(self.joints[-1])
-
-    @property
-    def dof(self) -> int:
-        """Number of stacked coordinates (2k)."""
-        return int(np.prod(self._shape))
-
-    @property
-    def path_interval(self) -> np.ndarray:
-        return np.array([0.0, self.length])
-
-    @property
-    def duration(self) -> float:
-        """Parameter range in metres (toppra's name for it)."""
-        return self.length
-
-    def get_duration(self) -> float:
-        return self.length
-
-    def piece_index(self, s: np.ndarray) -> np.ndarray:
-        """Index of the piece each parameter falls on (joints go to the next piece)."""
-        return np.clip(np.searchsorted(self.joints, s, side="right") - 1, 0, len(self.tangents) - 1)
 
     def tangent(self, s: np.ndarray, piece: np.ndarray) -> np.ndarray:
         """``p'(s)`` (n, 2k) evaluated on the given pieces (for an interval's far end)."""
@@ -756,41 +710,15 @@ class _BlendedPath:
         return grid
 
 
-@functools.cache
-def _stacked_limits_constraint_class() -> type:
-    """Build the toppra constraint class lazily (its base class lives in toppra)."""
-    toppra_module()
-    from toppra.constraint import DiscretizationType, LinearConstraint
+def _stacked_constraint_params(path: _BlendedPath, grid: np.ndarray, limits: _RobotLimits) -> ConstraintParams:
+    """toppra's canonical ``a u + b x + c = w``, ``F w <= g`` and x bounds for
+    every robot's Euclidean speed and acceleration limits on a stacked path.
 
-    class StackedPlanarLimits(LinearConstraint):  # type: ignore[misc, valid-type]
-        """Every robot's Euclidean speed and acceleration limits on a stacked path.
-
-        Robot i's acceleration is ``w_i = p_i' u + p_i'' x`` (``u = sddot``,
-        ``x = sdot^2``), kept inside a regular polygon inscribed in its disc of
-        radius ``max_accel_i``; its speed ``|p_i'| sqrt(x)`` is bounded through
-        ``x <= max_speed_i^2 / |p_i'|^2``. Parameters are precomputed per grid
-        point, with toppra's "interpolation" scheme (both ends of every interval
-        with the interval's own piece; see :func:`_stacked_constraint_params`).
-        """
-
-        def __init__(self, params: tuple, dof: int) -> None:
-            super().__init__()
-            self.dof = dof
-            self.identical = True
-            self.set_discretization_type(DiscretizationType.Interpolation)
-            self._params = params
-            self._format_string = f"    stacked planar limits of {dof // 2} robots\n"
-
-        def compute_constraint_params(self, path: Any, gridpoints: np.ndarray, *args: Any, **kwargs: Any) -> tuple:
-            return self._params
-
-    return StackedPlanarLimits
-
-
-def _stacked_constraint_params(path: _BlendedPath, grid: np.ndarray, limits: _RobotLimits) -> tuple:
-    """toppra's canonical ``a u + b x + c = w``, ``F w <= g`` and x bounds.
-
-    Row i holds interval i at both ends: ``w = p'(s_i) u + p'' x_i`` and
+    Robot i's acceleration is ``w_i = p_i' u + p_i'' x`` (``u = sddot``,
+    ``x = sdot^2``), kept inside a regular polygon inscribed in its disc of
+    radius ``max_accel_i``; its speed ``|p_i'| sqrt(x)`` is bounded through
+    ``x <= max_speed_i^2 / |p_i'|^2``. Row i holds interval i at both ends:
+    ``w = p'(s_i) u + p'' x_i`` and
     ``w' = p'(s_{i+1}) u + p'' x_{i+1} = (p'(s_{i+1}) + 2 delta_i p'') u + p'' x_i``,
     ``p''`` the interval's own (it jumps where a blend meets a straight piece).
     """
@@ -806,13 +734,12 @@ def _stacked_constraint_params(path: _BlendedPath, grid: np.ndarray, limits: _Ro
     a = np.concatenate([near, far + 2.0 * step[:, None] * curvature], axis=1)
     b = np.concatenate([curvature, curvature], axis=1)
     c = np.zeros((count, 2 * dof))
-    sides = ACCEL_POLYGON_SIDES
-    angles = (2 * np.arange(sides) + 1) * np.pi / sides
-    normals = np.column_stack([np.cos(angles), np.sin(angles)])
+    normals, inradius = acceleration_polygon(limits.max_accel)
+    sides = len(normals)
     F = np.zeros((2 * robots * sides, 2 * dof))
     for block in range(2 * robots):  # (end, robot) blocks: each robot's polygon at both ends
         F[block * sides:(block + 1) * sides, 2 * block:2 * block + 2] = normals
-    g = np.tile(np.repeat(limits.max_accel * math.cos(math.pi / sides), sides), 2)
+    g = np.tile(np.repeat(inradius, sides), 2)
     tangent_sq = (near.reshape(count, robots, 2) ** 2).sum(axis=2)
     with np.errstate(divide="ignore"):
         speed_bound = np.where(tangent_sq > 0, limits.max_speed[None] ** 2 / tangent_sq, np.inf).min(axis=1)
@@ -825,33 +752,15 @@ class _BlendMotion:
     TOPP-RA with every robot's own limits; rest to rest."""
 
     def __init__(self, path: _BlendedPath, limits: _RobotLimits) -> None:
-        toppra = toppra_module()
         self._path = path
         grid = path.grid()
         params = _stacked_constraint_params(path, grid, limits)
-        constraint = _stacked_limits_constraint_class()(params, path.dof)
-        instance = toppra.algorithm.TOPPRA([constraint], path, gridpoints=grid, solver_wrapper="seidel")
-        _, speed, _ = instance.compute_parameterization(0.0, 0.0)
-        if speed is None or not np.isfinite(speed).all():
-            raise _BlendFailure(f"TOPP-RA returned {instance.problem_data.return_code}")
-        squared = np.asarray(speed, float) ** 2
-        squared[0] = squared[-1] = 0.0
-        steps = np.diff(grid)
-        path_accel = (squared[1:] - squared[:-1]) / (2.0 * steps)
+        constraint = precomputed_constraint(params, path.dof, f"stacked planar limits of {path.dof // 2} robots")
+        squared = toppra_squared_speed(constraint, path, grid)
+        path_accel = path_acceleration(grid, squared)
         excess = self._excess(grid, squared, path_accel, limits)
-        if excess > 1.0:
-            if excess > 1.0 + 1e-6:
-                logger.debug("TOPP-RA profile exceeded the limits by a factor %.9g; scaling it down", excess)
-            squared, path_accel = squared / excess, path_accel / excess
-        speed = np.sqrt(np.maximum(squared, 0.0))
-        mean_speed = 0.5 * (speed[:-1] + speed[1:])
-        if (mean_speed <= 0).any():
-            raise _BlendFailure("the velocity profile stops inside the path")
-        self._grid = grid
-        self._speed = speed
-        self._path_accel = path_accel
-        self._times = np.concatenate([[0.0], np.cumsum(steps / mean_speed)])
-        self.duration = float(self._times[-1])
+        self._profile = ToppraProfile(grid, squared, path_accel, excess)
+        self.duration = self._profile.duration
 
     def _excess(self, grid: np.ndarray, squared: np.ndarray, path_accel: np.ndarray,
                 limits: _RobotLimits) -> float:
@@ -874,11 +783,7 @@ class _BlendMotion:
 
     def positions(self, times: np.ndarray) -> np.ndarray:
         """Shape (n, k, 2) composite states (m) at times in [0, duration] seconds."""
-        interval = np.clip(np.searchsorted(self._times, times, side="right") - 1, 0, len(self._grid) - 2)
-        elapsed = times - self._times[interval]
-        s = self._grid[interval] + self._speed[interval] * elapsed + 0.5 * self._path_accel[interval] * elapsed**2
-        s = np.clip(s, self._grid[interval], self._grid[interval + 1])
-        return self._path.states(np.maximum.accumulate(s))
+        return self._path.states(np.maximum.accumulate(self._profile.parameters(times)))
 
 
 def _blended_trajectory(corners: np.ndarray, distances: np.ndarray, limits: _RobotLimits,
@@ -892,5 +797,5 @@ def _blended_trajectory(corners: np.ndarray, distances: np.ndarray, limits: _Rob
             motions.append(_RunMotion(corners[first], corners[last], limits))
         else:
             motions.append(_BlendMotion(_BlendedPath(corners[first:last + 1], distances[first + 1:last]), limits))
-    t, xy = _sample_motions(corners[0], motions, corners[stops[1:]], sample_interval)
+    t, xy = sample_motions(corners[0][None].copy(), motions, sample_interval, corners[stops[1:]])
     return SynchronizedTrajectory(t, xy, "blend")
