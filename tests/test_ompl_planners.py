@@ -238,7 +238,7 @@ def test_robot_bounds_hold_every_valid_centre_of_the_depot_and_room():
 
 
 def test_registry_solve_times_and_checks_the_ompl_path():
-    pytest.importorskip("mrcr_ompl.coupled.sync_timing")
+    pytest.importorskip("mrcr_ompl.coupled.trajectory_check")
     from mrcr_ompl.coupled.planners import solve
 
     query = wide_exit_swap(time_limit=3.0)

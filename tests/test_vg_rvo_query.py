@@ -16,11 +16,12 @@ from click.testing import CliRunner
 
 from mrcr_ompl.cli import main
 from mrcr_ompl.coupled.planners import planner_entry, solve
-from mrcr_ompl.coupled.query import MultiRobotQuery, QueryStatus, SynchronizedTrajectory
+from mrcr_ompl.coupled.query import MultiRobotQuery, QueryStatus
 from mrcr_ompl.coupled.vg_rvo_query import query_obstacle_mask, solve_vg_rvo, transit_legs
 from mrcr_ompl.motion.roadmap import START_CLEARANCE, RoadmapSettings
 from mrcr_ompl.motion.vg_rvo import ARRIVAL_TOLERANCE
 from mrcr_ompl.oracle import CostOracle
+from mrcr_ompl.timing import SynchronizedTrajectory
 
 QUERIES = Path(__file__).resolve().parent.parent / "scenes" / "queries"
 SOLVED = ["exit-swap/exit-swap-k2-s0.json", "exit-swap/exit-swap-k3-s0.json", "cross/cross-k3-s0.json",

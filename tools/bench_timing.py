@@ -1,4 +1,4 @@
-"""Benchmark mrcr_ompl.timing: median wall time per time_parameterize call.
+"""Benchmark mrcr_ompl.timing.planar: median wall time per time_parameterize call.
 
 Straight segments go to ruckig, polylines with corners to TOPP-RA over the
 filleted path. The polylines are seeded random walks shaped like visibility

@@ -1,8 +1,9 @@
 """Every multi-robot motion planner behind one call: :func:`solve`.
 
 Most planners return the geometric composite path; :func:`solve` times it for
-all robots on one clock (:mod:`mrcr_ompl.coupled.sync_timing`), checks the timed
-motion with the exact composite checker, and fills the statistics, so that every
+all robots on one clock (:mod:`mrcr_ompl.timing.synchronized`, through
+:mod:`mrcr_ompl.coupled.trajectory_check`), checks the timed motion with the
+exact composite checker, and fills the statistics, so that every
 planner is compared on the same footing. A planner that simulates its robots
 (``vg-rvo``) returns its trajectory already timed; :func:`solve` does not retime
 it but checks it as it is: the same checker and limits, plus its start at the
@@ -31,7 +32,8 @@ from typing import Any, Callable, Mapping
 
 import numpy as np
 
-from mrcr_ompl.coupled.query import MultiRobotQuery, MultiRobotResult, QueryStatus, SynchronizedTrajectory, path_length
+from mrcr_ompl.coupled.query import MultiRobotQuery, MultiRobotResult, QueryStatus, path_length
+from mrcr_ompl.timing import SynchronizedTrajectory
 
 #: Clearance (m) every coupled planner plans with, beyond the robots' radii.
 PLANNING_CLEARANCE = 0.02
@@ -203,7 +205,7 @@ def solve(query: MultiRobotQuery, name: str, clearance: float = PLANNING_CLEARAN
         planner's defaults. Checked before planning: ValueError
         ``params.<name>: <reason>``.
     """
-    from mrcr_ompl.coupled.sync_timing import check_synchronized, time_synchronized
+    from mrcr_ompl.coupled.trajectory_check import check_synchronized, time_query_path
 
     settings = planner_settings(name, params)
     started = time.perf_counter()
@@ -228,7 +230,7 @@ def solve(query: MultiRobotQuery, name: str, clearance: float = PLANNING_CLEARAN
                                     message=f"{name} returned a path that collides or leaves the free space")
         result.stats.path_length = path_length(result.path)
         # A blend that would not pass this check falls back to the exact timing.
-        trajectory = time_synchronized(query, result.path, path_clearance=clearance, check_clearance=check_clearance)
+        trajectory = time_query_path(query, result.path, path_clearance=clearance, check_clearance=check_clearance)
         problems = check_synchronized(query, trajectory, check_clearance)
         if problems:
             return MultiRobotResult(QueryStatus.FAILED, name, stats=result.stats,

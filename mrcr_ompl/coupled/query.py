@@ -38,6 +38,7 @@ from mrcr_ompl.coupled.collision import CompositeChecker
 from mrcr_ompl.geometry import FreeSpace, ObjectArrays
 from mrcr_ompl.documents import describe_validation_error, write_text_atomically
 from mrcr_ompl.scene import SCENE_FORMAT, Scene, SceneError
+from mrcr_ompl.timing import RobotLimits, SynchronizedTrajectory
 
 QUERY_FORMAT = "mrcr-query/1"
 
@@ -135,6 +136,11 @@ class MultiRobotQuery:
     @property
     def radii(self) -> np.ndarray:
         return np.array([self.scene.robots[i].radius for i in self.robot_indices], float)
+
+    @property
+    def robot_limits(self) -> RobotLimits:
+        """The query's robots' speed, acceleration and jerk limits, in query order."""
+        return RobotLimits.from_robots([self.scene.robots[i] for i in self.robot_indices])
 
     @property
     def static_discs(self) -> np.ndarray:
@@ -296,28 +302,12 @@ class QueryStats:
 
 
 @dataclass
-class SynchronizedTrajectory:
-    """Timed motions of the query's robots on one clock: ``t`` (N,) seconds from
-    0, ``xy`` (N, k, 2) metres; straight lines between samples. ``method`` says
-    how the timing was made: ``"blend"`` or ``"stop"``
-    (:func:`~mrcr_ompl.coupled.sync_timing.time_synchronized`), ``"unspecified"``
-    for a trajectory made elsewhere (e.g. simulated by vg-rvo)."""
-
-    t: np.ndarray
-    xy: np.ndarray
-    method: str = "unspecified"
-
-    @property
-    def duration(self) -> float:
-        return float(self.t[-1]) if len(self.t) else 0.0
-
-
-@dataclass
 class MultiRobotResult:
     """A planner's answer to a :class:`MultiRobotQuery`.
 
     ``path`` (m, k, 2) is the geometric composite path from the starts to the goals
-    (synchronized straight-line motion between rows), ``trajectory`` its timing;
+    (synchronized straight-line motion between rows), ``trajectory`` its timing
+    (:class:`~mrcr_ompl.timing.synchronized.SynchronizedTrajectory`);
     both are None unless ``status`` is SOLVED. ``message`` says why otherwise."""
 
     status: QueryStatus

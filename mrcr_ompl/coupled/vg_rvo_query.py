@@ -44,11 +44,11 @@ import time
 
 import numpy as np
 
-from mrcr_ompl.coupled.query import (MultiRobotQuery, MultiRobotResult, QueryStats, QueryStatus,
-                                     SynchronizedTrajectory, path_length)
+from mrcr_ompl.coupled.query import MultiRobotQuery, MultiRobotResult, QueryStats, QueryStatus, path_length
 from mrcr_ompl.motion.roadmap import Roadmap, RoadmapSettings
 from mrcr_ompl.motion.vg_rvo import VgRvoSettings, VgRvoStatus, simulate_transit
 from mrcr_ompl.oracle import CostOracle
+from mrcr_ompl.timing import SynchronizedTrajectory
 
 logger = logging.getLogger(__name__)
 

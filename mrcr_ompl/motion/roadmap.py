@@ -64,7 +64,7 @@ class RoadmapSettings:
         Added to the robot radius for planning, so that filleted corners and
         timing may cut up to ``corner_tolerance`` into it and still clear.
     corner_tolerance
-        How far a timed path may cut a polyline corner (see :mod:`mrcr_ompl.timing`).
+        How far a timed path may cut a polyline corner (see :mod:`mrcr_ompl.timing.planar`).
     standoff_extra
         Gap between a base pose's planning disc and the object's inflated polygon.
     """

@@ -6,8 +6,8 @@ grasp pose beside the object, pick (``pick_time``), drive back, drop at the
 parking spot (``drop_time``). Model ``vg`` plans the drive on the masked visibility
 graph (:mod:`mrcr_ompl.motion.roadmap`) with the objects still in the world and the
 other robots' parking spots as obstacles, ignores moving robots, and times it with
-:mod:`mrcr_ompl.timing`. The drive back retraces the drive out, so a trip lasts
-``2 * drive + pick + drop``.
+:mod:`mrcr_ompl.timing.planar`. The drive back retraces the drive out, so a trip
+lasts ``2 * drive + pick + drop``.
 
 Lookahead (SPEC section 1): objects that other robots are about to lift count as
 gone from their lift time. The robot may then use a path through them, departing

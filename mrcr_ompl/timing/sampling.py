@@ -39,7 +39,7 @@ class RestToRestMotion(Protocol):
 
 
 def sample_motions(first: np.ndarray, motions: Sequence[RestToRestMotion], sample_interval: float,
-                   ends: Sequence[np.ndarray] | None = None) -> tuple[np.ndarray, np.ndarray]:
+                   ends: np.ndarray | Sequence[np.ndarray] | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Sample consecutive rest-to-rest motions, each uniformly, end to end.
 
     Parameters

@@ -1,4 +1,6 @@
-"""Tests of mrcr_ompl.coupled.sync_timing: synchronized timing of composite paths.
+"""Tests of mrcr_ompl.timing.synchronized: synchronized timing of composite paths,
+most through mrcr_ompl.coupled.trajectory_check, which hands it a query's limits,
+radii and collision check.
 
 Everything is recomputed from the samples with numpy, sharing no code with the
 module: chord speeds and second differences of chord velocities the way the plan
@@ -15,10 +17,11 @@ import math
 import numpy as np
 import pytest
 
-from mrcr_ompl.coupled.query import MultiRobotQuery, SynchronizedTrajectory
-from mrcr_ompl.coupled.sync_timing import check_synchronized, straight_runs, time_synchronized
+from mrcr_ompl.coupled.query import MultiRobotQuery
+from mrcr_ompl.coupled.trajectory_check import check_synchronized, time_query_path
 from mrcr_ompl.scene import Scene
-from mrcr_ompl.timing import MotionLimits, time_parameterize
+from mrcr_ompl.timing import (MotionLimits, RobotLimits, SynchronizedTrajectory, check_timing, straight_runs,
+                              time_parameterize, time_synchronized)
 from mrcr_ompl.timing.toppra_path import ToppraFailure
 
 from conftest import make_scene
@@ -175,7 +178,7 @@ def _lower_bound(query: MultiRobotQuery, path: np.ndarray) -> float:
 
 def _stop_at_every_vertex(query: MultiRobotQuery, path: np.ndarray) -> float:
     """Duration (s) of the naive timing: every segment rest to rest on its own."""
-    return sum(time_synchronized(query, path[j:j + 2], method="stop").duration for j in range(len(path) - 1))
+    return sum(time_query_path(query, path[j:j + 2], method="stop").duration for j in range(len(path) - 1))
 
 
 # -------------------------------------------------------------------- tests
@@ -185,7 +188,7 @@ def _stop_at_every_vertex(query: MultiRobotQuery, path: np.ndarray) -> float:
 @pytest.mark.parametrize("name", list(CASES))
 def test_trajectory_starts_and_ends_at_the_path_ends(name: str, method: str) -> None:
     query, path = _case(name)
-    trajectory = time_synchronized(query, path, method=method)
+    trajectory = time_query_path(query, path, method=method)
     np.testing.assert_array_equal(trajectory.xy[0], path[0])
     np.testing.assert_array_equal(trajectory.xy[-1], path[-1])
     assert trajectory.t[0] == 0.0
@@ -196,7 +199,7 @@ def test_trajectory_starts_and_ends_at_the_path_ends(name: str, method: str) -> 
 def test_samples_are_at_most_the_interval_apart_and_increase(name: str, method: str) -> None:
     query, path = _case(name)
     for interval in (0.05, 0.02):
-        t = time_synchronized(query, path, sample_interval=interval, method=method).t
+        t = time_query_path(query, path, sample_interval=interval, method=method).t
         assert (np.diff(t) > 0).all()
         assert np.diff(t).max() <= interval
 
@@ -204,7 +207,7 @@ def test_samples_are_at_most_the_interval_apart_and_increase(name: str, method: 
 @pytest.mark.parametrize("name", list(CASES))
 def test_stop_timing_keeps_every_sample_and_chord_on_the_path_at_a_common_parameter(name: str) -> None:
     query, path = _case(name)
-    trajectory = time_synchronized(query, path, method="stop")
+    trajectory = time_query_path(query, path, method="stop")
     progress = _locate_on_path(trajectory.xy, path)
     assert not np.isnan(progress).any(), f"samples off the path at t={trajectory.t[np.isnan(progress)]}"
     assert progress[0] == 0.0
@@ -223,7 +226,7 @@ def test_stop_timing_keeps_finite_difference_speed_and_accel_within_each_robots_
     query, path = _case(name)
     speeds, accels = _limits(query)
     for interval in (0.05, 0.013):
-        speed, accel = _finite_differences(time_synchronized(query, path, sample_interval=interval, method="stop"))
+        speed, accel = _finite_differences(time_query_path(query, path, sample_interval=interval, method="stop"))
         assert (speed <= speeds * SPEED_SLACK[0] + SPEED_SLACK[1]).all()
         assert (accel <= accels * ACCEL_SLACK[0] + ACCEL_SLACK[1]).all()
         # Exact, in fact: no slack is used (rounding aside).
@@ -236,7 +239,7 @@ def test_stop_timing_keeps_finite_difference_speed_and_accel_within_each_robots_
 @pytest.mark.parametrize("name", list(CASES))
 def test_duration_lies_between_the_single_robot_bound_and_three_times_it(name: str) -> None:
     query, path = _case(name)
-    duration = time_synchronized(query, path, method="stop").duration
+    duration = time_query_path(query, path, method="stop").duration
     bound = _lower_bound(query, path)
     assert bound <= duration <= 3.0 * bound
 
@@ -244,7 +247,7 @@ def test_duration_lies_between_the_single_robot_bound_and_three_times_it(name: s
 @pytest.mark.parametrize("name", list(CASES))
 def test_merging_collinear_segments_is_never_slower_than_stopping_at_every_vertex(name: str) -> None:
     query, path = _case(name)
-    assert time_synchronized(query, path, method="stop").duration <= _stop_at_every_vertex(query, path) + 1e-9
+    assert time_query_path(query, path, method="stop").duration <= _stop_at_every_vertex(query, path) + 1e-9
 
 
 def test_robots_stop_only_where_the_composite_direction_changes() -> None:
@@ -260,7 +263,7 @@ def test_robots_stop_only_where_the_composite_direction_changes() -> None:
 def test_close_tandem_through_the_exit_stays_collision_free() -> None:
     query, path = _case("exit_tandem")
     assert query.checker().path_valid(path)
-    trajectory = time_synchronized(query, path, method="stop")
+    trajectory = time_query_path(query, path, method="stop")
     assert check_synchronized(query, trajectory) == []
     # The pass is tight: 6 mm more clearance and the checker names the pair.
     problems = check_synchronized(query, trajectory, clearance=0.006)
@@ -279,7 +282,7 @@ def test_independent_timing_of_the_same_paths_collides_and_is_reported() -> None
 
 def test_check_synchronized_names_the_robot_that_exceeds_its_limits() -> None:
     query, path = _case("two_robots_corners_wait")
-    trajectory = time_synchronized(query, path, method="stop")
+    trajectory = time_query_path(query, path, method="stop")
     hurried = SynchronizedTrajectory(trajectory.t * 0.7, trajectory.xy)
     problems = check_synchronized(query, hurried)
     assert any(line.startswith("r1 moves at") for line in problems)
@@ -291,7 +294,7 @@ def test_a_path_that_never_moves_is_a_single_sample() -> None:
     query, _ = _case("two_robots_corners_wait")
     still = np.array([[[1.0, 1.0], [4.0, 1.0]]] * 3)
     for method in ("blend", "stop"):
-        trajectory = time_synchronized(query, still, method=method)
+        trajectory = time_query_path(query, still, method=method)
         assert trajectory.t.tolist() == [0.0] and trajectory.duration == 0.0
         np.testing.assert_array_equal(trajectory.xy[0], still[0])
 
@@ -300,7 +303,7 @@ def test_a_path_that_never_moves_is_a_single_sample() -> None:
 def test_malformed_paths_are_refused(bad: np.ndarray) -> None:
     query, _ = _case("two_robots_corners_wait")
     with pytest.raises(ValueError, match="path"):
-        time_synchronized(query, bad)
+        time_query_path(query, bad)
 
 
 @pytest.mark.parametrize("seed", range(4))
@@ -316,7 +319,7 @@ def test_random_subdivided_paths_keep_the_limits_and_beat_the_naive_timing(seed:
         rows.extend(a + (b - a) * f for f in np.linspace(0, 1, pieces + 1)[1:])
     path = np.array(rows)
     query = _query(scene, path)
-    trajectory = time_synchronized(query, path, method="stop")
+    trajectory = time_query_path(query, path, method="stop")
     speeds, accels = _limits(query)
     speed, accel = _finite_differences(trajectory)
     assert (speed <= speeds * (1 + 1e-6)).all() and (accel <= accels * (1 + 1e-6)).all()
@@ -427,7 +430,7 @@ def _pair_gaps_on_chords(xy: np.ndarray) -> np.ndarray:
 @pytest.mark.parametrize("name", list(BLEND_CASES))
 def test_blended_timing_keeps_limits_tolerance_order_and_gaps(name: str) -> None:
     query, path = _blend_case(name)
-    trajectory = time_synchronized(query, path)
+    trajectory = time_query_path(query, path)
     speeds, accels = _limits(query)
     assert trajectory.t[0] == 0.0 and (np.diff(trajectory.t) > 0).all() and np.diff(trajectory.t).max() <= 0.05
     np.testing.assert_array_equal(trajectory.xy[0], path[0])
@@ -455,8 +458,8 @@ def test_blended_timing_keeps_limits_tolerance_order_and_gaps(name: str) -> None
                                   "reversal", "drrt_style_0", "drrt_style_1"])
 def test_blending_the_corners_is_faster_than_stopping_at_them(name: str) -> None:
     query, path = _blend_case(name)
-    blended = time_synchronized(query, path)
-    stopped = time_synchronized(query, path, method="stop")
+    blended = time_query_path(query, path)
+    stopped = time_query_path(query, path, method="stop")
     assert blended.method == "blend" and stopped.method == "stop"
     assert blended.duration < stopped.duration
     if name.startswith("drrt_style"):
@@ -466,7 +469,7 @@ def test_blending_the_corners_is_faster_than_stopping_at_them(name: str) -> None
 
 def test_robots_stop_exactly_at_a_reversal_of_the_composite_direction() -> None:
     query, path = _blend_case("reversal")
-    trajectory = time_synchronized(query, path)
+    trajectory = time_query_path(query, path)
     assert trajectory.method == "blend"
     at_turn = np.flatnonzero(np.abs(trajectory.xy - path[1]).max(axis=(1, 2)) == 0.0)
     assert at_turn.size == 1
@@ -478,7 +481,7 @@ def test_robots_stop_exactly_at_a_reversal_of_the_composite_direction() -> None:
 
 def test_a_waiting_robot_stays_on_its_own_line_while_the_other_turns() -> None:
     query, path = _blend_case("two_robots_corners_wait")
-    trajectory = time_synchronized(query, path)
+    trajectory = time_query_path(query, path)
     assert trajectory.method == "blend"
     # r2 waits at (4, 1) over the first two segments, then moves straight up and back down.
     waiting = trajectory.xy[:, 1]
@@ -490,15 +493,15 @@ def test_blends_keep_the_planners_check_on_a_path_planned_with_clearance() -> No
     query, path = _blend_case("drrt_style_0")
     assert query.checker(0.02).path_valid(path)
     for check_clearance in (0.0, 0.01):
-        trajectory = time_synchronized(query, path, check_clearance=check_clearance)
+        trajectory = time_query_path(query, path, check_clearance=check_clearance)
         assert trajectory.method == "blend"
         assert check_synchronized(query, trajectory, clearance=0.01) == []
 
 
 def test_zero_tolerance_stops_at_every_corner() -> None:
     query, path = _blend_case("drrt_style_0")
-    blended = time_synchronized(query, path, tolerance=0.0)
-    stopped = time_synchronized(query, path, method="stop")
+    blended = time_query_path(query, path, tolerance=0.0)
+    stopped = time_query_path(query, path, method="stop")
     assert blended.method == "stop"
     np.testing.assert_array_equal(blended.t, stopped.t)
     np.testing.assert_array_equal(blended.xy, stopped.xy)
@@ -506,18 +509,18 @@ def test_zero_tolerance_stops_at_every_corner() -> None:
 
 def test_a_toppra_failure_falls_back_to_stopping_at_every_corner(monkeypatch: pytest.MonkeyPatch,
                                                                 caplog: pytest.LogCaptureFixture) -> None:
-    from mrcr_ompl.coupled import sync_timing
+    from mrcr_ompl.timing import synchronized
 
     class FailingMotion:
         def __init__(self, *args: object) -> None:
             raise ToppraFailure("no parameterization")
 
-    monkeypatch.setattr(sync_timing, "_BlendMotion", FailingMotion)
+    monkeypatch.setattr(synchronized, "_BlendMotion", FailingMotion)
     query, path = _blend_case("three_robots")
-    with caplog.at_level("WARNING", logger="mrcr_ompl.coupled.sync_timing"):
-        trajectory = time_synchronized(query, path)
+    with caplog.at_level("WARNING", logger="mrcr_ompl.timing.synchronized"):
+        trajectory = time_query_path(query, path)
     assert trajectory.method == "stop"
-    np.testing.assert_array_equal(trajectory.xy, time_synchronized(query, path, method="stop").xy)
+    np.testing.assert_array_equal(trajectory.xy, time_query_path(query, path, method="stop").xy)
     assert "TOPP-RA failed" in caplog.text
 
 
@@ -535,8 +538,8 @@ def test_a_blend_that_fails_its_check_falls_back_to_stopping_at_every_corner(
     path = np.array([[corner - incoming, other], [corner, other], [corner + outgoing, other]])
     query = _query(_scene_with_limits(2, [(0.8, 1.0), (0.8, 1.0)]), path)
     assert query.checker().path_valid(path)
-    with caplog.at_level("INFO", logger="mrcr_ompl.coupled.sync_timing"):
-        blended = time_synchronized(query, path, method="blend")
+    with caplog.at_level("INFO", logger="mrcr_ompl.timing.synchronized"):
+        blended = time_query_path(query, path, method="blend")
     assert blended.method == "stop"
     assert "r1 and r2 come" in caplog.text  # the check's finding, logged
     assert check_synchronized(query, blended) == []
@@ -548,4 +551,104 @@ def test_a_blend_that_fails_its_check_falls_back_to_stopping_at_every_corner(
 def test_bad_timing_options_are_refused(keyword: str, value: object) -> None:
     query, path = _case("two_robots_corners_wait")
     with pytest.raises(ValueError, match=keyword):
-        time_synchronized(query, path, **{keyword: value})
+        time_query_path(query, path, **{keyword: value})
+
+
+# ------------------------------------------- the timing on its own, plain data
+
+
+def test_robot_limits_from_robots_keeps_each_robots_limits_in_order() -> None:
+    scene = _scene_with_limits(3, [(0.8, 1.0), (0.6, 1.5), (1.0, 0.5)])
+    limits = RobotLimits.from_robots(scene.robots)
+    np.testing.assert_array_equal(limits.max_speed, [0.8, 0.6, 1.0])
+    np.testing.assert_array_equal(limits.max_accel, [1.0, 1.5, 0.5])
+    np.testing.assert_array_equal(limits.max_jerk, [5.0, 5.0, 5.0])
+    reordered = RobotLimits.from_robots([scene.robots[2], scene.robots[0]])
+    np.testing.assert_array_equal(reordered.max_speed, [1.0, 0.8])
+    query, _ = _case("three_robots")
+    np.testing.assert_array_equal(query.robot_limits.max_accel, [1.0, 1.5, 0.5])
+
+
+@pytest.mark.parametrize("speed, accel, jerk, field", [
+    ([0.8, 0.0], [1.0, 1.0], [5.0, 5.0], "max_speed"),
+    ([0.8, 0.8], [1.0, math.inf], [5.0, 5.0], "max_accel"),
+    ([0.8, 0.8], [1.0, 1.0], [5.0], "max_jerk"),
+    ([], [], [], "max_speed"),
+])
+def test_robot_limits_refuse_non_positive_infinite_or_mismatched_limits(speed: list[float], accel: list[float],
+                                                                        jerk: list[float], field: str) -> None:
+    with pytest.raises(ValueError, match=field):
+        RobotLimits(np.array(speed), np.array(accel), np.array(jerk))
+
+
+def _plain_data(query: MultiRobotQuery) -> tuple[RobotLimits, np.ndarray]:
+    return RobotLimits.from_robots([query.scene.robots[i] for i in query.robot_indices]), query.radii
+
+
+@pytest.mark.parametrize("method", ["blend", "stop"])
+def test_timing_from_plain_data_equals_timing_the_query(method: str) -> None:
+    query, path = _blend_case("drrt_style_0")
+    limits, radii = _plain_data(query)
+    handed_in = time_synchronized(path, limits, radii, method=method,
+                                  check=lambda trajectory: check_synchronized(query, trajectory))
+    through_query = time_query_path(query, path, method=method)
+    assert handed_in.method == through_query.method == method
+    np.testing.assert_array_equal(handed_in.t, through_query.t)
+    np.testing.assert_array_equal(handed_in.xy, through_query.xy)
+
+
+def test_the_handed_in_check_sees_the_blend_and_its_problems_make_the_robots_stop() -> None:
+    query, path = _blend_case("two_robots_corners_wait")
+    limits, radii = _plain_data(query)
+    seen: list[SynchronizedTrajectory] = []
+
+    def refuse(trajectory: SynchronizedTrajectory) -> list[str]:
+        seen.append(trajectory)
+        return ["refused by the test"]
+
+    refused = time_synchronized(path, limits, radii, check=refuse)
+    assert len(seen) == 1 and seen[0].method == "blend"
+    assert refused.method == "stop"
+    stopped = time_synchronized(path, limits, radii, method="stop")
+    np.testing.assert_array_equal(refused.xy, stopped.xy)
+    accepted = time_synchronized(path, limits, radii, check=lambda trajectory: [])
+    np.testing.assert_array_equal(accepted.xy, seen[0].xy)
+    # The stop timing stays on the checked path: it is never handed to the check.
+    time_synchronized(path, limits, radii, method="stop", check=refuse)
+    assert len(seen) == 1
+
+
+def test_without_a_check_a_blend_that_crosses_a_robot_is_kept_but_the_world_check_refuses_it() -> None:
+    """The blend of the test above that fails its check overlaps r2; the timing
+    alone knows limits, not collisions."""
+    other = np.array([2.5, 2.5])
+    half_turn = math.radians(5.0)
+    corner = other + [0.0, (0.7 + 0.001) / math.cos(half_turn)]
+    incoming = np.array([math.cos(half_turn), math.sin(half_turn)])
+    outgoing = np.array([math.cos(half_turn), -math.sin(half_turn)])
+    path = np.array([[corner - incoming, other], [corner, other], [corner + outgoing, other]])
+    query = _query(_scene_with_limits(2, [(0.8, 1.0), (0.8, 1.0)]), path)
+    limits, radii = _plain_data(query)
+    blended = time_synchronized(path, limits, radii)
+    assert blended.method == "blend"
+    assert check_timing(blended, limits) == []
+    assert any("r1 and r2 come" in line for line in check_synchronized(query, blended))
+
+
+def test_check_timing_names_robots_by_index_unless_given_names() -> None:
+    query, path = _case("two_robots_corners_wait")
+    limits, radii = _plain_data(query)
+    trajectory = time_synchronized(path, limits, radii, method="stop")
+    hurried = SynchronizedTrajectory(trajectory.t * 0.7, trajectory.xy)
+    assert any(line.startswith("robot 0 moves at") for line in check_timing(hurried, limits))
+    assert any(line.startswith("r1 moves at") for line in check_timing(hurried, limits, names=["r1", "r2"]))
+    assert check_timing(trajectory, limits) == []
+    assert check_timing(SynchronizedTrajectory(trajectory.t, trajectory.xy[:, :1]), limits)[0].startswith(
+        "trajectory: t must be")
+
+
+def test_radii_of_the_wrong_shape_are_refused() -> None:
+    query, path = _case("two_robots_corners_wait")
+    limits, _ = _plain_data(query)
+    with pytest.raises(ValueError, match="radii"):
+        time_synchronized(path, limits, np.array([0.35]))

@@ -3,11 +3,15 @@
 A coupled planner returns a composite path (m, k, 2): rows are composite states,
 and between two rows every robot moves along its straight segment, all starting
 and arriving together (a robot may stand still). Its clearances were checked for
-exactly that motion (:class:`~mrcr_ompl.coupled.collision.CompositeChecker`), so
-a timing that keeps every robot on its segment *at the same fraction of it* as
-the others is collision-free: each instant's composite configuration is one the
-checker accepted. The ``"stop"`` timing does exactly that; the ``"blend"``
-timing (the default) rounds the corners and stays within a tolerance of it.
+exactly that motion, so a timing that keeps every robot on its segment *at the
+same fraction of it* as the others is collision-free: each instant's composite
+configuration is one the planner's checker accepted. The ``"stop"`` timing does
+exactly that; the ``"blend"`` timing (the default) rounds the corners and stays
+within a tolerance of it.
+
+This module knows the robots' limits and radii and the path's geometry, never
+the world: a caller that can check collisions hands its check in
+(:data:`TrajectoryCheck`), and a blend that fails it is not used.
 
 Stop at corners: how, and why it is exact
 -----------------------------------------
@@ -31,12 +35,12 @@ become the exact scalar limits
 
 over the robots that move on the run. The time-optimal rest-to-rest motion under
 such constant scalar limits is a one-degree-of-freedom point-to-point problem;
-ruckig (Berscheid and Kroeger, RSS 2021) solves it exactly, jerk-limited, as
-:mod:`mrcr_ompl.timing` does on a single robot's straight legs. This is the
-``"stop"`` timing; it is also what every straight stretch between two stops of
-the blended timing uses.
+ruckig (Berscheid and Kroeger, RSS 2021) solves it exactly, jerk-limited
+(:mod:`mrcr_ompl.timing.rest_to_rest`), as :mod:`mrcr_ompl.timing.planar` does
+on a single robot's straight legs. This is the ``"stop"`` timing; it is also
+what every straight stretch between two stops of the blended timing uses.
 
-What the validator sees of the ``"stop"`` timing (SPEC section 4): samples are
+What the plan validator sees of the ``"stop"`` timing: samples are
 uniform in time within each run and every stop is a sample, so the straight
 line between two samples lies on one run, that is on the checked geometric
 path. A chord speed is the mean of the
@@ -58,11 +62,12 @@ Bezier curve in R^2k with control point ``V``, from ``A = V + d b`` to
 back to the previous and on to the next corner; ``d`` in metres of the largest
 robot displacement). Robot i then follows the planar Bezier ``A_i, V_i, B_i``,
 inside the triangle of its two segments, and all robots keep one parameter.
-TOPP-RA (Pham and Pham, IEEE T-RO 2018) times each stretch between stops on
-that stacked 2k-D path with every robot's own limits (below); straight
-stretches keep ruckig. The result is checked with :func:`check_synchronized`
-(at clearance 0 unless the caller asks for more) and replaced by the ``"stop"``
-timing if the check or TOPP-RA fails.
+TOPP-RA (Pham and Pham, IEEE T-RO 2018; :mod:`mrcr_ompl.timing.toppra_path`)
+times each stretch between stops on that stacked 2k-D path with every robot's
+own limits (below); straight stretches keep ruckig. The result is checked with
+the check the caller hands in (by default only :func:`check_timing`, the
+sample times and limits) and replaced by the ``"stop"`` timing if the check or
+TOPP-RA fails.
 
 *Deviation bound.* With ``t`` in [0, 1], the Bezier
 ``q(t) = (1-t)^2 A + 2t(1-t) V + t^2 B`` and the polyline
@@ -94,21 +99,21 @@ straight pieces that holds between grid points too; on blends the profile is
 re-evaluated inside every interval and scaled down where it exceeds a limit.
 The profile is not jerk limited.
 
-:func:`check_synchronized` re-checks a trajectory (limits and exact collisions
-between samples) for callers that want to verify one, whatever produced it.
+:func:`check_timing` re-checks the sample times and every robot's
+finite-difference speed and acceleration of a trajectory, whatever produced
+it; checking its collisions is the caller's part.
 """
 
 from __future__ import annotations
 
 import logging
 import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
-from mrcr_ompl.coupled.collision import CompositeChecker
-from mrcr_ompl.coupled.query import MultiRobotQuery, SynchronizedTrajectory
 from mrcr_ompl.geometry import point_segment_distance
 from mrcr_ompl.timing.rest_to_rest import RestToRest
 from mrcr_ompl.timing.sampling import sample_motions
@@ -116,11 +121,16 @@ from mrcr_ompl.timing.toppra_path import (ConstraintParams, ToppraFailure, Toppr
                                           acceleration_polygon, path_acceleration, precomputed_constraint,
                                           toppra_squared_speed)
 
+if TYPE_CHECKING:
+    from mrcr_ompl.scene import Robot
+
 logger = logging.getLogger(__name__)
 
 TimingChoice = Literal["blend", "stop"]
 
-__all__ = ["time_synchronized", "check_synchronized", "straight_runs"]
+__all__ = ["BLEND_TOLERANCE", "PATH_CLEARANCE", "RobotLimits", "SynchronizedTrajectory", "TimingChoice",
+           "TrajectoryCheck", "array_problems", "check_timing", "straight_runs", "time_synchronized",
+           "true_stretches"]
 
 #: Consecutive composite states whose robots all moved less than this (metres)
 #: are one state.
@@ -130,8 +140,8 @@ DUPLICATE_DISTANCE = 1e-9
 #: through its run, and between its ends, does not stop the robots.
 COLLINEAR_DISTANCE = 1e-9
 
-#: The plan validator's slack over the limits (SPEC section 4), which
-#: :func:`check_synchronized` applies too: ``limit * (1 + fraction) + absolute``.
+#: The plan validator's slack over the limits, which :func:`check_timing`
+#: applies too: ``limit * (1 + fraction) + absolute``.
 SPEED_SLACK_FRACTION = 0.01
 SPEED_SLACK_ABSOLUTE = 1e-3
 ACCEL_SLACK_FRACTION = 0.05
@@ -174,36 +184,91 @@ BLEND_GRID_INTERVALS = 16
 BLEND_CHECK_POINTS = 3
 
 
+@dataclass
+class SynchronizedTrajectory:
+    """Timed motions of k robots on one clock: ``t`` (N,) seconds from 0, ``xy``
+    (N, k, 2) metres; straight lines between samples. ``method`` says how the
+    timing was made: ``"blend"`` or ``"stop"`` (:func:`time_synchronized`),
+    ``"unspecified"`` for a trajectory made elsewhere (e.g. simulated by
+    vg-rvo)."""
+
+    t: np.ndarray
+    xy: np.ndarray
+    method: str = "unspecified"
+
+    @property
+    def duration(self) -> float:
+        """Time from the first to the last sample, in seconds (0 without samples)."""
+        return float(self.t[-1]) if len(self.t) else 0.0
+
+
+#: A caller's check of a candidate trajectory: one line per problem, empty when
+#: the trajectory is acceptable (e.g. exact collision checks at some clearance,
+#: together with :func:`check_timing`).
+TrajectoryCheck = Callable[[SynchronizedTrajectory], list[str]]
+
+
 @dataclass(frozen=True)
-class _RobotLimits:
-    """Per-robot limits, each of shape (k,): m/s, m/s^2, m/s^3."""
+class RobotLimits:
+    """Kinematic limits of k robots, each a Euclidean bound on the robot's own
+    planar motion.
+
+    Attributes
+    ----------
+    max_speed
+        Shape (k,). Largest speeds, in metres per second.
+    max_accel
+        Shape (k,). Largest accelerations, in metres per second squared.
+    max_jerk
+        Shape (k,). Largest jerks, in metres per second cubed; only the ruckig
+        profiles of straight runs limit jerk.
+
+    Raises
+    ------
+    ValueError
+        If the limits are not of one shape (k,) with k >= 1, or a limit is not
+        positive and finite.
+    """
 
     max_speed: np.ndarray
     max_accel: np.ndarray
     max_jerk: np.ndarray
 
+    def __post_init__(self) -> None:
+        for name in ("max_speed", "max_accel", "max_jerk"):
+            # A float array is kept as it is (no copy); a list becomes one.
+            values = np.asarray(getattr(self, name), dtype=float)
+            object.__setattr__(self, name, values)
+            if values.ndim != 1 or len(values) == 0:
+                raise ValueError(f"{name} must be a non-empty 1-D array, got shape {values.shape}")
+            if values.shape != self.max_speed.shape:
+                raise ValueError(f"{name} has shape {values.shape}, max_speed {self.max_speed.shape}")
+            if not (np.isfinite(values).all() and (values > 0).all()):
+                raise ValueError(f"{name} must be positive and finite, got {values}")
+
     @classmethod
-    def of(cls, query: MultiRobotQuery) -> "_RobotLimits":
-        robots = [query.scene.robots[i] for i in query.robot_indices]
+    def from_robots(cls, robots: Sequence[Robot]) -> RobotLimits:
+        """The limits of the given robots (e.g. a query's, in query order)."""
         return cls(np.array([r.max_speed for r in robots], float), np.array([r.max_accel for r in robots], float),
                    np.array([r.max_jerk for r in robots], float))
 
 
-def time_synchronized(query: MultiRobotQuery, path: np.ndarray, sample_interval: float = 0.05,
+def time_synchronized(path: np.ndarray, limits: RobotLimits, radii: np.ndarray, sample_interval: float = 0.05,
                       method: TimingChoice = "blend", tolerance: float = BLEND_TOLERANCE,
-                      path_clearance: float = PATH_CLEARANCE, check_clearance: float = 0.0
+                      path_clearance: float = PATH_CLEARANCE, check: TrajectoryCheck | None = None
                       ) -> SynchronizedTrajectory:
-    """Time a composite path for all of the query's robots together, rest to rest.
+    """Time a composite path for k robots together, rest to rest.
 
     Parameters
     ----------
-    query
-        Gives the robots (``query.scene.robots[query.robot_indices[i]]``) and so
-        their ``max_speed`` (m/s), ``max_accel`` (m/s^2) and ``max_jerk``
-        (m/s^3), each a Euclidean bound on the robot's own planar motion.
     path
         Shape (m, k, 2), m >= 1. Composite states in metres, synchronized
         straight-line motion between rows.
+    limits
+        The k robots' limits, in path order.
+    radii
+        Shape (k,). The robots' radii in metres (for ``"blend"``: how close
+        pairs of robots come on the path near a corner).
     sample_interval
         Largest time between samples, in seconds.
     method
@@ -223,11 +288,14 @@ def time_synchronized(query: MultiRobotQuery, path: np.ndarray, sample_interval:
         robots whose gap on the path near a corner exceeds
         ``2 (path_clearance - tolerance)`` over their radii may use the excess
         for the blend (e.g. a robot starting while another, far away, turns).
-    check_clearance
-        For ``"blend"``: the clearance (m) :func:`check_synchronized` checks the
-        blended trajectory with before it is returned; a caller that checks the
-        result at some clearance should pass it here, so that a failing blend
-        falls back to ``"stop"`` instead of failing that caller's check.
+    check
+        For ``"blend"``: the check the blended trajectory must pass to be
+        returned; a failing blend falls back to ``"stop"``. A caller that
+        checks the result (collisions at some clearance, say) should hand that
+        check in, so that a failing blend does not fail the caller's check.
+        None (the default) checks only the sample times and limits
+        (:func:`check_timing`); ``"stop"`` needs no check, as it stays on the
+        geometric path.
 
     Returns
     -------
@@ -238,18 +306,21 @@ def time_synchronized(query: MultiRobotQuery, path: np.ndarray, sample_interval:
         on the geometric path at a parameter common to all robots, and so does
         the straight line between consecutive samples; with ``"blend"`` within
         ``tolerance`` of such a point, in the path's order, and the trajectory
-        passed :func:`check_synchronized` at ``check_clearance``. A path that never
-        moves gives ``t = [0]``.
+        passed ``check``. A path that never moves gives ``t = [0]``.
 
     Raises
     ------
     ValueError
-        If ``path`` is not an (m, k, 2) array of finite numbers for the query's k
-        robots, ``sample_interval`` is not positive and finite, ``method`` is
-        unknown, or ``tolerance``, ``path_clearance`` or ``check_clearance``
-        negative or not finite.
+        If ``path`` is not an (m, k, 2) array of finite numbers for the k robots
+        of ``limits``, ``radii`` is not of shape (k,), ``sample_interval`` is
+        not positive and finite, ``method`` is unknown, or ``tolerance`` or
+        ``path_clearance`` negative or not finite.
     """
-    points = _checked_path(query, path)
+    robots = len(limits.max_speed)
+    points = _checked_path(path, robots)
+    radii = np.asarray(radii, dtype=float)
+    if radii.shape != (robots,):
+        raise ValueError(f"radii must have shape ({robots},), got {radii.shape}")
     if not (math.isfinite(sample_interval) and sample_interval > 0):
         raise ValueError(f"sample_interval must be a positive finite number, got {sample_interval!r}")
     if method not in ("blend", "stop"):
@@ -258,15 +329,12 @@ def time_synchronized(query: MultiRobotQuery, path: np.ndarray, sample_interval:
         raise ValueError(f"tolerance must be a non-negative finite number, got {tolerance!r}")
     if not (math.isfinite(path_clearance) and path_clearance >= 0):
         raise ValueError(f"path_clearance must be a non-negative finite number, got {path_clearance!r}")
-    if not (math.isfinite(check_clearance) and check_clearance >= 0):
-        raise ValueError(f"check_clearance must be a non-negative finite number, got {check_clearance!r}")
-    limits = _RobotLimits.of(query)
     runs = straight_runs(points)
     if not runs:
         return SynchronizedTrajectory(np.zeros(1), points[:1].copy(), method)
     if method == "blend":
         corners = np.array([points[runs[0][0]]] + [points[last] for _, last in runs])
-        distances = _blend_distances(corners, query.radii, limits.max_accel, tolerance, path_clearance,
+        distances = _blend_distances(corners, radii, limits.max_accel, tolerance, path_clearance,
                                      sample_interval)
         if (distances > 0).any():
             try:
@@ -274,7 +342,8 @@ def time_synchronized(query: MultiRobotQuery, path: np.ndarray, sample_interval:
             except ToppraFailure as failure:
                 logger.warning("TOPP-RA failed on the blended path (%s); stopping at every corner instead", failure)
             else:
-                problems = check_synchronized(query, trajectory, check_clearance, sample_interval)
+                problems = (check(trajectory) if check is not None
+                            else check_timing(trajectory, limits, sample_interval))
                 if not problems:
                     logger.debug("blended %d of %d corners: %.3f s, %d samples", int((distances > 0).sum()),
                                  len(corners) - 2, trajectory.duration, len(trajectory.t))
@@ -284,7 +353,7 @@ def time_synchronized(query: MultiRobotQuery, path: np.ndarray, sample_interval:
     return _stop_at_corners(points, runs, limits, sample_interval)
 
 
-def _stop_at_corners(points: np.ndarray, runs: list[tuple[int, int]], limits: _RobotLimits,
+def _stop_at_corners(points: np.ndarray, runs: list[tuple[int, int]], limits: RobotLimits,
                      sample_interval: float) -> SynchronizedTrajectory:
     """The exact timing: every run rest to rest by ruckig, one after the other."""
     motions = [_RunMotion(points[first], points[last], limits) for first, last in runs]
@@ -341,68 +410,87 @@ def straight_runs(path: np.ndarray) -> list[tuple[int, int]]:
     return runs
 
 
-def check_synchronized(query: MultiRobotQuery, trajectory: SynchronizedTrajectory, clearance: float = 0.0,
-                       sample_interval: float = 0.05) -> list[str]:
-    """Human-readable problems of a synchronized trajectory; empty when it is fine.
+def array_problems(trajectory: SynchronizedTrajectory, robots: int) -> list[str]:
+    """What is wrong with a trajectory's arrays themselves; empty when ``t`` is
+    (N,) and ``xy`` (N, robots, 2) with N >= 1, all finite. Nothing else about a
+    trajectory can be checked until this passes."""
+    t = np.asarray(trajectory.t, float)
+    xy = np.asarray(trajectory.xy, float)
+    if t.ndim != 1 or len(t) == 0 or xy.shape != (len(t), robots, 2):
+        return [f"trajectory: t must be (N,) and xy (N, {robots}, 2) with N >= 1, "
+                f"got {t.shape} and {xy.shape}"]
+    if not (np.isfinite(t).all() and np.isfinite(xy).all()):
+        return ["trajectory: contains NaN or infinity"]
+    return []
 
-    Checks the sample times (from 0, strictly increasing, at most
-    ``sample_interval`` apart), every robot's finite-difference speed (chord
-    speed per sample interval) and acceleration (second differences of chord
-    velocities over the mean of the two intervals) against its limits with the
-    plan validator's slack, and the exact collision-freeness of the straight
-    motion between consecutive samples (composite checker at the query's radii
-    plus ``clearance`` metres).
+
+def check_timing(trajectory: SynchronizedTrajectory, limits: RobotLimits, sample_interval: float = 0.05,
+                 names: Sequence[str] | None = None) -> list[str]:
+    """Human-readable problems of a synchronized trajectory's timing; empty when
+    it is fine.
+
+    Checks the arrays (:func:`array_problems`, reported alone if they fail),
+    the sample times (from 0, strictly increasing, at most ``sample_interval``
+    apart) and every robot's finite-difference speed (chord speed per sample
+    interval) and acceleration (second differences of chord velocities over the
+    mean of the two intervals) against its limits with the plan validator's
+    slack. Collisions are not checked.
 
     Parameters
     ----------
-    query
-        The robots, their limits and the world.
     trajectory
         ``t`` (N,) seconds, ``xy`` (N, k, 2) metres.
-    clearance
-        Metres added to every radius in the collision check.
+    limits
+        The k robots' limits.
     sample_interval
         Largest allowed time between samples, in seconds.
+    names
+        The k robots' names for the messages; by default ``robot 0`` to
+        ``robot k-1``.
 
     Returns
     -------
     list of str
-        One line per problem, naming the robot(s) and the time.
+        One line per problem, naming the robot and the time.
     """
+    robots = len(limits.max_speed)
+    problems = array_problems(trajectory, robots)
+    if problems:
+        return problems
     t = np.asarray(trajectory.t, float)
     xy = np.asarray(trajectory.xy, float)
-    names = [query.scene.robots[i].name for i in query.robot_indices]
-    if t.ndim != 1 or len(t) == 0 or xy.shape != (len(t), query.robots, 2):
-        return [f"trajectory: t must be (N,) and xy (N, {query.robots}, 2) with N >= 1, "
-                f"got {t.shape} and {xy.shape}"]
-    if not (np.isfinite(t).all() and np.isfinite(xy).all()):
-        return ["trajectory: contains NaN or infinity"]
-    problems: list[str] = []
+    names = [f"robot {index}" for index in range(robots)] if names is None else list(names)
     if abs(t[0]) > TIME_TOLERANCE:
         problems.append(f"the trajectory starts at t={t[0]:.6g} s, not 0")
     dt = np.diff(t)
-    for begin, _ in _runs(dt <= 0.0):
+    for begin, _ in true_stretches(dt <= 0.0):
         problems.append(f"sample times do not increase at t={t[begin]:.6g} s")
-    for begin, end in _runs(dt > sample_interval + TIME_TOLERANCE):
+    for begin, end in true_stretches(dt > sample_interval + TIME_TOLERANCE):
         worst = begin + int(np.argmax(dt[begin:end]))
         problems.append(f"samples at t={t[worst]:.6g} and {t[worst + 1]:.6g} s are {dt[worst]:.6g} s apart "
                         f"(at most {sample_interval:g} s)")
     if (dt > 0).all():
-        problems.extend(_limit_problems(t, xy, _RobotLimits.of(query), names))
-    problems.extend(_collision_problems(query, t, xy, clearance, names))
+        problems.extend(_limit_problems(t, xy, limits, names))
     return problems
+
+
+def true_stretches(mask: np.ndarray) -> list[tuple[int, int]]:
+    """(first, past_last) index ranges of the True stretches of a boolean array."""
+    padded = np.concatenate([[False], mask, [False]]).astype(np.int8)
+    edges = np.flatnonzero(np.diff(padded))
+    return list(zip(edges[::2].tolist(), edges[1::2].tolist()))
 
 
 # ----------------------------------------------------------------------- internals
 
 
-def _checked_path(query: MultiRobotQuery, path: np.ndarray) -> np.ndarray:
+def _checked_path(path: np.ndarray, robots: int) -> np.ndarray:
     try:
         points = np.array(path, dtype=float)
     except (TypeError, ValueError) as error:
         raise ValueError(f"path must be an (m, k, 2) array of numbers: {error}") from None
-    if points.ndim != 3 or points.shape[0] == 0 or points.shape[1:] != (query.robots, 2):
-        raise ValueError(f"path must have shape (m, {query.robots}, 2) with m >= 1, got {points.shape}")
+    if points.ndim != 3 or points.shape[0] == 0 or points.shape[1:] != (robots, 2):
+        raise ValueError(f"path must have shape (m, {robots}, 2) with m >= 1, got {points.shape}")
     if not np.isfinite(points).all():
         raise ValueError("path must be finite (found NaN or infinity)")
     return points
@@ -437,7 +525,7 @@ class _RunMotion:
     straight 2k-D run, by ruckig on the scalar parameter ``s`` in [0, L] metres,
     ``L`` the longest robot displacement (see the module docstring)."""
 
-    def __init__(self, start: np.ndarray, stop: np.ndarray, limits: _RobotLimits) -> None:
+    def __init__(self, start: np.ndarray, stop: np.ndarray, limits: RobotLimits) -> None:
         self._start = np.asarray(start, float)
         self._offset = np.asarray(stop, float) - self._start
         moves = np.hypot(self._offset[:, 0], self._offset[:, 1])
@@ -457,14 +545,7 @@ class _RunMotion:
         return self._start[None] + fraction[:, None, None] * self._offset[None]
 
 
-def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
-    """(first, past_last) index ranges of the True stretches of a boolean array."""
-    padded = np.concatenate([[False], mask, [False]]).astype(np.int8)
-    edges = np.flatnonzero(np.diff(padded))
-    return list(zip(edges[::2].tolist(), edges[1::2].tolist()))
-
-
-def _limit_problems(t: np.ndarray, xy: np.ndarray, limits: _RobotLimits, names: list[str]) -> list[str]:
+def _limit_problems(t: np.ndarray, xy: np.ndarray, limits: RobotLimits, names: list[str]) -> list[str]:
     problems: list[str] = []
     if len(t) < 2:
         return problems
@@ -475,44 +556,15 @@ def _limit_problems(t: np.ndarray, xy: np.ndarray, limits: _RobotLimits, names: 
              if len(t) >= 3 else np.zeros((0, len(names))))
     for robot, name in enumerate(names):
         speed_bound = limits.max_speed[robot] * (1 + SPEED_SLACK_FRACTION) + SPEED_SLACK_ABSOLUTE
-        for begin, end in _runs(speed[:, robot] > speed_bound):
+        for begin, end in true_stretches(speed[:, robot] > speed_bound):
             worst = begin + int(np.argmax(speed[begin:end, robot]))
             problems.append(f"{name} moves at {speed[worst, robot]:.4g} m/s at t={t[worst]:.3f} s "
                             f"(max_speed {limits.max_speed[robot]:g}; too fast until t={t[end]:.3f} s)")
         accel_bound = limits.max_accel[robot] * (1 + ACCEL_SLACK_FRACTION) + ACCEL_SLACK_ABSOLUTE
-        for begin, end in _runs(accel[:, robot] > accel_bound):
+        for begin, end in true_stretches(accel[:, robot] > accel_bound):
             worst = begin + int(np.argmax(accel[begin:end, robot]))
             problems.append(f"{name} accelerates at {accel[worst, robot]:.4g} m/s^2 at t={t[worst + 1]:.3f} s "
                             f"(max_accel {limits.max_accel[robot]:g})")
-    return problems
-
-
-def _collision_problems(query: MultiRobotQuery, t: np.ndarray, xy: np.ndarray, clearance: float,
-                        names: list[str]) -> list[str]:
-    """Exact checks of the straight motion between samples; culprits named per
-    robot (world: walls, free space, objects, parked robots) and per pair."""
-    starts, ends = (xy, xy) if len(t) == 1 else (xy[:-1], xy[1:])
-    if query.checker(clearance).motions_valid(starts, ends).all():
-        return []
-    problems: list[str] = []
-    radii = query.radii
-    for robot, name in enumerate(names):
-        alone = CompositeChecker(query.scene, radii[robot:robot + 1], query.present, query.static_discs, clearance)
-        bad = ~alone.motions_valid(starts[:, robot:robot + 1], ends[:, robot:robot + 1])
-        for begin, end in _runs(bad):
-            problems.append(f"{name} leaves the free space or hits an object or a parked robot between "
-                            f"t={t[begin]:.3f} and {t[min(end, len(t) - 1)]:.3f} s")
-    for first in range(len(names)):
-        for second in range(first + 1, len(names)):
-            relative_start = starts[:, first] - starts[:, second]
-            relative_end = ends[:, first] - ends[:, second]
-            gap = point_segment_distance(np.zeros_like(relative_start), relative_start, relative_end)
-            needed = radii[first] + radii[second] + 2 * clearance
-            for begin, end in _runs(gap < needed):
-                worst = begin + int(np.argmin(gap[begin:end]))
-                problems.append(f"{names[first]} and {names[second]} come {gap[worst]:.6g} m apart near "
-                                f"t={t[worst]:.3f} s (need {needed:.6g}); too close between t={t[begin]:.3f} "
-                                f"and {t[min(end, len(t) - 1)]:.3f} s")
     return problems
 
 
@@ -710,7 +762,7 @@ class _BlendedPath(ToppraPath):
         return grid
 
 
-def _stacked_constraint_params(path: _BlendedPath, grid: np.ndarray, limits: _RobotLimits) -> ConstraintParams:
+def _stacked_constraint_params(path: _BlendedPath, grid: np.ndarray, limits: RobotLimits) -> ConstraintParams:
     """toppra's canonical ``a u + b x + c = w``, ``F w <= g`` and x bounds for
     every robot's Euclidean speed and acceleration limits on a stacked path.
 
@@ -751,7 +803,7 @@ class _BlendMotion:
     """Time-optimal motion of all robots along a :class:`_BlendedPath`, by
     TOPP-RA with every robot's own limits; rest to rest."""
 
-    def __init__(self, path: _BlendedPath, limits: _RobotLimits) -> None:
+    def __init__(self, path: _BlendedPath, limits: RobotLimits) -> None:
         self._path = path
         grid = path.grid()
         params = _stacked_constraint_params(path, grid, limits)
@@ -763,7 +815,7 @@ class _BlendMotion:
         self.duration = self._profile.duration
 
     def _excess(self, grid: np.ndarray, squared: np.ndarray, path_accel: np.ndarray,
-                limits: _RobotLimits) -> float:
+                limits: RobotLimits) -> float:
         """Largest ratio of a robot's speed squared or acceleration to its limit,
         at the grid points and BLEND_CHECK_POINTS points inside every interval
         (the polygon and the grid leave small excesses inside blends; on straight
@@ -786,7 +838,7 @@ class _BlendMotion:
         return self._path.states(np.maximum.accumulate(self._profile.parameters(times)))
 
 
-def _blended_trajectory(corners: np.ndarray, distances: np.ndarray, limits: _RobotLimits,
+def _blended_trajectory(corners: np.ndarray, distances: np.ndarray, limits: RobotLimits,
                         sample_interval: float) -> SynchronizedTrajectory:
     """Blend the corners with a positive distance, stop at the others: straight
     stretches by ruckig (as with "stop"), blended ones by TOPP-RA."""
