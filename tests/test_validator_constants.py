@@ -1,0 +1,33 @@
+"""The validator repeats the plan format's constants instead of importing them
+(it shares no code with the planners); these tests pin its copies to the values
+the planners write with, so the two can never drift apart unnoticed."""
+
+from __future__ import annotations
+
+import inspect
+
+import pytest
+
+from mrcr_ompl import plan_format, validate
+from mrcr_ompl.motion.vg_rvo import VgRvoSettings
+from mrcr_ompl.timing import planar, synchronized
+
+
+def test_the_validator_reads_the_format_tag_the_planners_write():
+    assert validate.PLAN_FORMAT == plan_format.PLAN_FORMAT
+    plan = plan_format.Plan("s", "0" * 64, "greedy", "vg", True, 0, 0.0, 0.0, {}, [], {})
+    assert plan.to_json()["format"] == validate.PLAN_FORMAT
+
+
+def test_the_validator_allows_the_sample_interval_the_planners_sample_at():
+    assert validate.MAX_SAMPLE_INTERVAL == plan_format.MAX_SAMPLE_INTERVAL
+    for timing in (planar.time_parameterize, synchronized.time_synchronized):
+        default = inspect.signature(timing).parameters["sample_interval"].default
+        assert default == plan_format.MAX_SAMPLE_INTERVAL, timing.__name__
+    assert VgRvoSettings().time_step <= plan_format.MAX_SAMPLE_INTERVAL
+
+
+@pytest.mark.parametrize("name", ["SPEED_SLACK_FRACTION", "SPEED_SLACK_ABSOLUTE", "ACCEL_SLACK_FRACTION",
+                                  "ACCEL_SLACK_ABSOLUTE"])
+def test_synchronized_timing_checks_its_trajectories_with_the_validators_slack(name):
+    assert getattr(synchronized, name) == getattr(validate, name)
