@@ -289,7 +289,7 @@ def compare(scene_options: tuple[str, ...], more_scenes: tuple[str, ...], planne
     (k, planner).
     """
     from mrcr_ompl.coupled import compare as comparison
-    from mrcr_ompl.coupled.benchmark_log import BenchmarkLogError, build_database, format_benchmark_log
+    from mrcr_ompl.bench.ompl_log import BenchmarkLogError, build_database, format_benchmark_log
     from mrcr_ompl.coupled.query import MultiRobotQuery, QueryError
     from mrcr_ompl.documents import write_text_atomically
 

@@ -14,7 +14,7 @@ again skips them, so an interrupted comparison resumes. The digest covers the
 query's content and the planner's built-in name and parameters, so an edited
 query file or preset under the same name is run again, not taken from the
 journal. From the journal the command writes
-one OMPL benchmark log per query (:mod:`mrcr_ompl.coupled.benchmark_log`), the
+one OMPL benchmark log per query (:mod:`mrcr_ompl.bench.ompl_log`), the
 Planner Arena database made from the logs by ``ompl_benchmark_statistics``, an
 optional CSV with a row per run, and a summary table.
 
@@ -62,8 +62,8 @@ from typing import TYPE_CHECKING, Any, Callable, Iterable, Mapping, Sequence
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from mrcr_ompl.coupled import benchmark_log as log
-from mrcr_ompl.coupled.benchmark_log import LoggedExperiment, LoggedPlanner
+from mrcr_ompl.bench import ompl_log as log
+from mrcr_ompl.bench.ompl_log import LoggedExperiment, LoggedPlanner
 
 if TYPE_CHECKING:  # workers import the planning stack only after arming their guard
     from mrcr_ompl.coupled.query import MultiRobotQuery
