@@ -288,7 +288,7 @@ def compare(scene_options: tuple[str, ...], more_scenes: tuple[str, ...], planne
     by ompl_benchmark_statistics, the CSV if asked, and prints a summary per
     (k, planner).
     """
-    from mrcr_ompl.coupled import compare as comparison
+    from mrcr_ompl.bench import compare as comparison
     from mrcr_ompl.bench.ompl_log import BenchmarkLogError, build_database, format_benchmark_log
     from mrcr_ompl.coupled.query import MultiRobotQuery, QueryError
     from mrcr_ompl.documents import write_text_atomically
@@ -378,7 +378,7 @@ def bench(scene_options: tuple[str, ...], more_scenes: tuple[str, ...], task_nam
     scenes and runs, the CSV if asked, and prints a summary per (task, lookahead).
     """
     from mrcr_ompl.documents import write_text_atomically
-    from mrcr_ompl.task import bench as benchmark
+    from mrcr_ompl.bench import task_planners as benchmark
 
     db_path = _check_output(db_output, (".db", ".sqlite", ".sqlite3"), "--db")
     csv_path = _check_output(csv_output, (".csv",), "--csv") if csv_output else None

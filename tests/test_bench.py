@@ -10,9 +10,9 @@ from pathlib import Path
 import pytest
 from click.testing import CliRunner
 
+from mrcr_ompl.bench import task_planners as bench
 from mrcr_ompl.cli import main
 from mrcr_ompl.scene import Scene
-from mrcr_ompl.task import bench
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENES = (ROOT / "scenes" / "special" / "blocked-pair.json", ROOT / "scenes" / "exp1" / "clutter-k2-n5-s0.json")

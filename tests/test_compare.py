@@ -15,8 +15,8 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
+from mrcr_ompl.bench import compare
 from mrcr_ompl.cli import main
-from mrcr_ompl.coupled import compare
 from mrcr_ompl.coupled.query import MultiRobotQuery
 from mrcr_ompl.scene import Scene
 

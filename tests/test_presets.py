@@ -15,8 +15,9 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
+from mrcr_ompl.bench import compare
 from mrcr_ompl.cli import main
-from mrcr_ompl.coupled import compare, ompl_planners
+from mrcr_ompl.coupled import ompl_planners
 from mrcr_ompl.coupled.planners import accepted_params, coupled_planner_names, solve
 from mrcr_ompl.coupled.query import MultiRobotQuery, QueryStatus
 from mrcr_ompl.scene import Scene

@@ -3,10 +3,10 @@
 For every scene of ``scenes/exp1`` (k = 2, n = 5..15, clutter and scattered),
 every task planner and lookahead on and off, one run of ``mrcr plan``'s pipeline
 (:func:`mrcr_ompl.pipeline.plan_scene`: plan, execute, validate) in a fresh
-process, through ``mrcr bench``'s machinery (:mod:`mrcr_ompl.task.bench`). Runs
-are kept in a journal next to ``--db``, so the same command run again only runs
-what is missing. Prints, per kind, n, planner and lookahead, the medians over
-seeds of
+process, through ``mrcr bench``'s machinery
+(:mod:`mrcr_ompl.bench.task_planners`). Runs are kept in a journal next to
+``--db``, so the same command run again only runs what is missing. Prints, per
+kind, n, planner and lookahead, the medians over seeds of
 
 * the executed makespan over the optimal single-robot makespan (the paper's
   optimality ratio),
@@ -158,7 +158,7 @@ def main() -> None:
     from tqdm import tqdm
 
     from mrcr_ompl.scene import Scene
-    from mrcr_ompl.task import bench
+    from mrcr_ompl.bench import task_planners as bench
 
     try:
         bench.parse_tasks(",".join(tasks))

@@ -31,8 +31,8 @@ from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 from typing import Any, Callable, Iterable, Mapping, Sequence
 
-from mrcr_ompl.coupled.compare import (guard_seconds, journal_path, read_journal, run_in_fresh_processes,
-                                      run_journaled)
+from mrcr_ompl.bench.compare import (guard_seconds, journal_path, read_journal, run_in_fresh_processes,
+                                    run_journaled)
 from mrcr_ompl.documents import move_into_place
 from mrcr_ompl.scene import Scene
 
