@@ -290,6 +290,7 @@ def compare(scene_options: tuple[str, ...], more_scenes: tuple[str, ...], planne
     """
     from mrcr_ompl.bench import compare as comparison
     from mrcr_ompl.bench.ompl_log import BenchmarkLogError, build_database, format_benchmark_log
+    from mrcr_ompl.coupled.presets import PresetError, resolve_planners
     from mrcr_ompl.coupled.query import MultiRobotQuery, QueryError
     from mrcr_ompl.documents import write_text_atomically
 
@@ -313,8 +314,8 @@ def compare(scene_options: tuple[str, ...], more_scenes: tuple[str, ...], planne
                 _fail(EXIT_BAD_INPUT, f"{path}: name: query name {query.name!r} is also used by {other_path}")
         queries.append((path, query))
     try:
-        choices = comparison.resolve_planners(name.strip() for name in planner_names.split(",") if name.strip())
-    except comparison.CompareError as error:
+        choices = resolve_planners(name.strip() for name in planner_names.split(",") if name.strip())
+    except PresetError as error:
         _fail(EXIT_BAD_INPUT, str(error))
 
     def body() -> None:

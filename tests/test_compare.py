@@ -17,6 +17,7 @@ from click.testing import CliRunner
 
 from mrcr_ompl.bench import compare
 from mrcr_ompl.cli import main
+from mrcr_ompl.coupled import presets
 from mrcr_ompl.coupled.query import MultiRobotQuery
 from mrcr_ompl.scene import Scene
 
@@ -189,22 +190,22 @@ def test_invalid_query_file_exits_2_naming_the_file_and_field(tmp_path):
 def test_preset_names_the_planner_and_refuses_parameters_the_planner_does_not_take(tmp_path):
     preset = tmp_path / "fast.json"
     preset.write_text(json.dumps({"planner": "ompl-rrtconnect", "name": "rrtconnect-fast"}))
-    choice = compare.resolve_planner(str(preset))
+    choice = presets.resolve_planner(str(preset))
     assert (choice.label, choice.planner, choice.ompl_name) == ("rrtconnect-fast", "ompl-rrtconnect",
                                                                 "geometric_rrtconnect-fast")
     preset.write_text(json.dumps({"planner": "ompl-rrtconnect", "params": {"range": 1}}))
-    assert compare.resolve_planner(str(preset)).params == {"range": 1.0}
+    assert presets.resolve_planner(str(preset)).params == {"range": 1.0}
     preset.write_text(json.dumps({"planner": "ompl-rrtconnect", "params": {"rewire_factor": 2.0}}))
-    with pytest.raises(compare.CompareError, match=r"fast.json: params.rewire_factor: unknown .*accepted: range"):
-        compare.resolve_planner(str(preset))
+    with pytest.raises(presets.PresetError, match=r"fast.json: params.rewire_factor: unknown .*accepted: range"):
+        presets.resolve_planner(str(preset))
     preset.write_text(json.dumps({"planner": "ompl-rrtconnect", "colour": "red"}))
-    with pytest.raises(compare.CompareError, match="colour: unknown field"):
-        compare.resolve_planner(str(preset))
+    with pytest.raises(presets.PresetError, match="colour: unknown field"):
+        presets.resolve_planner(str(preset))
 
 
 def test_a_run_that_outlives_its_guard_is_stopped_and_recorded_as_a_crash(tmp_path):
     query = MultiRobotQuery.load(write_query(tmp_path, 3))
-    [task] = compare.make_tasks([query], compare.resolve_planners(["drrt-star"]), 1, 5.0)
+    [task] = compare.make_tasks([query], presets.resolve_planners(["drrt-star"]), 1, 5.0)
     records: list[compare.RunRecord] = []
     compare.run_tasks([dataclasses.replace(task, guard_seconds=0.3)], 1, records.append)
     [record] = records
@@ -228,7 +229,7 @@ def test_a_crashing_run_is_recorded_with_its_message_and_the_command_goes_on(tmp
 def test_an_edited_query_under_the_same_name_is_not_taken_from_the_journal(tmp_path):
     query = MultiRobotQuery.load(write_query(tmp_path, 2))
     moved = dataclasses.replace(query, goals=query.goals + [[0.0, -0.5], [0.0, 0.0]])
-    choices = compare.resolve_planners(["ompl-rrtconnect"])
+    choices = presets.resolve_planners(["ompl-rrtconnect"])
     [before], [after] = compare.make_tasks([query], choices, 1, 2.0), compare.make_tasks([moved], choices, 1, 2.0)
     assert before.key[:5] == after.key[:5] and before.key != after.key
     # The time limit is part of the key; the query's own limit is not.

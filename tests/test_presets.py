@@ -17,7 +17,7 @@ from click.testing import CliRunner
 
 from mrcr_ompl.bench import compare
 from mrcr_ompl.cli import main
-from mrcr_ompl.coupled import ompl_planners
+from mrcr_ompl.coupled import ompl_planners, presets
 from mrcr_ompl.coupled.planners import accepted_params, coupled_planner_names, solve
 from mrcr_ompl.coupled.query import MultiRobotQuery, QueryStatus
 from mrcr_ompl.scene import Scene
@@ -69,7 +69,7 @@ def segment_lengths(path: np.ndarray) -> np.ndarray:
 
 @pytest.mark.parametrize("preset", PRESETS, ids=lambda path: path.stem)
 def test_every_committed_preset_loads_and_solves_a_small_query(preset):
-    choice = compare.resolve_planner(str(preset))
+    choice = presets.resolve_planner(str(preset))
     assert choice.label == preset.stem and choice.params
     result = solve(two_robot_query(), choice.planner, params=choice.params)
     assert result.status is QueryStatus.SOLVED, result.message
@@ -192,7 +192,7 @@ def test_changed_preset_params_change_the_resume_key(tmp_path):
     keys = []
     for value in (0.5, 0.25, 0.5):
         preset.write_text(json.dumps({"planner": "ompl-rrtconnect", "name": "tuned", "params": {"range": value}}))
-        keys.append(compare.make_tasks([query], [compare.resolve_planner(str(preset))], 1, 1.0)[0].key)
+        keys.append(compare.make_tasks([query], [presets.resolve_planner(str(preset))], 1, 1.0)[0].key)
     assert keys[0] != keys[1] and keys[0] == keys[2]
 
 

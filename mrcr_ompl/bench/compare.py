@@ -18,25 +18,8 @@ one OMPL benchmark log per query (:mod:`mrcr_ompl.bench.ompl_log`), the
 Planner Arena database made from the logs by ``ompl_benchmark_statistics``, an
 optional CSV with a row per run, and a summary table.
 
-Planner presets
----------------
-A planner may be named by a built-in name (:func:`mrcr_ompl.coupled.planners.
-coupled_planner_names`) or by the path of a preset file (JSON, e.g. in
-``planners/``)::
-
-    {"planner": "ompl-rrtconnect", "name": "rrtconnect-short-range", "params": {"range": 0.5}}
-
-``planner`` (required) is a built-in name; ``name`` (optional, default the
-built-in name) is the display name: it becomes ``geometric_<name>`` in the logs
-and the database and must be unique within one comparison; ``params``
-(optional) are planner parameters, checked when the preset is read
-(:func:`~mrcr_ompl.coupled.planners.validate_params`: a bad one is refused
-naming the file and ``params.<name>``, before any run) and passed to
-:func:`~mrcr_ompl.coupled.planners.solve`. Unknown fields are refused. The
-parameters are the planner's ``params.<name> = <JSON value>`` common properties
-in the logs, hence its ``plannerConfigs.settings`` in the database, and are part
-of the setup digest. The format and every planner's parameters:
-docs/planner-presets.md.
+Planners are named as :mod:`mrcr_ompl.coupled.presets` describes: a built-in
+name or a preset file.
 """
 
 from __future__ import annotations
@@ -58,12 +41,11 @@ from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wai
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Callable, Iterable, Mapping, Sequence
-
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from typing import TYPE_CHECKING, Any, Callable, Mapping, Sequence
 
 from mrcr_ompl.bench import ompl_log as log
 from mrcr_ompl.bench.ompl_log import LoggedExperiment, LoggedPlanner
+from mrcr_ompl.coupled.presets import PlannerChoice
 
 if TYPE_CHECKING:  # workers import the planning stack only after arming their guard
     from mrcr_ompl.coupled.query import MultiRobotQuery
@@ -86,97 +68,6 @@ STATUS_SOLVED, STATUS_TIMEOUT, STATUS_FAILED, STATUS_CRASH = "solved", "timeout"
 
 CSV_COLUMNS = ("query", "k", "planner", "run", "seed", "status", "time", "time_to_first", "path_length",
                "makespan", "collision_checks", "message")
-
-
-class CompareError(ValueError):
-    """Bad input to a comparison; the message names the file, option or field."""
-
-
-# ----------------------------------------------------------------------------- planners
-
-
-@dataclass(frozen=True)
-class PlannerChoice:
-    """A planner as a comparison runs it.
-
-    Attributes
-    ----------
-    label
-        Display name; ``geometric_<label>`` in logs and the database.
-    planner
-        Built-in name handed to :func:`mrcr_ompl.coupled.planners.solve`.
-    params
-        Planner parameters from a preset (empty for a built-in name).
-    preset
-        The preset file, or None for a built-in name.
-    """
-
-    label: str
-    planner: str
-    params: Mapping[str, Any] = field(default_factory=dict)
-    preset: str | None = None
-
-    @property
-    def ompl_name(self) -> str:
-        """The planner's name as ``ompl::tools::Benchmark`` writes it."""
-        return f"geometric_{self.label}"
-
-
-class PlannerPreset(BaseModel):
-    """The JSON document of a planner preset file (see the module docstring)."""
-
-    model_config = ConfigDict(extra="forbid", frozen=True)
-    planner: str
-    #: Display name: no spaces or characters the benchmark log format uses as separators.
-    name: str | None = Field(default=None, min_length=1, max_length=200, pattern=r"^[^\s;,=|]+$")
-    params: dict[str, Any] = Field(default_factory=dict)
-
-
-def resolve_planner(name: str) -> PlannerChoice:
-    """A built-in planner name or a preset file path as a :class:`PlannerChoice`;
-    raises :class:`CompareError` naming it."""
-    from mrcr_ompl.coupled.planners import coupled_planner_names, validate_params
-    from mrcr_ompl.documents import describe_validation_error
-
-    builtins = coupled_planner_names()
-    if name in builtins:
-        return PlannerChoice(name, name)
-    path = Path(name)
-    if not (path.suffix.lower() == ".json" or path.exists()):
-        raise CompareError(f"--planners: unknown planner {name!r} (built-in: {', '.join(builtins)}; "
-                           "or the path of a preset .json file)")
-
-    try:
-        document = json.loads(path.read_text())
-    except OSError as error:
-        raise CompareError(f"--planners {name}: cannot be read ({error.strerror})") from None
-    except json.JSONDecodeError as error:
-        raise CompareError(f"--planners {name}: not valid JSON ({error})") from None
-    try:
-        preset = PlannerPreset.model_validate(document)
-    except ValidationError as error:
-        raise CompareError(f"--planners {name}: {describe_validation_error(error)}") from None
-    if preset.planner not in builtins:
-        raise CompareError(f"--planners {name}: planner: unknown planner {preset.planner!r} "
-                           f"(built-in: {', '.join(builtins)})")
-    try:
-        params = validate_params(preset.planner, preset.params)
-    except ValueError as error:
-        raise CompareError(f"--planners {name}: {error}") from None
-    return PlannerChoice(preset.name or preset.planner, preset.planner, params, str(path))
-
-
-def resolve_planners(names: Iterable[str]) -> list[PlannerChoice]:
-    """Resolve every name (see :func:`resolve_planner`); display names must be unique."""
-    choices: list[PlannerChoice] = []
-    for name in names:
-        choice = resolve_planner(name)
-        if any(other.label == choice.label for other in choices):
-            raise CompareError(f"--planners {name}: the display name {choice.label!r} is used twice")
-        choices.append(choice)
-    if not choices:
-        raise CompareError("--planners: give at least one planner")
-    return choices
 
 
 # ----------------------------------------------------------------------------- runs
