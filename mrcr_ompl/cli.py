@@ -290,6 +290,7 @@ def compare(scene_options: tuple[str, ...], more_scenes: tuple[str, ...], planne
     """
     from mrcr_ompl.bench import compare as comparison
     from mrcr_ompl.bench.ompl_log import BenchmarkLogError, build_database, format_benchmark_log
+    from mrcr_ompl.bench.runner import journal_path
     from mrcr_ompl.coupled.presets import PresetError, resolve_planners
     from mrcr_ompl.coupled.query import MultiRobotQuery, QueryError
     from mrcr_ompl.documents import write_text_atomically
@@ -320,8 +321,8 @@ def compare(scene_options: tuple[str, ...], more_scenes: tuple[str, ...], planne
 
     def body() -> None:
         tasks = comparison.make_tasks([q for _, q in queries], choices, runs, time_limit, memory_limit)
-        journal = comparison.journal_path(db_path)
-        todo = comparison.pending_count(tasks, journal)
+        journal = journal_path(db_path)
+        todo = comparison.pending_comparison_count(tasks, journal)
         with tqdm(total=todo, desc="compare", unit="run", disable=None, leave=False) as bar:
             def progress(record: comparison.RunRecord) -> None:
                 bar.set_postfix_str(f"{record.query} {record.planner} #{record.run}: {record.status}")

@@ -4,6 +4,7 @@ a SQLite database and a CSV, resumable from the journal."""
 from __future__ import annotations
 
 import csv
+import dataclasses
 import sqlite3
 from pathlib import Path
 
@@ -111,3 +112,21 @@ def test_unreadable_scene_exits_2_naming_the_file_and_writes_nothing(tmp_path: P
     assert result.exit_code == 2
     assert "missing.json" in result.output
     assert list(tmp_path.iterdir()) == []
+
+
+@dataclasses.dataclass(frozen=True)
+class QuickGuardBenchTask(bench.BenchTask):
+    """A bench task whose wall-clock guard fires after 0.5 s, long before its plan is ready."""
+
+    @property
+    def guard_seconds(self) -> float:
+        return 0.5
+
+
+def test_a_run_that_outlives_its_guard_is_stopped_and_recorded_as_an_error() -> None:
+    [task] = bench.make_bench_tasks([Scene.load(SCENES[0])], ["greedy"], "vg", [True], 1, 20.0)
+    records: list[bench.BenchRecord] = []
+    bench.run_bench_tasks([QuickGuardBenchTask(**dataclasses.asdict(task))], 1, records.append)
+    [record] = records
+    assert record.status == "error" and "wall-clock guard" in record.message
+    assert record.executed_makespan is None

@@ -1,66 +1,53 @@
 """``mrcr compare``: run coupled motion planners on motion queries, repeatedly and
-fairly, and keep every run (SPEC section 5).
+fairly, and keep every run.
 
 Every (query, planner, run index) is one run with seed ``query.seed + run`` and
-the same time limit, in a fresh process: OMPL's random generator can be seeded
-only once per process (DESIGN section 3), and a fresh process also keeps one
-planner's memory and crashes away from the next. A run that outlives its limit
-by more than a grace period is stopped and recorded as a crash, as
-``ompl::tools::Benchmark`` records a planner thread that does not come back.
+the same time limit, in a fresh process (:mod:`mrcr_ompl.bench.runner`): OMPL's
+random generator can be seeded only once per process, so only a fresh process
+gives every run its own seed. A run that outlives its limit by more than a grace
+period is stopped and recorded as a crash, as ``ompl::tools::Benchmark`` records
+a planner thread that does not come back; so is a run whose planner raises or
+that exceeds its memory limit.
 
-Completed runs are appended to a journal (JSON lines, flushed per run) keyed by
-(query name, planner, run, seed, time limit, setup digest); the same command run
-again skips them, so an interrupted comparison resumes. The digest covers the
-query's content and the planner's built-in name and parameters, so an edited
-query file or preset under the same name is run again, not taken from the
-journal. From the journal the command writes
-one OMPL benchmark log per query (:mod:`mrcr_ompl.bench.ompl_log`), the
-Planner Arena database made from the logs by ``ompl_benchmark_statistics``, an
-optional CSV with a row per run, and a summary table.
+Completed runs are appended to a journal keyed by (query name, planner, run,
+seed, time limit, setup digest); the same command run again skips them, so an
+interrupted comparison resumes. The digest covers the query's content and the
+planner's built-in name and parameters, so an edited query file or preset under
+the same name is run again, not taken from the journal. From the journal the
+command writes one OMPL benchmark log per query (:func:`experiment_log`, in the
+format of :mod:`mrcr_ompl.bench.ompl_log`), the Planner Arena database made from
+the logs by ``ompl_benchmark_statistics``, an optional CSV with a row per run
+(:func:`csv_text`) and a summary table per (k, planner) (:func:`summary_table`).
 
-Planners are named as :mod:`mrcr_ompl.coupled.presets` describes: a built-in
-name or a preset file.
+Planners are named as :mod:`mrcr_ompl.coupled.presets` describes: by a built-in
+name, or by a preset file whose parameters become part of the setup digest and
+the planner's common properties in the logs.
 """
 
 from __future__ import annotations
 
 import csv
-import faulthandler
 import io
 import json
-import logging
 import math
-import multiprocessing
 import os
 import platform
 import socket
 import statistics
 import time
-from collections import Counter
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
-from concurrent.futures.process import BrokenProcessPool
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable, Mapping, Sequence
 
 from mrcr_ompl.bench import ompl_log as log
 from mrcr_ompl.bench.ompl_log import LoggedExperiment, LoggedPlanner
+from mrcr_ompl.bench.runner import (guard_seconds, peak_memory_mb, pending_count, read_journal, run_in_fresh_processes,
+                                   run_journaled, worker_guard)
 from mrcr_ompl.coupled.presets import PlannerChoice
 
 if TYPE_CHECKING:  # workers import the planning stack only after arming their guard
     from mrcr_ompl.coupled.query import MultiRobotQuery
 
-logger = logging.getLogger(__name__)
-logger.addHandler(logging.NullHandler())
-
-#: Seconds a run may go on after its time limit before it is stopped: a fixed
-#: part for timing and checking the path after planning, plus a quarter of the
-#: limit (OMPL's Benchmark allows 25 % more).
-GUARD_FIXED_GRACE = 10.0
-GUARD_RELATIVE_GRACE = 0.25
-#: Extra seconds the parent waits beyond the guard (process start, imports)
-#: before it kills a worker that did not stop itself.
-PARENT_GUARD_SLACK = 30.0
 #: Default memory limit per run in MB (OMPL's Benchmark default).
 DEFAULT_MEMORY_LIMIT = 4096.0
 
@@ -178,58 +165,21 @@ def _crash(task: RunTask, message: str, started_at: float, wall_time: float) -> 
                      started_at=started_at, host=socket.gethostname(), digest=task.digest)
 
 
-def _peak_memory_mb() -> float:
-    import resource
-
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # kB on Linux
-
-
-def _address_space_mb() -> float | None:
-    try:
-        for line in Path("/proc/self/status").read_text().splitlines():
-            if line.startswith("VmSize:"):
-                return float(line.split()[1]) / 1024.0
-    except OSError:
-        pass
-    return None
-
-
-def _limit_memory_growth(megabytes: float) -> None:
-    """Let this process grow by at most ``megabytes`` of address space from now,
-    like OMPL's Benchmark (memory at the start plus the limit). numpy is imported
-    first: its BLAS reserves address space in proportion to the cores."""
-    import resource
-
-    import numpy  # noqa: F401
-
-    current = _address_space_mb()
-    if current is None:
-        logger.debug("no /proc/self/status: the memory limit is not enforced")
-        return
-    limit = int((current + megabytes) * 1024 * 1024)
-    hard = resource.getrlimit(resource.RLIMIT_AS)[1]
-    if hard != resource.RLIM_INFINITY:
-        limit = min(limit, hard)
-    resource.setrlimit(resource.RLIMIT_AS, (limit, hard))
-
-
 def execute_run(task: RunTask) -> dict:
-    """Run one task in this (fresh) process and return a :class:`RunRecord` as a dict.
+    """Run one task in this (fresh) worker process.
 
-    A watchdog thread in C (:func:`faulthandler.dump_traceback_later`) ends the
-    process at ``task.guard_seconds`` even while a planner holds the GIL; the
-    parent then records the run as a crash. An exception of the planner is
-    returned as a crash record with its message.
+    The run is under :func:`~mrcr_ompl.bench.runner.worker_guard`: its watchdog
+    ends the process at ``task.guard_seconds`` even while a planner holds the
+    GIL, and the parent then records the run as a crash. An exception of the
+    planner is returned as a crash record with its message.
+
+    Returns
+    -------
+    dict
+        The run's :class:`RunRecord` as a dict (it pickles back to the parent).
     """
     started_at, started = time.time(), time.perf_counter()
-    faulthandler.dump_traceback_later(task.guard_seconds, exit=True)
-    try:
-        # Planners' C++ libraries print to stdout; the parent's stdout is for its results.
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, 1)
-        os.close(devnull)
-        if task.memory_limit > 0:
-            _limit_memory_growth(task.memory_limit)
+    with worker_guard(task.guard_seconds, task.memory_limit):
         from mrcr_ompl.coupled.planners import solve
         from mrcr_ompl.coupled.query import MultiRobotQuery
 
@@ -238,7 +188,7 @@ def execute_run(task: RunTask) -> dict:
             result = solve(query, task.choice.planner, params=dict(task.choice.params) or None)
         except Exception as error:  # noqa: BLE001 - a planner's failure is a recorded crash, not ours
             record = _crash(task, f"{type(error).__name__}: {error}", started_at, time.perf_counter() - started)
-            record.memory = _peak_memory_mb()
+            record.memory = peak_memory_mb()
             return asdict(record)
         stats = result.stats
         graph_states = getattr(stats, "graph_states", None)
@@ -253,16 +203,9 @@ def execute_run(task: RunTask) -> dict:
             graph_states=int(graph_states) if graph_states is not None else None,
             cost_progress=[(float(t), float(c)) for t, c in stats.cost_progress
                            if math.isfinite(t) and math.isfinite(c)],
-            memory=_peak_memory_mb(), wall_time=time.perf_counter() - started, started_at=started_at,
+            memory=peak_memory_mb(), wall_time=time.perf_counter() - started, started_at=started_at,
             host=socket.gethostname(), digest=task.digest)
         return asdict(record)
-    finally:
-        faulthandler.cancel_dump_traceback_later()
-
-
-def guard_seconds(time_limit: float) -> float:
-    """The hard wall-clock bound (s) of a run with ``time_limit`` (s)."""
-    return time_limit * (1.0 + GUARD_RELATIVE_GRACE) + GUARD_FIXED_GRACE
 
 
 def make_tasks(queries: Sequence[MultiRobotQuery], choices: Sequence[PlannerChoice], runs: int,
@@ -284,172 +227,29 @@ def make_tasks(queries: Sequence[MultiRobotQuery], choices: Sequence[PlannerChoi
     return tasks
 
 
-# ----------------------------------------------------------------------------- journal
-
-
-def journal_path(database: Path) -> Path:
-    """Where the runs of a comparison writing ``database`` are kept."""
-    return database.with_name(database.name + ".runs.jsonl")
-
-
-def read_journal(path: Path, parse: Callable[[dict], Any] = RunRecord.from_dict) -> dict:
-    """The runs recorded in a journal by key (the latest wins), each line made a
-    record by ``parse`` (comparison records by default); a line cut short by an
-    interruption is skipped."""
-    records: dict = {}
-    if not path.exists():
-        return records
-    for number, line in enumerate(path.read_text().splitlines(), 1):
-        if not line.strip():
-            continue
-        try:
-            record = parse(json.loads(line))
-        except (json.JSONDecodeError, TypeError, ValueError):
-            logger.warning("%s:%d: unreadable run record skipped", path, number)
-            continue
-        records[record.key] = record
-    return records
-
-
-class Journal:
-    """Appends run records to a journal file, one flushed and synced line each."""
-
-    def __init__(self, path: Path) -> None:
-        self.path = path
-        self._stream: io.TextIOWrapper | None = None
-
-    def append(self, record: RunRecord) -> None:
-        if self._stream is None:
-            self._stream = open(self.path, "a", encoding="utf-8")
-            # A line cut short by an earlier interruption must not swallow this one.
-            if self._stream.tell() > 0:
-                with open(self.path, "rb") as existing:
-                    existing.seek(-1, os.SEEK_END)
-                    if existing.read(1) != b"\n":
-                        self._stream.write("\n")
-        self._stream.write(record.to_json() + "\n")
-        self._stream.flush()
-        os.fsync(self._stream.fileno())
-
-    def close(self) -> None:
-        if self._stream is not None:
-            self._stream.close()
-            self._stream = None
-
-
-# ----------------------------------------------------------------------------- running
-
-
-def terminate_workers(pool: ProcessPoolExecutor) -> None:
-    # No public way to stop one worker before Python 3.14; the pool is rebuilt after.
-    for process in list(getattr(pool, "_processes", {}).values()):
-        try:
-            process.kill()
-        except (OSError, AttributeError):
-            pass
-
-
-def run_in_fresh_processes(tasks: Sequence[Any], jobs: int, execute: Callable[[Any], dict],
-                           parse: Callable[[dict], Any], failure: Callable[[Any, str, float, float], Any],
-                           on_record: Callable[[Any], None]) -> None:
-    """Run ``execute(task)`` for every task in a fresh spawned process, at most
-    ``jobs`` at a time, and hand ``parse(result)`` to ``on_record`` as it comes (in
-    the parent). Tasks need ``key``, ``guard_seconds`` and ``time_limit``.
-
-    At most ``jobs`` tasks are submitted at once, so each starts at once and the
-    parent knows how long it has been running. When a worker dies (its guard
-    fired, or it crashed hard), the pool breaks and every run in flight fails:
-    a run that reached its guard is recorded through ``failure(task, message,
-    started_at, elapsed)``; the others are run again once in a new pool, and
-    recorded as failures if their worker dies again.
-    """
-    pending = list(tasks)
-    pending.reverse()
-    retries: Counter = Counter()
-    context = multiprocessing.get_context("spawn")
-    while pending:
-        with ProcessPoolExecutor(max_workers=jobs, mp_context=context, max_tasks_per_child=1) as pool:
-            in_flight: dict[Future, tuple[Any, float, float]] = {}
-            broken = False
-            while (pending and not broken) or in_flight:
-                while pending and not broken and len(in_flight) < jobs:
-                    task = pending.pop()
-                    try:
-                        future = pool.submit(execute, task)
-                    except BrokenProcessPool:
-                        pending.append(task)
-                        broken = True
-                        break
-                    in_flight[future] = (task, time.time(), time.monotonic())
-                done, _ = wait(list(in_flight), timeout=0.5, return_when=FIRST_COMPLETED)
-                for future in done:
-                    task, started_at, started = in_flight.pop(future)
-                    elapsed = time.monotonic() - started
-                    try:
-                        record = parse(future.result())
-                    except BrokenProcessPool:
-                        broken = True
-                        if elapsed >= task.guard_seconds:
-                            record = failure(task, f"stopped by the wall-clock guard after {elapsed:.1f} s "
-                                                   f"(time limit {task.time_limit:g} s)", started_at, elapsed)
-                        elif retries[task.key] < 1:
-                            retries[task.key] += 1
-                            pending.append(task)
-                            continue
-                        else:
-                            record = failure(task, "the worker process died (killed or crashed hard)",
-                                             started_at, elapsed)
-                    except Exception as error:  # noqa: BLE001 - e.g. a result that does not unpickle
-                        record = failure(task, f"{type(error).__name__}: {error}", started_at, elapsed)
-                    on_record(record)
-                now = time.monotonic()
-                if any(now - started > task.guard_seconds + PARENT_GUARD_SLACK
-                       for task, _, started in in_flight.values()):
-                    logger.warning("a run did not stop at its guard; stopping the workers")
-                    terminate_workers(pool)
-
-
 def run_tasks(tasks: Sequence[RunTask], jobs: int, on_record: Callable[[RunRecord], None]) -> None:
-    """Run comparison ``tasks`` in fresh processes (:func:`run_in_fresh_processes`);
-    a run whose worker dies is recorded as a crash."""
+    """Run comparison ``tasks`` in fresh processes
+    (:func:`~mrcr_ompl.bench.runner.run_in_fresh_processes`), at most ``jobs`` at a
+    time, handing each record to ``on_record``; a run whose worker dies is
+    recorded as a crash."""
     run_in_fresh_processes(tasks, jobs, execute_run, RunRecord.from_dict, _crash, on_record)
 
 
-def run_journaled(tasks: Sequence[Any], jobs: int, journal: Path, read: Callable[[Path], dict],
-                  runner: Callable[[Sequence[Any], int, Callable[[Any], None]], None],
-                  progress: Callable[[Any], None] | None = None) -> list:
-    """Run with ``runner`` the tasks the journal does not hold yet (``read`` gives
-    its records by key), appending each result to it as it comes, and return the
-    records of all ``tasks`` in task order."""
-    done = read(journal)
-    todo = [task for task in tasks if task.key not in done]
-    writer = Journal(journal)
-
-    def keep(record: Any) -> None:
-        writer.append(record)
-        done[record.key] = record
-        if progress is not None:
-            progress(record)
-
-    try:
-        if todo:
-            runner(todo, jobs, keep)
-    finally:
-        writer.close()
-    return [done[task.key] for task in tasks]
+def read_comparison_journal(path: Path) -> dict[RunKey, RunRecord]:
+    """The runs recorded in a comparison journal by key (the latest wins)."""
+    return read_journal(path, RunRecord.from_dict)
 
 
 def run_comparison(tasks: Sequence[RunTask], jobs: int, journal: Path,
                    progress: Callable[[RunRecord], None] | None = None) -> list[RunRecord]:
     """Run the tasks the journal does not hold yet, appending each result to it,
     and return the records of all ``tasks`` in task order."""
-    return run_journaled(tasks, jobs, journal, read_journal, run_tasks, progress)
+    return run_journaled(tasks, jobs, journal, read_comparison_journal, run_tasks, progress)
 
 
-def pending_count(tasks: Sequence[RunTask], journal: Path) -> int:
+def pending_comparison_count(tasks: Sequence[RunTask], journal: Path) -> int:
     """How many of ``tasks`` the journal does not hold yet."""
-    done = read_journal(journal)
-    return sum(task.key not in done for task in tasks)
+    return pending_count(tasks, journal, read_comparison_journal)
 
 
 # ----------------------------------------------------------------------------- outputs

@@ -1,15 +1,15 @@
 """``mrcr bench``: run task planners on scenes, each run in a fresh process, and
-keep every run in a SQLite database (SPEC section 5).
+keep every run in a SQLite database.
 
 Every (scene, task planner, lookahead, run index) is one run of
 :func:`mrcr_ompl.pipeline.plan_scene` with seed = run index and the same time
-limit. The process machinery is :mod:`mrcr_ompl.coupled.compare`'s: spawned
-processes, one run each (a planner's memory and crashes stay in its process), a
-wall-clock guard that stops a run at :func:`~mrcr_ompl.coupled.compare.guard_seconds`
-of its limit, and a JSON-lines journal next to the database
-(:func:`~mrcr_ompl.coupled.compare.journal_path`) so that the same command run
-again only runs what the journal lacks. The journal key includes the scene's
-sha256, so an edited scene file is run again.
+limit, through :mod:`mrcr_ompl.bench.runner`: spawned processes, one run each (a
+planner's memory and crashes stay in its process), a wall-clock guard that stops
+a run at :func:`~mrcr_ompl.bench.runner.guard_seconds` of its limit (the run is
+recorded as an error), and a JSON-lines journal next to the database
+(:func:`bench_journal_path`) so that the same command run again only runs what
+the journal lacks. The journal key includes the scene's sha256, so an edited
+scene file is run again.
 
 The database (written whole, through a temporary file and a rename) has two
 tables: ``scenes`` (one row per scene) and ``runs`` (one row per run, columns
@@ -19,7 +19,6 @@ tables: ``scenes`` (one row per scene) and ``runs`` (one row per run, columns
 from __future__ import annotations
 
 import csv
-import faulthandler
 import io
 import json
 import os
@@ -31,8 +30,8 @@ from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 from typing import Any, Callable, Iterable, Mapping, Sequence
 
-from mrcr_ompl.bench.compare import (guard_seconds, journal_path, read_journal, run_in_fresh_processes,
-                                    run_journaled)
+from mrcr_ompl.bench.runner import (guard_seconds, journal_path, pending_count, read_journal, run_in_fresh_processes,
+                                   run_journaled, worker_guard)
 from mrcr_ompl.documents import move_into_place
 from mrcr_ompl.scene import Scene
 
@@ -168,18 +167,20 @@ def _number(value: Any) -> float | None:
 
 
 def execute_bench_run(task: BenchTask) -> dict:
-    """Run one task in this (fresh) process; returns a :class:`BenchRecord` as a dict.
+    """Run one task in this (fresh) worker process.
 
-    As in :func:`mrcr_ompl.coupled.compare.execute_run`, a C watchdog thread ends
-    the process at the task's guard even while a planner holds the GIL.
+    The run is under :func:`~mrcr_ompl.bench.runner.worker_guard`: its watchdog
+    ends the process at the task's guard even while a planner holds the GIL,
+    and the parent then records the run as an error. A planner's exception is
+    returned as an error record with its message.
+
+    Returns
+    -------
+    dict
+        The run's :class:`BenchRecord` as a dict (it pickles back to the parent).
     """
     started = time.perf_counter()
-    faulthandler.dump_traceback_later(task.guard_seconds, exit=True)
-    try:
-        # Planners' C++ libraries print to stdout; the parent's stdout is for its results.
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, 1)
-        os.close(devnull)
+    with worker_guard(task.guard_seconds):
         from mrcr_ompl.pipeline import InfeasibleScene, InvalidPlanError, PlanningFailure, PlanRequest, plan_scene
 
         request = PlanRequest(task.task, task.motion, task.lookahead, task.seed, task.time_limit)
@@ -206,8 +207,6 @@ def execute_bench_run(task: BenchTask) -> dict:
                          single_robot_makespan=_number(stats.get("single_robot_makespan")),
                          planning_time=float(plan.planning_time))
         return asdict(record)
-    finally:
-        faulthandler.cancel_dump_traceback_later()
 
 
 def make_bench_tasks(scenes: Sequence[Scene], tasks: Sequence[str], motion: str, lookaheads: Sequence[bool],
@@ -228,7 +227,7 @@ def make_bench_tasks(scenes: Sequence[Scene], tasks: Sequence[str], motion: str,
 
 def run_bench_tasks(tasks: Sequence[BenchTask], jobs: int, on_record: Callable[[BenchRecord], None]) -> None:
     """Run ``tasks`` in fresh spawned processes, at most ``jobs`` at a time
-    (:func:`mrcr_ompl.coupled.compare.run_in_fresh_processes`), handing each
+    (:func:`~mrcr_ompl.bench.runner.run_in_fresh_processes`), handing each
     record to ``on_record``; a run whose worker dies is recorded as an error."""
     def failure(task: BenchTask, message: str, started_at: float, elapsed: float) -> BenchRecord:
         return _record(task, STATUS_ERROR, message, elapsed)
@@ -246,8 +245,7 @@ def read_bench_journal(path: Path) -> dict[BenchKey, BenchRecord]:
 
 def pending_bench_count(tasks: Sequence[BenchTask], journal: Path) -> int:
     """How many of ``tasks`` the journal does not hold yet."""
-    done = read_bench_journal(journal)
-    return sum(task.key not in done for task in tasks)
+    return pending_count(tasks, journal, read_bench_journal)
 
 
 def run_bench(tasks: Sequence[BenchTask], jobs: int, journal: Path,

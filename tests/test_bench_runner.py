@@ -1,0 +1,138 @@
+"""The run machinery both benchmarks share: toy tasks in real spawned processes,
+stopped by the real watchdog, kept in a real journal."""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Callable, Sequence
+
+import pytest
+
+from mrcr_ompl.bench import runner
+
+
+@dataclass(frozen=True)
+class SleepTask:
+    """Sleep ``seconds`` in the worker, under a guard of ``guard_seconds`` (s)."""
+
+    name: str
+    seconds: float = 0.0
+    guard_seconds: float = 30.0
+    time_limit: float = 0.1
+    #: A file every attempt of the task appends a line to.
+    attempts: str = ""
+
+    @property
+    def key(self) -> str:
+        return self.name
+
+
+@dataclass
+class SleepRecord:
+    name: str
+    outcome: str
+
+    @property
+    def key(self) -> str:
+        return self.name
+
+    def to_json(self) -> str:
+        return json.dumps(asdict(self))
+
+
+def sleep_under_guard(task: SleepTask) -> dict:
+    """The worker: speak on stdout before and inside the guard, then sleep."""
+    os.write(1, f"{task.name} before the guard\n".encode())
+    with runner.worker_guard(task.guard_seconds):
+        os.write(1, f"{task.name} inside the guard\n".encode())
+        time.sleep(task.seconds)
+    return asdict(SleepRecord(task.name, "finished"))
+
+
+def die_at_once(task: SleepTask) -> dict:
+    """The worker: note the attempt, then end the process without a result."""
+    with open(task.attempts, "a") as attempts:
+        attempts.write("attempt\n")
+    os._exit(3)
+
+
+def failed(task: SleepTask, message: str, started_at: float, elapsed: float) -> SleepRecord:
+    return SleepRecord(task.name, message)
+
+
+def run(tasks: Sequence[SleepTask], execute: Callable[[SleepTask], dict], jobs: int = 2) -> dict[str, str]:
+    records: list[SleepRecord] = []
+    runner.run_in_fresh_processes(tasks, jobs, execute, lambda result: SleepRecord(**result), failed, records.append)
+    assert len(records) == len(tasks)
+    return {record.name: record.outcome for record in records}
+
+
+def run_in_parent(todo: Sequence[SleepTask], jobs: int, on_record: Callable[[SleepRecord], None]) -> None:
+    for task in todo:
+        on_record(SleepRecord(task.name, "finished"))
+
+
+def refuse_to_run(todo: Sequence[SleepTask], jobs: int, on_record: Callable[[SleepRecord], None]) -> None:
+    raise AssertionError(f"nothing should run, asked for {[task.name for task in todo]}")
+
+
+def read(path: Path) -> dict:
+    return runner.read_journal(path, lambda document: SleepRecord(**document))
+
+
+def test_guard_allows_a_quarter_more_than_the_limit_plus_ten_seconds() -> None:
+    assert runner.guard_seconds(2.0) == pytest.approx(12.5)
+    assert runner.guard_seconds(60.0) == pytest.approx(85.0)
+
+
+def test_a_run_that_outlives_its_guard_is_stopped_and_recorded_as_a_failure() -> None:
+    started = time.monotonic()
+    outcomes = run([SleepTask("slow", seconds=60.0, guard_seconds=0.5), SleepTask("quick")], sleep_under_guard)
+    assert outcomes["slow"].startswith("stopped by the wall-clock guard after ")
+    assert "(time limit 0.1 s)" in outcomes["slow"]
+    # The other run in flight is finished, or run again after the pool broke.
+    assert outcomes["quick"] == "finished"
+    assert time.monotonic() - started < 30.0
+
+
+def test_worker_output_inside_the_guard_does_not_reach_the_parent_stdout(capfd: pytest.CaptureFixture) -> None:
+    assert run([SleepTask("chatty")], sleep_under_guard, jobs=1) == {"chatty": "finished"}
+    output = capfd.readouterr().out
+    # The worker shares the parent's stdout until the guard points it elsewhere.
+    assert "chatty before the guard" in output
+    assert "inside the guard" not in output
+
+
+def test_a_worker_that_dies_is_run_once_more_then_recorded_as_died(tmp_path: Path) -> None:
+    attempts = tmp_path / "attempts.txt"
+    outcomes = run([SleepTask("doomed", attempts=str(attempts))], die_at_once, jobs=1)
+    assert outcomes == {"doomed": "the worker process died (killed or crashed hard)"}
+    assert attempts.read_text().splitlines() == ["attempt", "attempt"]
+
+
+def test_a_rerun_takes_every_run_from_the_journal(tmp_path: Path) -> None:
+    journal = runner.journal_path(tmp_path / "out.db")
+    assert journal.name == "out.db.runs.jsonl"
+    tasks = [SleepTask("a"), SleepTask("b")]
+    assert runner.pending_count(tasks, journal, read) == 2
+    first = runner.run_journaled(tasks, 1, journal, read, run_in_parent)
+    assert [record.name for record in first] == ["a", "b"]
+    assert runner.pending_count(tasks, journal, read) == 0
+    again = runner.run_journaled(tasks, 1, journal, read, refuse_to_run)
+    assert again == first
+    assert len(journal.read_text().splitlines()) == 2
+
+
+def test_a_journal_line_cut_short_is_skipped_and_the_next_record_starts_a_new_line(tmp_path: Path) -> None:
+    journal = tmp_path / "out.db.runs.jsonl"
+    journal.write_text(SleepRecord("a", "finished").to_json() + "\n" + '{"name": "b", "outc')
+    assert list(read(journal)) == ["a"]
+    seen: list[str] = []
+    records = runner.run_journaled([SleepTask("a"), SleepTask("b")], 1, journal, read, run_in_parent,
+                                   progress=lambda record: seen.append(record.name))
+    assert seen == ["b"] and [record.name for record in records] == ["a", "b"]
+    assert list(read(journal)) == ["a", "b"]
