@@ -26,20 +26,18 @@ the planner's common properties in the logs.
 
 from __future__ import annotations
 
-import csv
-import io
 import json
 import math
 import os
 import platform
 import socket
-import statistics
 import time
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable, Mapping, Sequence
 
 from mrcr_ompl.bench import ompl_log as log
+from mrcr_ompl.bench import tables
 from mrcr_ompl.bench.ompl_log import LoggedExperiment, LoggedPlanner
 from mrcr_ompl.bench.runner import (guard_seconds, peak_memory_mb, pending_count, read_journal, run_in_fresh_processes,
                                    run_journaled, worker_guard)
@@ -363,20 +361,16 @@ def experiment_log(query: MultiRobotQuery, choices: Sequence[PlannerChoice], rec
                     "query_seed INTEGER": query.seed, "scene VARCHAR(512)": scene.name})
 
 
+def _as_float(value: float | None) -> float | None:
+    return None if value is None else float(value)
+
+
 def csv_text(records: Sequence[RunRecord]) -> str:
     """One CSV row per run (columns :data:`CSV_COLUMNS`; empty where no value)."""
-    buffer = io.StringIO()
-    writer = csv.writer(buffer, lineterminator="\n")
-    writer.writerow(CSV_COLUMNS)
-
-    def number(value: float | None) -> str:
-        return "" if value is None else repr(float(value))
-
-    for r in records:
-        writer.writerow([r.query, r.robots, r.planner, r.run, r.seed, r.status, repr(r.planning_time),
-                         number(r.time_to_first), number(r.path_length), number(r.makespan), r.collision_checks,
-                         " ".join(r.message.split())])
-    return buffer.getvalue()
+    return tables.csv_text(CSV_COLUMNS, ([r.query, r.robots, r.planner, r.run, r.seed, r.status, r.planning_time,
+                                          _as_float(r.time_to_first), _as_float(r.path_length),
+                                          _as_float(r.makespan), r.collision_checks, " ".join(r.message.split())]
+                                         for r in records))
 
 
 @dataclass(frozen=True)
@@ -400,39 +394,29 @@ class SummaryRow:
 
 
 def summarize(records: Sequence[RunRecord]) -> list[SummaryRow]:
-    """Success rate and medians per (number of robots k, planner), in first-seen order."""
+    """Success rate and medians per (number of robots k, planner): by k, and the
+    planners of one k in first-seen order."""
     groups: dict[tuple[int, str], list[RunRecord]] = {}
     for record in records:
         groups.setdefault((record.robots, record.planner), []).append(record)
-
-    def median(values: list[float | None]) -> float | None:
-        present = [v for v in values if v is not None]
-        return statistics.median(present) if present else None
-
     rows = []
     for (robots, planner), group in sorted(groups.items(), key=lambda item: item[0][0]):
         solved = [r for r in group if r.solved]
-        rows.append(SummaryRow(robots, planner, len(group), len(solved), median([r.time_to_first for r in solved]),
-                               median([r.path_length for r in solved]), median([r.makespan for r in solved])))
+        rows.append(SummaryRow(robots, planner, len(group), len(solved),
+                               tables.median_or_none(r.time_to_first for r in solved),
+                               tables.median_or_none(r.path_length for r in solved),
+                               tables.median_or_none(r.makespan for r in solved)))
     return rows
 
 
 def summary_table(rows: Sequence[SummaryRow]) -> str:
-    """The summary as an aligned text table."""
+    """The summary as an aligned text table, with a note on what the cells are."""
     header = ("k", "planner", "runs", "success", "t_first (s)", "cost (m)", "makespan (s)")
-
-    def cell(value: float | None, digits: int) -> str:
-        return "-" if value is None else f"{value:.{digits}f}"
-
-    lines = [header] + [(str(r.robots), r.planner, str(r.runs), f"{100 * r.success_rate:.0f}%",
-                         cell(r.time_to_first, 2), cell(r.cost, 2), cell(r.makespan, 2)) for r in rows]
-    widths = [max(len(line[i]) for line in lines) for i in range(len(header))]
-    text = []
-    for line in lines:
-        text.append("  ".join(value.ljust(widths[i]) if i == 1 else value.rjust(widths[i])
-                              for i, value in enumerate(line)).rstrip())
-    text.insert(1, "-" * len(text[0]))
-    return "\n".join(text) + "\n(medians over solved runs; cost = sum of path lengths at the end of the run)"
+    cells = [(str(r.robots), r.planner, str(r.runs), f"{100 * r.success_rate:.0f}%",
+              tables.number_cell(r.time_to_first, 2), tables.number_cell(r.cost, 2), tables.number_cell(r.makespan, 2))
+             for r in rows]
+    return (tables.aligned_table(header, cells, name_column=1)
+            + "\n(medians over solved runs; cost = sum of path lengths at the end of the run)")
 
 
 def log_file_name(query_name: str) -> str:

@@ -18,18 +18,16 @@ tables: ``scenes`` (one row per scene) and ``runs`` (one row per run, columns
 
 from __future__ import annotations
 
-import csv
-import io
 import json
 import os
 import sqlite3
-import statistics
 import tempfile
 import time
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 from typing import Any, Callable, Iterable, Mapping, Sequence
 
+from mrcr_ompl.bench import tables
 from mrcr_ompl.bench.runner import (guard_seconds, journal_path, pending_count, read_journal, run_in_fresh_processes,
                                    run_journaled, worker_guard)
 from mrcr_ompl.documents import move_into_place
@@ -293,12 +291,7 @@ def write_database(path: Path, scenes: Iterable[tuple[str, Scene]], records: Seq
 
 def csv_text(records: Sequence[BenchRecord]) -> str:
     """One CSV row per run (columns :data:`RUN_COLUMNS`; empty where no value)."""
-    buffer = io.StringIO()
-    writer = csv.writer(buffer, lineterminator="\n")
-    writer.writerow(RUN_COLUMNS)
-    for record in records:
-        writer.writerow(["" if getattr(record, name) is None else getattr(record, name) for name in RUN_COLUMNS])
-    return buffer.getvalue()
+    return tables.csv_text(RUN_COLUMNS, ([getattr(record, name) for name in RUN_COLUMNS] for record in records))
 
 
 @dataclass(frozen=True)
@@ -319,11 +312,6 @@ class BenchSummaryRow:
         return self.solved / self.runs if self.runs else 0.0
 
 
-def _median(values: Iterable[float | None]) -> float | None:
-    present = [v for v in values if v is not None]
-    return statistics.median(present) if present else None
-
-
 def _ratio(numerator: float | None, denominator: float | None) -> float | None:
     if numerator is None or denominator is None or denominator <= 0:
         return None
@@ -340,28 +328,20 @@ def summarize(records: Sequence[BenchRecord]) -> list[BenchSummaryRow]:
         solved = [r for r in group if r.solved]
         rows.append(BenchSummaryRow(
             task, lookahead, len(group), len(solved),
-            _median(_ratio(r.executed_makespan, r.single_robot_makespan) for r in solved),
-            _median(_ratio(r.executed_makespan, r.lower_bound) for r in solved),
-            _median(r.planning_time for r in solved)))
+            tables.median_or_none(_ratio(r.executed_makespan, r.single_robot_makespan) for r in solved),
+            tables.median_or_none(_ratio(r.executed_makespan, r.lower_bound) for r in solved),
+            tables.median_or_none(r.planning_time for r in solved)))
     return rows
 
 
 def summary_table(rows: Sequence[BenchSummaryRow]) -> str:
-    """The summary as an aligned text table."""
+    """The summary as an aligned text table, with a note on what the cells are."""
     header = ("task", "lookahead", "runs", "solved", "makespan/single", "makespan/bound", "planning (s)")
-
-    def cell(value: float | None, digits: int) -> str:
-        return "-" if value is None else f"{value:.{digits}f}"
-
-    lines = [header] + [(r.task, "on" if r.lookahead else "off", str(r.runs), f"{100 * r.solved_share:.0f}%",
-                         cell(r.makespan_over_single, 3), cell(r.makespan_over_lower_bound, 3),
-                         cell(r.planning_time, 2)) for r in rows]
-    widths = [max(len(line[i]) for line in lines) for i in range(len(header))]
-    text = ["  ".join(value.ljust(widths[i]) if i == 0 else value.rjust(widths[i])
-                      for i, value in enumerate(line)).rstrip() for line in lines]
-    text.insert(1, "-" * len(text[0]))
-    return "\n".join(text) + ("\n(medians over solved runs of the executed makespan over the single-robot "
-                              "makespan and over the lower bound)")
+    cells = [(r.task, "on" if r.lookahead else "off", str(r.runs), f"{100 * r.solved_share:.0f}%",
+              tables.number_cell(r.makespan_over_single, 3), tables.number_cell(r.makespan_over_lower_bound, 3),
+              tables.number_cell(r.planning_time, 2)) for r in rows]
+    return tables.aligned_table(header, cells, name_column=0) + (
+        "\n(medians over solved runs of the executed makespan over the single-robot makespan and over the lower bound)")
 
 
 def bench_journal_path(database: Path) -> Path:
