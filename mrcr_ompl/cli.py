@@ -13,7 +13,7 @@ import json
 import sys
 import traceback
 from pathlib import Path
-from typing import Callable, NoReturn
+from typing import Any, Callable, NoReturn
 
 import click
 from tqdm import tqdm
@@ -256,14 +256,42 @@ def scene_generate(kind: str, robots: int, objects: int, seed: int, exit_side: s
     _guard(body)
 
 
+class _RegistryHelpOption(click.Option):
+    """An option whose help names a registry's entries, built only when help is shown.
+
+    The registries import numpy and the planning modules (the task planners also
+    OR-Tools, about half a second); ``mrcr --help`` and the other commands must
+    not wait for them.
+    """
+
+    def __init__(self, *args: Any, help_text: Callable[[], str], **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self._help_text = help_text
+
+    def get_help_record(self, ctx: click.Context) -> tuple[str, str] | None:
+        if self.help is None:
+            self.help = self._help_text()
+        return super().get_help_record(ctx)
+
+
+def _coupled_planners_help() -> str:
+    from mrcr_ompl.coupled.planners import coupled_planner_names
+
+    return f"Coupled planners: {', '.join(coupled_planner_names())}, or paths of preset files (planners/*.json)."
+
+
+def _task_planners_help() -> str:
+    from mrcr_ompl.task import TASK_PLANNERS
+
+    return f"Task planners: {', '.join(TASK_PLANNERS)}."
+
 
 @main.command()
 @click.option("--scenes", "scene_options", multiple=True, required=True, metavar="FILE...",
               help="Motion query files (mrcr-query/1); several may follow one --scenes.")
 @click.argument("more_scenes", nargs=-1, type=click.Path(dir_okay=False), metavar="")
-@click.option("--planners", "planner_names", required=True, metavar="NAME[,NAME...]",
-              help="Coupled planners: drrt-star, drrt, ompl-rrtconnect, ompl-rrtstar, ompl-prmstar, ompl-kpiece, "
-                   "ompl-bitstar, ompl-aorrtc, vg-rvo, or paths of preset files (planners/*.json).")
+@click.option("--planners", "planner_names", required=True, metavar="NAME[,NAME...]", cls=_RegistryHelpOption,
+              help_text=_coupled_planners_help)
 @click.option("--runs", type=click.IntRange(min=1), default=10, show_default=True,
               help="Runs per query and planner; run i uses seed query seed + i.")
 @click.option("--time-limit", type=float, default=None,
@@ -355,8 +383,8 @@ def compare(scene_options: tuple[str, ...], more_scenes: tuple[str, ...], planne
 @click.option("--scenes", "scene_options", multiple=True, required=True, metavar="FILE...",
               help="Scene files; several may follow one --scenes.")
 @click.argument("more_scenes", nargs=-1, type=click.Path(dir_okay=False), metavar="")
-@click.option("--tasks", "task_names", required=True, metavar="NAME[,NAME...]",
-              help="Task planners: greedy, mcts, dp, astar, exhaustive, single, cpsat.")
+@click.option("--tasks", "task_names", required=True, metavar="NAME[,NAME...]", cls=_RegistryHelpOption,
+              help_text=_task_planners_help)
 @click.option("--motion", default="vg", show_default=True, help="Motion planner for every run (see mrcr plan).")
 @click.option("--lookahead", "lookahead_mode", flag_value="on", help="Only runs with lookahead.")
 @click.option("--no-lookahead", "lookahead_mode", flag_value="off", help="Only runs without lookahead.")

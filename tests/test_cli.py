@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -180,3 +182,32 @@ def test_an_anytime_planner_cut_by_the_time_limit_writes_its_best_plan(tmp_path)
     assert plan["stats"]["task_status"] == "timeout-with-solution"
     assert "optimality not proven" in plan["stats"]["task_message"]
     assert validate_plan(plan, Scene.load(scene_path)).valid
+
+
+def _option_help(command: str, option: str) -> str:
+    """The help of ``option`` of ``mrcr command --help``, on one line."""
+    result = CliRunner().invoke(main, [command, "--help"], terminal_width=1000, max_content_width=1000)
+    assert result.exit_code == 0, result.output
+    [line] = [line for line in result.output.splitlines() if line.strip().startswith(option + " ")]
+    return line
+
+
+def test_compare_help_names_every_coupled_planner_of_the_registry():
+    from mrcr_ompl.coupled.planners import coupled_planner_names
+
+    assert f"Coupled planners: {', '.join(coupled_planner_names())}, or paths of preset files" in \
+        _option_help("compare", "--planners")
+
+
+def test_bench_help_names_every_task_planner_of_the_registry():
+    from mrcr_ompl.task import TASK_PLANNERS
+
+    assert f"Task planners: {', '.join(TASK_PLANNERS)}." in _option_help("bench", "--tasks")
+
+
+def test_top_level_help_does_not_import_the_planner_registries():
+    # A fresh interpreter: in this one, other tests have imported them already.
+    probe = ("import sys\nfrom mrcr_ompl.cli import main\ntry:\n    main(['--help'])\nexcept SystemExit:\n    pass\n"
+             "print(sorted(m for m in sys.modules if m.startswith(('mrcr_ompl.task', 'mrcr_ompl.coupled', 'ompl'))))")
+    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True)
+    assert done.stdout.splitlines()[-1] == "[]"
