@@ -365,12 +365,14 @@ def _as_float(value: float | None) -> float | None:
     return None if value is None else float(value)
 
 
+def _csv_row(r: RunRecord) -> list[Any]:
+    return [r.query, r.robots, r.planner, r.run, r.seed, r.status, r.planning_time, _as_float(r.time_to_first),
+            _as_float(r.path_length), _as_float(r.makespan), r.collision_checks, " ".join(r.message.split())]
+
+
 def csv_text(records: Sequence[RunRecord]) -> str:
     """One CSV row per run (columns :data:`CSV_COLUMNS`; empty where no value)."""
-    return tables.csv_text(CSV_COLUMNS, ([r.query, r.robots, r.planner, r.run, r.seed, r.status, r.planning_time,
-                                          _as_float(r.time_to_first), _as_float(r.path_length),
-                                          _as_float(r.makespan), r.collision_checks, " ".join(r.message.split())]
-                                         for r in records))
+    return tables.csv_text(CSV_COLUMNS, map(_csv_row, records))
 
 
 @dataclass(frozen=True)

@@ -177,7 +177,7 @@ def journal_path(database: Path) -> Path:
     return database.with_name(database.name + ".runs.jsonl")
 
 
-def read_journal(path: Path, parse: Callable[[dict], RecordT]) -> dict[Hashable, RecordT]:
+def read_journal(path: Path, parse: Callable[[dict], RecordT]) -> dict[Any, RecordT]:
     """The runs recorded in a journal, by key.
 
     Parameters
@@ -193,7 +193,7 @@ def read_journal(path: Path, parse: Callable[[dict], RecordT]) -> dict[Hashable,
     dict
         Record by key; of two records with one key, the later line wins.
     """
-    records: dict[Hashable, RecordT] = {}
+    records: dict[Any, RecordT] = {}
     if not path.exists():
         return records
     for number, line in enumerate(path.read_text().splitlines(), 1):
@@ -237,7 +237,7 @@ class Journal:
 
 
 def pending_count(tasks: Sequence[GuardedTask], journal: Path,
-                  read: Callable[[Path], dict[Hashable, Any]]) -> int:
+                  read: Callable[[Path], dict[Any, Any]]) -> int:
     """How many of ``tasks`` the journal (read by ``read``) does not hold yet."""
     done = read(journal)
     return sum(task.key not in done for task in tasks)
@@ -334,7 +334,7 @@ def run_in_fresh_processes(tasks: Sequence[TaskT], jobs: int, execute: Callable[
 
 
 def run_journaled(tasks: Sequence[TaskT], jobs: int, journal: Path,
-                  read: Callable[[Path], dict[Hashable, RecordT]],
+                  read: Callable[[Path], dict[Any, RecordT]],
                   runner: Callable[[Sequence[TaskT], int, Callable[[RecordT], None]], None],
                   progress: Callable[[RecordT], None] | None = None) -> list[RecordT]:
     """Run the tasks the journal does not hold yet, appending each record to it as it comes.
