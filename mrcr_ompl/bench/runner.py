@@ -104,23 +104,24 @@ def guard_seconds(time_limit: float) -> float:
 
 
 @contextmanager
-def worker_guard(guard_seconds: float, memory_limit: float = 0.0) -> Iterator[None]:
+def worker_guard(seconds: float, memory_limit: float = 0.0) -> Iterator[None]:
     """Guard the rest of a run in this (fresh) worker process.
 
-    On entry, arms the watchdog that ends the process after ``guard_seconds``
-    (the parent then records the run as a failure), points file descriptor 1
+    On entry, arms the watchdog that ends the process after ``seconds`` (the
+    parent then records the run as a failure), points file descriptor 1
     at ``os.devnull`` and, if ``memory_limit`` is positive, lets the process
     grow by at most that much address space. On exit, disarms the watchdog.
     Import the planning stack inside the block, so that the guard covers it.
 
     Parameters
     ----------
-    guard_seconds
-        Wall-clock seconds from now after which the process exits.
+    seconds
+        Wall-clock seconds from now after which the process exits: the task's
+        ``guard_seconds``.
     memory_limit
         Address space the run may add, in MB; 0 for no limit.
     """
-    faulthandler.dump_traceback_later(guard_seconds, exit=True)
+    faulthandler.dump_traceback_later(seconds, exit=True)
     try:
         # Planners' C++ libraries print to stdout; the parent's stdout is for its results.
         devnull = os.open(os.devnull, os.O_WRONLY)
