@@ -13,14 +13,12 @@ import json
 import sys
 import traceback
 from pathlib import Path
-from typing import Callable, NoReturn
+from typing import Any, Callable, NoReturn
 
 import click
 from tqdm import tqdm
 
-from mrcr_ompl.execution.registry import motion_planner_help
 from mrcr_ompl.scene import Scene, SceneError
-from mrcr_ompl.task.registry import task_planner_help
 
 EXIT_OK, EXIT_INTERNAL, EXIT_BAD_INPUT, EXIT_INFEASIBLE, EXIT_TIMEOUT = 0, 1, 2, 3, 4
 
@@ -60,6 +58,48 @@ def _guard(action: Callable[[], None]) -> None:
                              f"{type(error).__name__}: {error}")
 
 
+class _RegistryHelpOption(click.Option):
+    """An option whose help names a registry's entries, built only when help is shown.
+
+    The registries import numpy and the planning modules (the task planners also
+    OR-Tools, about half a second); ``mrcr --help`` and the other commands must
+    not wait for them.
+    """
+
+    def __init__(self, *args: Any, help_text: Callable[[], str], **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self._help_text = help_text
+
+    def get_help_record(self, ctx: click.Context) -> tuple[str, str] | None:
+        if self.help is None:
+            self.help = self._help_text()
+        return super().get_help_record(ctx)
+
+
+def _task_planner_help() -> str:
+    from mrcr_ompl.task.registry import task_planner_help
+
+    return f"Task planner: {task_planner_help()}."
+
+
+def _motion_planner_help() -> str:
+    from mrcr_ompl.execution.registry import motion_planner_help
+
+    return f"Motion planner: {motion_planner_help()}."
+
+
+def _coupled_planners_help() -> str:
+    from mrcr_ompl.coupled.planners import coupled_planner_names
+
+    return f"Coupled planners: {', '.join(coupled_planner_names())}, or paths of preset files (planners/*.json)."
+
+
+def _task_planners_help() -> str:
+    from mrcr_ompl.task import TASK_PLANNERS
+
+    return f"Task planners: {', '.join(TASK_PLANNERS)}."
+
+
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(package_name="mrcr-ompl")
 def main() -> None:
@@ -69,8 +109,8 @@ def main() -> None:
 @main.command()
 @click.argument("scene_path", metavar="SCENE", type=click.Path(dir_okay=False))
 @click.option("-o", "--output", required=True, help="Plan file to write (.json).")
-@click.option("--task", default="dp", show_default=True, help=f"Task planner: {task_planner_help()}.")
-@click.option("--motion", default="vg", show_default=True, help=f"Motion planner: {motion_planner_help()}.")
+@click.option("--task", default="dp", show_default=True, cls=_RegistryHelpOption, help_text=_task_planner_help)
+@click.option("--motion", default="vg", show_default=True, cls=_RegistryHelpOption, help_text=_motion_planner_help)
 @click.option("--lookahead/--no-lookahead", default=True, show_default=True,
               help="Count objects other robots are about to lift as gone from their lift time.")
 @click.option("--seed", default=0, show_default=True, type=int, help="Random seed (recorded in the plan).")
@@ -252,14 +292,12 @@ def scene_generate(kind: str, robots: int, objects: int, seed: int, exit_side: s
     _guard(body)
 
 
-
 @main.command()
 @click.option("--scenes", "scene_options", multiple=True, required=True, metavar="FILE...",
               help="Motion query files (mrcr-query/1); several may follow one --scenes.")
 @click.argument("more_scenes", nargs=-1, type=click.Path(dir_okay=False), metavar="")
-@click.option("--planners", "planner_names", required=True, metavar="NAME[,NAME...]",
-              help="Coupled planners: drrt-star, drrt, ompl-rrtconnect, ompl-rrtstar, ompl-prmstar, ompl-kpiece, "
-                   "ompl-bitstar, ompl-aorrtc, vg-rvo, or paths of preset files (planners/*.json).")
+@click.option("--planners", "planner_names", required=True, metavar="NAME[,NAME...]", cls=_RegistryHelpOption,
+              help_text=_coupled_planners_help)
 @click.option("--runs", type=click.IntRange(min=1), default=10, show_default=True,
               help="Runs per query and planner; run i uses seed query seed + i.")
 @click.option("--time-limit", type=float, default=None,
@@ -284,8 +322,10 @@ def compare(scene_options: tuple[str, ...], more_scenes: tuple[str, ...], planne
     by ompl_benchmark_statistics, the CSV if asked, and prints a summary per
     (k, planner).
     """
-    from mrcr_ompl.coupled import compare as comparison
-    from mrcr_ompl.coupled.benchmark_log import BenchmarkLogError, build_database, format_benchmark_log
+    from mrcr_ompl.bench import compare as comparison
+    from mrcr_ompl.bench.ompl_log import BenchmarkLogError, build_database, format_benchmark_log
+    from mrcr_ompl.bench.runner import journal_path
+    from mrcr_ompl.coupled.presets import PresetError, resolve_planners
     from mrcr_ompl.coupled.query import MultiRobotQuery, QueryError
     from mrcr_ompl.documents import write_text_atomically
 
@@ -309,14 +349,14 @@ def compare(scene_options: tuple[str, ...], more_scenes: tuple[str, ...], planne
                 _fail(EXIT_BAD_INPUT, f"{path}: name: query name {query.name!r} is also used by {other_path}")
         queries.append((path, query))
     try:
-        choices = comparison.resolve_planners(name.strip() for name in planner_names.split(",") if name.strip())
-    except comparison.CompareError as error:
+        choices = resolve_planners(name.strip() for name in planner_names.split(",") if name.strip())
+    except PresetError as error:
         _fail(EXIT_BAD_INPUT, str(error))
 
     def body() -> None:
         tasks = comparison.make_tasks([q for _, q in queries], choices, runs, time_limit, memory_limit)
-        journal = comparison.journal_path(db_path)
-        todo = comparison.pending_count(tasks, journal)
+        journal = journal_path(db_path)
+        todo = comparison.pending_comparison_count(tasks, journal)
         with tqdm(total=todo, desc="compare", unit="run", disable=None, leave=False) as bar:
             def progress(record: comparison.RunRecord) -> None:
                 bar.set_postfix_str(f"{record.query} {record.planner} #{record.run}: {record.status}")
@@ -349,8 +389,8 @@ def compare(scene_options: tuple[str, ...], more_scenes: tuple[str, ...], planne
 @click.option("--scenes", "scene_options", multiple=True, required=True, metavar="FILE...",
               help="Scene files; several may follow one --scenes.")
 @click.argument("more_scenes", nargs=-1, type=click.Path(dir_okay=False), metavar="")
-@click.option("--tasks", "task_names", required=True, metavar="NAME[,NAME...]",
-              help="Task planners: greedy, mcts, dp, astar, exhaustive, single, cpsat.")
+@click.option("--tasks", "task_names", required=True, metavar="NAME[,NAME...]", cls=_RegistryHelpOption,
+              help_text=_task_planners_help)
 @click.option("--motion", default="vg", show_default=True, help="Motion planner for every run (see mrcr plan).")
 @click.option("--lookahead", "lookahead_mode", flag_value="on", help="Only runs with lookahead.")
 @click.option("--no-lookahead", "lookahead_mode", flag_value="off", help="Only runs without lookahead.")
@@ -374,7 +414,7 @@ def bench(scene_options: tuple[str, ...], more_scenes: tuple[str, ...], task_nam
     scenes and runs, the CSV if asked, and prints a summary per (task, lookahead).
     """
     from mrcr_ompl.documents import write_text_atomically
-    from mrcr_ompl.task import bench as benchmark
+    from mrcr_ompl.bench import task_planners as benchmark
 
     db_path = _check_output(db_output, (".db", ".sqlite", ".sqlite3"), "--db")
     csv_path = _check_output(csv_output, (".csv",), "--csv") if csv_output else None

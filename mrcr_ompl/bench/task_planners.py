@@ -1,15 +1,15 @@
 """``mrcr bench``: run task planners on scenes, each run in a fresh process, and
-keep every run in a SQLite database (SPEC section 5).
+keep every run in a SQLite database.
 
 Every (scene, task planner, lookahead, run index) is one run of
 :func:`mrcr_ompl.pipeline.plan_scene` with seed = run index and the same time
-limit. The process machinery is :mod:`mrcr_ompl.coupled.compare`'s: spawned
-processes, one run each (a planner's memory and crashes stay in its process), a
-wall-clock guard that stops a run at :func:`~mrcr_ompl.coupled.compare.guard_seconds`
-of its limit, and a JSON-lines journal next to the database
-(:func:`~mrcr_ompl.coupled.compare.journal_path`) so that the same command run
-again only runs what the journal lacks. The journal key includes the scene's
-sha256, so an edited scene file is run again.
+limit, through :mod:`mrcr_ompl.bench.runner`: spawned processes, one run each (a
+planner's memory and crashes stay in its process), a wall-clock guard that stops
+a run at :func:`~mrcr_ompl.bench.runner.guard_seconds` of its limit (the run is
+recorded as an error), and a JSON-lines journal next to the database
+(:func:`bench_journal_path`) so that the same command run again only runs what
+the journal lacks. The journal key includes the scene's sha256, so an edited
+scene file is run again.
 
 The database (written whole, through a temporary file and a rename) has two
 tables: ``scenes`` (one row per scene) and ``runs`` (one row per run, columns
@@ -18,21 +18,18 @@ tables: ``scenes`` (one row per scene) and ``runs`` (one row per run, columns
 
 from __future__ import annotations
 
-import csv
-import faulthandler
-import io
 import json
 import os
 import sqlite3
-import statistics
 import tempfile
 import time
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 from typing import Any, Callable, Iterable, Mapping, Sequence
 
-from mrcr_ompl.coupled.compare import (guard_seconds, journal_path, read_journal, run_in_fresh_processes,
-                                      run_journaled)
+from mrcr_ompl.bench import tables
+from mrcr_ompl.bench.runner import (guard_seconds, journal_path, pending_count, read_journal, run_in_fresh_processes,
+                                   run_journaled, worker_guard)
 from mrcr_ompl.documents import move_into_place
 from mrcr_ompl.scene import Scene
 
@@ -169,18 +166,20 @@ def _number(value: Any) -> float | None:
 
 
 def execute_bench_run(task: BenchTask) -> dict:
-    """Run one task in this (fresh) process; returns a :class:`BenchRecord` as a dict.
+    """Run one task in this (fresh) worker process.
 
-    As in :func:`mrcr_ompl.coupled.compare.execute_run`, a C watchdog thread ends
-    the process at the task's guard even while a planner holds the GIL.
+    The run is under :func:`~mrcr_ompl.bench.runner.worker_guard`: its watchdog
+    ends the process at the task's guard even while a planner holds the GIL,
+    and the parent then records the run as an error. A planner's exception is
+    returned as an error record with its message.
+
+    Returns
+    -------
+    dict
+        The run's :class:`BenchRecord` as a dict (it pickles back to the parent).
     """
     started = time.perf_counter()
-    faulthandler.dump_traceback_later(task.guard_seconds, exit=True)
-    try:
-        # Planners' C++ libraries print to stdout; the parent's stdout is for its results.
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, 1)
-        os.close(devnull)
+    with worker_guard(task.guard_seconds):
         from mrcr_ompl.pipeline import InfeasibleScene, InvalidPlanError, PlanningFailure, PlanRequest, plan_scene
 
         request = PlanRequest(task.task, task.motion, task.lookahead, task.seed, task.time_limit)
@@ -207,8 +206,6 @@ def execute_bench_run(task: BenchTask) -> dict:
                          single_robot_makespan=_number(stats.get("single_robot_makespan")),
                          planning_time=float(plan.planning_time))
         return asdict(record)
-    finally:
-        faulthandler.cancel_dump_traceback_later()
 
 
 def make_bench_tasks(scenes: Sequence[Scene], tasks: Sequence[str], motion: str, lookaheads: Sequence[bool],
@@ -229,7 +226,7 @@ def make_bench_tasks(scenes: Sequence[Scene], tasks: Sequence[str], motion: str,
 
 def run_bench_tasks(tasks: Sequence[BenchTask], jobs: int, on_record: Callable[[BenchRecord], None]) -> None:
     """Run ``tasks`` in fresh spawned processes, at most ``jobs`` at a time
-    (:func:`mrcr_ompl.coupled.compare.run_in_fresh_processes`), handing each
+    (:func:`~mrcr_ompl.bench.runner.run_in_fresh_processes`), handing each
     record to ``on_record``; a run whose worker dies is recorded as an error."""
     def failure(task: BenchTask, message: str, started_at: float, elapsed: float) -> BenchRecord:
         return _record(task, STATUS_ERROR, message, elapsed)
@@ -247,8 +244,7 @@ def read_bench_journal(path: Path) -> dict[BenchKey, BenchRecord]:
 
 def pending_bench_count(tasks: Sequence[BenchTask], journal: Path) -> int:
     """How many of ``tasks`` the journal does not hold yet."""
-    done = read_bench_journal(journal)
-    return sum(task.key not in done for task in tasks)
+    return pending_count(tasks, journal, read_bench_journal)
 
 
 def run_bench(tasks: Sequence[BenchTask], jobs: int, journal: Path,
@@ -296,12 +292,7 @@ def write_database(path: Path, scenes: Iterable[tuple[str, Scene]], records: Seq
 
 def csv_text(records: Sequence[BenchRecord]) -> str:
     """One CSV row per run (columns :data:`RUN_COLUMNS`; empty where no value)."""
-    buffer = io.StringIO()
-    writer = csv.writer(buffer, lineterminator="\n")
-    writer.writerow(RUN_COLUMNS)
-    for record in records:
-        writer.writerow(["" if getattr(record, name) is None else getattr(record, name) for name in RUN_COLUMNS])
-    return buffer.getvalue()
+    return tables.csv_text(RUN_COLUMNS, ([getattr(record, name) for name in RUN_COLUMNS] for record in records))
 
 
 @dataclass(frozen=True)
@@ -322,11 +313,6 @@ class BenchSummaryRow:
         return self.solved / self.runs if self.runs else 0.0
 
 
-def _median(values: Iterable[float | None]) -> float | None:
-    present = [v for v in values if v is not None]
-    return statistics.median(present) if present else None
-
-
 def _ratio(numerator: float | None, denominator: float | None) -> float | None:
     if numerator is None or denominator is None or denominator <= 0:
         return None
@@ -343,28 +329,20 @@ def summarize(records: Sequence[BenchRecord]) -> list[BenchSummaryRow]:
         solved = [r for r in group if r.solved]
         rows.append(BenchSummaryRow(
             task, lookahead, len(group), len(solved),
-            _median(_ratio(r.executed_makespan, r.single_robot_makespan) for r in solved),
-            _median(_ratio(r.executed_makespan, r.lower_bound) for r in solved),
-            _median(r.planning_time for r in solved)))
+            tables.median_or_none(_ratio(r.executed_makespan, r.single_robot_makespan) for r in solved),
+            tables.median_or_none(_ratio(r.executed_makespan, r.lower_bound) for r in solved),
+            tables.median_or_none(r.planning_time for r in solved)))
     return rows
 
 
 def summary_table(rows: Sequence[BenchSummaryRow]) -> str:
-    """The summary as an aligned text table."""
+    """The summary as an aligned text table, with a note on what the cells are."""
     header = ("task", "lookahead", "runs", "solved", "makespan/single", "makespan/bound", "planning (s)")
-
-    def cell(value: float | None, digits: int) -> str:
-        return "-" if value is None else f"{value:.{digits}f}"
-
-    lines = [header] + [(r.task, "on" if r.lookahead else "off", str(r.runs), f"{100 * r.solved_share:.0f}%",
-                         cell(r.makespan_over_single, 3), cell(r.makespan_over_lower_bound, 3),
-                         cell(r.planning_time, 2)) for r in rows]
-    widths = [max(len(line[i]) for line in lines) for i in range(len(header))]
-    text = ["  ".join(value.ljust(widths[i]) if i == 0 else value.rjust(widths[i])
-                      for i, value in enumerate(line)).rstrip() for line in lines]
-    text.insert(1, "-" * len(text[0]))
-    return "\n".join(text) + ("\n(medians over solved runs of the executed makespan over the single-robot "
-                              "makespan and over the lower bound)")
+    cells = [(r.task, "on" if r.lookahead else "off", str(r.runs), f"{100 * r.solved_share:.0f}%",
+              tables.number_cell(r.makespan_over_single, 3), tables.number_cell(r.makespan_over_lower_bound, 3),
+              tables.number_cell(r.planning_time, 2)) for r in rows]
+    return tables.aligned_table(header, cells, name_column=0) + (
+        "\n(medians over solved runs of the executed makespan over the single-robot makespan and over the lower bound)")
 
 
 def bench_journal_path(database: Path) -> Path:
