@@ -411,7 +411,7 @@ class _Layout:
     corners: np.ndarray  # (m, 4, 2)
 
     @classmethod
-    def empty(cls) -> "_Layout":
+    def empty(cls) -> _Layout:
         return cls([], np.zeros((0, 4, 2)))
 
     def add(self, entry: dict[str, Any], corners: np.ndarray) -> None:

@@ -163,7 +163,7 @@ class ObjectArrays:
     heights: np.ndarray
 
     @classmethod
-    def from_scene(cls, scene: Scene) -> "ObjectArrays":
+    def from_scene(cls, scene: Scene) -> ObjectArrays:
         objects = scene.objects
         return cls(
             centres=np.array([[o.x, o.y] for o in objects], float).reshape(-1, 2),
@@ -277,7 +277,7 @@ def segment_box_distance(a: np.ndarray, b: np.ndarray, half: np.ndarray) -> np.n
     return np.where(enter <= leave, 0.0, distance)
 
 
-def segment_rectangle_distances(a: np.ndarray, b: np.ndarray, objects: "ObjectArrays",
+def segment_rectangle_distances(a: np.ndarray, b: np.ndarray, objects: ObjectArrays,
                               indices: np.ndarray) -> np.ndarray:
     """Distances (m, len(indices)) from segments ab (m, 2) to object footprints."""
     centres = objects.centres[indices]

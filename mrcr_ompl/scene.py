@@ -157,7 +157,7 @@ class Scene(_Strict):
         return value
 
     @model_validator(mode="after")
-    def _geometry(self) -> "Scene":
+    def _geometry(self) -> Scene:
         problems = _geometry_problems(self)
         if problems:
             raise ValueError("; ".join(problems))
@@ -213,7 +213,7 @@ class Scene(_Strict):
         return hashlib.sha256(self.canonical_json().encode()).hexdigest()
 
     @classmethod
-    def from_dict(cls, data: Any) -> "Scene":
+    def from_dict(cls, data: Any) -> Scene:
         """Validate a parsed JSON document; raises :class:`SceneError` naming the field."""
         try:
             return cls.model_validate(data)
@@ -221,7 +221,7 @@ class Scene(_Strict):
             raise SceneError(describe_validation_error(error, {"format": SCENE_FORMAT})) from None
 
     @classmethod
-    def load(cls, path: str | Path) -> "Scene":
+    def load(cls, path: str | Path) -> Scene:
         """Read and validate a scene file; raises :class:`SceneError` on any problem."""
         path = Path(path)
         try:

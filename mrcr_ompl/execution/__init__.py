@@ -7,8 +7,15 @@ EXECUTORS` maps a motion planner name to its executor, each executor returns an
 pipeline (:func:`mrcr_ompl.pipeline.plan_scene`) validates the plan, once.
 """
 
-from mrcr_ompl.execution.registry import (EXECUTORS, MAX_COUPLED_ROBOTS, Executor, ExecutorEntry, check_scene,
-                                          executor_entry, motion_planner_names)
+from mrcr_ompl.execution.registry import (
+    EXECUTORS,
+    MAX_COUPLED_ROBOTS,
+    Executor,
+    ExecutorEntry,
+    check_scene,
+    executor_entry,
+    motion_planner_names,
+)
 from mrcr_ompl.execution.result import ExecutionResult, ExecutionStatus, assemble_plan
 
 __all__ = ["EXECUTORS", "MAX_COUPLED_ROBOTS", "ExecutionResult", "ExecutionStatus", "Executor", "ExecutorEntry",

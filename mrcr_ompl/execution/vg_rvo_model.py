@@ -18,8 +18,8 @@ through its objects in order. Answers are cached by the decision sequence.
 from __future__ import annotations
 
 from collections import OrderedDict
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Sequence
 
 import numpy as np
 

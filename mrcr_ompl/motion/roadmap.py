@@ -41,7 +41,16 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 from shapely.geometry import Point, Polygon
 
-from mrcr_ompl.geometry import FreeSpace, circumscribed_radius, cross2, halfplanes, inflate, object_polygon, points_inside_convex, segments_enter_convex
+from mrcr_ompl.geometry import (
+    FreeSpace,
+    circumscribed_radius,
+    cross2,
+    halfplanes,
+    inflate,
+    object_polygon,
+    points_inside_convex,
+    segments_enter_convex,
+)
 from mrcr_ompl.grasp import BasePose, GripperModel, TopGrasp, base_poses, top_grasps
 from mrcr_ompl.scene import Scene
 

@@ -45,9 +45,10 @@ import math
 import os
 import sqlite3
 import weakref
+from collections.abc import Container, Iterator, Mapping
 from dataclasses import fields, is_dataclass
 from pathlib import Path
-from typing import Any, Container, Iterator, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -181,7 +182,7 @@ def decode_drive(blob: bytes) -> TimedPath:
 # -- the database ----------------------------------------------------------------------
 
 
-_OPEN_CACHES: "weakref.WeakSet[OracleCache]" = weakref.WeakSet()
+_OPEN_CACHES: weakref.WeakSet[OracleCache] = weakref.WeakSet()
 #: Connections inherited through fork: never used nor closed in the child (closing
 #: one could checkpoint or delete the parent's WAL under it).
 _ORPHANED: list[sqlite3.Connection] = []
@@ -397,7 +398,7 @@ class OracleCache:
         self._connection = None
         _OPEN_CACHES.discard(self)
 
-    def __enter__(self) -> "OracleCache":
+    def __enter__(self) -> OracleCache:
         return self
 
     def __exit__(self, *exc_info: object) -> None:

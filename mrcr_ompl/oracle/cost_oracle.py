@@ -157,7 +157,7 @@ class CostOracle:
             self._disk.close()
             self._disk = None
 
-    def __enter__(self) -> "CostOracle":
+    def __enter__(self) -> CostOracle:
         return self
 
     def __exit__(self, *exc_info: object) -> None:

@@ -76,7 +76,7 @@ class ExitReservation:
     capacity: int
 
     @classmethod
-    def from_scene(cls, scene: Scene) -> "ExitReservation":
+    def from_scene(cls, scene: Scene) -> ExitReservation:
         (x0, y0), (x1, y1) = scene.exit_segment()
         along = np.array([x1 - x0, y1 - y0]) / scene.exit.width
         inward = {"south": (0.0, 1.0), "north": (0.0, -1.0), "west": (1.0, 0.0), "east": (-1.0, 0.0)}[scene.exit.side]

@@ -3,8 +3,8 @@ present, and what each robot is committed to (times in seconds)."""
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Mapping
 
 
 @dataclass(frozen=True)

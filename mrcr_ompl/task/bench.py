@@ -27,15 +27,14 @@ import sqlite3
 import statistics
 import tempfile
 import time
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
-from typing import Any, Callable, Iterable, Mapping, Sequence
+from typing import Any
 
-from mrcr_ompl.coupled.compare import (guard_seconds, journal_path, read_journal, run_in_fresh_processes,
-                                      run_journaled)
+from mrcr_ompl.coupled.compare import guard_seconds, journal_path, read_journal, run_in_fresh_processes, run_journaled
 from mrcr_ompl.documents import move_into_place
 from mrcr_ompl.scene import Scene
-
 
 STATUS_SOLVED = "solved"
 STATUS_TIMEOUT_WITH_SOLUTION = "timeout-with-solution"

@@ -75,7 +75,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cache
 
 import numpy as np
 
@@ -256,7 +256,7 @@ def blocking_chain_bound(oracle: CostOracle) -> tuple[float, list[int]]:
     blocked_by = blockers(oracle)
     pick = scene.pick_duration
 
-    @lru_cache(maxsize=None)
+    @cache
     def heaviest(a: int, visiting: frozenset[int]) -> tuple[float, tuple[int, ...]]:
         """The largest first drive out + picks of a chain ending at a."""
         best = (float(drive[a]) + pick, (a,))

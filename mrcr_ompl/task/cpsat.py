@@ -57,9 +57,9 @@ from dataclasses import dataclass
 
 from ortools.sat.python import cp_model
 
-from mrcr_ompl.oracle.exit_reservation import ExitReservation
 from mrcr_ompl.motion.roadmap import RoadmapPath
 from mrcr_ompl.oracle import CostOracle
+from mrcr_ompl.oracle.exit_reservation import ExitReservation
 from mrcr_ompl.task.bounds import makespan_lower_bound, trip_time_lower_bounds
 from mrcr_ompl.task.result import Budget, PlanStatus, TaskPlanResult
 from mrcr_ompl.task.schedule import ScheduleState, advance

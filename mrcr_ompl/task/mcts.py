@@ -40,6 +40,7 @@ import numpy as np
 
 from mrcr_ompl.oracle import CostOracle
 from mrcr_ompl.task.bounds import makespan_lower_bound
+
 # Greedy's exact step, private there: the first rollout must be greedy's plan.
 from mrcr_ompl.task.greedy import nearest_retrieval, plan_greedy
 from mrcr_ompl.task.result import Budget, PlanStatus, TaskPlanResult
@@ -70,9 +71,9 @@ class _Node:
 
     state: ScheduleState
     depth: int
-    parent: "_Node | None" = None
+    parent: _Node | None = None
     untried: list[tuple[int, int]] | None = None
-    children: list["_Node"] = field(default_factory=list)
+    children: list[_Node] = field(default_factory=list)
     visits: int = 0
     reward_sum: float = 0.0
     best_makespan: float = math.inf

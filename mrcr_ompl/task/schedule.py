@@ -37,11 +37,11 @@ class ScheduleState:
     last_trip: tuple[Retrieval | None, ...]
     decision_time: float
     makespan: float
-    parent: "ScheduleState | None" = None
+    parent: ScheduleState | None = None
     trip: Retrieval | None = None
 
     @classmethod
-    def initial(cls, robots: int) -> "ScheduleState":
+    def initial(cls, robots: int) -> ScheduleState:
         return cls(0, (0.0,) * robots, (None,) * robots, 0.0, 0.0)
 
     def trips(self) -> list[Retrieval]:
