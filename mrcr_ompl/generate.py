@@ -5,9 +5,9 @@ High-Quality Clutter Removal Solutions for Multiple Robots" (IROS 2020): *clutte
 scenes sample the objects close together in one or two clusters, so inner objects
 are blocked until outer ones are gone; *scattered* scenes disperse them with gaps a
 robot can drive through. The paper gives no dimensions; ours are youBot-like
-(the youBot base is 580 x 380 mm, about 0.35 m circumscribed): disc robots of radius 0.35 m, a 5 m x 5 m room for up to 15
-objects, an exit of 1.5 robot diameters for k <= 2 that is widened so two robots
-pass side by side for k >= 3.
+(the youBot base is 580 x 380 mm, about 0.35 m circumscribed): disc robots of
+radius 0.35 m, a 5 m x 5 m room for up to 15 objects, an exit of 1.5 robot
+diameters for k <= 2 that is widened so two robots pass side by side for k >= 3.
 
 Layouts are drawn in an *exit frame*: ``u`` runs along the exit wall and ``v``
 points from that wall into the room. The frame is mapped onto the world by a

@@ -84,7 +84,8 @@ class BasePose:
     yaw: float
 
 
-def _box_object(size: tuple[float, float, float], centre: tuple[float, float, float], yaw: float) -> fcl.CollisionObject:
+def _box_object(size: tuple[float, float, float], centre: tuple[float, float, float],
+                yaw: float) -> fcl.CollisionObject:
     rotation = np.array([[math.cos(yaw), -math.sin(yaw), 0.0], [math.sin(yaw), math.cos(yaw), 0.0], [0.0, 0.0, 1.0]])
     return fcl.CollisionObject(fcl.Box(*size), fcl.Transform(rotation, np.asarray(centre, float)))
 
@@ -94,7 +95,8 @@ def _cuboid(scene_object: SceneObject) -> fcl.CollisionObject:
                        (scene_object.x, scene_object.y, scene_object.height / 2), scene_object.yaw)
 
 
-def _gripper_boxes(scene_object: SceneObject, axis: ClosingAxis, gripper: GripperModel) -> list[tuple[tuple[float, float, float], np.ndarray]]:
+def _gripper_boxes(scene_object: SceneObject, axis: ClosingAxis,
+                   gripper: GripperModel) -> list[tuple[tuple[float, float, float], np.ndarray]]:
     """Finger and palm boxes (size in the object frame, centre in the world) of an
     open gripper lowered over ``scene_object``."""
     span = scene_object.width if axis == "width" else scene_object.length
@@ -108,8 +110,10 @@ def _gripper_boxes(scene_object: SceneObject, axis: ClosingAxis, gripper: Grippe
     boxes = []
     for sign in (-1.0, 1.0):
         xy = centre + sign * finger_offset * along_closing
-        size = (gripper.finger_width, gripper.finger_thickness) if axis == "width" else (gripper.finger_thickness, gripper.finger_width)
-        boxes.append(((size[0], size[1], finger_top - finger_bottom), np.array([xy[0], xy[1], (finger_bottom + finger_top) / 2])))
+        size = (gripper.finger_width, gripper.finger_thickness) if axis == "width" \
+            else (gripper.finger_thickness, gripper.finger_width)
+        boxes.append(((size[0], size[1], finger_top - finger_bottom),
+                      np.array([xy[0], xy[1], (finger_bottom + finger_top) / 2])))
     outer_span = span + 2 * (gripper.clearance + gripper.finger_thickness)
     palm_size = (gripper.finger_width, outer_span) if axis == "width" else (outer_span, gripper.finger_width)
     palm_bottom = top + 0.01

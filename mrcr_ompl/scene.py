@@ -302,7 +302,7 @@ def _geometry_problems(scene: Scene) -> list[str]:
                         f"does not fit in the {exit.side} wall of length {along:g}")
     if depot.width < exit.width - GEOMETRY_TOLERANCE:
         problems.append(f"depot.width {depot.width:g} is narrower than exit.width {exit.width:g}")
-    for index, robot in enumerate(scene.robots):
+    for robot in scene.robots:
         diameter = 2 * robot.radius
         if exit.width < diameter:
             problems.append(f"exit.width {exit.width:g} is narrower than robot {robot.name} (diameter {diameter:g})")

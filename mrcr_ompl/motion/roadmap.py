@@ -60,6 +60,9 @@ MAX_OBSTACLES = 63
 #: Wall clearance (m) beyond the true radius required on a robot's first leg.
 START_CLEARANCE = 1e-3
 
+# The default gripper, made once as a default argument would be (GripperModel is frozen).
+_DEFAULT_GRIPPER = GripperModel()
+
 _CORNER, _START, _SINK = 0, 1, 2
 
 
@@ -134,7 +137,7 @@ class Roadmap:
     """
 
     def __init__(self, scene: Scene, radius: float, settings: RoadmapSettings = RoadmapSettings(),
-                 gripper: GripperModel = GripperModel(), extra_discs: np.ndarray | None = None) -> None:
+                 gripper: GripperModel = _DEFAULT_GRIPPER, extra_discs: np.ndarray | None = None) -> None:
         n_objects, n_robots = len(scene.objects), len(scene.robots)
         discs = np.zeros((0, 3)) if extra_discs is None else np.asarray(extra_discs, float).reshape(-1, 3)
         if n_objects + n_robots + len(discs) > MAX_OBSTACLES:
@@ -313,7 +316,8 @@ class Roadmap:
         lower, upper = np.minimum(a, b), np.maximum(a, b)
         for bit, polygon in enumerate(self.obstacles):
             xmin, ymin, xmax, ymax = polygon.bounds
-            near = np.flatnonzero((lower[:, 0] < xmax) & (upper[:, 0] > xmin) & (lower[:, 1] < ymax) & (upper[:, 1] > ymin))
+            near = np.flatnonzero((lower[:, 0] < xmax) & (upper[:, 0] > xmin)
+                                  & (lower[:, 1] < ymax) & (upper[:, 1] > ymin))
             if near.size == 0:
                 continue
             normals, offsets = self._halfplanes[bit]

@@ -157,8 +157,9 @@ def decode_path(blob: bytes | None) -> RoadmapPath | None:
     if blob is None:
         return None
     robot, scene_object, nodes, waypoints, length, conflicts, pose, grasp = json.loads(blob)
-    return RoadmapPath(robot, scene_object, tuple(nodes), read_only_array(np.array(waypoints, dtype=float).reshape(-1, 2)),
-                       length, int(conflicts), BasePose(pose[0], pose[1], (pose[2][0], pose[2][1]), pose[3]),
+    return RoadmapPath(robot, scene_object, tuple(nodes),
+                       read_only_array(np.array(waypoints, dtype=float).reshape(-1, 2)), length, int(conflicts),
+                       BasePose(pose[0], pose[1], (pose[2][0], pose[2][1]), pose[3]),
                        TopGrasp(grasp[0], grasp[1], grasp[2], int(grasp[3]), grasp[4]))
 
 
@@ -176,7 +177,8 @@ def decode_drive(blob: bytes) -> TimedPath:
     values = np.frombuffer(blob, "<f8", offset=split + 1)
     if values.size != 3 * samples:
         raise ValueError(f"drive: {values.size} values for {samples} samples")
-    return TimedPath(read_only_array(values[:samples]), read_only_array(values[samples:].reshape(samples, 2)), duration, method)
+    return TimedPath(read_only_array(values[:samples]), read_only_array(values[samples:].reshape(samples, 2)),
+                     duration, method)
 
 
 # -- the database ----------------------------------------------------------------------

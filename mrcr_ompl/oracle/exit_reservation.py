@@ -81,7 +81,8 @@ class ExitReservation:
         along = np.array([x1 - x0, y1 - y0]) / scene.exit.width
         inward = {"south": (0.0, 1.0), "north": (0.0, -1.0), "west": (1.0, 0.0), "east": (-1.0, 0.0)}[scene.exit.side]
         widest = max(robot.radius for robot in scene.robots)
-        capacity = max(1, math.floor((scene.exit.width + SIDE_BY_SIDE_CLEARANCE) / (2 * widest + SIDE_BY_SIDE_CLEARANCE)))
+        capacity = max(1, math.floor((scene.exit.width + SIDE_BY_SIDE_CLEARANCE)
+                                     / (2 * widest + SIDE_BY_SIDE_CLEARANCE)))
         return cls(np.array([(x0 + x1) / 2, (y0 + y1) / 2]), along, np.array(inward), scene.exit.width / 2, capacity)
 
     def passage(self, drive: TimedPath, radius: float) -> Window | None:
@@ -102,7 +103,7 @@ class ExitReservation:
         if not booked or not windows:
             return departure
         candidates = {0.0}
-        for start, end in booked:
+        for _start, end in booked:
             for window_start, _ in windows:
                 shift = end - (departure + window_start)
                 if shift > 0:

@@ -42,8 +42,9 @@ any world (below). Then for every completion:
 All these bounds only ever use quantities that are facts about every completion, so
 ``h`` (and hence ``f``) never overestimates: A* is admissible. The first complete
 state popped is optimal; an incumbent (greedy's plan, dp's once the search has
-used 30 % of its time limit, then any complete state generated) prunes every state with ``f`` at or above it; and on a timeout the
-smallest ``f`` on the open list is a proven lower bound on the optimum.
+used 30 % of its time limit, then any complete state generated) prunes every state
+with ``f`` at or above it; and on a timeout the smallest ``f`` on the open list is a
+proven lower bound on the optimum.
 
 The trip floor ``p(r, o)``
 --------------------------

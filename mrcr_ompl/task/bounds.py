@@ -131,7 +131,9 @@ def leg_bounds(scene: Scene) -> list[LegBounds]:
         beyond = np.maximum(0.0, objects.distances(crossings) - robot.radius - robot.reach)
         parking = np.maximum(0.0, (to_gap[:, None] + beyond).min(axis=0) - spacing)
         depot = np.maximum(0.0, beyond.min(axis=0) - spacing)
-        timed = np.vectorize(lambda d: bang_bang_time(float(d), robot.max_speed, robot.max_accel), otypes=[float])
+        # This robot's limits, bound as defaults: the lambda must never see a later robot's.
+        timed = np.vectorize(lambda d, speed=robot.max_speed, accel=robot.max_accel:
+                             bang_bang_time(float(d), speed, accel), otypes=[float])
         legs.append(LegBounds(timed(parking), timed(depot)))
     return legs
 
