@@ -23,7 +23,7 @@ from collections.abc import Iterable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import matplotlib as mpl
 import numpy as np
@@ -37,6 +37,11 @@ from matplotlib.patches import Circle, Polygon, Rectangle
 
 from mrcr_ompl.scene import Scene
 
+if TYPE_CHECKING:  # annotations only
+    from matplotlib.artist import Artist
+    from matplotlib.text import Text
+    from matplotlib.typing import RcKeyType
+
 #: Output formats by file suffix.
 FIGURE_FORMATS: dict[str, str] = {".png": "png", ".pdf": "pdf", ".svg": "svg"}
 
@@ -45,7 +50,7 @@ PNG_DPI = 170
 
 # Settings that hold only while a figure is written: TrueType (Type 42) fonts in
 # PDF/PS, because Type 3 bitmaps-as-programs are refused by many paper systems.
-_SAVE_RC: dict[str, Any] = {"pdf.fonttype": 42, "ps.fonttype": 42, "svg.hashsalt": "mrcr-ompl"}
+_SAVE_RC: dict[RcKeyType, Any] = {"pdf.fonttype": 42, "ps.fonttype": 42, "svg.hashsalt": "mrcr-ompl"}
 
 # Dates left out of the file metadata so the same input gives the same bytes.
 _SAVE_METADATA: dict[str, dict[str, Any]] = {
@@ -171,16 +176,21 @@ def _draw_objects(ax: Axes, scene: Scene, present: set[str] | None, label_object
 
 
 def _draw_robot(ax: Axes, x: float, y: float, yaw: float, radius: float, colour: str, *,
-                alpha: float = 0.45, name: str | None = None) -> None:
-    """A disc robot at (x, y) (m) with a tick from its centre to the rim along ``yaw``."""
-    ax.add_patch(Circle((x, y), radius, facecolor=to_rgba(colour, alpha), edgecolor=colour,
-                        linewidth=1.2, zorder=_Z_ROBOT))
-    ax.add_line(Line2D([x, x + radius * math.cos(yaw)], [y, y + radius * math.sin(yaw)], color=colour,
-                       linewidth=1.6, solid_capstyle="round", zorder=_Z_ROBOT))
+                alpha: float = 0.45, name: str | None = None) -> tuple[Circle, Line2D, Text | None]:
+    """A disc robot at (x, y) (m) with a tick from its centre to the rim along ``yaw``.
+    Returns the disc, the tick and the name's label (None without a name)."""
+    disc = Circle((x, y), radius, facecolor=to_rgba(colour, alpha), edgecolor=colour, linewidth=1.2,
+                  zorder=_Z_ROBOT)
+    ax.add_patch(disc)
+    tick = Line2D([x, x + radius * math.cos(yaw)], [y, y + radius * math.sin(yaw)], color=colour,
+                  linewidth=1.6, solid_capstyle="round", zorder=_Z_ROBOT)
+    ax.add_line(tick)
+    label = None
     if name is not None:
         # Behind the heading tick, so the two do not overlap.
-        ax.text(x - 0.45 * radius * math.cos(yaw), y - 0.45 * radius * math.sin(yaw), name, ha="center",
-                va="center", fontsize=7, fontweight="bold", color="black", zorder=_Z_TEXT)
+        label = ax.text(x - 0.45 * radius * math.cos(yaw), y - 0.45 * radius * math.sin(yaw), name, ha="center",
+                        va="center", fontsize=7, fontweight="bold", color="black", zorder=_Z_TEXT)
+    return disc, tick, label
 
 
 def _scene_bounds(scene: Scene) -> tuple[float, float, float, float]:
@@ -431,18 +441,18 @@ def plot_plan(scene: Scene, plan: dict, output: str | Path, *, times: Sequence[f
                                          (plan.get("assignments") or {}).items()}
 
     bounds = _scene_bounds(scene)
-    for t, x, y, _ in trajectories.values():
+    for _t, x_samples, y_samples, _ in trajectories.values():
         # A plan that leaves the free space is still shown whole.
-        bounds = (min(bounds[0], float(x.min())), min(bounds[1], float(y.min())),
-                  max(bounds[2], float(x.max())), max(bounds[3], float(y.max())))
+        bounds = (min(bounds[0], float(x_samples.min())), min(bounds[1], float(y_samples.min())),
+                  max(bounds[2], float(x_samples.max())), max(bounds[3], float(y_samples.max())))
     fig, ax = _new_figure(bounds, extra_width=2.2)
 
     _draw_room(ax, scene)
     _draw_objects(ax, scene, present=None, label_objects=True)
     _set_view(ax, bounds)
 
-    for name, (t, x, y, _) in trajectories.items():
-        ax.plot(x, y, color=colours[name], linewidth=1.1, alpha=0.85, zorder=_Z_TRAJECTORY)
+    for name, (_t, x_samples, y_samples, _) in trajectories.items():
+        ax.plot(x_samples, y_samples, color=colours[name], linewidth=1.1, alpha=0.85, zorder=_Z_TRAJECTORY)
 
     for name, arrays in trajectories.items():
         radius = robots[name][1].radius if name in robots else 0.0
@@ -469,7 +479,8 @@ def plot_plan(scene: Scene, plan: dict, output: str | Path, *, times: Sequence[f
 
     task = plan.get("task_planner", "?")
     motion = plan.get("motion_planner", "?")
-    lookahead = {True: ", lookahead", False: ", no lookahead"}.get(plan.get("lookahead"), "")
+    lookahead_labels: dict[bool | None, str] = {True: ", lookahead", False: ", no lookahead"}
+    lookahead = lookahead_labels.get(plan.get("lookahead"), "")
     ax.set_title(f"{scene.name}\ntask {task}{lookahead}, motion {motion}, makespan {makespan:.2f} s", fontsize=10)
     _save(fig, output, figure_format)
 
@@ -496,9 +507,12 @@ def _draw_pick_order(ax: Axes, scene: Scene, plan: Mapping[str, Any], assignment
     for event in events:
         if not isinstance(event, Mapping) or event.get("kind") != "pick":
             continue
-        robot_name = event.get("robot")
-        arrays = trajectories.get(robot_name)
-        scene_object = objects.get(event.get("object"))
+        # Unchecked JSON values: a robot without a trajectory is skipped below, an object
+        # the scene does not know gets no line.
+        event_robot: Any = event.get("robot")
+        arrays = trajectories.get(event_robot)
+        event_object: Any = event.get("object")
+        scene_object = objects.get(event_object)
         try:
             middle = 0.5 * (float(event["start"]) + float(event["end"]))
         except (KeyError, TypeError, ValueError):
@@ -506,10 +520,10 @@ def _draw_pick_order(ax: Axes, scene: Scene, plan: Mapping[str, Any], assignment
         if arrays is None or not math.isfinite(middle):
             continue
         x, y, _ = _pose_at(arrays, middle)
-        stand_x.setdefault(robot_name, []).append(x)
-        stand_y.setdefault(robot_name, []).append(y)
+        stand_x.setdefault(event_robot, []).append(x)
+        stand_y.setdefault(event_robot, []).append(y)
         if scene_object is not None:
-            ax.plot([x, scene_object.x], [y, scene_object.y], color=colours.get(robot_name, "black"),
+            ax.plot([x, scene_object.x], [y, scene_object.y], color=colours.get(event_robot, "black"),
                     linewidth=0.7, linestyle=":", zorder=_Z_MARKER)
     for robot_name, xs in stand_x.items():
         ax.plot(xs, stand_y[robot_name], linestyle="none", marker="X", markersize=6,
@@ -735,8 +749,8 @@ def plot_spacetime(scene: Scene, plan: dict, output: str | Path) -> ExitOccupanc
     path_ax.set_xlim(0.0, max(makespan, 1e-6))
     path_ax.set_ylabel("distance from exit, into room [m]")
     path_ax.set_title(_plan_title(scene, plan, makespan), fontsize=10)
-    for text, y, vertical in (("room", 1.0, "top"), ("depot", 0.0, "bottom")):
-        path_ax.text(0.995, y, text, transform=path_ax.transAxes, ha="right", va=vertical, fontsize=7,
+    for text, y_fraction, vertical in (("room", 1.0, "top"), ("depot", 0.0, "bottom")):
+        path_ax.text(0.995, y_fraction, text, transform=path_ax.transAxes, ha="right", va=vertical, fontsize=7,
                      fontstyle="italic", color=_DEPOT_EDGE, bbox=_LABEL_BOX)
 
     rows = [*names, "2+ robots"]
@@ -754,7 +768,7 @@ def plot_spacetime(scene: Scene, plan: dict, output: str | Path) -> ExitOccupanc
         ax.grid(axis="x", color="#dddddd", linewidth=0.6)
         ax.set_axisbelow(True)
 
-    handles = [Line2D([], [], color=colours[name], linewidth=2.0, label=name) for name in names]
+    handles: list[Artist] = [Line2D([], [], color=colours[name], linewidth=2.0, label=name) for name in names]
     handles += [
         Line2D([], [], linestyle="none", marker="o", color="black", label="pick (filled)"),
         Line2D([], [], linestyle="none", marker="o", markerfacecolor="white", color="black", label="drop (open)"),
@@ -1121,8 +1135,8 @@ def animate_plan(scene: Scene, plan: dict, output: str | Path, *, fps: float = 1
     _draw_objects(ax, scene, present=set(), label_objects=False)
     first_patch, first_text = len(ax.patches), len(ax.texts)
     _draw_objects(ax, scene, present=None, label_objects=True)
-    object_artists = {scene_object.name: [ax.patches[first_patch + index]] for index, scene_object in
-                      enumerate(scene.objects)}
+    object_artists: dict[str, list[Artist]] = {scene_object.name: [ax.patches[first_patch + index]]
+                                               for index, scene_object in enumerate(scene.objects)}
     for index, scene_object in enumerate(scene.objects):
         object_artists[scene_object.name].append(ax.texts[first_text + index])
     _set_view(ax, bounds)
@@ -1133,10 +1147,11 @@ def animate_plan(scene: Scene, plan: dict, output: str | Path, *, fps: float = 1
         t, x, y, yaw = trajectories[robot.name]
         colour = colours[robot.name]
         trail = ax.add_line(Line2D([], [], color=colour, linewidth=1.0, alpha=0.6, zorder=_Z_TRAJECTORY))
-        _draw_robot(ax, x[0], y[0], yaw[0], robot.radius, colour, alpha=0.45, name=robot.name)
-        disc, tick, label = ax.patches[-1], ax.lines[-1], ax.texts[-1]
-        load = ax.add_patch(Polygon(np.zeros((4, 2)), closed=True, edgecolor="black", linewidth=0.6,
-                                    zorder=_Z_MARKER, visible=False))
+        disc, tick, label = _draw_robot(ax, x[0], y[0], yaw[0], robot.radius, colour, alpha=0.45, name=robot.name)
+        assert label is not None  # drawn: the robot was given a name
+        load = Polygon(np.zeros((4, 2)), closed=True, edgecolor="black", linewidth=0.6, zorder=_Z_MARKER,
+                       visible=False)
+        ax.add_patch(load)
         poses = (np.interp(times, t, x), np.interp(times, t, y), np.interp(times, t, yaw))
         robot_artists.append((robot, poses, trail, disc, tick, label, load))
     ax.set_title(" ", fontsize=8, loc="left", family="monospace")
@@ -1169,8 +1184,12 @@ def animate_plan(scene: Scene, plan: dict, output: str | Path, *, fps: float = 1
 
     movie = animation.FuncAnimation(fig, draw_frame, frames=len(times), init_func=lambda: None, repeat=False,
                                     cache_frame_data=False)
-    writer = (animation.PillowWriter(fps=fps) if writer_name == "pillow"
-              else animation.FFMpegWriter(fps=fps, metadata={"comment": "mrcr-ompl (matplotlib)"}))
+    # matplotlib's stubs type fps as int; its writers take any positive number (Pillow 1000 / fps ms
+    # a frame, ffmpeg -framerate str(fps)) and matplotlib itself hands them floats.
+    writer = (animation.PillowWriter(fps=fps)  # type: ignore[arg-type]  # stub says int, a float fps works
+              if writer_name == "pillow"
+              else animation.FFMpegWriter(fps=fps,  # type: ignore[arg-type]  # stub says int, a float fps works
+                                          metadata={"comment": "mrcr-ompl (matplotlib)"}))
     with _atomic_output(output) as temporary, mpl.rc_context(_SAVE_RC):
         movie.save(temporary, writer=writer, dpi=ANIMATION_DPI)
     return AnimationSummary(frames=len(times), fps=float(fps), speedup=speedup)
