@@ -196,7 +196,7 @@ class _Schedule:
     """A solved CP model: status, objective and bound (ms), the chosen (start ms,
     object, robot) triples, and the solver's wall time (s)."""
 
-    status: int
+    status: cp_model.CpSolverStatus
     objective: float
     bound: float
     chosen: list[tuple[int, int, int]]
@@ -214,43 +214,43 @@ def solve_schedule(n_objects: int, robots: int, options: list[TripOption], secon
     ``exit_capacity`` passages at once (None: the exit is not modelled)."""
     horizon = sum(max(opt.duration for opt in options if opt.object_index == o) for o in range(n_objects)) + 1
     model = cp_model.CpModel()
-    starts = [model.NewIntVar(0, horizon, f"start_{o}") for o in range(n_objects)]
-    lifts = [model.NewIntVar(0, horizon, f"lift_{o}") for o in range(n_objects)]
-    ends = [model.NewIntVar(0, horizon, f"end_{o}") for o in range(n_objects)]
+    starts = [model.new_int_var(0, horizon, f"start_{o}") for o in range(n_objects)]
+    lifts = [model.new_int_var(0, horizon, f"lift_{o}") for o in range(n_objects)]
+    ends = [model.new_int_var(0, horizon, f"end_{o}") for o in range(n_objects)]
     presence = {}
     robot_intervals: list[list] = [[] for _ in range(robots)]
     exit_intervals = []
     for opt in options:
         o, r = opt.object_index, opt.robot_index
-        present = model.NewBoolVar(f"take_{r}_{o}")
+        present = model.new_bool_var(f"take_{r}_{o}")
         presence[r, o] = present
-        robot_intervals[r].append(model.NewOptionalFixedSizeIntervalVar(starts[o], opt.duration, present,
-                                                                        f"trip_{r}_{o}"))
-        model.Add(ends[o] == starts[o] + opt.duration).OnlyEnforceIf(present)
-        model.Add(lifts[o] == starts[o] + opt.lift_offset).OnlyEnforceIf(present)
+        robot_intervals[r].append(model.new_optional_fixed_size_interval_var(starts[o], opt.duration, present,
+                                                                             f"trip_{r}_{o}"))
+        model.add(ends[o] == starts[o] + opt.duration).only_enforce_if(present)
+        model.add(lifts[o] == starts[o] + opt.lift_offset).only_enforce_if(present)
         for blocker, reach in opt.reach_offsets.items():
-            model.Add(starts[o] + reach >= lifts[blocker]).OnlyEnforceIf(present)
+            model.add(starts[o] + reach >= lifts[blocker]).only_enforce_if(present)
         for number, (first, last) in enumerate(opt.passages if exit_capacity is not None else ()):
-            exit_intervals.append(model.NewOptionalFixedSizeIntervalVar(starts[o] + first, last - first, present,
-                                                                        f"exit_{r}_{o}_{number}"))
+            exit_intervals.append(model.new_optional_fixed_size_interval_var(starts[o] + first, last - first,
+                                                                             present, f"exit_{r}_{o}_{number}"))
     for o in range(n_objects):
-        model.AddExactlyOne(present for (_, other), present in presence.items() if other == o)
+        model.add_exactly_one(present for (_, other), present in presence.items() if other == o)
     for intervals in robot_intervals:
-        model.AddNoOverlap(intervals)
-    if exit_intervals:
-        model.AddCumulative(exit_intervals, [1] * len(exit_intervals), exit_capacity)
-    makespan = model.NewIntVar(min(makespan_floor, horizon), horizon, "makespan")
-    model.AddMaxEquality(makespan, ends)
-    model.Minimize(makespan)
+        model.add_no_overlap(intervals)
+    if exit_capacity is not None and exit_intervals:
+        model.add_cumulative(exit_intervals, [1] * len(exit_intervals), exit_capacity)
+    makespan = model.new_int_var(min(makespan_floor, horizon), horizon, "makespan")
+    model.add_max_equality(makespan, ends)
+    model.minimize(makespan)
     solver = cp_model.CpSolver()
     solver.parameters.max_time_in_seconds = max(0.05, seconds)
     solver.parameters.num_workers = WORKERS
     solver.parameters.random_seed = SEED
-    status = solver.Solve(model)
+    status = solver.solve(model)
     if status not in (cp_model.OPTIMAL, cp_model.FEASIBLE):
-        return _Schedule(status, math.inf, 0.0, [], solver.WallTime())
-    chosen = sorted((solver.Value(starts[o]), o, r) for (r, o), present in presence.items() if solver.Value(present))
-    return _Schedule(status, solver.ObjectiveValue(), solver.BestObjectiveBound(), chosen, solver.WallTime())
+        return _Schedule(status, math.inf, 0.0, [], solver.wall_time)
+    chosen = sorted((solver.value(starts[o]), o, r) for (r, o), present in presence.items() if solver.value(present))
+    return _Schedule(status, solver.objective_value, solver.best_objective_bound, chosen, solver.wall_time)
 
 
 def solve_bound(oracle: CostOracle, seconds: float) -> CpsatBound:
@@ -300,7 +300,8 @@ def plan_cpsat(oracle: CostOracle, lookahead: bool = True, budget: Budget | None
     started = time.monotonic()
     budget = budget or Budget()
     # What is left of the limit: the caller may have spent some of it already.
-    seconds = budget.remaining() if budget.seconds is not None else DEFAULT_SECONDS
+    time_left = budget.remaining()  # None exactly when the budget has no limit
+    seconds = DEFAULT_SECONDS if time_left is None else time_left
     if exit_resource is None:
         exit_resource = oracle.exit_model is not None
     exit_model = oracle.exit_model or ExitReservation.from_scene(oracle.scene)
