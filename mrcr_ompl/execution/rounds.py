@@ -209,6 +209,8 @@ class _RoundExecutor:
     def execute_round(self, legs: list[_Leg], result: MultiRobotResult) -> None:
         """Append the round's samples and events and advance the world and clock."""
         trajectory = result.trajectory
+        if trajectory is None:
+            raise RuntimeError(f"{result.planner}: a solved query came back without a trajectory")
         start = self.clock
         moving = [leg.robot_index for leg in legs]
         positions = np.repeat(self.positions[None], len(trajectory.t), axis=0)

@@ -402,6 +402,8 @@ class CostOracle:
         """The trip's exit passages relative to its departure (s): in on the drive
         out, and the mirror image on the drive back, with the drive times
         multiplied by the congestion ``stretch`` (model ``vg-exit``)."""
+        if self.exit_model is None:
+            raise ValueError(f"passage_windows: model {self.model!r} has no exit reservation; only 'vg-exit' has")
         key = (robot_index, path.nodes)
         if key not in self._passages:
             self._passages[key] = self.exit_model.passage(self.drive(robot_index, path),

@@ -323,10 +323,11 @@ def _search(oracle: CostOracle, lookahead: bool, budget: Budget | None) -> TaskP
             child = advance(oracle, state, robot_index, object_index, lookahead)
             if child is None:
                 continue
-            if child.trip.end - child.trip.departure < floors[robot_index][object_index] - 1e-6:
+            trip = child.decided_trip()
+            if trip.end - trip.departure < floors[robot_index][object_index] - 1e-6:
                 violations += 1
                 logger.warning("astar: trip of robot %d for object %d (%.4f s) beats its floor %.4f s",
-                               robot_index, object_index, child.trip.end - child.trip.departure,
+                               robot_index, object_index, trip.end - trip.departure,
                                floors[robot_index][object_index])
             if child.assigned == oracle.all_objects:
                 if child.makespan < incumbent - EPSILON:
@@ -352,6 +353,7 @@ def _search(oracle: CostOracle, lookahead: bool, budget: Budget | None) -> TaskP
             if not dp_tried and _dp_due(budget, started):
                 # A hard instance: dp's plan (often better than greedy's) is what a
                 # timeout would return, and a lower incumbent stops the search sooner.
+                assert budget.seconds is not None  # _dp_due holds only under a time limit
                 dp_tried = True
                 fallback = plan_dp(oracle, lookahead, Budget(DP_SHARE * budget.seconds))
                 if fallback.solved and fallback.predicted_makespan < incumbent - EPSILON:

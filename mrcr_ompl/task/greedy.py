@@ -9,7 +9,7 @@ pick and drop included. A robot with nothing accessible waits for the next lift.
 
 from __future__ import annotations
 
-from mrcr_ompl.oracle import CostOracle
+from mrcr_ompl.oracle import CostOracle, Retrieval
 from mrcr_ompl.task.result import Budget, PlanStatus, TaskPlanResult
 from mrcr_ompl.task.schedule import ScheduleState, advance, retrieval_end_bound
 
@@ -65,13 +65,15 @@ def nearest_retrieval(oracle: CostOracle, state: ScheduleState, robot_index: int
                 bounds.append((bound, object_index))
     bounds.sort()
     best: ScheduleState | None = None
+    best_trip: Retrieval | None = None  # best's decided trip
     for bound, object_index in bounds:
-        if best is not None and bound > best.trip.end + 1e-9:
+        if best_trip is not None and bound > best_trip.end + 1e-9:
             break
         candidate = advance(oracle, state, robot_index, object_index, lookahead)
         if candidate is None:
             continue
-        if best is None or candidate.trip.end < best.trip.end - 1e-9 or (
-                abs(candidate.trip.end - best.trip.end) <= 1e-9 and object_index < best.trip.object_index):
-            best = candidate
+        trip = candidate.decided_trip()
+        if best_trip is None or trip.end < best_trip.end - 1e-9 or (
+                abs(trip.end - best_trip.end) <= 1e-9 and object_index < best_trip.object_index):
+            best, best_trip = candidate, trip
     return best

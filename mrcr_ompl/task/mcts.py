@@ -151,7 +151,7 @@ def plan_mcts(oracle: CostOracle, lookahead: bool = True, budget: Budget | None 
         budget.report(committed, oracle.n_objects)
 
     completion = root.state if root.state.assigned == oracle.all_objects else search.greedy_rollout(root.state)
-    best = search.best
+    best = search.incumbent()
     if completion is not None and completion.makespan < best.makespan - _EPS:
         best = completion
     message = (f"mcts: the time budget cut the search after {committed} committed decisions; "
@@ -174,6 +174,13 @@ class _Search:
         self.expanded = 0
         self.rollouts = 0
 
+    def incumbent(self) -> ScheduleState:
+        """The best complete schedule so far. :func:`plan_mcts` runs greedy's rollout
+        (which finds one, or the instance is infeasible) before anything asks."""
+        if self.best is None:
+            raise RuntimeError("mcts: no complete schedule yet; the greedy rollout must come first")
+        return self.best
+
     # -- one iteration: selection, expansion, rollout, backpropagation -------------
 
     def iterate(self, root: _Node) -> None:
@@ -195,7 +202,7 @@ class _Search:
         robot_index, object_index = node.untried.pop()
         self.expanded += 1
         state = advance(self.oracle, node.state, robot_index, object_index, self.lookahead)
-        if state is None or state.makespan >= self.best.makespan - _EPS:
+        if state is None or state.makespan >= self.incumbent().makespan - _EPS:
             # Cannot beat the best plan (makespans only grow): prune, and close the
             # parent if that was its last way on.
             if not node.untried and all(child.closed for child in node.children):
@@ -214,22 +221,24 @@ class _Search:
 
     def _close(self, node: _Node) -> None:
         """Mark a fully explored subtree, and ancestors that have nothing else open."""
-        while node is not None:
-            node.closed = True
-            node = node.parent
-            if node is None or node.untried or any(not child.closed for child in node.children):
+        current: _Node | None = node
+        while current is not None:
+            current.closed = True
+            current = current.parent
+            if current is None or current.untried or any(not child.closed for child in current.children):
                 return
 
     def backpropagate(self, node: _Node, makespan: float) -> None:
         upper, scale = self.reward_scale
         reward = min(1.0, max(0.0, (upper - makespan) / scale))
         deepest = node.deepest
-        while node is not None:
-            node.visits += 1
-            node.reward_sum += reward
-            node.best_makespan = min(node.best_makespan, makespan)
-            node.deepest = max(node.deepest, deepest)
-            node = node.parent
+        current: _Node | None = node
+        while current is not None:
+            current.visits += 1
+            current.reward_sum += reward
+            current.best_makespan = min(current.best_makespan, makespan)
+            current.deepest = max(current.deepest, deepest)
+            current = current.parent
 
     def most_visited_child(self, root: _Node) -> _Node | None:
         if not root.children:

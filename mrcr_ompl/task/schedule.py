@@ -44,6 +44,13 @@ class ScheduleState:
     def initial(cls, robots: int) -> ScheduleState:
         return cls(0, (0.0,) * robots, (None,) * robots, 0.0, 0.0)
 
+    def decided_trip(self) -> Retrieval:
+        """``trip``, the retrieval of the latest decision, which every state but the
+        initial one has (:func:`advance` and :func:`successor` always set it)."""
+        if self.trip is None:
+            raise ValueError("the initial schedule state has no decided trip")
+        return self.trip
+
     def trips(self) -> list[Retrieval]:
         """The decisions so far, in decision order."""
         trips = []

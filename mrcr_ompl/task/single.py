@@ -108,5 +108,9 @@ def plan_single(oracle: CostOracle, lookahead: bool = True, budget: Budget | Non
     order.reverse()
     state = ScheduleState.initial(len(oracle.scene.robots))
     for object_index in order:
-        state = advance(oracle, state, robot_index, object_index, lookahead=False)
+        following = advance(oracle, state, robot_index, object_index, lookahead=False)
+        if following is None:  # the trip tables and the oracle's own query disagree
+            raise RuntimeError(f"single: robot {oracle.scene.robots[robot_index].name} cannot retrieve object "
+                               f"{oracle.scene.objects[object_index].name}, which the subset DP scheduled")
+        state = following
     return TaskPlanResult(PlanStatus.SOLVED, state.trips(), float(best[full]), expanded=n << n)
