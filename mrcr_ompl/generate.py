@@ -221,9 +221,10 @@ def _wrap_angle(angle: np.ndarray) -> np.ndarray:
 # -- footprint geometry -------------------------------------------------------------
 
 
-def footprint_corners(x: np.ndarray, y: np.ndarray, yaw: np.ndarray, length: np.ndarray,
-                      width: np.ndarray) -> np.ndarray:
+def footprint_corners(x: float | np.ndarray, y: float | np.ndarray, yaw: float | np.ndarray,
+                      length: float | np.ndarray, width: float | np.ndarray) -> np.ndarray:
     """Corners of oriented rectangles, counter-clockwise, shape (m, 4, 2), metres.
+    Each argument is a number or an array (m,); they are broadcast together.
 
     Same corner order as :meth:`mrcr_ompl.scene.SceneObject.corners`.
     """

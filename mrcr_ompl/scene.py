@@ -15,6 +15,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, Literal
 
@@ -289,7 +290,9 @@ def _geometry_problems(scene: Scene) -> list[str]:
     problems: list[str] = []
     workspace, exit, depot = scene.workspace, scene.exit, scene.depot
 
-    for kind, items in (("robots", scene.robots), ("objects", scene.objects)):
+    named: tuple[tuple[str, Sequence[Robot | SceneObject]], ...] = (("robots", scene.robots),
+                                                                    ("objects", scene.objects))
+    for kind, items in named:
         seen: dict[str, int] = {}
         for index, item in enumerate(items):
             if item.name in seen:

@@ -261,7 +261,7 @@ def blocking_chain_bound(oracle: CostOracle) -> tuple[float, list[int]]:
     @cache
     def heaviest(a: int, visiting: frozenset[int]) -> tuple[float, tuple[int, ...]]:
         """The largest first drive out + picks of a chain ending at a."""
-        best = (float(drive[a]) + pick, (a,))
+        best: tuple[float, tuple[int, ...]] = (float(drive[a]) + pick, (a,))
         for b in blocked_by[a]:
             if b in visiting:  # a cycle: the instance is infeasible; cut it
                 continue
@@ -270,7 +270,7 @@ def blocking_chain_bound(oracle: CostOracle) -> tuple[float, list[int]]:
                 best = (value + pick, chain + (a,))
         return best
 
-    result = (0.0, [])
+    result: tuple[float, list[int]] = (0.0, [])
     for a in range(oracle.n_objects):
         if not blocked_by[a]:
             continue
