@@ -15,6 +15,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, Literal
 
@@ -157,7 +158,7 @@ class Scene(_Strict):
         return value
 
     @model_validator(mode="after")
-    def _geometry(self) -> "Scene":
+    def _geometry(self) -> Scene:
         problems = _geometry_problems(self)
         if problems:
             raise ValueError("; ".join(problems))
@@ -213,7 +214,7 @@ class Scene(_Strict):
         return hashlib.sha256(self.canonical_json().encode()).hexdigest()
 
     @classmethod
-    def from_dict(cls, data: Any) -> "Scene":
+    def from_dict(cls, data: Any) -> Scene:
         """Validate a parsed JSON document; raises :class:`SceneError` naming the field."""
         try:
             return cls.model_validate(data)
@@ -221,7 +222,7 @@ class Scene(_Strict):
             raise SceneError(describe_validation_error(error, {"format": SCENE_FORMAT})) from None
 
     @classmethod
-    def load(cls, path: str | Path) -> "Scene":
+    def load(cls, path: str | Path) -> Scene:
         """Read and validate a scene file; raises :class:`SceneError` on any problem."""
         path = Path(path)
         try:
@@ -289,7 +290,9 @@ def _geometry_problems(scene: Scene) -> list[str]:
     problems: list[str] = []
     workspace, exit, depot = scene.workspace, scene.exit, scene.depot
 
-    for kind, items in (("robots", scene.robots), ("objects", scene.objects)):
+    named: tuple[tuple[str, Sequence[Robot | SceneObject]], ...] = (("robots", scene.robots),
+                                                                    ("objects", scene.objects))
+    for kind, items in named:
         seen: dict[str, int] = {}
         for index, item in enumerate(items):
             if item.name in seen:
@@ -302,7 +305,7 @@ def _geometry_problems(scene: Scene) -> list[str]:
                         f"does not fit in the {exit.side} wall of length {along:g}")
     if depot.width < exit.width - GEOMETRY_TOLERANCE:
         problems.append(f"depot.width {depot.width:g} is narrower than exit.width {exit.width:g}")
-    for index, robot in enumerate(scene.robots):
+    for robot in scene.robots:
         diameter = 2 * robot.radius
         if exit.width < diameter:
             problems.append(f"exit.width {exit.width:g} is narrower than robot {robot.name} (diameter {diameter:g})")

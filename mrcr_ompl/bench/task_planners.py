@@ -23,16 +23,23 @@ import os
 import sqlite3
 import tempfile
 import time
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
-from typing import Any, Callable, Iterable, Mapping, Sequence
+from typing import Any
 
 from mrcr_ompl.bench import tables
-from mrcr_ompl.bench.runner import (guard_seconds, journal_path, pending_count, read_journal, run_in_fresh_processes,
-                                   run_journaled, worker_guard)
+from mrcr_ompl.bench.runner import (
+    guard_seconds,
+    journal_path,
+    pending_count,
+    read_journal,
+    run_in_fresh_processes,
+    run_journaled,
+    worker_guard,
+)
 from mrcr_ompl.documents import move_into_place
 from mrcr_ompl.scene import Scene
-
 
 STATUS_SOLVED = "solved"
 STATUS_TIMEOUT_WITH_SOLUTION = "timeout-with-solution"

@@ -75,7 +75,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cache
 
 import numpy as np
 
@@ -131,7 +131,9 @@ def leg_bounds(scene: Scene) -> list[LegBounds]:
         beyond = np.maximum(0.0, objects.distances(crossings) - robot.radius - robot.reach)
         parking = np.maximum(0.0, (to_gap[:, None] + beyond).min(axis=0) - spacing)
         depot = np.maximum(0.0, beyond.min(axis=0) - spacing)
-        timed = np.vectorize(lambda d: bang_bang_time(float(d), robot.max_speed, robot.max_accel), otypes=[float])
+        # This robot's limits, bound as defaults: the lambda must never see a later robot's.
+        timed = np.vectorize(lambda d, speed=robot.max_speed, accel=robot.max_accel:
+                             bang_bang_time(float(d), speed, accel), otypes=[float])
         legs.append(LegBounds(timed(parking), timed(depot)))
     return legs
 
@@ -256,10 +258,10 @@ def blocking_chain_bound(oracle: CostOracle) -> tuple[float, list[int]]:
     blocked_by = blockers(oracle)
     pick = scene.pick_duration
 
-    @lru_cache(maxsize=None)
+    @cache
     def heaviest(a: int, visiting: frozenset[int]) -> tuple[float, tuple[int, ...]]:
         """The largest first drive out + picks of a chain ending at a."""
-        best = (float(drive[a]) + pick, (a,))
+        best: tuple[float, tuple[int, ...]] = (float(drive[a]) + pick, (a,))
         for b in blocked_by[a]:
             if b in visiting:  # a cycle: the instance is infeasible; cut it
                 continue
@@ -268,7 +270,7 @@ def blocking_chain_bound(oracle: CostOracle) -> tuple[float, list[int]]:
                 best = (value + pick, chain + (a,))
         return best
 
-    result = (0.0, [])
+    result: tuple[float, list[int]] = (0.0, [])
     for a in range(oracle.n_objects):
         if not blocked_by[a]:
             continue
