@@ -12,8 +12,9 @@ import functools
 import json
 import sys
 import traceback
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable, NoReturn
+from typing import Any, NoReturn, cast
 
 import click
 from tqdm import tqdm
@@ -230,8 +231,10 @@ def plot(inputs: tuple[str, ...], scene_path: str | None, kind: str, output: str
         _fail(EXIT_BAD_INPUT, f"{inputs[0]}: cannot be read as a plan ({error})")
     if not isinstance(document, dict):
         _fail(EXIT_BAD_INPUT, f"{inputs[0]}: not a plan (a JSON object is expected)")
-    draw = {"snapshot": functools.partial(figures.plot_plan, times=snapshot_times), "spacetime": figures.plot_spacetime,
-            "profile": figures.plot_profiles, "animation": figures.animate_plan}[kind]
+    drawers: dict[str, Callable[[Scene, dict[str, Any], Path], object]] = {
+        "snapshot": functools.partial(figures.plot_plan, times=snapshot_times), "spacetime": figures.plot_spacetime,
+        "profile": figures.plot_profiles, "animation": figures.animate_plan}
+    draw = drawers[kind]
 
     def body() -> None:
         try:
@@ -274,7 +277,8 @@ def scene_validate(scene_path: str) -> None:
 def scene_generate(kind: str, robots: int, objects: int, seed: int, exit_side: str, exit_width: float | None,
                    size: float | None, feasible: bool, output: str) -> None:
     """Generate a seeded, deterministic scene modelled on the seed paper."""
-    from mrcr_ompl.generate import generate_scene
+    from mrcr_ompl.generate import SceneKind, generate_scene
+    from mrcr_ompl.scene import WallSide
 
     path = _check_output(output, (".json",), "--output")
 
@@ -282,7 +286,9 @@ def scene_generate(kind: str, robots: int, objects: int, seed: int, exit_side: s
         from mrcr_ompl.feasibility import removable
 
         try:
-            scene = generate_scene(kind, robots, objects, seed, exit_side=exit_side, exit_width=exit_width,
+            # click.Choice has checked both against the literal types' values.
+            scene = generate_scene(cast(SceneKind, kind), robots, objects, seed,
+                                   exit_side=cast(WallSide, exit_side), exit_width=exit_width,
                                    workspace_size=size, feasibility=removable if feasible else None)
         except ValueError as error:
             _fail(EXIT_BAD_INPUT, str(error))
@@ -338,7 +344,7 @@ def compare(scene_options: tuple[str, ...], more_scenes: tuple[str, ...], planne
         _fail(EXIT_BAD_INPUT, f"--logs {logs_path}: exists and is not a folder")
     if not logs_path.parent.exists():
         _fail(EXIT_BAD_INPUT, f"--logs {logs_path}: folder {logs_path.parent} does not exist")
-    queries = []
+    queries: list[tuple[str, MultiRobotQuery]] = []
     for path in scene_options + more_scenes:
         try:
             query = MultiRobotQuery.load(path)
@@ -413,8 +419,8 @@ def bench(scene_options: tuple[str, ...], more_scenes: tuple[str, ...], task_nam
     OUT.db.runs.jsonl, so the same command run again resumes. Writes the tables
     scenes and runs, the CSV if asked, and prints a summary per (task, lookahead).
     """
-    from mrcr_ompl.documents import write_text_atomically
     from mrcr_ompl.bench import task_planners as benchmark
+    from mrcr_ompl.documents import write_text_atomically
 
     db_path = _check_output(db_output, (".db", ".sqlite", ".sqlite3"), "--db")
     csv_path = _check_output(csv_output, (".csv",), "--csv") if csv_output else None

@@ -6,8 +6,8 @@ import math
 import time
 
 import pytest
-
 from conftest import make_scene, random_objects
+
 from mrcr_ompl.oracle import CostOracle
 from mrcr_ompl.scene import Scene
 from mrcr_ompl.task.astar import completion_lower_bound, plan_astar

@@ -9,10 +9,9 @@ from pathlib import Path
 
 import pytest
 from click.testing import CliRunner
+from conftest import make_scene, random_objects
 
 from mrcr_ompl.cli import main
-
-from conftest import make_scene, random_objects
 
 
 @pytest.fixture()
@@ -56,7 +55,8 @@ def test_validate_refuses_a_tampered_plan(runner, scene_file, tmp_path):
 
 
 @pytest.mark.parametrize("edit,field", [
-    (lambda d: d["objects"][1].update(x=d["objects"][0]["x"], y=d["objects"][0]["y"]), "objects[0]: overlaps objects[1]"),
+    (lambda d: d["objects"][1].update(x=d["objects"][0]["x"], y=d["objects"][0]["y"]),
+     "objects[0]: overlaps objects[1]"),
     (lambda d: d.update(colour="red"), "colour: unknown field"),
     (lambda d: d.pop("depot"), "depot: missing field"),
     (lambda d: d.update(format="mrcr-scene/2"), "format: must be 'mrcr-scene/1'"),

@@ -81,11 +81,13 @@ def test_database_has_the_planner_arena_schema_and_every_run(comparison):
     assert {"runid", "time", "best_cost"} <= {row[1] for row in table(db, "PRAGMA table_info(progress)")}
 
     experiments = table(db, "SELECT name, timelimit, runcount, robots, seed FROM experiments ORDER BY name")
-    assert experiments == [("park-to-room-k2", 2.0, 2, 2, str(QUERY_SEED)), ("park-to-room-k3", 2.0, 2, 3, str(QUERY_SEED))]
+    assert experiments == [("park-to-room-k2", 2.0, 2, 2, str(QUERY_SEED)),
+                           ("park-to-room-k3", 2.0, 2, 3, str(QUERY_SEED))]
     assert sorted(name for (name,) in table(db, "SELECT name FROM plannerConfigs")) == \
         sorted(f"geometric_{p}" for p in PLANNERS)
     runs = table(db, "SELECT e.name, p.name, r.seed, r.solved, r.status, r.solution_length, r.best_cost "
-                     "FROM runs r JOIN experiments e ON r.experimentid = e.id JOIN plannerConfigs p ON r.plannerid = p.id")
+                     "FROM runs r JOIN experiments e ON r.experimentid = e.id "
+                     "JOIN plannerConfigs p ON r.plannerid = p.id")
     assert len(runs) == 2 * 2 * 2
     for experiment in ("park-to-room-k2", "park-to-room-k3"):
         for planner in PLANNERS:

@@ -5,10 +5,10 @@ from __future__ import annotations
 import re
 
 import pytest
-
 from conftest import make_scene, random_objects
-from mrcr_ompl.pipeline import PlanRequest, execute_plan
+
 from mrcr_ompl.oracle import CostOracle
+from mrcr_ompl.pipeline import PlanRequest, execute_plan
 from mrcr_ompl.scene import Scene
 from mrcr_ompl.task.cpsat import blocker_set, plan_cpsat, replay, solve_bound
 from mrcr_ompl.task.dp import plan_dp

@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from click.testing import CliRunner
+from conftest import make_scene
 
 from mrcr_ompl.cli import main
 from mrcr_ompl.coupled.query import MultiRobotQuery
@@ -20,8 +21,6 @@ from mrcr_ompl.pipeline import PlanRequest, plan_scene
 from mrcr_ompl.scene import Scene
 from mrcr_ompl.task import TASK_PLANNERS, Budget
 from mrcr_ompl.validate import validate_plan
-
-from conftest import make_scene
 
 SPECIAL = Path(__file__).resolve().parent.parent / "scenes" / "special"
 

@@ -6,8 +6,8 @@ from pathlib import Path
 
 import pytest
 
-from mrcr_ompl.oracle.exit_reservation import ExitReservation, congestion_stretch
 from mrcr_ompl.oracle import CostOracle, trip_samples
+from mrcr_ompl.oracle.exit_reservation import ExitReservation, congestion_stretch
 from mrcr_ompl.scene import Scene
 from mrcr_ompl.task.dp import plan_dp
 from mrcr_ompl.task.greedy import plan_greedy

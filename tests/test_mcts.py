@@ -6,6 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+from conftest import make_scene, random_objects
 
 from mrcr_ompl.oracle import CostOracle
 from mrcr_ompl.scene import Scene
@@ -14,8 +15,6 @@ from mrcr_ompl.task.greedy import plan_greedy
 from mrcr_ompl.task.mcts import plan_mcts
 from mrcr_ompl.task.result import Budget, PlanStatus
 from mrcr_ompl.task.schedule import ScheduleState, advance
-
-from conftest import make_scene, random_objects
 
 SCENES = Path(__file__).resolve().parent.parent / "scenes"
 

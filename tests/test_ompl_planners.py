@@ -12,13 +12,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 import shapely
+from conftest import make_scene
 from shapely.geometry import LineString, Polygon, box
 
 from mrcr_ompl.coupled import ompl_planners
 from mrcr_ompl.coupled.query import MultiRobotQuery, QueryStatus, path_length
 from mrcr_ompl.scene import Scene
-
-from conftest import make_scene
 
 SCENES = Path(__file__).resolve().parent.parent / "scenes"
 CLEARANCE = 0.02

@@ -6,18 +6,17 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import make_scene, random_objects
 
 from mrcr_ompl.oracle import CostOracle
 from mrcr_ompl.pipeline import PlanRequest, plan_scene
+from mrcr_ompl.scene import Scene
 from mrcr_ompl.task import Budget, PlanStatus
 from mrcr_ompl.task.dp import plan_dp
 from mrcr_ompl.task.exhaustive import plan_exhaustive
 from mrcr_ompl.task.greedy import plan_greedy
 from mrcr_ompl.task.single import plan_single
-from mrcr_ompl.scene import Scene
 from mrcr_ompl.validate import validate_plan
-
-from conftest import make_scene, random_objects
 
 SCENES = Path(__file__).resolve().parent.parent / "scenes"
 

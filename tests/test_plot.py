@@ -22,8 +22,16 @@ from PIL import Image
 
 import mrcr_ompl.plot
 from mrcr_ompl.cli import main
-from mrcr_ompl.plot import (ExitOccupancy, animate_plan, draw_scene, exit_frame, plot_plan, plot_profiles,
-                            plot_scene, plot_spacetime)
+from mrcr_ompl.plot import (
+    ExitOccupancy,
+    animate_plan,
+    draw_scene,
+    exit_frame,
+    plot_plan,
+    plot_profiles,
+    plot_scene,
+    plot_spacetime,
+)
 from mrcr_ompl.scene import Scene
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"

@@ -16,15 +16,21 @@ import math
 
 import numpy as np
 import pytest
+from conftest import make_scene
 
 from mrcr_ompl.coupled.query import MultiRobotQuery
 from mrcr_ompl.coupled.trajectory_check import check_synchronized, time_query_path
 from mrcr_ompl.scene import Scene
-from mrcr_ompl.timing import (MotionLimits, RobotLimits, SynchronizedTrajectory, check_timing, straight_runs,
-                              time_parameterize, time_synchronized)
+from mrcr_ompl.timing import (
+    MotionLimits,
+    RobotLimits,
+    SynchronizedTrajectory,
+    check_timing,
+    straight_runs,
+    time_parameterize,
+    time_synchronized,
+)
 from mrcr_ompl.timing.toppra_path import ToppraFailure
-
-from conftest import make_scene
 
 # The validator's slack over the limits: limit * factor + absolute.
 SPEED_SLACK = (1.01, 1e-3)

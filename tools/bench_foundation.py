@@ -26,6 +26,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from table import print_table  # tools/table.py (the scripts run from tools/)
 
 from mrcr_ompl.feasibility import InfeasibleScene, removable
 from mrcr_ompl.generate import generate_scene
@@ -33,8 +34,6 @@ from mrcr_ompl.oracle import CostOracle
 from mrcr_ompl.pipeline import PlanningFailure
 from mrcr_ompl.scene import Scene
 from mrcr_ompl.task import TASK_PLANNERS, Budget
-
-from table import print_table  # tools/table.py (the scripts run from tools/)
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -157,8 +156,9 @@ def main() -> None:
         "dp": lambda: bench_dp([5, 10, 15] if arguments.quick else list(range(5, 16)), runs),
         "greedy": lambda: bench_greedy(3 if arguments.quick else 5),
         "oracle": lambda: bench_oracle(20000, runs),
-        "ratio": lambda: bench_ratio([5, 9, 15] if arguments.quick else [5, 7, 9, 11, 13, 15], 2 if arguments.quick else 5,
-                                     arguments.motion, ("dp", "greedy") if arguments.motion == "vg-rvo" else ("dp",)),
+        "ratio": lambda: bench_ratio([5, 9, 15] if arguments.quick else [5, 7, 9, 11, 13, 15],
+                                     2 if arguments.quick else 5, arguments.motion,
+                                     ("dp", "greedy") if arguments.motion == "vg-rvo" else ("dp",)),
     }
     for name, table in tables.items():
         if arguments.only in (None, name):

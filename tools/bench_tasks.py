@@ -103,8 +103,8 @@ def _ratio_table(records: list, tasks: list[str]) -> list[list]:
                     cells = [kind, n, task, "on" if lookahead else "off", len(done), cut, len(group) - len(done)]
                     if done:
                         with_single = [r for r in done if r.single_robot_makespan]
-                        cells += [f"{statistics.median(r.executed_makespan / r.single_robot_makespan for r in with_single):.3f}"
-                                  if with_single else "-",
+                        ratios = [r.executed_makespan / r.single_robot_makespan for r in with_single]
+                        cells += [f"{statistics.median(ratios):.3f}" if with_single else "-",
                                   f"{statistics.median(r.executed_makespan / r.lower_bound for r in done):.3f}",
                                   f"{statistics.median(r.predicted_makespan / r.lower_bound for r in done):.3f}",
                                   f"{statistics.median(r.planning_time for r in done):.2f}"]
@@ -157,8 +157,8 @@ def main() -> None:
 
     from tqdm import tqdm
 
-    from mrcr_ompl.scene import Scene
     from mrcr_ompl.bench import task_planners as bench
+    from mrcr_ompl.scene import Scene
 
     try:
         bench.parse_tasks(",".join(tasks))

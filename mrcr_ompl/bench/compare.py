@@ -32,15 +32,23 @@ import os
 import platform
 import socket
 import time
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Callable, Mapping, Sequence
+from typing import TYPE_CHECKING, Any
 
 from mrcr_ompl.bench import ompl_log as log
 from mrcr_ompl.bench import tables
 from mrcr_ompl.bench.ompl_log import LoggedExperiment, LoggedPlanner
-from mrcr_ompl.bench.runner import (guard_seconds, peak_memory_mb, pending_count, read_journal, run_in_fresh_processes,
-                                   run_journaled, worker_guard)
+from mrcr_ompl.bench.runner import (
+    guard_seconds,
+    peak_memory_mb,
+    pending_count,
+    read_journal,
+    run_in_fresh_processes,
+    run_journaled,
+    worker_guard,
+)
 from mrcr_ompl.coupled.presets import PlannerChoice
 
 if TYPE_CHECKING:  # workers import the planning stack only after arming their guard
@@ -147,7 +155,7 @@ class RunRecord:
         return json.dumps(asdict(self), allow_nan=False, separators=(",", ":"))
 
     @classmethod
-    def from_dict(cls, data: Mapping[str, Any]) -> "RunRecord":
+    def from_dict(cls, data: Mapping[str, Any]) -> RunRecord:
         record = cls(**data)
         record.cost_progress = [(float(t), float(c)) for t, c in record.cost_progress]
         return record

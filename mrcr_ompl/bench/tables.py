@@ -9,7 +9,8 @@ from __future__ import annotations
 import csv
 import io
 import statistics
-from typing import Any, Iterable, Sequence
+from collections.abc import Iterable, Sequence
+from typing import Any
 
 #: The summary-table cell of a value no run has.
 MISSING = "-"

@@ -26,8 +26,13 @@ from dataclasses import dataclass, field
 import numpy as np
 import shapely
 
-from mrcr_ompl.geometry import (FreeSpace, ObjectArrays, point_segment_distance, segment_rectangle_distances,
-                                segment_segment_distance)
+from mrcr_ompl.geometry import (
+    FreeSpace,
+    ObjectArrays,
+    point_segment_distance,
+    segment_rectangle_distances,
+    segment_segment_distance,
+)
 from mrcr_ompl.scene import Scene
 
 

@@ -35,8 +35,8 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from mrcr_ompl.coupled.collision import CompositeChecker
-from mrcr_ompl.geometry import FreeSpace, ObjectArrays
 from mrcr_ompl.documents import describe_validation_error, write_text_atomically
+from mrcr_ompl.geometry import FreeSpace, ObjectArrays
 from mrcr_ompl.scene import SCENE_FORMAT, Scene, SceneError
 from mrcr_ompl.timing import RobotLimits, SynchronizedTrajectory
 
@@ -156,7 +156,7 @@ class MultiRobotQuery:
         return CompositeChecker(self.scene, self.radii, self.present, self.static_discs, clearance)
 
     @classmethod
-    def from_document(cls, document: QueryDocument) -> "MultiRobotQuery":
+    def from_document(cls, document: QueryDocument) -> MultiRobotQuery:
         """Check a parsed document against its scene; raises :class:`QueryError`."""
         scene = document.scene
         names = [robot.name for robot in scene.robots]
@@ -193,8 +193,9 @@ class MultiRobotQuery:
         for which, states in (("start", self.starts), ("goal", self.goals)):
             for position in range(self.robots):
                 if not alone[position].states_valid(states[position:position + 1][None])[0]:
+                    why = self._why_invalid(states[position], radii[position])
                     raise QueryError(f"robots[{position}].{which}: the disc at ({states[position, 0]:.3f}, "
-                                     f"{states[position, 1]:.3f}) {self._why_invalid(states[position], radii[position])}")
+                                     f"{states[position, 1]:.3f}) {why}")
             for position in range(self.robots):
                 for other in range(position):
                     gap = float(np.linalg.norm(states[position] - states[other])) - radii[position] - radii[other]
@@ -226,7 +227,7 @@ class MultiRobotQuery:
         return "is not a valid position"
 
     @classmethod
-    def from_dict(cls, data: Any) -> "MultiRobotQuery":
+    def from_dict(cls, data: Any) -> MultiRobotQuery:
         try:
             document = QueryDocument.model_validate(data)
         except ValidationError as error:
@@ -235,7 +236,7 @@ class MultiRobotQuery:
         return cls.from_document(document)
 
     @classmethod
-    def load(cls, path: str | Path) -> "MultiRobotQuery":
+    def load(cls, path: str | Path) -> MultiRobotQuery:
         """Read and check a query file; raises :class:`QueryError` naming the field."""
         path = Path(path)
         try:

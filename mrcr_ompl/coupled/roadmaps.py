@@ -216,7 +216,12 @@ def build_roadmap(checker: CompositeChecker, bounds: tuple[float, float, float, 
         state = data.getVertex(index).getState()
         points[index] = state[0], state[1]
     edge_lists = [np.array(sorted(data.getEdges(index)), int) for index in range(count)]
-    del data, planner, si, validator, samplers
+    # Release OMPL's objects in this order before the roadmap is built from numpy
+    # (the closures above keep their names, so those are emptied, not deleted).
+    del data
+    planner = None
+    del si, validator
+    samplers.clear()
 
     # PlannerData lists PRM*'s milestones through its edges: an isolated start or
     # goal is missing and comes back as a vertex without edges.
@@ -282,7 +287,7 @@ def _candidate_edge_validity(checker: CompositeChecker, samples: np.ndarray) -> 
     return {(int(i), int(j)): bool(ok) for i, j, ok in zip(a, b, valid)}
 
 
-def build_roadmaps(query: "MultiRobotQuery", clearance: float, milestones: int, rng: np.random.Generator,
+def build_roadmaps(query: MultiRobotQuery, clearance: float, milestones: int, rng: np.random.Generator,
                    time_budget: float = math.inf) -> tuple[list[Roadmap], int]:
     """One PRM* roadmap per query robot, in query order, and the number of
     single-robot state and motion checks their construction made.
@@ -293,7 +298,8 @@ def build_roadmaps(query: "MultiRobotQuery", clearance: float, milestones: int, 
     """
     from mrcr_ompl.geometry import FreeSpace
 
-    bounds = tuple(float(v) for v in FreeSpace(query.scene).region.bounds)
+    xmin, ymin, xmax, ymax = (float(v) for v in FreeSpace(query.scene).region.bounds)
+    bounds = (xmin, ymin, xmax, ymax)
     started = time.perf_counter()
     roadmaps = []
     checks = 0

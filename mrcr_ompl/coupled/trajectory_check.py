@@ -22,8 +22,16 @@ import numpy as np
 from mrcr_ompl.coupled.collision import CompositeChecker
 from mrcr_ompl.coupled.query import MultiRobotQuery
 from mrcr_ompl.geometry import point_segment_distance
-from mrcr_ompl.timing.synchronized import (BLEND_TOLERANCE, PATH_CLEARANCE, SynchronizedTrajectory, TimingChoice,
-                                           array_problems, check_timing, time_synchronized, true_stretches)
+from mrcr_ompl.timing.synchronized import (
+    BLEND_TOLERANCE,
+    PATH_CLEARANCE,
+    SynchronizedTrajectory,
+    TimingChoice,
+    array_problems,
+    check_timing,
+    time_synchronized,
+    true_stretches,
+)
 
 __all__ = ["check_synchronized", "time_query_path"]
 

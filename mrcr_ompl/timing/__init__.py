@@ -18,8 +18,14 @@ hands its check in (:data:`~mrcr_ompl.timing.synchronized.TrajectoryCheck`).
 """
 
 from mrcr_ompl.timing.planar import FilletPath, MotionLimits, TimedPath, read_only_array, time_parameterize
-from mrcr_ompl.timing.synchronized import (RobotLimits, SynchronizedTrajectory, TrajectoryCheck, check_timing,
-                                           straight_runs, time_synchronized)
+from mrcr_ompl.timing.synchronized import (
+                                           RobotLimits,
+                                           SynchronizedTrajectory,
+                                           TrajectoryCheck,
+                                           check_timing,
+                                           straight_runs,
+                                           time_synchronized,
+)
 
 __all__ = ["FilletPath", "MotionLimits", "RobotLimits", "SynchronizedTrajectory", "TimedPath", "TrajectoryCheck",
            "check_timing", "read_only_array", "straight_runs", "time_parameterize", "time_synchronized"]

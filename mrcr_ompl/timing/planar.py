@@ -75,9 +75,16 @@ import numpy as np
 
 from mrcr_ompl.timing.rest_to_rest import RestToRest
 from mrcr_ompl.timing.sampling import RestToRestMotion, sample_motions
-from mrcr_ompl.timing.toppra_path import (ConstraintParams, ToppraFailure, ToppraPath, ToppraProfile,
-                                          acceleration_polygon, path_acceleration, precomputed_constraint,
-                                          toppra_squared_speed)
+from mrcr_ompl.timing.toppra_path import (
+    ConstraintParams,
+    ToppraFailure,
+    ToppraPath,
+    ToppraProfile,
+    acceleration_polygon,
+    path_acceleration,
+    precomputed_constraint,
+    toppra_squared_speed,
+)
 
 logger = logging.getLogger(__name__)
 
@@ -165,7 +172,7 @@ class TimedPath:
         if self.t.ndim != 1 or self.xy.shape != (self.t.shape[0], 2) or self.t.shape[0] == 0:
             raise ValueError(f"t must be (m,) and xy (m, 2) with m >= 1, got {self.t.shape} and {self.xy.shape}")
 
-    def reversed(self) -> "TimedPath":
+    def reversed(self) -> TimedPath:
         """Return the same motion played backwards, for the return trip.
 
         Speeds and accelerations are unchanged in magnitude; the reversed path

@@ -117,9 +117,16 @@ import numpy as np
 from mrcr_ompl.geometry import point_segment_distance
 from mrcr_ompl.timing.rest_to_rest import RestToRest
 from mrcr_ompl.timing.sampling import sample_motions
-from mrcr_ompl.timing.toppra_path import (ConstraintParams, ToppraFailure, ToppraPath, ToppraProfile,
-                                          acceleration_polygon, path_acceleration, precomputed_constraint,
-                                          toppra_squared_speed)
+from mrcr_ompl.timing.toppra_path import (
+    ConstraintParams,
+    ToppraFailure,
+    ToppraPath,
+    ToppraProfile,
+    acceleration_polygon,
+    path_acceleration,
+    precomputed_constraint,
+    toppra_squared_speed,
+)
 
 if TYPE_CHECKING:
     from mrcr_ompl.scene import Robot

@@ -167,7 +167,7 @@ def _precomputed_constraint_class() -> type:
     toppra_module()
     from toppra.constraint import DiscretizationType, LinearConstraint
 
-    class PrecomputedLinearConstraint(LinearConstraint):  # type: ignore[misc, valid-type]
+    class PrecomputedLinearConstraint(LinearConstraint):
         """A linear constraint whose canonical parameters were computed for the
         grid beforehand, in toppra's "interpolation" discretization (see the
         module docstring)."""
