@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from mrcr_ompl.execution import ExecutionResult, ExecutionStatus, assemble_plan
-from mrcr_ompl.execution.concurrent import execute_concurrently
+from mrcr_ompl.execution.concurrent import execute_concurrently, robot_queues
 from mrcr_ompl.execution.waiting import execute_with_waiting
 from mrcr_ompl.geometry import LOOKAHEAD_CLEARANCE, ObjectArrays, segment_box_distance
 from mrcr_ompl.motion import vg_rvo
@@ -102,8 +102,8 @@ def _head_on_in_the_exit(distance: float) -> VgRvoSimulation:
     scene = make_scene([{"name": "o1", "x": 2.5, "y": 3.5}, {"name": "o2", "x": 2.5, "y": 4.3}], robots=2,
                        exit_width=1.05)
     oracle = CostOracle(scene)
-    simulation = VgRvoSimulation(oracle, TaskPlanResult(PlanStatus.SOLVED, [], 0.0), False, VgRvoSettings(),
-                                 np.random.default_rng(0))
+    simulation = VgRvoSimulation(scene, oracle, [[], []], pick_time=oracle.pick_time, drop_time=oracle.drop_time,
+                                 lookahead=False, settings=VgRvoSettings(), rng=np.random.default_rng(0))
     r1, r2 = simulation.robots
     simulation.present &= ~(1 << 1)
     simulation.present_array[1] = False
@@ -246,8 +246,9 @@ def test_a_robot_pushed_off_its_leg_heads_on_along_the_path_not_back():
 
     scene = generate_scene("clutter", 5, 12, 107, feasibility=removable)
     oracle = CostOracle(scene, model="vg-exit")
-    simulation = VgRvoSimulation(oracle, plan_greedy(oracle, True), True, VgRvoSettings(),
-                                 np.random.default_rng(0))
+    queues = robot_queues(plan_greedy(oracle, True), len(scene.robots))
+    simulation = VgRvoSimulation(scene, oracle, queues, pick_time=oracle.pick_time, drop_time=oracle.drop_time,
+                                 lookahead=True, settings=VgRvoSettings(), rng=np.random.default_rng(0))
     robot = simulation.robots[2]
     start, home = np.array([3.78, 2.71]), np.array(scene.robots[2].start[:2])
     simulation._start_leg(robot, np.array([start, home]), vg_rvo._Phase.RETURNING, 0.0)

@@ -48,7 +48,6 @@ from mrcr_ompl.coupled.query import (MultiRobotQuery, MultiRobotResult, QuerySta
                                      SynchronizedTrajectory, path_length)
 from mrcr_ompl.motion.roadmap import Roadmap, RoadmapSettings
 from mrcr_ompl.motion.vg_rvo import VgRvoSettings, VgRvoStatus, simulate_transit
-from mrcr_ompl.oracle import CostOracle
 
 logger = logging.getLogger(__name__)
 
@@ -125,8 +124,7 @@ def solve_vg_rvo(query: MultiRobotQuery, clearance: float,
     if not legs:
         stats.planning_time = time.perf_counter() - started
         return MultiRobotResult(QueryStatus.FAILED, PLANNER_NAME, stats=stats, message=message)
-    oracle = CostOracle(query.scene)
-    run = simulate_transit(oracle, legs, query.present, seed=query.seed, settings=settings, deadline=deadline)
+    run = simulate_transit(query.scene, legs, query.present, seed=query.seed, settings=settings, deadline=deadline)
     stats.planning_time = time.perf_counter() - started
     stats.collision_checks = run.safety_checks
     if run.status is not VgRvoStatus.SOLVED:

@@ -25,6 +25,16 @@ _STATUS = {VgRvoStatus.SOLVED: ExecutionStatus.SOLVED, VgRvoStatus.STUCK: Execut
            VgRvoStatus.TIMEOUT: ExecutionStatus.TIMEOUT}
 
 
+def robot_queues(task_plan: TaskPlanResult, robots: int) -> list[list[tuple[int, bool]]]:
+    """What the simulation takes from a task plan: for each of the ``robots``, its
+    objects in the order of ``task_plan.trips``, each as (object index, whether the
+    trip relies on lookahead, i.e. waits for objects other robots lift)."""
+    queues: list[list[tuple[int, bool]]] = [[] for _ in range(robots)]
+    for trip in task_plan.trips:
+        queues[trip.robot_index].append((trip.object_index, bool(trip.waited_for)))
+    return queues
+
+
 def execute_concurrently(oracle: CostOracle, task_plan: TaskPlanResult, *, motion_planner: str = "vg-rvo",
                          lookahead: bool, seed: int, time_limit: float | None = None,
                          progress: Callable[[int, int], None] | None = None,
@@ -60,7 +70,8 @@ def execute_concurrently(oracle: CostOracle, task_plan: TaskPlanResult, *, motio
     """
     if not task_plan.solved:
         raise ValueError(f"task_plan: status {task_plan.status.value}, only a solved task plan can be executed")
-    run = simulate(oracle, task_plan, lookahead=lookahead, seed=seed, settings=settings)
+    run = simulate(oracle.scene, oracle, robot_queues(task_plan, len(oracle.scene.robots)), pick_time=oracle.pick_time,
+                   drop_time=oracle.drop_time, lookahead=lookahead, seed=seed, settings=settings)
     stats = {"steps": run.steps, "stalls_resolved": run.stalls, "runs": len(run.failures) + 1,
              "obstacle_time_horizon": run.horizon}
     if run.status is not VgRvoStatus.SOLVED:

@@ -23,6 +23,7 @@ from typing import Sequence
 
 import numpy as np
 
+from mrcr_ompl.execution.concurrent import robot_queues
 from mrcr_ompl.motion.vg_rvo import VgRvoSettings, VgRvoStatus, simulate
 from mrcr_ompl.oracle import CostOracle
 from mrcr_ompl.plan_format import Event, RobotTrajectory
@@ -120,7 +121,9 @@ class VgRvoModel:
             return SimulatedSchedule(VgRvoStatus.SOLVED)
         task_plan = TaskPlanResult(PlanStatus.SOLVED, state.trips(), state.makespan)
         self.simulations += 1
-        run = simulate(self.oracle, task_plan, lookahead=self.lookahead, seed=self.seed, settings=self.settings)
+        run = simulate(scene, self.oracle, robot_queues(task_plan, len(scene.robots)), pick_time=self.oracle.pick_time,
+                       drop_time=self.oracle.drop_time, lookahead=self.lookahead, seed=self.seed,
+                       settings=self.settings)
         if run.status is not VgRvoStatus.SOLVED:
             return SimulatedSchedule(run.status, message="; ".join(run.failures))
         events = tuple(sorted(run.simulation.events, key=lambda event: (event.start, event.robot)))

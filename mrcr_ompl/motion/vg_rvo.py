@@ -80,7 +80,7 @@ import logging
 import math
 import time
 from dataclasses import dataclass, field
-from typing import Callable, Mapping
+from typing import Callable, Mapping, Protocol, Sequence
 
 import numpy as np
 import pyrvo
@@ -88,10 +88,9 @@ import pyrvo
 from mrcr_ompl.geometry import (ObjectArrays, point_segment_distance, segment_rectangle_distances,
                                 segment_segment_distance, wall_segments)
 from mrcr_ompl.geometry import LOOKAHEAD_CLEARANCE
-from mrcr_ompl.oracle import CostOracle
+from mrcr_ompl.motion.roadmap import RoadmapPath
 from mrcr_ompl.plan_format import MAX_SAMPLE_INTERVAL, Event, RobotTrajectory
 from mrcr_ompl.scene import Scene
-from mrcr_ompl.task.result import PlanStatus, TaskPlanResult
 
 logger = logging.getLogger(__name__)
 
@@ -390,15 +389,32 @@ class _Failure(Exception):
         self.message = message
 
 
+class PathSource(Protocol):
+    """Where the simulation gets a robot's visibility-graph path to its next
+    object (:class:`mrcr_ompl.oracle.CostOracle` is one)."""
+
+    def path(self, robot_index: int, object_index: int, present_objects: int) -> RoadmapPath | None:
+        """Shortest path from the robot's parking spot to a free grasp pose of the
+        object with ``present_objects`` (bit mask over object indices) in the
+        world; None if there is none."""
+        ...
+
+
 class VgRvoSimulation:
     """One concurrent execution of a task plan (see the module docstring).
 
     Parameters
     ----------
-    oracle
-        Supplies the visibility-graph paths (``oracle.path``) and pick/drop times.
-    task_plan
-        A solved task plan; each robot takes its objects in the order of ``trips``.
+    scene
+        The instance.
+    paths
+        Supplies the visibility-graph paths.
+    queues
+        For every robot of the scene, its objects in task-plan order as (object
+        index, whether its trip relies on lookahead); a robot with none is done at
+        once. Copied: the simulation pops its own.
+    pick_time, drop_time
+        Duration of one pick and one drop, in seconds.
     lookahead
         Whether a robot may leave for an object that becomes accessible once the
         objects other robots are on their way to lift are gone.
@@ -408,10 +424,16 @@ class VgRvoSimulation:
         The only source of randomness (sideways pushes of lone stalled robots).
     """
 
-    def __init__(self, oracle: CostOracle, task_plan: TaskPlanResult, lookahead: bool,
-                 settings: VgRvoSettings, rng: np.random.Generator) -> None:
-        self.oracle = oracle
-        self.scene = oracle.scene
+    def __init__(self, scene: Scene, paths: PathSource, queues: Sequence[Sequence[tuple[int, bool]]], *,
+                 pick_time: float, drop_time: float, lookahead: bool, settings: VgRvoSettings,
+                 rng: np.random.Generator) -> None:
+        if len(queues) != len(scene.robots):
+            raise ValueError(f"queues: one per robot of the scene ({len(scene.robots)}), got {len(queues)}")
+        self.paths = paths
+        self.scene = scene
+        self.pick_time = pick_time
+        self.drop_time = drop_time
+        self.n_objects = len(scene.objects)
         self.lookahead = lookahead
         self.settings = settings
         self.rng = rng
@@ -419,17 +441,14 @@ class VgRvoSimulation:
         self.objects = ObjectArrays.from_scene(self.scene)
         self.object_reach = np.sqrt(np.sum(self.objects.half_extents ** 2, axis=1))
         self.walls = free_space_walls(self.scene)
-        self.present = oracle.all_objects
-        self.present_array = np.ones(oracle.n_objects, bool)
+        self.present = (1 << self.n_objects) - 1
+        self.present_array = np.ones(self.n_objects, bool)
         self.lift_times: dict[int, float] = {}
         self.robots: list[_Robot] = []
-        queues: list[list[tuple[int, bool]]] = [[] for _ in self.scene.robots]
-        for trip in task_plan.trips:
-            queues[trip.robot_index].append((trip.object_index, bool(trip.waited_for)))
         for index, robot in enumerate(self.scene.robots):
             self.robots.append(_Robot(index, robot.name, robot.radius, robot.max_speed, robot.max_accel,
                                       robot.reach, np.array(robot.start[:2], float), np.zeros(2),
-                                      queues[index]))
+                                      list(queues[index])))
             if not queues[index]:
                 # A robot the task plan gives nothing (e.g. the others under `single`) is done at once.
                 self.robots[-1].phase = _Phase.DONE
@@ -536,11 +555,11 @@ class VgRvoSimulation:
         name = self.scene.objects[robot.target].name
         if robot.phase is _Phase.OUTBOUND:
             robot.phase = _Phase.PICKING
-            robot.event_end = now + self.oracle.pick_time
+            robot.event_end = now + self.pick_time
             self.events.append(Event(robot.name, "pick", name, now, robot.event_end))
         else:
             robot.phase = _Phase.DROPPING
-            robot.event_end = now + self.oracle.drop_time
+            robot.event_end = now + self.drop_time
             self.events.append(Event(robot.name, "drop", name, now, robot.event_end))
         self.last_activity = now
         logger.debug("t=%.2f %s starts its %s of %s", now, robot.name, robot.phase.value, name)
@@ -559,10 +578,10 @@ class VgRvoSimulation:
         key = (self._world_version, in_transit)
         if self._blocked_at.get(robot.index) == key:
             return
-        path = self.oracle.path(robot.index, object_index, self.present)
+        path = self.paths.path(robot.index, object_index, self.present)
         awaited = 0
         if self.lookahead and in_transit and (path is None or prefers_lookahead):
-            optimistic = self.oracle.path(robot.index, object_index, self.present & ~in_transit)
+            optimistic = self.paths.path(robot.index, object_index, self.present & ~in_transit)
             if optimistic is not None and (path is None or optimistic.length < path.length - 1e-9):
                 path, awaited = optimistic, optimistic.conflicts & in_transit
         if path is None:
@@ -582,7 +601,7 @@ class VgRvoSimulation:
         if awaited:
             # A robot parked that close to an awaited object keeps only the plain clearance from it.
             distances = self.objects.distances(robot.position[None, :])[0]
-            for bit in range(self.oracle.n_objects):
+            for bit in range(self.n_objects):
                 if awaited >> bit & 1 and distances[bit] < robot.radius + LOOKAHEAD_CLEARANCE + OBJECT_BUFFER:
                     logger.warning("%s starts within the lookahead clearance of %s", robot.name,
                                    self.scene.objects[bit].name)
@@ -590,7 +609,7 @@ class VgRvoSimulation:
         self._start_leg(robot, waypoints, _Phase.OUTBOUND, now)
         self.last_activity = now
         logger.debug("t=%.2f %s leaves for %s (awaits %s)", now, robot.name, self.scene.objects[object_index].name,
-                     [self.scene.objects[b].name for b in range(self.oracle.n_objects) if robot.awaited >> b & 1])
+                     [self.scene.objects[b].name for b in range(self.n_objects) if robot.awaited >> b & 1])
 
     def _late_enough(self, robot: _Robot, waypoints: np.ndarray, awaited: int, now: float) -> bool:
         """Whether a robot relying on lookahead should leave now: only once it would
@@ -618,13 +637,13 @@ class VgRvoSimulation:
             if other.phase is _Phase.PICKING:
                 expected = max(expected, other.event_end)
             elif other.phase is _Phase.OUTBOUND:
-                expected = max(expected, now + other.remaining() / other.max_speed + self.oracle.pick_time)
+                expected = max(expected, now + other.remaining() / other.max_speed + self.pick_time)
         return expected
 
     def _hold_index(self, radius: float, waypoints: np.ndarray, awaited: int) -> int:
         """Index of the first leg of ``waypoints`` that comes closer to an awaited
         object than the lookahead clearance (the robot holds at its start); -1: none."""
-        indices = np.array([bit for bit in range(self.oracle.n_objects) if awaited >> bit & 1])
+        indices = np.array([bit for bit in range(self.n_objects) if awaited >> bit & 1])
         clearance = radius + LOOKAHEAD_CLEARANCE + OBJECT_BUFFER + 0.01
         a, b = waypoints[:-1], waypoints[1:]
         blocked = (segment_rectangle_distances(a, b, self.objects, indices) < clearance).any(axis=1)
@@ -1038,7 +1057,7 @@ class VgRvoSimulation:
         simulator = pyrvo.RVOSimulator()
         simulator.set_time_step(self.dt)
         polygons = [_thin_rectangle(wall[0], wall[1], 1e-3) for wall in self.walls]
-        polygons += [_ccw(self.scene.objects[bit].corners()) for bit in range(self.oracle.n_objects)
+        polygons += [_ccw(self.scene.objects[bit].corners()) for bit in range(self.n_objects)
                      if self.present >> bit & 1]
         polygons += [_disc_polygon(robot.position, robot.radius) for robot in self.robots
                      if robot.index not in moving]
@@ -1187,14 +1206,25 @@ class VgRvoSimulation:
         return result
 
 
+class _NoPaths:
+    """The path source of the query mode: its robots are given their legs, so it
+    is never asked."""
+
+    def path(self, robot_index: int, object_index: int, present_objects: int) -> RoadmapPath | None:
+        raise AssertionError("the query mode asks for no paths")
+
+
+_NO_PATHS = _NoPaths()
+
+
 class TransitSimulation(VgRvoSimulation):
     """Query mode (see the module docstring): the robots of ``legs`` each drive one
     leg; every other robot of the scene stands at its parking spot.
 
     Parameters
     ----------
-    oracle
-        Supplies the scene (no paths are asked for).
+    scene
+        The instance.
     legs
         Scene robot index -> waypoints (m, 2) in metres, from the robot's start to
         its goal (e.g. :meth:`mrcr_ompl.motion.roadmap.Roadmap.transit_path`).
@@ -1208,12 +1238,13 @@ class TransitSimulation(VgRvoSimulation):
         Wall-clock time (``time.perf_counter``) after which the run is TIMEOUT.
     """
 
-    def __init__(self, oracle: CostOracle, legs: Mapping[int, np.ndarray], present: int, settings: VgRvoSettings,
+    def __init__(self, scene: Scene, legs: Mapping[int, np.ndarray], present: int, settings: VgRvoSettings,
                  rng: np.random.Generator, deadline: float | None = None) -> None:
-        # Without trips every robot is DONE: a disc standing at its parking spot.
-        super().__init__(oracle, TaskPlanResult(PlanStatus.SOLVED), False, settings, rng)
+        # Without objects to take every robot is DONE: a disc standing at its parking spot.
+        super().__init__(scene, _NO_PATHS, [() for _ in scene.robots], pick_time=scene.pick_duration,
+                         drop_time=scene.drop_duration, lookahead=False, settings=settings, rng=rng)
         self.present = present
-        self.present_array = np.array([present >> bit & 1 for bit in range(oracle.n_objects)], bool)
+        self.present_array = np.array([present >> bit & 1 for bit in range(self.n_objects)], bool)
         self.deadline = deadline
         self.legs = tuple(legs)
         self._waits: set[int] = set()      # robots starting at their parking spot, who obey the waiting rule
@@ -1298,24 +1329,26 @@ def _simulate_with_retries(make: Callable[[VgRvoSettings], VgRvoSimulation],
     return SimulationRun(status, simulation, horizon, steps, stalls, failures, checks)
 
 
-def simulate(oracle: CostOracle, task_plan: TaskPlanResult, *, lookahead: bool, seed: int,
-             settings: VgRvoSettings = VgRvoSettings()) -> SimulationRun:
-    """Simulate a task plan (possibly covering only some objects) with the retry
-    rule of the module docstring; the events and trajectories are in
-    ``run.simulation``. No plan is made or validated: the executor
+def simulate(scene: Scene, paths: PathSource, queues: Sequence[Sequence[tuple[int, bool]]], *, pick_time: float,
+             drop_time: float, lookahead: bool, seed: int, settings: VgRvoSettings = VgRvoSettings()) -> SimulationRun:
+    """Simulate the robots working through their ``queues`` (see
+    :class:`VgRvoSimulation`; a task plan, possibly covering only some objects)
+    with the retry rule of the module docstring; the events and trajectories are
+    in ``run.simulation``. No plan is made or validated: the executor
     (:func:`mrcr_ompl.execution.concurrent.execute_concurrently`) does that, and the
     simulated cost model (:mod:`mrcr_ompl.execution.vg_rvo_model`) reads the events."""
     return _simulate_with_retries(
-        lambda attempt: VgRvoSimulation(oracle, task_plan, lookahead, attempt, np.random.default_rng(seed)),
+        lambda attempt: VgRvoSimulation(scene, paths, queues, pick_time=pick_time, drop_time=drop_time,
+                                        lookahead=lookahead, settings=attempt, rng=np.random.default_rng(seed)),
         settings)
 
 
-def simulate_transit(oracle: CostOracle, legs: Mapping[int, np.ndarray], present: int, *, seed: int,
+def simulate_transit(scene: Scene, legs: Mapping[int, np.ndarray], present: int, *, seed: int,
                      settings: VgRvoSettings = VgRvoSettings(), deadline: float | None = None) -> SimulationRun:
     """Simulate the legs of a motion query (:class:`TransitSimulation`) with the
     retry rule of the module docstring; every run starts from a generator seeded
     with ``seed``, and none starts after the wall-clock ``deadline``
     (``time.perf_counter``)."""
     return _simulate_with_retries(
-        lambda attempt: TransitSimulation(oracle, legs, present, attempt, np.random.default_rng(seed), deadline),
+        lambda attempt: TransitSimulation(scene, legs, present, attempt, np.random.default_rng(seed), deadline),
         settings)
