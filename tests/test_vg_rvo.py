@@ -11,8 +11,10 @@ from mrcr_ompl.execution import ExecutionResult, ExecutionStatus, assemble_plan
 from mrcr_ompl.execution.concurrent import execute_concurrently, robot_queues
 from mrcr_ompl.execution.waiting import execute_with_waiting
 from mrcr_ompl.geometry import LOOKAHEAD_CLEARANCE, ObjectArrays, segment_box_distance
-from mrcr_ompl.motion import vg_rvo
 from mrcr_ompl.motion.vg_rvo import VgRvoSettings, VgRvoSimulation, VgRvoStatus
+from mrcr_ompl.motion.vg_rvo.guidance import preferred_velocity, start_leg
+from mrcr_ompl.motion.vg_rvo.safety import braking_points
+from mrcr_ompl.motion.vg_rvo.state import Phase
 from mrcr_ompl.oracle import CostOracle
 from mrcr_ompl.plan_format import Plan
 from mrcr_ompl.scene import Scene
@@ -104,19 +106,18 @@ def _head_on_in_the_exit(distance: float) -> VgRvoSimulation:
     oracle = CostOracle(scene)
     simulation = VgRvoSimulation(scene, oracle, [[], []], pick_time=oracle.pick_time, drop_time=oracle.drop_time,
                                  lookahead=False, settings=VgRvoSettings(), rng=np.random.default_rng(0))
-    r1, r2 = simulation.robots
-    simulation.present &= ~(1 << 1)
-    simulation.present_array[1] = False
+    r1, r2 = simulation.world.robots
+    simulation.world.remove_object(1)
     inward = oracle.path(0, 0, oracle.all_objects).waypoints
     back = inward[::-1]
     r1.position, r1.target = np.array([2.5, distance]), 1
-    simulation._start_leg(r1, np.vstack([r1.position, back[back[:, 1] < distance - 1e-9]]),
-                          vg_rvo._Phase.RETURNING, 0.0)
+    start_leg(simulation.world, r1, np.vstack([r1.position, back[back[:, 1] < distance - 1e-9]]),
+              Phase.RETURNING, 0.0)
     out = oracle.path(1, 0, oracle.all_objects).waypoints
     # r2's leg starts at its parking spot, so that it drives back there after the pick.
     r2.position, r2.target = np.array([2.5, -distance]), 0
-    simulation._start_leg(r2, np.vstack([out[:1], r2.position, out[out[:, 1] > -distance + 1e-9]]),
-                          vg_rvo._Phase.OUTBOUND, 0.0)
+    start_leg(simulation.world, r2, np.vstack([out[:1], r2.position, out[out[:, 1] > -distance + 1e-9]]),
+              Phase.OUTBOUND, 0.0)
     return simulation
 
 
@@ -133,9 +134,9 @@ def test_symmetric_head_on_jam_in_the_exit_is_resolved(distance):
 
 def test_a_robot_blocked_for_good_is_reported_stuck_not_looped():
     simulation = _head_on_in_the_exit(1.0)
-    r1 = simulation.robots[0]
+    r1 = simulation.world.robots[0]
     # r1 has finished and stands in the middle of the exit: r2 can never pass.
-    r1.position, r1.phase = np.array([2.5, 0.0]), vg_rvo._Phase.DONE
+    r1.position, r1.phase = np.array([2.5, 0.0]), Phase.DONE
     status, message = simulation.run()
     assert status is VgRvoStatus.STUCK
     assert "r2" in message
@@ -205,7 +206,7 @@ def test_settings_reject_bad_values_naming_the_field(field, value):
 
 
 def test_braking_points_stop_within_the_acceleration_limit():
-    points = vg_rvo._braking_points(np.zeros(2), np.array([0.8, 0.0]), 1.0, 0.05)
+    points = braking_points(np.zeros(2), np.array([0.8, 0.0]), 1.0, 0.05)
     speeds = np.linalg.norm(np.diff(points, axis=0), axis=1) / 0.05
     assert speeds[0] == pytest.approx(0.8)
     assert speeds[-1] == pytest.approx(0.0, abs=1e-12)
@@ -249,11 +250,11 @@ def test_a_robot_pushed_off_its_leg_heads_on_along_the_path_not_back():
     queues = robot_queues(plan_greedy(oracle, True), len(scene.robots))
     simulation = VgRvoSimulation(scene, oracle, queues, pick_time=oracle.pick_time, drop_time=oracle.drop_time,
                                  lookahead=True, settings=VgRvoSettings(), rng=np.random.default_rng(0))
-    robot = simulation.robots[2]
+    robot = simulation.world.robots[2]
     start, home = np.array([3.78, 2.71]), np.array(scene.robots[2].start[:2])
-    simulation._start_leg(robot, np.array([start, home]), vg_rvo._Phase.RETURNING, 0.0)
+    start_leg(simulation.world, robot, np.array([start, home]), Phase.RETURNING, 0.0)
     robot.position = np.array([3.72, 2.09])
-    assert not simulation._visible(robot, home[None, :])[0]
-    velocity = simulation._preferred_velocity(robot, 0.0)
+    assert not simulation.world.visible(robot, home[None, :])[0]
+    velocity = preferred_velocity(simulation.world, robot, 0.0, simulation.dt)
     assert robot.aim == 1
     assert float(np.dot(velocity, home - start)) > 0.0

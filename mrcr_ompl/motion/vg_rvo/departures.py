@@ -1,0 +1,173 @@
+"""Departures: when a parked robot leaves for its next object.
+
+A parked robot asks its path source for the visibility-graph path to its next
+object in the world as it is. With lookahead, a robot whose next trip relies on
+it (or that has no path yet) may instead take the path that becomes free once
+the objects other robots are on their way to lift are gone; it then *awaits*
+those objects (it keeps the lookahead clearance from them until they are
+lifted, see :mod:`~mrcr_ompl.motion.vg_rvo.guidance`), and leaves only once it
+would reach the point where it has to wait no earlier than they are expected to
+be lifted (less :data:`DEPARTURE_EARLY`).
+
+**Waiting at the depot.** A robot leaves its parking spot only when no robot
+carrying an object home is near the first metres of its path and no robot that
+has just left is still beside it, so robots go out one after another instead of
+all at once into the exit.
+
+Units: metres, seconds.
+"""
+
+from __future__ import annotations
+
+import logging
+from typing import Protocol
+
+import numpy as np
+
+from mrcr_ompl.geometry import LOOKAHEAD_CLEARANCE, point_segment_distance
+from mrcr_ompl.motion.roadmap import RoadmapPath
+from mrcr_ompl.motion.vg_rvo.guidance import hold_index, polyline_prefix, start_leg
+from mrcr_ompl.motion.vg_rvo.settings import DEPARTURE_CLEARANCE, DEPARTURE_EARLY, DEPARTURE_LOOKAHEAD, OBJECT_BUFFER
+from mrcr_ompl.motion.vg_rvo.state import Phase, Robot, World
+
+logger = logging.getLogger(__name__)
+
+
+class PathSource(Protocol):
+    """Where the simulation gets a robot's visibility-graph path to its next
+    object (:class:`mrcr_ompl.oracle.CostOracle` is one)."""
+
+    def path(self, robot_index: int, object_index: int, present_objects: int) -> RoadmapPath | None:
+        """Shortest path from the robot's parking spot to a free grasp pose of the
+        object with ``present_objects`` (bit mask over object indices) in the
+        world; None if there is none."""
+        ...
+
+
+def in_transit(world: World, robot: Robot) -> int:
+    """Objects (mask) other robots are on their way to lift (not yet lifted)."""
+    mask = 0
+    for other in world.robots:
+        if other is not robot and other.phase in (Phase.OUTBOUND, Phase.PICKING) and other.target is not None:
+            mask |= 1 << other.target
+    return mask & world.present
+
+
+def expected_lift(world: World, objects: int, now: float, pick_time: float) -> float:
+    """When the last of ``objects`` (bit mask) is expected to leave the world (s):
+    the end of its pick, or for a robot still driving to it, now plus its
+    remaining path at full speed plus the pick (``pick_time``, s)."""
+    expected = now
+    for other in world.robots:
+        if other.target is None or not objects >> other.target & 1:
+            continue
+        if other.phase is Phase.PICKING:
+            expected = max(expected, other.event_end)
+        elif other.phase is Phase.OUTBOUND:
+            expected = max(expected, now + other.remaining() / other.max_speed + pick_time)
+    return expected
+
+
+def late_enough(world: World, robot: Robot, waypoints: np.ndarray, awaited: int, now: float,
+                pick_time: float) -> bool:
+    """Whether a robot relying on lookahead should leave now: only once it would
+    reach the point where it has to wait for the awaited objects no earlier than
+    they are expected to be lifted. Waiting parked, instead of at that point
+    (often in the exit or the depot lane), is what the task model assumes, and
+    keeps the shared passages free."""
+    hold = hold_index(world, robot.radius, waypoints, awaited)
+    if hold < 0:
+        return True
+    lengths = np.linalg.norm(np.diff(waypoints[:hold + 1], axis=0), axis=1)
+    distance = float(lengths.sum())
+    # Time to the hold point at full speed, after the ramp up from rest.
+    travel = distance / robot.max_speed + robot.max_speed / (2 * robot.max_accel)
+    return now + travel >= expected_lift(world, awaited, now, pick_time) - DEPARTURE_EARLY
+
+
+def departure_clear(world: World, robot: Robot, waypoints: np.ndarray) -> bool:
+    """The waiting rule at the depot: leave only when no robot carrying an object
+    home is near the first :data:`DEPARTURE_LOOKAHEAD` metres of the path, and
+    no robot that has just left is still beside this one (so that robots leave
+    one after another rather than all at once into the exit)."""
+    prefix = polyline_prefix(np.vstack([robot.position[None, :], waypoints[1:]]), DEPARTURE_LOOKAHEAD)
+    for other in world.robots:
+        if other is robot or not other.moving:
+            continue
+        needed = robot.radius + other.radius + DEPARTURE_CLEARANCE
+        if other.phase is Phase.RETURNING:
+            gap = float(point_segment_distance(other.position[None, :], prefix[:-1], prefix[1:]).min())
+        else:
+            gap = float(np.linalg.norm(other.position - robot.position))
+        if gap < needed:
+            return False
+    return True
+
+
+class Departures:
+    """Sends parked robots off to their next objects (see the module docstring).
+
+    Parameters
+    ----------
+    world
+        The world the robots drive in.
+    paths
+        Supplies the visibility-graph paths.
+    pick_time
+        Duration of one pick, in seconds (for the expected lifts).
+    lookahead
+        Whether a robot may leave for an object that becomes accessible once the
+        objects other robots are on their way to lift are gone.
+    """
+
+    def __init__(self, world: World, paths: PathSource, pick_time: float, lookahead: bool) -> None:
+        self.world = world
+        self.paths = paths
+        self.pick_time = pick_time
+        self.lookahead = lookahead
+        # Robot -> (world version, objects in transit) when its departure last found no path: the
+        # path source is not asked again until one of them changes.
+        self._blocked_at: dict[int, tuple[int, int]] = {}
+
+    def try_depart(self, robot: Robot, now: float) -> bool:
+        """Start the parked robot on its way to the next object of its queue if
+        it has a path and may leave now; whether it left."""
+        world = self.world
+        object_index, prefers_lookahead = robot.queue[0]
+        in_transit_mask = in_transit(world, robot) if self.lookahead else 0
+        key = (world.version, in_transit_mask)
+        if self._blocked_at.get(robot.index) == key:
+            return False
+        path = self.paths.path(robot.index, object_index, world.present)
+        awaited = 0
+        if self.lookahead and in_transit_mask and (path is None or prefers_lookahead):
+            optimistic = self.paths.path(robot.index, object_index, world.present & ~in_transit_mask)
+            if optimistic is not None and (path is None or optimistic.length < path.length - 1e-9):
+                path, awaited = optimistic, optimistic.conflicts & in_transit_mask
+        if path is None:
+            self._blocked_at[robot.index] = key
+            return False
+        self._blocked_at.pop(robot.index, None)
+        if awaited and not late_enough(world, robot, np.asarray(path.waypoints, float), awaited, now,
+                                       self.pick_time):
+            return False
+        if not departure_clear(world, robot, np.asarray(path.waypoints, float)):
+            return False
+        robot.queue.pop(0)
+        robot.target = object_index
+        robot.assigned.append(object_index)
+        robot.awaited = awaited
+        waypoints = np.asarray(path.waypoints, float).copy()
+        waypoints[0] = robot.position
+        if awaited:
+            # A robot parked that close to an awaited object keeps only the plain clearance from it.
+            distances = world.objects.distances(robot.position[None, :])[0]
+            for bit in range(world.n_objects):
+                if awaited >> bit & 1 and distances[bit] < robot.radius + LOOKAHEAD_CLEARANCE + OBJECT_BUFFER:
+                    logger.warning("%s starts within the lookahead clearance of %s", robot.name,
+                                   world.scene.objects[bit].name)
+                    robot.awaited &= ~(1 << bit)
+        start_leg(world, robot, waypoints, Phase.OUTBOUND, now)
+        logger.debug("t=%.2f %s leaves for %s (awaits %s)", now, robot.name, world.scene.objects[object_index].name,
+                     [world.scene.objects[b].name for b in range(world.n_objects) if robot.awaited >> b & 1])
+        return True

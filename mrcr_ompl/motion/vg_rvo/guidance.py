@@ -1,0 +1,275 @@
+"""Guidance: the velocity each robot would like, from its visibility-graph path.
+
+Every robot follows the visibility-graph polyline of its current leg, aiming
+each step at the furthest waypoint of the polyline it can still see (the exact
+swept-disc test of :meth:`~mrcr_ompl.motion.vg_rvo.state.World.visible`), with a
+preferred speed that lets it stop at the end of its path and slow enough at the
+next corner to swing through it by at most :data:`CORNER_SWING`.
+
+A robot that ORCA has pushed off its leg so far that it no longer sees the next
+waypoint heads for the furthest visible point of its path *ahead* (sampled every
+``CARROT_SPACING``), never back to a waypoint behind it: turning back made a
+robot whose leg ends just past a corner oscillate for a minute in crowds.
+
+A robot that relies on lookahead *holds*: it drives no further than the last
+waypoint before its path comes closer than the lookahead clearance to an object
+it awaits (another robot is on its way to lift it), until that object is lifted.
+
+A robot told to yield by the stall rule (:mod:`~mrcr_ompl.motion.vg_rvo.stalls`)
+drives to its free spot, or with none backs off along its own path, at a
+fraction of its speed; when the yield is over it rejoins its path: from the
+waypoint it backed off to, or from the free spot at the furthest waypoint in
+sight, driving back to where it left the path if it sees none of it.
+
+Units: metres, seconds.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from mrcr_ompl.geometry import LOOKAHEAD_CLEARANCE, segment_rectangle_distances
+from mrcr_ompl.motion.vg_rvo.settings import (
+    CARROT_SPACING,
+    CORNER_SWING,
+    OBJECT_BUFFER,
+    STALL_PROGRESS,
+    YIELD_DISTANCE,
+    YIELD_SPEED_FRACTION,
+)
+from mrcr_ompl.motion.vg_rvo.state import Phase, Robot, World
+
+
+def stopping_speed(distance: float, max_accel: float, dt: float) -> float:
+    """Largest speed (m/s) for the next step from which a robot still stops within
+    ``distance`` (m), braking by ``max_accel * dt`` per step; never more than
+    distance / dt, so the last step lands on the goal."""
+    if distance <= 0.0:
+        return 0.0
+    discrete = max_accel * (-dt / 2 + math.sqrt(dt * dt / 4 + 2 * distance / max_accel))
+    return min(discrete, distance / dt)
+
+
+def polyline_prefix(points: np.ndarray, length: float) -> np.ndarray:
+    """The first ``length`` metres of a polyline (k, 2), at least two points."""
+    pieces, travelled = [points[0]], 0.0
+    for point in points[1:]:
+        step = float(np.linalg.norm(point - pieces[-1]))
+        if travelled + step > length and step > 0.0:
+            pieces.append(pieces[-1] + (point - pieces[-1]) * (length - travelled) / step)
+            break
+        pieces.append(point)
+        travelled += step
+    if len(pieces) == 1:
+        pieces.append(pieces[0])
+    return np.array(pieces)
+
+
+# -- legs and holds -------------------------------------------------------------------
+
+
+def start_leg(world: World, robot: Robot, waypoints: np.ndarray, phase: Phase, now: float) -> None:
+    """Give the robot a new path (m, 2) to follow in ``phase`` from time ``now``
+    (s): repeated waypoints dropped, aiming at the second, no yield, push or
+    stall resolution left over, its hold before awaited objects set."""
+    keep = np.concatenate([[True], np.linalg.norm(np.diff(waypoints, axis=0), axis=1) > 1e-9])
+    waypoints = waypoints[keep]
+    if len(waypoints) == 1:
+        waypoints = np.vstack([waypoints, waypoints])
+    robot.waypoints = waypoints
+    robot.cumulative = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(waypoints, axis=0), axis=1))])
+    robot.phase = phase
+    robot.aim = 1
+    robot.best_remaining = robot.remaining()
+    robot.progress_time = now
+    robot.yield_until = robot.perturb_until = -math.inf
+    robot.yield_spot, robot.detour = np.full(2, np.nan), np.full(2, np.nan)
+    robot.resolutions = 0
+    update_hold(world, robot)
+
+
+def hold_index(world: World, radius: float, waypoints: np.ndarray, awaited: int) -> int:
+    """Index of the first leg of ``waypoints`` that comes closer to an awaited
+    object than the lookahead clearance (the robot holds at its start); -1: none."""
+    indices = np.array([bit for bit in range(world.n_objects) if awaited >> bit & 1])
+    clearance = radius + LOOKAHEAD_CLEARANCE + OBJECT_BUFFER + 0.01
+    a, b = waypoints[:-1], waypoints[1:]
+    blocked = (segment_rectangle_distances(a, b, world.objects, indices) < clearance).any(axis=1)
+    first = np.flatnonzero(blocked)
+    return int(first[0]) if first.size else -1
+
+
+def update_hold(world: World, robot: Robot) -> None:
+    """The last waypoint the robot may drive to while objects it awaits are
+    still present: the polyline up to it keeps the lookahead clearance."""
+    if not robot.awaited or not robot.moving:
+        robot.hold = -1
+        return
+    robot.hold = hold_index(world, robot.radius, robot.waypoints, robot.awaited)
+
+
+def holding(robot: Robot) -> bool:
+    """Whether the robot waits at its hold waypoint for an awaited object."""
+    return robot.hold >= 0 and robot.aim >= robot.hold
+
+
+# -- the preferred velocity -----------------------------------------------------------
+
+
+def preferred_velocity(world: World, robot: Robot, now: float, dt: float) -> np.ndarray:
+    """Velocity (m/s) the robot would like: towards the furthest visible waypoint
+    (at most the hold waypoint), at a speed that lets it stop at the end of its
+    path, slow enough at the next corner, or backing off when yielding. Moves the
+    robot's aim along its path, and ends a yield that is over."""
+    accel = robot.max_accel
+    waypoints = robot.waypoints
+    last = len(waypoints) - 1
+    if now < robot.yield_until:
+        return _yield_velocity(robot, dt)
+    if robot.yield_until > -math.inf:
+        _end_yield(robot)
+    if robot.hold == 0:
+        return np.zeros(2)      # even the first leg nears an awaited object: wait where it is
+    ceiling = last if robot.hold < 0 else min(last, robot.hold)
+    if not np.isnan(robot.detour[0]):
+        rejoining = _rejoin_velocity(world, robot, ceiling, dt)
+        if rejoining is not None:
+            return rejoining
+    low = max(1, robot.aim - 1)
+    carrot = None
+    if ceiling >= low:
+        candidates = np.arange(ceiling, low - 1, -1)
+        visible = world.visible(robot, waypoints[candidates])
+        if not visible.any() and low > 0:
+            # Pushed off its path: any waypoint it can still see will do, even
+            # one behind it.
+            candidates = np.arange(ceiling, -1, -1)
+            visible = world.visible(robot, waypoints[candidates])
+            if visible.any() and int(candidates[int(np.argmax(visible))]) < low:
+                # Rather than drive back to a waypoint behind it, head for the
+                # furthest point of the path ahead it can see (rejoining the path).
+                carrot = path_carrot(world, robot, ceiling)
+        if carrot is not None:
+            robot.aim = carrot[0]
+        elif visible.any():
+            robot.aim = int(candidates[int(np.argmax(visible))])
+    robot.aim = min(robot.aim, ceiling)
+    # Standing on the aimed waypoint: aim at the next one.
+    while robot.aim < ceiling and np.linalg.norm(waypoints[robot.aim] - robot.position) < 1e-9:
+        robot.aim += 1
+    aim = robot.aim
+    offset = waypoints[aim] - robot.position
+    distance = float(np.linalg.norm(offset))
+    if distance < 1e-9:
+        return np.zeros(2)
+    direction = offset / distance
+    if carrot is not None and carrot[0] == aim:
+        towards = carrot[1] - robot.position
+        norm = float(np.linalg.norm(towards))
+        if norm > 1e-9:
+            direction = towards / norm
+    stop_at = robot.remaining() if (robot.hold < 0 or aim < robot.hold) else distance
+    speed = min(robot.max_speed, stopping_speed(stop_at, accel, dt))
+    if aim < last and not (robot.hold >= 0 and aim >= robot.hold):
+        following = waypoints[aim + 1] - waypoints[aim]
+        cosine = float(np.dot(direction, following) / max(np.linalg.norm(following), 1e-12))
+        turn = 1.0 - min(max(cosine, -1.0), 1.0)
+        corner_speed = math.sqrt(2 * accel * CORNER_SWING / turn) if turn > 1e-9 else robot.max_speed
+        corner_speed = min(max(corner_speed, 0.1 * robot.max_speed), robot.max_speed)
+        speed = min(speed, math.sqrt(corner_speed ** 2 + 2 * accel * distance))
+    velocity = direction * speed
+    if now < robot.perturb_until:
+        velocity = velocity + robot.perturbation
+        norm = float(np.linalg.norm(velocity))
+        if norm > robot.max_speed:
+            velocity *= robot.max_speed / norm
+    return velocity
+
+
+def _yield_velocity(robot: Robot, dt: float) -> np.ndarray:
+    """While yielding: towards the free spot, or backing off along the path at
+    most :data:`YIELD_DISTANCE` from where the yield began."""
+    accel = robot.max_accel
+    if not np.isnan(robot.yield_spot[0]):
+        offset = robot.yield_spot - robot.position
+        distance = float(np.linalg.norm(offset))
+        if distance < 1e-9:
+            return np.zeros(2)
+        speed = min(YIELD_SPEED_FRACTION * robot.max_speed, stopping_speed(distance, accel, dt))
+        return offset / distance * speed
+    if np.linalg.norm(robot.position - robot.yield_from) > YIELD_DISTANCE:
+        return np.zeros(2)
+    target = robot.waypoints[robot.retreat]
+    if np.linalg.norm(target - robot.position) < STALL_PROGRESS and robot.retreat > 0:
+        robot.retreat -= 1
+        target = robot.waypoints[robot.retreat]
+    offset = target - robot.position
+    distance = float(np.linalg.norm(offset))
+    if distance < 1e-9:
+        return np.zeros(2)
+    speed = min(YIELD_SPEED_FRACTION * robot.max_speed, stopping_speed(distance, accel, dt))
+    return offset / distance * speed
+
+
+def _end_yield(robot: Robot) -> None:
+    """The yield is over: resume from the waypoint it backed off to, or drive
+    back to where it left its path for the free spot."""
+    if np.isnan(robot.yield_spot[0]):
+        robot.aim = max(1, robot.retreat + 1)
+    else:
+        robot.detour = robot.yield_from.copy()
+        robot.yield_spot = np.full(2, np.nan)
+    robot.yield_until = -math.inf
+
+
+def _rejoin_velocity(world: World, robot: Robot, ceiling: int, dt: float) -> np.ndarray | None:
+    """Back from a free spot: rejoin the path at the furthest waypoint in sight
+    (None: follow the path from there), else drive back to where it left the path."""
+    candidates = np.arange(ceiling, 0, -1)
+    visible = world.visible(robot, robot.waypoints[candidates])
+    if visible.any():
+        robot.aim = int(candidates[int(np.argmax(visible))])
+        robot.detour = np.full(2, np.nan)
+        return None
+    offset = robot.detour - robot.position
+    distance = float(np.linalg.norm(offset))
+    if distance < STALL_PROGRESS:
+        robot.detour = np.full(2, np.nan)
+        return None
+    speed = min(YIELD_SPEED_FRACTION * robot.max_speed, stopping_speed(distance, robot.max_accel, dt))
+    return offset / distance * speed
+
+
+def path_carrot(world: World, robot: Robot, ceiling: int) -> tuple[int, np.ndarray] | None:
+    """The furthest point of the path ahead (from the robot's projection onto
+    the leg it is on, up to waypoint ``ceiling``) that the robot can see, as
+    (index of the waypoint ending its leg, point); None if none is in sight."""
+    waypoints = robot.waypoints
+    first = max(robot.aim - 1, 0)
+    if ceiling <= first:
+        return None
+    a, b = waypoints[first], waypoints[first + 1]
+    ab = b - a
+    length_sq = float(np.dot(ab, ab))
+    s = float(np.clip(np.dot(robot.position - a, ab) / length_sq, 0.0, 1.0)) if length_sq > 0.0 else 1.0
+    points, legs, start = [], [], a + s * ab
+    for leg in range(first, ceiling):
+        end = waypoints[leg + 1]
+        length = float(np.linalg.norm(end - start))
+        count = max(1, int(math.ceil(length / CARROT_SPACING)))
+        fractions = np.arange(1, count + 1) / count
+        points.append(start[None, :] + fractions[:, None] * (end - start)[None, :])
+        legs.append(np.full(count, leg + 1))
+        start = end
+    points_array, legs_array = np.concatenate(points), np.concatenate(legs)
+    far = np.linalg.norm(points_array - robot.position, axis=1) > STALL_PROGRESS
+    points_array, legs_array = points_array[far], legs_array[far]
+    if not len(points_array):
+        return None
+    visible = np.flatnonzero(world.visible(robot, points_array))
+    if not visible.size:
+        return None
+    best = int(visible[-1])
+    return int(legs_array[best]), points_array[best].copy()

@@ -1,0 +1,209 @@
+"""What the concerns of the simulation share: the robots' state and the world they drive in.
+
+A :class:`Robot` holds one robot's mutable state (its phase, its path, where it
+aims, its bookkeeping of progress and stalls). The :class:`World` holds what
+every concern reads: the walls bounding the free space, the objects and which
+of them are still present, the robots and their parking spots, and the
+visibility test (an exact swept-disc test against the walls, the objects present
+and the standing robots) with which a robot decides which point of its path it
+can drive to in a straight line.
+
+Units: metres, seconds.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from mrcr_ompl.geometry import (
+    ObjectArrays,
+    point_segment_distance,
+    segment_rectangle_distances,
+    segment_segment_distance,
+    wall_segments,
+)
+from mrcr_ompl.motion.vg_rvo.settings import VISIBILITY_MARGIN, WALL_VISIBILITY_MARGIN
+from mrcr_ompl.scene import Scene
+
+
+class Phase(enum.Enum):
+    """What a robot is doing."""
+
+    PARKED = "parked"          # at the parking spot, free (waiting for the next object to be accessible)
+    OUTBOUND = "outbound"      # driving to the grasp pose
+    PICKING = "picking"
+    RETURNING = "returning"    # carrying the object back to the parking spot
+    DROPPING = "dropping"
+    TRANSIT = "transit"        # driving the one leg of a motion query (TransitSimulation)
+    DONE = "done"
+
+
+#: The phases in which a robot drives (the others stand still).
+MOVING = (Phase.OUTBOUND, Phase.RETURNING, Phase.TRANSIT)
+
+
+@dataclass
+class Robot:
+    """Mutable per-robot state of the simulation (metres, seconds)."""
+
+    index: int
+    name: str
+    radius: float
+    max_speed: float
+    max_accel: float
+    reach: float
+    position: np.ndarray
+    velocity: np.ndarray
+    queue: list[tuple[int, bool]]
+    phase: Phase = Phase.PARKED
+    target: int | None = None
+    waypoints: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    cumulative: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    aim: int = 0
+    hold: int = -1                       # last waypoint reachable before an awaited object; -1: none
+    awaited: int = 0                     # objects (bit mask) to keep LOOKAHEAD_CLEARANCE from until lifted
+    event_end: float = 0.0
+    best_remaining: float = math.inf
+    progress_time: float = 0.0
+    yield_until: float = -math.inf
+    retreat: int = 0                     # waypoint a yielding robot backs off to along its path
+    yield_spot: np.ndarray = field(default_factory=lambda: np.full(2, np.nan))   # or the spot it moves to
+    yield_from: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    detour: np.ndarray = field(default_factory=lambda: np.full(2, np.nan))   # point to rejoin the path at
+    perturb_until: float = -math.inf
+    perturbation: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    kept_at: float = -math.inf           # when this robot was last made the keeper of a stall
+    resolutions: int = 0                 # stall resolutions since the last goal reached
+    assigned: list[int] = field(default_factory=list)
+    last_choice: int = 0                 # which motion the safety layer committed last step (0, 1, 2)
+    leg: np.ndarray | None = None        # query mode: the leg's waypoints until the robot leaves
+    arrived_at: float = math.inf         # query mode: when it reached its goal (s)
+
+    @property
+    def moving(self) -> bool:
+        """Whether the robot is driving (outbound, returning or in transit)."""
+        return self.phase in MOVING
+
+    @property
+    def goal(self) -> np.ndarray:
+        """The end of its path (m)."""
+        return self.waypoints[-1]
+
+    def remaining(self) -> float:
+        """Length (m) still to drive: to the aimed waypoint, then along the path."""
+        aim = self.aim
+        return float(np.linalg.norm(self.waypoints[aim] - self.position) + self.cumulative[-1]
+                     - self.cumulative[aim])
+
+
+def free_space_walls(scene: Scene) -> np.ndarray:
+    """Every wall bounding the free space as an (m, 2, 2) array (metres): the room
+    walls without the exit gap, the depot's outer walls, and the depot's inner side
+    beside the gap (which reaches past the room when the depot is wider)."""
+    segments = [np.array(segment, float) for segment in wall_segments(scene)]
+    (gx0, gy0), (gx1, gy1) = scene.exit_segment()
+    xmin, ymin, xmax, ymax = scene.depot_bounds()
+    side = scene.exit.side
+    if side in ("south", "north"):
+        wall_y = 0.0 if side == "south" else scene.workspace.height
+        pieces = [((xmin, wall_y), (min(gx0, gx1), wall_y)), ((max(gx0, gx1), wall_y), (xmax, wall_y))]
+    else:
+        wall_x = 0.0 if side == "west" else scene.workspace.width
+        pieces = [((wall_x, ymin), (wall_x, min(gy0, gy1))), ((wall_x, max(gy0, gy1)), (wall_x, ymax))]
+    for start, end in pieces:
+        if math.dist(start, end) > 1e-12:
+            segments.append(np.array([start, end], float))
+    return np.stack(segments)
+
+
+class World:
+    """The scene as the simulation sees it: walls, objects (all present at the
+    start), the robots and their parking spots.
+
+    Parameters
+    ----------
+    scene
+        The instance.
+    robots
+        Every robot of the scene, in scene order.
+
+    Attributes
+    ----------
+    walls
+        Every wall bounding the free space, (m, 2, 2) in metres (:func:`free_space_walls`).
+    objects, object_reach
+        The objects' footprints, and the radius (m) of the disc around each centre
+        that holds its footprint.
+    present, present_array
+        The objects still in the world, as a bit mask and as booleans.
+    version
+        Counts the objects lifted, so that a decision made for one world can be
+        recognised when nothing has changed since.
+    homes
+        (k, 2) in metres: the parking spots, which free spots must leave free
+        (the query mode puts the goals there instead).
+    """
+
+    def __init__(self, scene: Scene, robots: list[Robot]) -> None:
+        self.scene = scene
+        self.n_objects = len(scene.objects)
+        self.objects = ObjectArrays.from_scene(scene)
+        self.object_reach = np.sqrt(np.sum(self.objects.half_extents ** 2, axis=1))
+        self.walls = free_space_walls(scene)
+        self.present = (1 << self.n_objects) - 1
+        self.present_array = np.ones(self.n_objects, bool)
+        self.version = 0
+        self.robots = robots
+        self.homes = np.array([robot.start[:2] for robot in scene.robots], float)
+
+    def remove_object(self, object_index: int) -> None:
+        """The object leaves the world (at the end of its pick)."""
+        self.present &= ~(1 << object_index)
+        self.present_array[object_index] = False
+        self.version += 1
+
+    def standing(self, robot: Robot) -> list[Robot]:
+        """The other robots that stand still (parked, picking, dropping or done)."""
+        return [other for other in self.robots if other is not robot and not other.moving]
+
+    def visible(self, robot: Robot, targets: np.ndarray) -> np.ndarray:
+        """Whether the straight drive from the robot to each target (t, 2) clears the
+        present objects and standing robots by VISIBILITY_MARGIN and the walls by
+        WALL_VISIBILITY_MARGIN (swept-disc test, exact)."""
+        starts = np.repeat(robot.position[None, :], len(targets), axis=0)
+        clear = np.ones(len(targets), bool)
+        walls = segment_segment_distance(starts[:, None, :], targets[:, None, :], self.walls[None, :, 0],
+                                          self.walls[None, :, 1])
+        clear &= walls.min(axis=1) >= robot.radius + WALL_VISIBILITY_MARGIN
+        indices = self.nearby_objects(np.vstack([robot.position[None, :], targets]), robot.radius + 0.1)
+        if indices.size:
+            distances = segment_rectangle_distances(starts, targets, self.objects, indices)
+            clear &= distances.min(axis=1) >= robot.radius + VISIBILITY_MARGIN
+        for other in self.standing(robot):
+            gap = point_segment_distance(other.position[None, :], starts, targets)
+            clear &= gap >= robot.radius + other.radius + VISIBILITY_MARGIN
+        return clear
+
+    def nearby_objects(self, points: np.ndarray, inflation: float) -> np.ndarray:
+        """Indices of present objects whose bounding disc meets the points' bounding box
+        inflated by ``inflation`` (m)."""
+        present = self.present_array
+        if not present.any():
+            return np.zeros(0, int)
+        low, high = points.min(axis=0) - inflation, points.max(axis=0) + inflation
+        centres, reach = self.objects.centres, self.object_reach
+        near = present & np.all(centres + reach[:, None] >= low, axis=1) & np.all(centres - reach[:, None] <= high,
+                                                                                  axis=1)
+        return np.flatnonzero(near)
+
+    def inside_region(self, points: np.ndarray) -> np.ndarray:
+        """Whether points lie in the workspace or depot rectangle."""
+        x, y = points[:, 0], points[:, 1]
+        width, height = self.scene.workspace.width, self.scene.workspace.height
+        xmin, ymin, xmax, ymax = self.scene.depot_bounds()
+        return (((x >= 0) & (x <= width) & (y >= 0) & (y <= height))
+                | ((x >= xmin) & (x <= xmax) & (y >= ymin) & (y <= ymax)))
