@@ -76,7 +76,7 @@ def late_enough(world: World, robot: Robot, waypoints: np.ndarray, awaited: int,
     (often in the exit or the depot lane), is what the task model assumes, and
     keeps the shared passages free."""
     hold = hold_index(world, robot.radius, waypoints, awaited)
-    if hold < 0:
+    if hold is None:
         return True
     lengths = np.linalg.norm(np.diff(waypoints[:hold + 1], axis=0), axis=1)
     distance = float(lengths.sum())

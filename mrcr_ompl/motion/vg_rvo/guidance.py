@@ -26,6 +26,7 @@ Units: metres, seconds.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -39,7 +40,7 @@ from mrcr_ompl.motion.vg_rvo.settings import (
     YIELD_DISTANCE,
     YIELD_SPEED_FRACTION,
 )
-from mrcr_ompl.motion.vg_rvo.state import Phase, Robot, World
+from mrcr_ompl.motion.vg_rvo.state import Phase, Robot, World, Yield
 
 
 def stopping_speed(distance: float, max_accel: float, dt: float) -> float:
@@ -84,35 +85,35 @@ def start_leg(world: World, robot: Robot, waypoints: np.ndarray, phase: Phase, n
     robot.aim = 1
     robot.best_remaining = robot.remaining()
     robot.progress_time = now
-    robot.yield_until = robot.perturb_until = -math.inf
-    robot.yield_spot, robot.detour = np.full(2, np.nan), np.full(2, np.nan)
+    robot.yielding = robot.detour = robot.push = None
     robot.resolutions = 0
     update_hold(world, robot)
 
 
-def hold_index(world: World, radius: float, waypoints: np.ndarray, awaited: int) -> int:
+def hold_index(world: World, radius: float, waypoints: np.ndarray, awaited: int) -> int | None:
     """Index of the first leg of ``waypoints`` that comes closer to an awaited
-    object than the lookahead clearance (the robot holds at its start); -1: none."""
+    object than the lookahead clearance (the robot holds at its start); None if
+    none does."""
     indices = np.array([bit for bit in range(world.n_objects) if awaited >> bit & 1])
     clearance = radius + LOOKAHEAD_CLEARANCE + OBJECT_BUFFER + 0.01
     a, b = waypoints[:-1], waypoints[1:]
     blocked = (segment_rectangle_distances(a, b, world.objects, indices) < clearance).any(axis=1)
     first = np.flatnonzero(blocked)
-    return int(first[0]) if first.size else -1
+    return int(first[0]) if first.size else None
 
 
 def update_hold(world: World, robot: Robot) -> None:
     """The last waypoint the robot may drive to while objects it awaits are
     still present: the polyline up to it keeps the lookahead clearance."""
     if not robot.awaited or not robot.moving:
-        robot.hold = -1
+        robot.hold = None
         return
     robot.hold = hold_index(world, robot.radius, robot.waypoints, robot.awaited)
 
 
 def holding(robot: Robot) -> bool:
     """Whether the robot waits at its hold waypoint for an awaited object."""
-    return robot.hold >= 0 and robot.aim >= robot.hold
+    return robot.hold is not None and robot.aim >= robot.hold
 
 
 # -- the preferred velocity -----------------------------------------------------------
@@ -126,15 +127,15 @@ def preferred_velocity(world: World, robot: Robot, now: float, dt: float) -> np.
     accel = robot.max_accel
     waypoints = robot.waypoints
     last = len(waypoints) - 1
-    if now < robot.yield_until:
-        return _yield_velocity(robot, dt)
-    if robot.yield_until > -math.inf:
-        _end_yield(robot)
+    if robot.yielding is not None:
+        if now < robot.yielding.until:
+            return _yield_velocity(robot, robot.yielding, dt)
+        _end_yield(robot, robot.yielding)
     if robot.hold == 0:
         return np.zeros(2)      # even the first leg nears an awaited object: wait where it is
-    ceiling = last if robot.hold < 0 else min(last, robot.hold)
-    if not np.isnan(robot.detour[0]):
-        rejoining = _rejoin_velocity(world, robot, ceiling, dt)
+    ceiling = last if robot.hold is None else min(last, robot.hold)
+    if robot.detour is not None:
+        rejoining = _rejoin_velocity(world, robot, robot.detour, ceiling, dt)
         if rejoining is not None:
             return rejoining
     low = max(1, robot.aim - 1)
@@ -170,9 +171,9 @@ def preferred_velocity(world: World, robot: Robot, now: float, dt: float) -> np.
         norm = float(np.linalg.norm(towards))
         if norm > 1e-9:
             direction = towards / norm
-    stop_at = robot.remaining() if (robot.hold < 0 or aim < robot.hold) else distance
+    stop_at = robot.remaining() if (robot.hold is None or aim < robot.hold) else distance
     speed = min(robot.max_speed, stopping_speed(stop_at, accel, dt))
-    if aim < last and not (robot.hold >= 0 and aim >= robot.hold):
+    if aim < last and not (robot.hold is not None and aim >= robot.hold):
         following = waypoints[aim + 1] - waypoints[aim]
         cosine = float(np.dot(direction, following) / max(np.linalg.norm(following), 1e-12))
         turn = 1.0 - min(max(cosine, -1.0), 1.0)
@@ -180,31 +181,31 @@ def preferred_velocity(world: World, robot: Robot, now: float, dt: float) -> np.
         corner_speed = min(max(corner_speed, 0.1 * robot.max_speed), robot.max_speed)
         speed = min(speed, math.sqrt(corner_speed ** 2 + 2 * accel * distance))
     velocity = direction * speed
-    if now < robot.perturb_until:
-        velocity = velocity + robot.perturbation
+    if robot.push is not None and now < robot.push.until:
+        velocity = velocity + robot.push.velocity
         norm = float(np.linalg.norm(velocity))
         if norm > robot.max_speed:
             velocity *= robot.max_speed / norm
     return velocity
 
 
-def _yield_velocity(robot: Robot, dt: float) -> np.ndarray:
+def _yield_velocity(robot: Robot, yielding: Yield, dt: float) -> np.ndarray:
     """While yielding: towards the free spot, or backing off along the path at
     most :data:`YIELD_DISTANCE` from where the yield began."""
     accel = robot.max_accel
-    if not np.isnan(robot.yield_spot[0]):
-        offset = robot.yield_spot - robot.position
+    if yielding.spot is not None:
+        offset = yielding.spot - robot.position
         distance = float(np.linalg.norm(offset))
         if distance < 1e-9:
             return np.zeros(2)
         speed = min(YIELD_SPEED_FRACTION * robot.max_speed, stopping_speed(distance, accel, dt))
         return offset / distance * speed
-    if np.linalg.norm(robot.position - robot.yield_from) > YIELD_DISTANCE:
+    if np.linalg.norm(robot.position - yielding.origin) > YIELD_DISTANCE:
         return np.zeros(2)
-    target = robot.waypoints[robot.retreat]
-    if np.linalg.norm(target - robot.position) < STALL_PROGRESS and robot.retreat > 0:
-        robot.retreat -= 1
-        target = robot.waypoints[robot.retreat]
+    target = robot.waypoints[yielding.retreat]
+    if np.linalg.norm(target - robot.position) < STALL_PROGRESS and yielding.retreat > 0:
+        robot.yielding = yielding = dataclasses.replace(yielding, retreat=yielding.retreat - 1)
+        target = robot.waypoints[yielding.retreat]
     offset = target - robot.position
     distance = float(np.linalg.norm(offset))
     if distance < 1e-9:
@@ -213,30 +214,30 @@ def _yield_velocity(robot: Robot, dt: float) -> np.ndarray:
     return offset / distance * speed
 
 
-def _end_yield(robot: Robot) -> None:
+def _end_yield(robot: Robot, yielding: Yield) -> None:
     """The yield is over: resume from the waypoint it backed off to, or drive
     back to where it left its path for the free spot."""
-    if np.isnan(robot.yield_spot[0]):
-        robot.aim = max(1, robot.retreat + 1)
+    if yielding.spot is None:
+        robot.aim = max(1, yielding.retreat + 1)
     else:
-        robot.detour = robot.yield_from.copy()
-        robot.yield_spot = np.full(2, np.nan)
-    robot.yield_until = -math.inf
+        robot.detour = yielding.origin.copy()
+    robot.yielding = None
 
 
-def _rejoin_velocity(world: World, robot: Robot, ceiling: int, dt: float) -> np.ndarray | None:
+def _rejoin_velocity(world: World, robot: Robot, detour: np.ndarray, ceiling: int, dt: float) -> np.ndarray | None:
     """Back from a free spot: rejoin the path at the furthest waypoint in sight
-    (None: follow the path from there), else drive back to where it left the path."""
+    (None: follow the path from there), else drive back to ``detour``, where it
+    left the path."""
     candidates = np.arange(ceiling, 0, -1)
     visible = world.visible(robot, robot.waypoints[candidates])
     if visible.any():
         robot.aim = int(candidates[int(np.argmax(visible))])
-        robot.detour = np.full(2, np.nan)
+        robot.detour = None
         return None
-    offset = robot.detour - robot.position
+    offset = detour - robot.position
     distance = float(np.linalg.norm(offset))
     if distance < STALL_PROGRESS:
-        robot.detour = np.full(2, np.nan)
+        robot.detour = None
         return None
     speed = min(YIELD_SPEED_FRACTION * robot.max_speed, stopping_speed(distance, robot.max_accel, dt))
     return offset / distance * speed

@@ -20,7 +20,6 @@ Units: metres, seconds.
 from __future__ import annotations
 
 import logging
-import math
 import time
 from collections.abc import Sequence
 
@@ -201,7 +200,8 @@ class VgRvoSimulation:
         assert robot.target is not None
         robot.velocity = np.zeros(2)
         robot.resolutions = 0
-        robot.yield_until = robot.perturb_until = -math.inf
+        robot.yielding = None
+        robot.push = None
         name = self.world.scene.objects[robot.target].name
         if robot.phase is Phase.OUTBOUND:
             robot.phase = Phase.PICKING

@@ -42,7 +42,7 @@ from mrcr_ompl.motion.vg_rvo.settings import (
     RunFailure,
     VgRvoStatus,
 )
-from mrcr_ompl.motion.vg_rvo.state import Phase, Robot, World
+from mrcr_ompl.motion.vg_rvo.state import Phase, Push, Robot, World, Yield
 
 logger = logging.getLogger(__name__)
 
@@ -81,7 +81,7 @@ def stalled_robots(world: World, now: float, stall_seconds: float) -> list[Robot
         if not robot.moving:
             continue
         remaining = robot.remaining()
-        if holding(robot) or now < robot.yield_until:
+        if holding(robot) or robot.is_yielding(now):
             # Waiting on purpose is not a stall.
             robot.best_remaining, robot.progress_time = remaining, now
         elif remaining < robot.best_remaining - STALL_PROGRESS:
@@ -125,19 +125,15 @@ def resolve_stall(world: World, robot: Robot, now: float, stall_seconds: float, 
         norm = float(np.linalg.norm(direction))
         direction = direction / norm if norm > 1e-9 else np.array([1.0, 0.0])
         sideways = np.array([-direction[1], direction[0]]) * (1.0 if rng.random() < 0.5 else -1.0)
-        robot.perturbation = sideways * PERTURBATION_FRACTION * robot.max_speed
-        robot.perturb_until = now + stall_seconds / 2
+        robot.push = Push(now + stall_seconds / 2, sideways * PERTURBATION_FRACTION * robot.max_speed)
         logger.debug("t=%.2f %s stalled alone: sideways push", now, robot.name)
     else:
         keeper.kept_at = now
         for member in group:
             if member is keeper:
                 continue
-            member.yield_until = now + stall_seconds
-            member.yield_from = member.position.copy()
-            member.retreat = max(member.aim - 1, 0)
-            spot = spots.get(member.index)
-            member.yield_spot = spot if spot is not None else np.full(2, np.nan)
+            member.yielding = Yield(until=now + stall_seconds, origin=member.position.copy(),
+                                    retreat=max(member.aim - 1, 0), spot=spots.get(member.index))
         logger.debug("t=%.2f stall of %s: %s keeps going, %s yield", now, robot.name, keeper.name,
                      [m.name for m in group if m is not keeper])
     for member in group:

@@ -46,9 +46,42 @@ class Phase(enum.Enum):
 MOVING = (Phase.OUTBOUND, Phase.RETURNING, Phase.TRANSIT)
 
 
+@dataclass(frozen=True, eq=False)
+class Yield:
+    """A yield the stall rule ordered (:mod:`~mrcr_ompl.motion.vg_rvo.stalls`).
+
+    Attributes
+    ----------
+    until
+        When (s) the yield is over and the robot rejoins its path.
+    origin
+        Where (m) the robot was when it began to yield.
+    retreat
+        The waypoint of its path it backs off to (moved back as it reaches it).
+    spot
+        The free spot (m) it drives to instead; None: it backs off along its path.
+    """
+
+    until: float
+    origin: np.ndarray
+    retreat: int
+    spot: np.ndarray | None
+
+
+@dataclass(frozen=True, eq=False)
+class Push:
+    """The sideways push of a lone stalled robot: ``velocity`` (m/s) added to its
+    preferred velocity until ``until`` (s)."""
+
+    until: float
+    velocity: np.ndarray
+
+
 @dataclass
 class Robot:
-    """Mutable per-robot state of the simulation (metres, seconds)."""
+    """Mutable per-robot state of the simulation (metres, seconds). A field that
+    is None means the robot has none of it (no target, no hold, no yield, no
+    detour, no push)."""
 
     index: int
     name: str
@@ -64,19 +97,15 @@ class Robot:
     waypoints: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
     cumulative: np.ndarray = field(default_factory=lambda: np.zeros(0))
     aim: int = 0
-    hold: int = -1                       # last waypoint reachable before an awaited object; -1: none
+    hold: int | None = None              # last waypoint it may reach while an awaited object is present
     awaited: int = 0                     # objects (bit mask) to keep LOOKAHEAD_CLEARANCE from until lifted
     event_end: float = 0.0
     best_remaining: float = math.inf
     progress_time: float = 0.0
-    yield_until: float = -math.inf
-    retreat: int = 0                     # waypoint a yielding robot backs off to along its path
-    yield_spot: np.ndarray = field(default_factory=lambda: np.full(2, np.nan))   # or the spot it moves to
-    yield_from: np.ndarray = field(default_factory=lambda: np.zeros(2))
-    detour: np.ndarray = field(default_factory=lambda: np.full(2, np.nan))   # point to rejoin the path at
-    perturb_until: float = -math.inf
-    perturbation: np.ndarray = field(default_factory=lambda: np.zeros(2))
-    kept_at: float = -math.inf           # when this robot was last made the keeper of a stall
+    yielding: Yield | None = None        # the yield it was told to make; cleared when it rejoins its path
+    detour: np.ndarray | None = None     # back from a free spot: where it left its path, to drive back to
+    push: Push | None = None             # its last sideways push, if any
+    kept_at: float = -math.inf           # when this robot was last made the keeper of a stall (-inf: never)
     resolutions: int = 0                 # stall resolutions since the last goal reached
     assigned: list[int] = field(default_factory=list)
     last_choice: int = 0                 # which motion the safety layer committed last step (0, 1, 2)
@@ -92,6 +121,10 @@ class Robot:
     def goal(self) -> np.ndarray:
         """The end of its path (m)."""
         return self.waypoints[-1]
+
+    def is_yielding(self, now: float) -> bool:
+        """Whether the robot is yielding at time ``now`` (s)."""
+        return self.yielding is not None and now < self.yielding.until
 
     def remaining(self) -> float:
         """Length (m) still to drive: to the aimed waypoint, then along the path."""
