@@ -1,0 +1,159 @@
+"""VG-RVO's rules one at a time, on a world built by hand: free spots, yields,
+the waiting rule at the depot, the priority order and the braking invariant."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import shapely
+from conftest import make_scene
+from shapely.ops import substring
+
+from mrcr_ompl.motion.vg_rvo.departures import departure_clear
+from mrcr_ompl.motion.vg_rvo.guidance import preferred_velocity, start_leg
+from mrcr_ompl.motion.vg_rvo.safety import commit_in_order
+from mrcr_ompl.motion.vg_rvo.settings import KEEPER_PATH_LOOKAHEAD, SPOT_CLEARANCE, YIELD_SPEED_FRACTION, VgRvoSettings
+from mrcr_ompl.motion.vg_rvo.stalls import free_spot, priority
+from mrcr_ompl.motion.vg_rvo.state import Phase, Robot, World, Yield
+from mrcr_ompl.scene import Scene
+
+DT = VgRvoSettings().time_step
+
+
+def _world(scene: Scene) -> World:
+    """Every robot of the scene standing at its parking spot, done."""
+    robots = [Robot(index, robot.name, robot.radius, robot.max_speed, robot.max_accel, robot.reach,
+                    np.array(robot.start[:2], float), np.zeros(2), [], phase=Phase.DONE)
+              for index, robot in enumerate(scene.robots)]
+    return World(scene, robots)
+
+
+def _drive(world: World, index: int, waypoints: list[tuple[float, float]], phase: Phase = Phase.TRANSIT) -> Robot:
+    """Put robot ``index`` at the first waypoint, on its way along them."""
+    robot = world.robots[index]
+    robot.position = np.array(waypoints[0], float)
+    start_leg(world, robot, np.array(waypoints, float), phase, 0.0)
+    return robot
+
+
+@pytest.fixture
+def room() -> Scene:
+    # One object in a corner, out of every robot's way.
+    return make_scene([{"name": "o1", "x": 0.5, "y": 4.5}], robots=3)
+
+
+@pytest.mark.parametrize("position", [(2.5, 2.0), (2.2, 2.5), (3.0, 1.5), (3.2, 3.0)])
+def test_a_free_spot_is_never_on_the_keepers_path(room, position):
+    world = _world(room)
+    keeper = _drive(world, 0, [(2.5, 4.2), (2.5, 0.3), (2.5, -1.0)])
+    member = _drive(world, 1, [position, (4.0, 4.0)])
+    spot = free_spot(world, member, keeper)
+    assert spot is not None
+    # The keeper's next metres of path, measured without the simulation's code.
+    ahead = substring(shapely.LineString(keeper.waypoints), 0.0, KEEPER_PATH_LOOKAHEAD)
+    assert ahead.distance(shapely.Point(spot)) >= member.radius + keeper.radius + SPOT_CLEARANCE - 1e-9
+    assert world.visible(member, spot[None, :])[0]
+
+
+def test_a_yield_to_a_free_spot_ends_with_the_robot_rejoining_its_path(room):
+    world = _world(room)
+    robot = _drive(world, 0, [(1.0, 1.0), (1.0, 4.0), (4.0, 4.0)])
+    left_at, spot = np.array([1.0, 2.0]), np.array([1.8, 2.0])
+    robot.position = left_at.copy()
+    robot.yielding = Yield(until=1.0, origin=left_at.copy(), retreat=0, spot=spot)
+    # While yielding it drives to the spot, slowly.
+    velocity = preferred_velocity(world, robot, 0.5, DT)
+    assert np.dot(velocity, spot - left_at) > 0.0
+    assert np.linalg.norm(velocity) <= YIELD_SPEED_FRACTION * robot.max_speed + 1e-12
+    # It waits there until the yield is over ...
+    robot.position = spot.copy()
+    assert np.linalg.norm(preferred_velocity(world, robot, 0.9, DT)) == 0.0
+    # ... then rejoins its path at the furthest waypoint in sight, not back where it left it.
+    velocity = preferred_velocity(world, robot, 1.0, DT)
+    assert robot.yielding is None and robot.detour is None
+    assert robot.aim == 2
+    assert np.dot(velocity, robot.waypoints[2] - spot) > 0.0
+
+
+def test_a_yield_without_a_free_spot_backs_off_then_resumes_its_path(room):
+    world = _world(room)
+    robot = _drive(world, 0, [(1.0, 1.0), (1.0, 2.5), (1.0, 4.0)])
+    robot.aim, robot.position = 2, np.array([1.0, 2.6])
+    robot.yielding = Yield(until=1.0, origin=robot.position.copy(), retreat=1, spot=None)
+    # Backing off along its own path, towards the waypoint behind it.
+    assert preferred_velocity(world, robot, 0.2, DT)[1] < 0.0
+    # Once there it backs off to the one before.
+    robot.position = np.array([1.0, 2.5])
+    assert preferred_velocity(world, robot, 0.5, DT)[1] < 0.0
+    assert robot.yielding is not None and robot.yielding.retreat == 0
+    # The yield over, it drives on along its path from where it backed off to.
+    velocity = preferred_velocity(world, robot, 1.0, DT)
+    assert robot.yielding is None
+    assert velocity[1] > 0.0 and robot.aim == 2
+
+
+def test_a_robot_waits_at_the_depot_while_one_carrying_an_object_home_is_near_its_first_metres(room):
+    world = _world(room)
+    leaving = world.robots[0]
+    path = np.array([leaving.position, (2.5, -0.2), (2.5, 3.0)])
+    home_bound = world.robots[1]
+    home_bound.phase = Phase.RETURNING
+    home_bound.position = np.array([2.5, 0.3])     # on the first metres of the path
+    assert not departure_clear(world, leaving, path)
+    home_bound.position = np.array([2.5, 3.5])     # beyond them
+    assert departure_clear(world, leaving, path)
+
+
+def test_a_robot_waits_at_the_depot_while_one_that_just_left_is_beside_it(room):
+    world = _world(room)
+    leaving = world.robots[0]
+    path = np.array([leaving.position, (2.5, -0.2), (2.5, 3.0)])
+    just_left = world.robots[1]
+    just_left.phase = Phase.OUTBOUND
+    just_left.position = leaving.position + np.array([0.9, 0.0])
+    assert not departure_clear(world, leaving, path)
+    just_left.position = leaving.position + np.array([0.0, 1.5])
+    assert departure_clear(world, leaving, path)
+
+
+def test_priority_puts_an_awaited_robot_first_then_a_carrying_one_then_the_lower_index(room):
+    world = _world(room)
+    first, second, third = world.robots
+    for robot in world.robots:
+        robot.phase = Phase.OUTBOUND
+    second.phase = Phase.RETURNING
+    first.target = 0
+    third.awaited = 1 << 0   # the third robot waits for the object the first goes to lift
+    ranked = sorted(world.robots, key=lambda robot: priority(world, robot), reverse=True)
+    assert [robot.name for robot in ranked] == [first.name, second.name, third.name]
+    first.target = None
+    ranked = sorted(world.robots, key=lambda robot: priority(world, robot), reverse=True)
+    assert [robot.name for robot in ranked] == [second.name, first.name, third.name]
+
+
+def _dense_min_distance(first: np.ndarray, second: np.ndarray, per_interval: int = 200) -> float:
+    """Smallest distance (m) between two motions sampled at the same times, each
+    holding its last sample, by dense sampling of the straight lines between."""
+    length = max(len(first), len(second))
+    first = np.vstack([first, np.repeat(first[-1:], length - len(first), axis=0)])
+    second = np.vstack([second, np.repeat(second[-1:], length - len(second), axis=0)])
+    fractions = np.linspace(0.0, 1.0, per_interval)[:, None, None]
+    a = first[None, :-1] + fractions * (first[None, 1:] - first[None, :-1])
+    b = second[None, :-1] + fractions * (second[None, 1:] - second[None, :-1])
+    return float(np.linalg.norm(a - b, axis=2).min())
+
+
+@pytest.mark.parametrize("gap", [1.35, 1.5, 2.0])
+def test_robots_driving_at_each_other_commit_only_motions_that_can_still_stop_apart(room, gap):
+    world = _world(room)
+    south = _drive(world, 0, [(2.5, 2.0), (2.5, 4.0)])
+    north = _drive(world, 1, [(2.5, 2.0 + gap), (2.5, 0.5)])
+    south.velocity, north.velocity = np.array([0.0, 0.8]), np.array([0.0, -0.8])
+    proposals = {south.index: south.velocity.copy(), north.index: north.velocity.copy()}
+    committed = commit_in_order(world, [south, north], proposals, DT)
+    # Each committed motion is the next step and the stop after it.
+    distance = _dense_min_distance(committed[south.index].points, committed[north.index].points)
+    assert distance >= south.radius + north.radius
+    if gap == 1.35:
+        # Both keeping their speed would not leave room to stop: the second committed gives way.
+        assert south.last_choice == 0 and north.last_choice > 0
