@@ -1,7 +1,7 @@
 """Tests of mrcr_ompl.timing.planar: limits, geometry, ends, reversal, input checks.
 
 The checks recompute everything from the samples the way the plan validator
-does (SPEC section 4): chord speeds, second differences of chord velocities and
+does: chord speeds, second differences of chord velocities and
 distances to the polyline, sharing no code with the module under test.
 """
 

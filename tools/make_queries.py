@@ -1,6 +1,6 @@
 """Write the committed multi-robot motion queries under scenes/queries/ (deterministic).
 
-Every query (``mrcr-query/1``, docs/query-format.md) is drawn on a scattered MRCR
+Every query (``mrcr-query/1``, docs/formats.md) is drawn on a scattered MRCR
 scene of :data:`OBJECTS` objects made by :func:`mrcr_ompl.generate.generate_scene`
 with k = 2..6 robots; for k >= 3 the exit is widened to :data:`WIDE_EXIT` so that
 two robots pass side by side (as in scenes/exp2, see tools/make_suites.py). Three

@@ -9,7 +9,7 @@ and a seed. Every planner -- OMPL's composite planners, our dRRT* and dRRT, and
 vg-rvo -- returns a :class:`MultiRobotResult`: a status, the geometric composite
 path, synchronized timed trajectories and statistics.
 
-Query files (``mrcr-query/1``, documented in docs/query-format.md) embed their
+Query files (``mrcr-query/1``, documented in docs/formats.md) embed their
 scene so that a file stands alone::
 
     {"format": "mrcr-query/1", "name": "exit-swap-k2-s0",
