@@ -9,9 +9,9 @@ from pathlib import Path
 
 import pytest
 from click.testing import CliRunner
-from conftest import make_scene, random_objects
 
 from mrcr_ompl.cli import main
+from tests.helpers import ROOT, make_scene, random_objects
 
 
 @pytest.fixture()
@@ -151,7 +151,7 @@ def test_snapshot_at_chosen_times(runner, scene_file, tmp_path):
 
 
 def test_plan_with_vg_rvo_motion_writes_a_valid_plan(runner, tmp_path):
-    scene = Path(__file__).resolve().parent.parent / "scenes" / "special" / "blocked-pair.json"
+    scene = ROOT / "scenes" / "special" / "blocked-pair.json"
     plan = tmp_path / "rvo.json"
     result = runner.invoke(main, ["plan", str(scene), "-o", str(plan), "--task", "dp", "--motion", "vg-rvo"])
     assert result.exit_code == 0, result.output
@@ -172,7 +172,7 @@ def test_an_anytime_planner_cut_by_the_time_limit_writes_its_best_plan(tmp_path)
 
     # A* needs over 400 s to prove this scene; greedy's incumbent needs about 1 s,
     # so 8 s leaves room for a busy machine.
-    scene_path = Path(__file__).resolve().parent.parent / "scenes" / "exp1" / "scattered-k2-n15-s0.json"
+    scene_path = ROOT / "scenes" / "exp1" / "scattered-k2-n15-s0.json"
     output = tmp_path / "plan.json"
     result = CliRunner().invoke(main, ["plan", str(scene_path), "-o", str(output), "--task", "astar",
                                        "--time-limit", "8"])

@@ -29,13 +29,14 @@ from mrcr_ompl.generate import (
     special_scenes,
 )
 from mrcr_ompl.scene import Scene, SceneError
+from tests.helpers import ROOT
 
 ROBOT_DIAMETER = 2 * YOUBOT.radius
 #: Coordinates are rounded to 0.1 mm; allow for that in spacing checks.
 ROUNDING = 2e-4
 #: A disc radius with the motion planner's margin, for "is reachable" checks.
 PLANNING_RADIUS = 0.38
-TOOL = Path(__file__).resolve().parent.parent / "tools" / "make_special_scenes.py"
+TOOL = ROOT / "tools" / "make_special_scenes.py"
 
 
 def footprints(scene: Scene) -> list[Polygon]:

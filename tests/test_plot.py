@@ -33,10 +33,11 @@ from mrcr_ompl.plot import (
     plot_spacetime,
 )
 from mrcr_ompl.scene import Scene
+from tests.helpers import ROOT
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 GIF_MAGIC = b"GIF89a"
-SPECIAL_SCENE = Path(__file__).parent.parent / "scenes" / "special" / "exit-south-k2-n5.json"
+SPECIAL_SCENE = ROOT / "scenes" / "special" / "exit-south-k2-n5.json"
 
 # The still figures of a plan, by name: each takes (scene, plan, output).
 PLAN_FIGURES = {"plan": plot_plan, "spacetime": plot_spacetime, "profile": plot_profiles}
@@ -266,8 +267,8 @@ def test_plotting_never_imports_pyplot(tmp_path: Path) -> None:
         import sys
         import mrcr_ompl.plot
         assert "matplotlib.pyplot" not in sys.modules, "imported at import time"
-        sys.path.insert(0, {str(Path(__file__).parent)!r})
-        from test_plot import make_plan, make_scene
+        sys.path.insert(0, {str(ROOT)!r})
+        from tests.test_plot import make_plan, make_scene
         scene = make_scene()
         mrcr_ompl.plot.plot_scene(scene, {str(tmp_path / "a.png")!r})
         mrcr_ompl.plot.plot_plan(scene, make_plan(scene), {str(tmp_path / "b.pdf")!r})

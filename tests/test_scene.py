@@ -4,14 +4,13 @@ from __future__ import annotations
 
 import json
 import os
-from pathlib import Path
 
 import jsonschema
 import pytest
 
 from mrcr_ompl.scene import Scene, SceneError, scene_json_schema
+from tests.helpers import ROOT
 
-ROOT = Path(__file__).resolve().parent.parent
 SCHEMA = ROOT / "mrcr_ompl" / "schemas" / "mrcr-scene-1.schema.json"
 COMMITTED = sorted((ROOT / "scenes").glob("*/*.json"))
 

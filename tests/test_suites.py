@@ -14,8 +14,9 @@ import pytest
 from mrcr_ompl.pipeline import PlanRequest, plan_scene
 from mrcr_ompl.scene import Scene
 from mrcr_ompl.validate import validate_plan
+from tests.helpers import ROOT
 
-SCENES = Path(__file__).resolve().parent.parent / "scenes"
+SCENES = ROOT / "scenes"
 ALL = sorted(SCENES.glob("*/*.json"))
 SMALL = [p for p in ALL if len(Scene.load(p).objects) <= 9 and len(Scene.load(p).robots) <= 2]
 DP_SWEEP = [p for p in ALL if p not in SMALL and len(Scene.load(p).objects) <= 15]

@@ -3,10 +3,7 @@ optimal on tiny instances (checked against brute force), and anytime."""
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import pytest
-from conftest import make_scene, random_objects
 
 from mrcr_ompl.oracle import CostOracle
 from mrcr_ompl.scene import Scene
@@ -15,8 +12,9 @@ from mrcr_ompl.task.greedy import plan_greedy
 from mrcr_ompl.task.mcts import plan_mcts
 from mrcr_ompl.task.result import Budget, PlanStatus
 from mrcr_ompl.task.schedule import ScheduleState, advance
+from tests.helpers import ROOT, make_scene, random_objects
 
-SCENES = Path(__file__).resolve().parent.parent / "scenes"
+SCENES = ROOT / "scenes"
 
 
 def _oracle(count: int, seed: int, spacing: float = 0.45) -> CostOracle:

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import pytest
 
 from mrcr_ompl.oracle import CostOracle
@@ -11,9 +9,9 @@ from mrcr_ompl.pipeline import PlanRequest, plan_scene
 from mrcr_ompl.scene import Scene
 from mrcr_ompl.task.bounds import ANY_PLAN_BOUNDS, best_lower_bound, blocking_chain_bound, free_space_bounds
 from mrcr_ompl.task.exhaustive import plan_exhaustive
-from tests.conftest import make_scene, random_objects
+from tests.helpers import ROOT, make_scene, random_objects
 
-SPECIAL = Path(__file__).resolve().parents[1] / "scenes" / "special"
+SPECIAL = ROOT / "scenes" / "special"
 TOLERANCE = 1e-6
 
 
@@ -75,7 +73,7 @@ def test_plan_stats_carry_the_bounds_and_the_single_robot_makespan() -> None:
 def test_two_robot_partition_bound_is_at_least_the_trip_and_work_bounds_and_below_astar() -> None:
     from mrcr_ompl.task.astar import plan_astar
 
-    oracle = CostOracle(Scene.load(Path(__file__).resolve().parents[1] / "scenes" / "exp1" / "clutter-k2-n7-s0.json"))
+    oracle = CostOracle(Scene.load(ROOT / "scenes" / "exp1" / "clutter-k2-n7-s0.json"))
     _, breakdown = best_lower_bound(oracle)
     assert breakdown["partition"] >= max(breakdown["longest_trip"], breakdown["work_over_k"]) - TOLERANCE
     optimum = plan_astar(oracle, True)

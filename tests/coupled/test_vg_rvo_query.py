@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import csv
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -22,8 +21,9 @@ from mrcr_ompl.motion.roadmap import START_CLEARANCE, RoadmapSettings
 from mrcr_ompl.motion.vg_rvo import ARRIVAL_TOLERANCE
 from mrcr_ompl.oracle import CostOracle
 from mrcr_ompl.timing import SynchronizedTrajectory
+from tests.helpers import ROOT
 
-QUERIES = Path(__file__).resolve().parent.parent / "scenes" / "queries"
+QUERIES = ROOT / "scenes" / "queries"
 SOLVED = ["exit-swap/exit-swap-k2-s0.json", "exit-swap/exit-swap-k3-s0.json", "cross/cross-k3-s0.json",
           "enter-leave/enter-leave-k4-s0.json"]   # the last with parked robots
 CLEARANCE = 0.02

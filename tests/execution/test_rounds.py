@@ -5,12 +5,10 @@ accepts, through the library and the command line, and small k only."""
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
 from click.testing import CliRunner
-from conftest import make_scene
 
 from mrcr_ompl.cli import main
 from mrcr_ompl.coupled.query import MultiRobotQuery
@@ -21,8 +19,9 @@ from mrcr_ompl.pipeline import PlanRequest, plan_scene
 from mrcr_ompl.scene import Scene
 from mrcr_ompl.task import TASK_PLANNERS, Budget
 from mrcr_ompl.validate import validate_plan
+from tests.helpers import ROOT, make_scene
 
-SPECIAL = Path(__file__).resolve().parent.parent / "scenes" / "special"
+SPECIAL = ROOT / "scenes" / "special"
 
 THREE_OBJECTS = [{"name": "o1", "x": 1.2, "y": 3.6}, {"name": "o2", "x": 3.8, "y": 3.0, "yaw": 1.0},
                  {"name": "o3", "x": 2.5, "y": 2.2, "yaw": 0.4}]

@@ -6,7 +6,6 @@ import math
 import time
 
 import pytest
-from conftest import make_scene, random_objects
 
 from mrcr_ompl.oracle import CostOracle
 from mrcr_ompl.scene import Scene
@@ -15,6 +14,7 @@ from mrcr_ompl.task.bounds import trip_floors
 from mrcr_ompl.task.exhaustive import plan_exhaustive
 from mrcr_ompl.task.result import Budget, PlanStatus
 from mrcr_ompl.task.schedule import ScheduleState, advance
+from tests.helpers import make_scene, random_objects
 
 # (objects, robots, seed); k = 3 stops at 6 objects because brute force takes
 # 10-20 s there at 7.

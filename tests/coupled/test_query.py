@@ -7,14 +7,13 @@ import copy
 import importlib.util
 import json
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from mrcr_ompl.coupled.query import MultiRobotQuery, QueryError
+from tests.helpers import ROOT
 
-ROOT = Path(__file__).resolve().parent.parent
 QUERIES = ROOT / "scenes" / "queries"
 COMMITTED = sorted(QUERIES.glob("*/*.json"))
 

@@ -2,19 +2,17 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
-from conftest import make_scene, random_objects
 
 from mrcr_ompl.execution.vg_rvo_model import VgRvoModel
 from mrcr_ompl.oracle import CostOracle
 from mrcr_ompl.pipeline import PlanRequest, execute_plan
 from mrcr_ompl.scene import Scene
 from mrcr_ompl.task.greedy import plan_greedy
+from tests.helpers import ROOT, make_scene, random_objects
 
-SCENES = Path(__file__).resolve().parent.parent / "scenes"
+SCENES = ROOT / "scenes"
 
 
 @pytest.fixture(scope="module")

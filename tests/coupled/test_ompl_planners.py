@@ -7,19 +7,18 @@ import json
 import math
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 import shapely
-from conftest import make_scene
 from shapely.geometry import LineString, Polygon, box
 
 from mrcr_ompl.coupled import ompl_planners
 from mrcr_ompl.coupled.query import MultiRobotQuery, QueryStatus, path_length
 from mrcr_ompl.scene import Scene
+from tests.helpers import ROOT, make_scene
 
-SCENES = Path(__file__).resolve().parent.parent / "scenes"
+SCENES = ROOT / "scenes"
 CLEARANCE = 0.02
 SOLVERS = {
     "rrtconnect": ompl_planners.solve_rrtconnect,
@@ -208,8 +207,8 @@ def test_start_invalid_at_the_clearance_is_reported_as_failed():
 
 _FRESH_RUN = """
 import json, sys
-sys.path.insert(0, {tests!r})
-from test_ompl_planners import wide_exit_swap
+sys.path.insert(0, {root!r})
+from tests.coupled.test_ompl_planners import wide_exit_swap
 from mrcr_ompl.coupled.ompl_planners import solve_rrtconnect
 result = solve_rrtconnect(wide_exit_swap(time_limit=5.0, seed=7), 0.02)
 print(json.dumps(result.path.tolist()))
@@ -217,7 +216,7 @@ print(json.dumps(result.path.tolist()))
 
 
 def test_rrtconnect_gives_the_same_path_for_the_same_seed_in_fresh_processes():
-    script = _FRESH_RUN.format(tests=str(Path(__file__).resolve().parent))
+    script = _FRESH_RUN.format(root=str(ROOT))
     runs = [subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=60)
             for _ in range(2)]
     for run in runs:

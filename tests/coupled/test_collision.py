@@ -14,7 +14,6 @@ are left undecided.
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -23,8 +22,8 @@ import shapely
 from mrcr_ompl.coupled.collision import CompositeChecker
 from mrcr_ompl.geometry import FreeSpace
 from mrcr_ompl.scene import Scene
+from tests.helpers import ROOT
 
-ROOT = Path(__file__).resolve().parent.parent
 #: Sample spacing (m) of the reference along the longest robot displacement.
 STEP = 0.002
 #: Radius offset (m) of the two reference classifications; sampling errs by at most

@@ -6,7 +6,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import shapely
-from conftest import make_scene
 from shapely.ops import substring
 
 from mrcr_ompl.motion.vg_rvo.departures import departure_clear
@@ -16,6 +15,7 @@ from mrcr_ompl.motion.vg_rvo.settings import KEEPER_PATH_LOOKAHEAD, SPOT_CLEARAN
 from mrcr_ompl.motion.vg_rvo.stalls import free_spot, priority
 from mrcr_ompl.motion.vg_rvo.state import Phase, Robot, World, Yield
 from mrcr_ompl.scene import Scene
+from tests.helpers import make_scene
 
 DT = VgRvoSettings().time_step
 

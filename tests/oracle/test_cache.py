@@ -19,8 +19,8 @@ from mrcr_ompl.oracle import CostOracle, RobotCommitment, WorldState
 from mrcr_ompl.oracle.cache import OracleCacheError, canonical_json, key_sha256
 from mrcr_ompl.scene import Scene
 from mrcr_ompl.tamp import OracleCostFunction, can_retrieve, optimistic_retrieval_cost, retrieval_cost
+from tests.helpers import ROOT
 
-ROOT = Path(__file__).resolve().parent.parent
 CLUTTER = ROOT / "scenes" / "exp1" / "clutter-k2-n11-s0.json"
 BLOCKED_PAIR = ROOT / "scenes" / "special" / "blocked-pair.json"
 EXAMPLE = ROOT / "examples" / "tamp_oracle.py"

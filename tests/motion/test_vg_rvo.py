@@ -2,11 +2,8 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
-from conftest import make_scene
 
 from mrcr_ompl.execution import ExecutionResult, ExecutionStatus, assemble_plan
 from mrcr_ompl.execution.concurrent import execute_concurrently, robot_queues
@@ -22,8 +19,9 @@ from mrcr_ompl.scene import Scene
 from mrcr_ompl.task.greedy import plan_greedy
 from mrcr_ompl.task.result import PlanStatus, TaskPlanResult
 from mrcr_ompl.validate import validate_plan
+from tests.helpers import ROOT, make_scene
 
-SCENES = Path(__file__).resolve().parent.parent / "scenes"
+SCENES = ROOT / "scenes"
 
 
 def _execute(scene: Scene, task_plan: TaskPlanResult, oracle: CostOracle, lookahead: bool,
@@ -227,7 +225,7 @@ def test_segment_box_distance_matches_dense_sampling():
 def test_a_robot_given_no_objects_does_not_hold_up_the_run():
     from mrcr_ompl.task.single import plan_single
 
-    scene = Scene.load(Path(__file__).resolve().parent.parent / "scenes" / "special" / "exit-west-k2-n5.json")
+    scene = Scene.load(ROOT / "scenes" / "special" / "exit-west-k2-n5.json")
     oracle = CostOracle(scene)
     task_plan = plan_single(oracle)
     result, plan = _execute(scene, task_plan, oracle, False)

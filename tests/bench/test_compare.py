@@ -20,8 +20,9 @@ from mrcr_ompl.cli import main
 from mrcr_ompl.coupled import presets
 from mrcr_ompl.coupled.query import MultiRobotQuery
 from mrcr_ompl.scene import Scene
+from tests.helpers import ROOT
 
-SCENE = Path(__file__).resolve().parents[1] / "scenes" / "exp2" / "scattered-wide-k3-n10-s0.json"
+SCENE = ROOT / "scenes" / "exp2" / "scattered-wide-k3-n10-s0.json"
 PLANNERS = ("ompl-rrtconnect", "drrt-star")
 #: Goals inside the 5 m room, well apart (m).
 GOALS = {2: [(1.0, 3.8), (4.0, 3.8)], 3: [(1.0, 3.8), (4.0, 3.8), (2.5, 2.5)]}

@@ -5,7 +5,6 @@ is no worse than dRRT (real OMPL PRM* roadmaps, no mocks)."""
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -15,8 +14,9 @@ from mrcr_ompl.coupled.drrt import DrrtSettings, plan_drrt, solve_drrt, solve_dr
 from mrcr_ompl.coupled.query import MultiRobotQuery, QueryStatus, path_length
 from mrcr_ompl.coupled.roadmaps import build_roadmaps
 from mrcr_ompl.scene import Scene
+from tests.helpers import ROOT
 
-SCENE = Path(__file__).resolve().parent.parent / "scenes" / "exp2" / "scattered-wide-k3-n10-s0.json"
+SCENE = ROOT / "scenes" / "exp2" / "scattered-wide-k3-n10-s0.json"
 CLEARANCE = 0.02
 ROOM_SPOTS = [(2.3, 2.8), (3.3, 2.2), (1.9, 1.7)]
 #: Expansions per dRRT* run in these tests: enough to improve, few enough to repeat exactly.

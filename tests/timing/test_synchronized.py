@@ -16,7 +16,6 @@ import math
 
 import numpy as np
 import pytest
-from conftest import make_scene
 
 from mrcr_ompl.coupled.query import MultiRobotQuery
 from mrcr_ompl.coupled.trajectory_check import check_synchronized, time_query_path
@@ -31,6 +30,7 @@ from mrcr_ompl.timing import (
     time_synchronized,
 )
 from mrcr_ompl.timing.toppra_path import ToppraFailure
+from tests.helpers import make_scene
 
 # The validator's slack over the limits: limit * factor + absolute.
 SPEED_SLACK = (1.01, 1e-3)

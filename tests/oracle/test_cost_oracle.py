@@ -5,12 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import shapely
-from conftest import make_scene
 from shapely.geometry import LineString, Polygon
 
 from mrcr_ompl.geometry import FreeSpace
 from mrcr_ompl.motion.roadmap import Roadmap
 from mrcr_ompl.oracle import CostOracle, RobotCommitment, WorldState
+from tests.helpers import make_scene
 
 
 def _clearance(scene, path_xy: np.ndarray, present: list[int]) -> float:

@@ -9,7 +9,6 @@ import json
 import logging
 import re
 import sqlite3
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -21,8 +20,8 @@ from mrcr_ompl.coupled import ompl_planners, presets
 from mrcr_ompl.coupled.planners import accepted_params, coupled_planner_names, solve
 from mrcr_ompl.coupled.query import MultiRobotQuery, QueryStatus
 from mrcr_ompl.scene import Scene
+from tests.helpers import ROOT
 
-ROOT = Path(__file__).resolve().parents[1]
 SCENE = ROOT / "scenes" / "exp2" / "scattered-wide-k3-n10-s0.json"
 PRESETS = sorted((ROOT / "planners").glob("*.json"))
 DOCS = ROOT / "docs" / "planner-presets.md"

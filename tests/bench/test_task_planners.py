@@ -14,8 +14,8 @@ from click.testing import CliRunner
 from mrcr_ompl.bench import task_planners as bench
 from mrcr_ompl.cli import main
 from mrcr_ompl.scene import Scene
+from tests.helpers import ROOT
 
-ROOT = Path(__file__).resolve().parents[1]
 SCENES = (ROOT / "scenes" / "special" / "blocked-pair.json", ROOT / "scenes" / "exp1" / "clutter-k2-n5-s0.json")
 TASKS = ("greedy", "dp")
 

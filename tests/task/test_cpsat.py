@@ -5,7 +5,6 @@ from __future__ import annotations
 import re
 
 import pytest
-from conftest import make_scene, random_objects
 
 from mrcr_ompl.oracle import CostOracle
 from mrcr_ompl.pipeline import PlanRequest, execute_plan
@@ -15,6 +14,7 @@ from mrcr_ompl.task.dp import plan_dp
 from mrcr_ompl.task.result import Budget, PlanStatus
 from mrcr_ompl.task.schedule import ScheduleState, advance
 from mrcr_ompl.validate import validate_plan
+from tests.helpers import make_scene, random_objects
 
 SMALL = [(4, 1), (5, 2), (6, 3)]
 

@@ -2,11 +2,8 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
-from conftest import make_scene, random_objects
 
 from mrcr_ompl.oracle import CostOracle
 from mrcr_ompl.pipeline import PlanRequest, plan_scene
@@ -17,8 +14,9 @@ from mrcr_ompl.task.exhaustive import plan_exhaustive
 from mrcr_ompl.task.greedy import plan_greedy
 from mrcr_ompl.task.single import plan_single
 from mrcr_ompl.validate import validate_plan
+from tests.helpers import ROOT, make_scene, random_objects
 
-SCENES = Path(__file__).resolve().parent.parent / "scenes"
+SCENES = ROOT / "scenes"
 
 
 def _pocket_scene(robots: int = 2):
@@ -175,7 +173,7 @@ def test_lower_bound_never_exceeds_the_optimum(seed):
 
 
 def test_pruned_greedy_equals_the_reference_on_the_congested_exit_model():
-    scene = Scene.load(Path(__file__).resolve().parent.parent / "scenes" / "exp2" / "scattered-wide-k3-n10-s0.json")
+    scene = Scene.load(ROOT / "scenes" / "exp2" / "scattered-wide-k3-n10-s0.json")
     decisions, makespan = _reference_greedy(CostOracle(scene, model="vg-exit"), True)
     pruned = plan_greedy(CostOracle(scene, model="vg-exit"), True)
     assert [(t.robot_index, t.object_index) for t in pruned.trips] == decisions

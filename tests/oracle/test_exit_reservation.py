@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import pytest
 
 from mrcr_ompl.oracle import CostOracle, trip_samples
@@ -11,8 +9,9 @@ from mrcr_ompl.oracle.exit_reservation import ExitReservation, congestion_stretc
 from mrcr_ompl.scene import Scene
 from mrcr_ompl.task.dp import plan_dp
 from mrcr_ompl.task.greedy import plan_greedy
+from tests.helpers import ROOT
 
-SCENES = Path(__file__).resolve().parent.parent / "scenes"
+SCENES = ROOT / "scenes"
 
 
 def _most_at_once(windows: list[tuple[float, float]]) -> int:

@@ -1,0 +1,1 @@
+"""Tests of mrcr_ompl.execution."""
