@@ -51,9 +51,13 @@ class RobotTrajectory:
         return {name: [round(float(value), 9) for value in getattr(self, name)] for name in ("t", "x", "y", "yaw")}
 
 
-@dataclass
+@dataclass(kw_only=True)
 class Plan:
-    """A complete MRCR solution in memory; :meth:`to_json` gives mrcr-plan/1."""
+    """A complete MRCR solution in memory; :meth:`to_json` gives mrcr-plan/1.
+
+    Made by keyword only: of its twelve fields, several are strings or numbers
+    that a positional call could swap unnoticed. Times in seconds.
+    """
 
     scene_name: str
     scene_sha256: str

@@ -15,7 +15,9 @@ from mrcr_ompl.timing import planar, synchronized
 
 def test_the_validator_reads_the_format_tag_the_planners_write():
     assert validate.PLAN_FORMAT == plan_format.PLAN_FORMAT
-    plan = plan_format.Plan("s", "0" * 64, "greedy", "vg", True, 0, 0.0, 0.0, {}, [], {})
+    plan = plan_format.Plan(scene_name="s", scene_sha256="0" * 64, task_planner="greedy", motion_planner="vg",
+                            lookahead=True, seed=0, makespan=0.0, planning_time=0.0, assignments={}, events=[],
+                            trajectories={})
     assert plan.to_json()["format"] == validate.PLAN_FORMAT
 
 

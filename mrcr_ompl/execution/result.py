@@ -99,5 +99,7 @@ def assemble_plan(oracle: CostOracle, task_plan: TaskPlanResult, execution: Exec
     plan_stats: dict[str, Any] = {"predicted_makespan": round(task_plan.predicted_makespan, 6), **execution.stats,
                                   "oracle_queries": oracle.stats.queries, "cache_hits": oracle.stats.cache_hits}
     plan_stats.update(stats or {})
-    return Plan(scene.name, scene.sha256(), task_planner, motion_planner, lookahead, seed, execution.makespan,
-                planning_time, assignments, events, dict(execution.trajectories), plan_stats)
+    return Plan(scene_name=scene.name, scene_sha256=scene.sha256(), task_planner=task_planner,
+                motion_planner=motion_planner, lookahead=lookahead, seed=seed, makespan=execution.makespan,
+                planning_time=planning_time, assignments=assignments, events=events,
+                trajectories=dict(execution.trajectories), stats=plan_stats)
