@@ -114,6 +114,30 @@ def _ratio_table(records: list, tasks: list[str]) -> list[list]:
     return rows
 
 
+def _error_table(records: list, tasks: list[str]) -> list[list]:
+    """Per kind and planner (lookahead on): the prediction error of the executed
+    plans, signed (executed - predicted) / executed and absolute, and where the
+    executed time went that the model did not predict (mean seconds per trip,
+    median over the runs)."""
+    from mrcr_ompl.bench.task_planners import TIME_CAUSES
+
+    rows = []
+    for kind in sorted({_kind(r) for r in records}):
+        for task in tasks:
+            done = [r for r in records if (_kind(r), r.task) == (kind, task) and r.lookahead and r.solved]
+            if not done:
+                continue
+            signed = [(r.executed_makespan - r.predicted_makespan) / r.executed_makespan for r in done]
+            cells = [kind, task, len(done), f"{100 * statistics.median(signed):+.1f} %",
+                     f"{100 * statistics.median(abs(e) for e in signed):.1f} %",
+                     f"{100 * min(signed):+.1f} .. {100 * max(signed):+.1f} %"]
+            for cause in TIME_CAUSES:
+                values = [getattr(r, cause) for r in done if getattr(r, cause) is not None]
+                cells.append(f"{statistics.median(values):+.2f}" if values else "-")
+            rows.append(cells)
+    return rows
+
+
 def _gain_table(records: list, tasks: list[str]) -> list[list]:
     by_key = {(r.scene, r.task, r.lookahead): r for r in records}
     rows = []
@@ -191,6 +215,12 @@ def main() -> None:
                 ["kind", "n", "task", "lookahead", "plans", "cut", "failed", "exec / single",
                  "exec / lower bound", "predicted / lower bound", "planning (s)"],
                 _ratio_table(records, tasks))
+    print_table("prediction error of the executed plans (lookahead on): (executed - predicted) / executed, median "
+                "and range over runs; then the executed time beyond the prediction, mean s per trip (median over "
+                "runs): departure (left later than predicted), driving in the exit zone, the depot lane and the "
+                "room beyond the robot alone, yielding, waiting for a lift, and the model's congestion allowance",
+                ["kind", "task", "plans", "signed", "|error|", "range", "departure", "exit", "lane", "room",
+                 "yielding", "lift wait", "allowance"], _error_table(records, tasks))
     print_table("lookahead gain: executed makespan without / with lookahead, per scene",
                 ["kind", "task", "scenes", "median", "min", "max"], _gain_table(records, tasks))
     for r in records:

@@ -123,7 +123,10 @@ class BenchRecord:
     the task search believed, ``single_robot_makespan`` the one-robot baseline
     (computed by :func:`~mrcr_ompl.pipeline.plan_scene` for n <= 15 when the time
     limit is at least 10 s). ``planning_time`` is the plan's, ``wall_time`` the
-    worker's whole run.
+    worker's whole run. With ``vg-rvo``, the fields from ``departure`` to
+    ``model_allowance`` are the plan's ``stats.time_breakdown``: the mean
+    seconds per trip that execution took beyond the cost model's prediction, by
+    cause (:mod:`mrcr_ompl.execution.attribution`).
     """
 
     scene: str
@@ -143,6 +146,13 @@ class BenchRecord:
     planning_time: float | None = None
     wall_time: float = 0.0
     message: str = ""
+    departure: float | None = None
+    exit: float | None = None
+    depot_lane: float | None = None
+    room: float | None = None
+    yielding: float | None = None
+    lift_wait: float | None = None
+    model_allowance: float | None = None
 
     @property
     def key(self) -> BenchKey:
@@ -156,6 +166,9 @@ class BenchRecord:
     def to_json(self) -> str:
         return json.dumps(asdict(self), allow_nan=False, separators=(",", ":"))
 
+
+#: The causes of :mod:`mrcr_ompl.execution.attribution` a record keeps (seconds per trip).
+TIME_CAUSES = ("departure", "exit", "depot_lane", "room", "yielding", "lift_wait", "model_allowance")
 
 #: The columns of the ``runs`` table and the CSV, in order.
 RUN_COLUMNS = tuple(f.name for f in fields(BenchRecord))
@@ -204,6 +217,7 @@ def execute_bench_run(task: BenchTask) -> dict:
             return asdict(_record(task, STATUS_ERROR, f"{type(error).__name__}: {error}",
                                   time.perf_counter() - started))
         stats = plan.stats
+        breakdown = stats.get("time_breakdown", {})
         timed_out = stats.get("task_status") == STATUS_TIMEOUT_WITH_SOLUTION
         record = _record(task, STATUS_TIMEOUT_WITH_SOLUTION if timed_out else STATUS_SOLVED,
                          str(stats.get("task_message", "")), time.perf_counter() - started,
@@ -211,7 +225,8 @@ def execute_bench_run(task: BenchTask) -> dict:
                          predicted_makespan=_number(stats.get("predicted_makespan")),
                          lower_bound=_number(stats.get("lower_bound")),
                          single_robot_makespan=_number(stats.get("single_robot_makespan")),
-                         planning_time=float(plan.planning_time))
+                         planning_time=float(plan.planning_time),
+                         **{cause: _number(breakdown.get(cause)) for cause in TIME_CAUSES})
         return asdict(record)
 
 

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
+from mrcr_ompl.execution.attribution import attribute_trips, summarize_trips
 from mrcr_ompl.execution.result import ExecutionResult, ExecutionStatus
 from mrcr_ompl.motion.vg_rvo import VgRvoSettings, VgRvoStatus, simulate
 from mrcr_ompl.oracle import CostOracle
@@ -66,7 +67,10 @@ def execute_concurrently(oracle: CostOracle, task_plan: TaskPlanResult, *, motio
     ExecutionResult
         SOLVED, or STUCK / TIMEOUT with a message naming the robots, one line per
         failed run. ``stats`` holds the simulation steps, the stalls resolved,
-        the runs it took and the obstacle time horizon of the last one.
+        the runs it took, the obstacle time horizon of the last one and, when
+        solved, ``time_breakdown``: the mean seconds per trip that execution took
+        beyond the cost model's prediction, by cause
+        (:mod:`mrcr_ompl.execution.attribution`).
     """
     if not task_plan.solved:
         raise ValueError(f"task_plan: status {task_plan.status.value}, only a solved task plan can be executed")
@@ -77,5 +81,7 @@ def execute_concurrently(oracle: CostOracle, task_plan: TaskPlanResult, *, motio
     if run.status is not VgRvoStatus.SOLVED:
         return ExecutionResult(_STATUS[run.status], stats=stats, message="; ".join(run.failures))
     simulation = run.simulation
+    stats["time_breakdown"] = summarize_trips(attribute_trips(oracle.scene, task_plan.trips, simulation,
+                                                              oracle.pick_time, oracle.drop_time))
     return ExecutionResult(ExecutionStatus.SOLVED, list(simulation.events),
                            simulation.trajectories(simulation.makespan()), stats)

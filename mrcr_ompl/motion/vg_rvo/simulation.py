@@ -26,7 +26,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from mrcr_ompl.motion.vg_rvo.departures import Departures, PathSource
-from mrcr_ompl.motion.vg_rvo.guidance import preferred_velocity, start_leg, update_hold
+from mrcr_ompl.motion.vg_rvo.guidance import holding, preferred_velocity, start_leg, update_hold
 from mrcr_ompl.motion.vg_rvo.orca import OrcaLayer, needs_orca
 from mrcr_ompl.motion.vg_rvo.safety import commit_in_order
 from mrcr_ompl.motion.vg_rvo.settings import ARRIVAL_TOLERANCE, RunFailure, VgRvoSettings, VgRvoStatus
@@ -39,6 +39,9 @@ logger = logging.getLogger(__name__)
 
 #: Slack (s) with which an event counts as over at a step time.
 _TIME_EPS = 1e-9
+
+#: What a robot does during a step (:attr:`VgRvoSimulation.modes`).
+MODE_STANDING, MODE_DRIVING, MODE_HOLDING, MODE_YIELDING = 0, 1, 2, 3
 
 
 class VgRvoSimulation:
@@ -72,6 +75,13 @@ class VgRvoSimulation:
         The picks and drops so far.
     history
         The robots' positions (k, 2) in metres at every step time so far.
+    modes
+        For every step so far, what each robot did during it (k,): one of
+        :data:`MODE_STANDING`, :data:`MODE_DRIVING`, :data:`MODE_HOLDING` (waiting
+        on its path for an awaited object) and :data:`MODE_YIELDING` (yielding,
+        driving back from a free spot, or pushed aside by the stall rule).
+    departures_at
+        (robot index, object index, time in s) of every departure so far.
     steps
         Time steps simulated.
     stalls_resolved
@@ -107,6 +117,8 @@ class VgRvoSimulation:
         self.lift_times: dict[int, float] = {}
         self.events: list[Event] = []
         self.history: list[np.ndarray] = [np.array([robot.position.copy() for robot in robots])]
+        self.modes: list[np.ndarray] = []
+        self.departures_at: list[tuple[int, int, float]] = []
         self.steps = 0
         self.stalls_resolved = 0
         self.choices = [0, 0, 0]
@@ -163,6 +175,8 @@ class VgRvoSimulation:
                 self._arrive(robot, now)
         for robot in robots:
             if robot.phase is Phase.PARKED and robot.queue and self.departures.try_depart(robot, now):
+                assert robot.target is not None  # try_depart set it
+                self.departures_at.append((robot.index, robot.target, now))
                 self.last_activity = now
 
     def _lift(self, robot: Robot, now: float) -> None:
@@ -243,6 +257,7 @@ class VgRvoSimulation:
             for robot in interacting:
                 proposals[robot.index] = orca[robot.index]
         order = sorted(moving, key=lambda robot: priority(world, robot), reverse=True)
+        self.modes.append(self._modes(now))
         committed = commit_in_order(world, order, proposals, dt)
         for robot in order:
             self.choices[robot.last_choice] += 1
@@ -252,6 +267,21 @@ class VgRvoSimulation:
             robot.position = robot.position + velocity * dt
         self.steps += 1
         self.history.append(np.array([robot.position.copy() for robot in world.robots]))
+
+    def _modes(self, now: float) -> np.ndarray:
+        """What every robot does during the step from ``now`` (see :attr:`modes`)."""
+        modes = np.full(len(self.world.robots), MODE_STANDING, np.int8)
+        for robot in self.world.robots:
+            if not robot.moving:
+                continue
+            if robot.yielding is not None or robot.detour is not None or (robot.push is not None
+                                                                          and now < robot.push.until):
+                modes[robot.index] = MODE_YIELDING
+            elif holding(robot):
+                modes[robot.index] = MODE_HOLDING
+            else:
+                modes[robot.index] = MODE_DRIVING
+        return modes
 
     # -- output -----------------------------------------------------------------------------
 
