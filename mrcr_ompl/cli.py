@@ -116,9 +116,13 @@ def main() -> None:
               help="Count objects other robots are about to lift as gone from their lift time.")
 @click.option("--seed", default=0, show_default=True, type=int, help="Random seed (recorded in the plan).")
 @click.option("--time-limit", type=float, default=None, help="Wall-clock limit in seconds.")
+@click.option("--refine/--no-refine", default=True, show_default=True,
+              help="Return the plan that executes best among the planner's candidates and their neighbours, "
+                   "judged by the executor within the time limit (vg and vg-rvo); --no-refine returns the "
+                   "planner's own plan.")
 @click.option("--figure", default=None, help="Also write a snapshot figure (.png or .pdf).")
 def plan(scene_path: str, output: str, task: str, motion: str, lookahead: bool, seed: int,
-         time_limit: float | None, figure: str | None) -> None:
+         time_limit: float | None, refine: bool, figure: str | None) -> None:
     """Plan SCENE and write a validated mrcr-plan/1 file."""
     from mrcr_ompl.pipeline import InfeasibleScene, InvalidPlanError, PlanningFailure, PlanRequest, plan_scene
 
@@ -136,7 +140,7 @@ def plan(scene_path: str, output: str, task: str, motion: str, lookahead: bool, 
                 bar.update(done - bar.n)
 
             try:
-                result = plan_scene(scene, PlanRequest(task, motion, lookahead, seed, time_limit), progress)
+                result = plan_scene(scene, PlanRequest(task, motion, lookahead, seed, time_limit, refine), progress)
             except InfeasibleScene as error:
                 _fail(EXIT_INFEASIBLE, f"{scene_path}: infeasible: {error}")
             except PlanningFailure as error:
@@ -149,6 +153,10 @@ def plan(scene_path: str, output: str, task: str, motion: str, lookahead: bool, 
         message = (f"{plan_path}: {task}/{motion} plan, makespan {result.makespan:.2f} s "
                    f"(predicted {result.stats['predicted_makespan']:.2f} s, lower bound "
                    f"{result.stats['lower_bound']:.2f} s), planned in {result.planning_time:.2f} s")
+        refinement = result.stats.get("refinement")
+        if refinement and refinement.get("improvement"):
+            message += (f"; execution in the loop improved the planner's own plan by {refinement['improvement']:.2f} s "
+                        f"({refinement['plans_simulated']} plans simulated)")
         if result.stats.get("task_status") == "timeout-with-solution":
             message += f"; the time limit cut the search, this is the best plan found ({result.stats['task_message']})"
         if figure_path is not None:
@@ -402,6 +410,9 @@ def compare(scene_options: tuple[str, ...], more_scenes: tuple[str, ...], planne
 @click.option("--no-lookahead", "lookahead_mode", flag_value="off", help="Only runs without lookahead.")
 @click.option("--both", "lookahead_mode", flag_value="both", default=True,
               help="Runs with and without lookahead (the default).")
+@click.option("--refine", "refine_mode", type=click.Choice(["on", "off", "both"]), default="on", show_default=True,
+              help="Execution in the loop (mrcr plan --refine): on, off (the planners' own plans) or both, so "
+                   "the two can be compared side by side.")
 @click.option("--runs", type=click.IntRange(min=1), default=1, show_default=True,
               help="Runs per scene, task planner and lookahead; run i uses seed i.")
 @click.option("--time-limit", type=float, default=60.0, show_default=True, help="Seconds per run.")
@@ -410,7 +421,7 @@ def compare(scene_options: tuple[str, ...], more_scenes: tuple[str, ...], planne
 @click.option("--db", "db_output", required=True, help="SQLite database to write (.db).")
 @click.option("--csv", "csv_output", default=None, help="Also write one row per run (.csv).")
 def bench(scene_options: tuple[str, ...], more_scenes: tuple[str, ...], task_names: str, motion: str,
-          lookahead_mode: str, runs: int, time_limit: float, jobs: int, db_output: str,
+          lookahead_mode: str, refine_mode: str, runs: int, time_limit: float, jobs: int, db_output: str,
           csv_output: str | None) -> None:
     """Benchmark task planners on scenes and write a SQLite database of the runs.
 
@@ -433,9 +444,11 @@ def bench(scene_options: tuple[str, ...], more_scenes: tuple[str, ...], task_nam
         _fail(EXIT_BAD_INPUT, str(error))
     scenes = {path: _load_scene(path) for path in scene_options + more_scenes}
     lookaheads = {"on": (True,), "off": (False,), "both": (True, False)}[lookahead_mode]
+    refines = {"on": (True,), "off": (False,), "both": (True, False)}[refine_mode]
 
     def body() -> None:
-        runs_to_do = benchmark.make_bench_tasks(list(scenes.values()), tasks, motion, lookaheads, runs, time_limit)
+        runs_to_do = benchmark.make_bench_tasks(list(scenes.values()), tasks, motion, lookaheads, runs, time_limit,
+                                                refines)
         journal = benchmark.bench_journal_path(db_path)
         todo = benchmark.pending_bench_count(runs_to_do, journal)
         with tqdm(total=todo, desc="bench", unit="run", disable=None, leave=False) as bar:

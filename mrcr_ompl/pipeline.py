@@ -1,6 +1,10 @@
 """The whole job: a scene in, a validated plan out (what ``mrcr plan`` runs).
 
-scene -> oracle -> feasibility -> task planner -> executor -> validator. A plan
+scene -> oracle -> feasibility -> task planner -> execution in the loop ->
+validator. With ``refine`` (the default, for executors fast enough), the plan
+returned is the one of the planner's candidates and their neighbours that
+executes fastest within the time limit (:mod:`mrcr_ompl.execution.refinement`);
+without it, the planner's own plan, as the seed paper's planners give it. A plan
 leaves this module only after :func:`mrcr_ompl.validate.validate_plan` accepted it;
 an executed plan that fails validation is a bug, reported as such, never returned.
 """
@@ -13,7 +17,8 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from mrcr_ompl.execution import ExecutionStatus, assemble_plan, check_scene, executor_entry
+from mrcr_ompl.execution import ExecutionResult, ExecutionStatus, assemble_plan, check_scene, executor_entry
+from mrcr_ompl.execution.refinement import refine
 from mrcr_ompl.feasibility import InfeasibleScene, check_feasible
 from mrcr_ompl.oracle import CostOracle
 from mrcr_ompl.plan_format import Plan
@@ -41,16 +46,30 @@ class InvalidPlanError(RuntimeError):
     """The software produced a plan its own validator refuses: a bug."""
 
 
+#: Seconds of a time limit kept back from execution in the loop for making and
+#: validating the plan, plus this share of the limit.
+VALIDATION_RESERVE, VALIDATION_SHARE = 1.0, 0.03
+
+#: With execution in the loop and a time limit, the share of the limit the task
+#: planner may use; the loop has the rest (an anytime planner would otherwise
+#: spend all of it on the cost model).
+PLANNER_SHARE = 0.5
+
+
 @dataclass(frozen=True)
 class PlanRequest:
-    """What to plan with: task and motion planner names, lookahead, seed, and a
-    wall-clock limit in seconds (None for none)."""
+    """What to plan with: task and motion planner names, lookahead, seed, a
+    wall-clock limit in seconds (None for none), and whether to choose the plan
+    that executes best among the planner's candidates and their neighbours
+    (``refine``; only for executors fast enough, see
+    :attr:`~mrcr_ompl.execution.registry.ExecutorEntry.refinable`)."""
 
     task: str = "dp"
     motion: str = "vg"
     lookahead: bool = True
     seed: int = 0
     time_limit: float | None = None
+    refine: bool = True
 
 
 def plan_scene(scene: Scene, request: PlanRequest = PlanRequest(),
@@ -71,7 +90,11 @@ def plan_scene(scene: Scene, request: PlanRequest = PlanRequest(),
     planner = task_planner(request.task)
     check_scene(request.motion, scene)
     started = time.perf_counter()
-    budget = Budget(request.time_limit, progress)
+    refining = request.refine and executor_entry(request.motion).refinable
+    planner_seconds = request.time_limit
+    if refining and request.time_limit is not None:
+        planner_seconds = PLANNER_SHARE * request.time_limit
+    budget = Budget(planner_seconds, progress)
     oracle = CostOracle(scene, model=executor_entry(request.motion).search_model)
     check_feasible(oracle)
     task_plan = planner(oracle, lookahead=request.lookahead, budget=budget, seed=request.seed)
@@ -97,7 +120,20 @@ def plan_scene(scene: Scene, request: PlanRequest = PlanRequest(),
         single = plan_single(oracle, budget=Budget(request.time_limit))
         if single.solved:
             stats["single_robot_makespan"] = round(single.predicted_makespan, 6)
-    remaining = None if request.time_limit is None else max(0.0, request.time_limit - planning_time)
+    elapsed = time.perf_counter() - started
+    remaining = None if request.time_limit is None else max(0.0, request.time_limit - elapsed)
+    if refining:
+        loop_seconds = None if remaining is None else max(
+            0.0, remaining - VALIDATION_RESERVE - VALIDATION_SHARE * request.time_limit)
+        refinement = refine(oracle, task_plan, motion_planner=request.motion, lookahead=request.lookahead,
+                            seed=request.seed, seconds=loop_seconds, progress=progress)
+        if refinement is not None:
+            stats["simulated_makespan"] = round(refinement.executed, 6)
+            stats["refinement"] = refinement.stats()
+            plan = checked_plan(oracle, refinement.task_plan, refinement.execution, request,
+                                planning_time=planning_time, stats=stats)
+            plan.planning_time = time.perf_counter() - started
+            return plan
     plan = execute_plan(oracle, task_plan, request, planning_time=planning_time, time_limit=remaining,
                         progress=progress, stats=stats)
     plan.planning_time = time.perf_counter() - started
@@ -141,6 +177,13 @@ def execute_plan(oracle: CostOracle, task_plan: TaskPlanResult, request: PlanReq
     executor = executor_entry(request.motion).load()
     execution = executor(oracle, task_plan, motion_planner=request.motion, lookahead=request.lookahead,
                          seed=request.seed, time_limit=time_limit, progress=progress)
+    return checked_plan(oracle, task_plan, execution, request, planning_time=planning_time, stats=stats)
+
+
+def checked_plan(oracle: CostOracle, task_plan: TaskPlanResult, execution: ExecutionResult, request: PlanRequest, *,
+                 planning_time: float = 0.0, stats: Mapping[str, Any] | None = None) -> Plan:
+    """The validated plan of an execution of ``task_plan``, or the exception its
+    failure means (see :func:`execute_plan`)."""
     if execution.status is ExecutionStatus.INFEASIBLE:
         raise InfeasibleScene(execution.message)
     if not execution.solved:

@@ -95,12 +95,15 @@ def _ratio_table(records: list, tasks: list[str]) -> list[list]:
     for kind in sorted({_kind(r) for r in records}):
         for n in sorted({r.n_objects for r in records if _kind(r) == kind}):
             for task in tasks:
-                for lookahead in sorted({r.lookahead for r in records}, reverse=True):
-                    group = [r for r in records if (_kind(r), r.n_objects, r.task, r.lookahead) ==
-                             (kind, n, task, lookahead)]
+                for lookahead, refine in sorted({(r.lookahead, r.refine) for r in records}, reverse=True):
+                    group = [r for r in records if (_kind(r), r.n_objects, r.task, r.lookahead, r.refine) ==
+                             (kind, n, task, lookahead, refine)]
+                    if not group:
+                        continue
                     done = [r for r in group if r.solved]
                     cut = sum(r.status == "timeout-with-solution" for r in done)
-                    cells = [kind, n, task, "on" if lookahead else "off", len(done), cut, len(group) - len(done)]
+                    cells = [kind, n, task, "on" if lookahead else "off", "on" if refine else "off", len(done), cut,
+                             len(group) - len(done)]
                     if done:
                         with_single = [r for r in done if r.single_robot_makespan]
                         ratios = [r.executed_makespan / r.single_robot_makespan for r in with_single]
@@ -119,33 +122,38 @@ def _error_table(records: list, tasks: list[str]) -> list[list]:
     plans, signed (executed - predicted) / executed and absolute, and where the
     executed time went that the model did not predict (mean seconds per trip,
     median over the runs)."""
-    from mrcr_ompl.bench.task_planners import TIME_CAUSES
-
     rows = []
     for kind in sorted({_kind(r) for r in records}):
         for task in tasks:
-            done = [r for r in records if (_kind(r), r.task) == (kind, task) and r.lookahead and r.solved]
-            if not done:
-                continue
-            signed = [(r.executed_makespan - r.predicted_makespan) / r.executed_makespan for r in done]
-            cells = [kind, task, len(done), f"{100 * statistics.median(signed):+.1f} %",
-                     f"{100 * statistics.median(abs(e) for e in signed):.1f} %",
-                     f"{100 * min(signed):+.1f} .. {100 * max(signed):+.1f} %"]
-            for cause in TIME_CAUSES:
-                values = [getattr(r, cause) for r in done if getattr(r, cause) is not None]
-                cells.append(f"{statistics.median(values):+.2f}" if values else "-")
-            rows.append(cells)
+            for refine in sorted({r.refine for r in records}, reverse=True):
+                done = [r for r in records if (_kind(r), r.task, r.refine) == (kind, task, refine) and r.lookahead
+                        and r.solved]
+                if done:
+                    rows.append(_error_cells(kind, task, refine, done))
     return rows
 
 
+def _error_cells(kind: str, task: str, refine: bool, done: list) -> list:
+    from mrcr_ompl.bench.task_planners import TIME_CAUSES
+
+    signed = [(r.executed_makespan - r.predicted_makespan) / r.executed_makespan for r in done]
+    cells = [kind, task, "on" if refine else "off", len(done), f"{100 * statistics.median(signed):+.1f} %",
+             f"{100 * statistics.median(abs(e) for e in signed):.1f} %",
+             f"{100 * min(signed):+.1f} .. {100 * max(signed):+.1f} %"]
+    for cause in TIME_CAUSES:
+        values = [getattr(r, cause) for r in done if getattr(r, cause) is not None]
+        cells.append(f"{statistics.median(values):+.2f}" if values else "-")
+    return cells
+
+
 def _gain_table(records: list, tasks: list[str]) -> list[list]:
-    by_key = {(r.scene, r.task, r.lookahead): r for r in records}
+    by_key = {(r.scene, r.task, r.lookahead, r.refine): r for r in records}
     rows = []
     for kind in sorted({_kind(r) for r in records}):
         for task in tasks:
             gains = []
             for r in records:
-                off = by_key.get((r.scene, task, False))
+                off = by_key.get((r.scene, task, False, r.refine))
                 if (_kind(r), r.task, r.lookahead) == (kind, task, True) and r.solved and off and off.solved:
                     gains.append(off.executed_makespan / r.executed_makespan)
             if gains:
@@ -166,6 +174,8 @@ def main() -> None:
     parser.add_argument("--scenes", nargs="+", default=None,
                         help="scene files to run instead of the scenes/exp1 suites (--sizes and --seeds then unused)")
     parser.add_argument("--lookahead", choices=["on", "off", "both"], default="both")
+    parser.add_argument("--refine", choices=["on", "off", "both"], default="on",
+                        help="execution in the loop (mrcr plan --refine); both: side by side")
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--db", default=None, help="the runs database (default out/bench-tasks-MOTION.db); "
                         "its journal makes a repeated command resume")
@@ -194,8 +204,9 @@ def main() -> None:
         files = [path for kind in ("clutter", "scattered") for n in sizes
                  for path in sorted((ROOT / "scenes" / "exp1").glob(f"{kind}-k2-n{n}-s*.json"))[:seeds]]
     scenes = {str(path.relative_to(ROOT) if path.is_relative_to(ROOT) else path): Scene.load(path) for path in files}
+    refines = {"on": (True,), "off": (False,), "both": (True, False)}[arguments.refine]
     runs = [run for task in tasks for run in bench.make_bench_tasks(list(scenes.values()), [task], arguments.motion,
-                                                                    lookaheads, 1, limits[task])]
+                                                                    lookaheads, 1, limits[task], refines)]
     db_path = Path(arguments.db or ROOT / "out" / f"bench-tasks-{arguments.motion}.db")
     db_path.parent.mkdir(parents=True, exist_ok=True)
     journal = bench.bench_journal_path(db_path)
@@ -212,14 +223,14 @@ def main() -> None:
     print_table(f"task planners on {'the given scenes' if arguments.scenes else 'scenes/exp1 (k = 2)'}, executed "
                 f"with {arguments.motion}; medians over seeds "
                 f"(time limits: {', '.join(f'{t} {limits[t]:g} s' for t in tasks)})",
-                ["kind", "n", "task", "lookahead", "plans", "cut", "failed", "exec / single",
+                ["kind", "n", "task", "lookahead", "refine", "plans", "cut", "failed", "exec / single",
                  "exec / lower bound", "predicted / lower bound", "planning (s)"],
                 _ratio_table(records, tasks))
     print_table("prediction error of the executed plans (lookahead on): (executed - predicted) / executed, median "
                 "and range over runs; then the executed time beyond the prediction, mean s per trip (median over "
                 "runs): departure (left later than predicted), driving in the exit zone, the depot lane and the "
                 "room beyond the robot alone, yielding, waiting for a lift, and the model's congestion allowance",
-                ["kind", "task", "plans", "signed", "|error|", "range", "departure", "exit", "lane", "room",
+                ["kind", "task", "refine", "plans", "signed", "|error|", "range", "departure", "exit", "lane", "room",
                  "yielding", "lift wait", "allowance"], _error_table(records, tasks))
     print_table("lookahead gain: executed makespan without / with lookahead, per scene",
                 ["kind", "task", "scenes", "median", "min", "max"], _gain_table(records, tasks))

@@ -86,8 +86,8 @@ def check_motion(name: str) -> str:
 # ----------------------------------------------------------------------------- runs
 
 
-#: (scene sha256, task, motion, lookahead, seed, time limit in s)
-BenchKey = tuple[str, str, str, bool, int, float]
+#: (scene sha256, task, motion, lookahead, seed, time limit in s, refine)
+BenchKey = tuple[str, str, str, bool, int, float, bool]
 
 
 @dataclass(frozen=True)
@@ -104,6 +104,7 @@ class BenchTask:
     lookahead: bool
     seed: int
     time_limit: float
+    refine: bool = True
 
     @property
     def guard_seconds(self) -> float:
@@ -111,7 +112,7 @@ class BenchTask:
 
     @property
     def key(self) -> BenchKey:
-        return (self.scene_sha256, self.task, self.motion, self.lookahead, self.seed, self.time_limit)
+        return (self.scene_sha256, self.task, self.motion, self.lookahead, self.seed, self.time_limit, self.refine)
 
 
 @dataclass
@@ -146,6 +147,12 @@ class BenchRecord:
     planning_time: float | None = None
     wall_time: float = 0.0
     message: str = ""
+    #: Execution in the loop (:mod:`mrcr_ompl.execution.refinement`). A journal
+    #: line without the field predates it: the run was not refined.
+    refine: bool = False
+    simulated_makespan: float | None = None
+    initial_simulated_makespan: float | None = None
+    plans_simulated: int | None = None
     departure: float | None = None
     exit: float | None = None
     depot_lane: float | None = None
@@ -157,7 +164,7 @@ class BenchRecord:
     @property
     def key(self) -> BenchKey:
         return (self.scene_sha256, self.task, self.motion, bool(self.lookahead), int(self.seed),
-                float(self.time_limit))
+                float(self.time_limit), bool(self.refine))
 
     @property
     def solved(self) -> bool:
@@ -177,7 +184,7 @@ RUN_COLUMNS = tuple(f.name for f in fields(BenchRecord))
 def _record(task: BenchTask, status: str, message: str = "", wall_time: float = 0.0,
             **values: Any) -> BenchRecord:
     return BenchRecord(task.scene_name, task.scene_sha256, task.n_objects, task.k_robots, task.task, task.motion,
-                       task.lookahead, task.seed, task.time_limit, status, wall_time=wall_time,
+                       task.lookahead, task.seed, task.time_limit, status, wall_time=wall_time, refine=task.refine,
                        message=" ".join(message.split()), **values)
 
 
@@ -202,7 +209,7 @@ def execute_bench_run(task: BenchTask) -> dict:
     with worker_guard(task.guard_seconds):
         from mrcr_ompl.pipeline import InfeasibleScene, InvalidPlanError, PlanningFailure, PlanRequest, plan_scene
 
-        request = PlanRequest(task.task, task.motion, task.lookahead, task.seed, task.time_limit)
+        request = PlanRequest(task.task, task.motion, task.lookahead, task.seed, task.time_limit, task.refine)
         try:
             plan = plan_scene(Scene.from_dict(task.scene_document), request)
         except InfeasibleScene as error:
@@ -218,6 +225,7 @@ def execute_bench_run(task: BenchTask) -> dict:
                                   time.perf_counter() - started))
         stats = plan.stats
         breakdown = stats.get("time_breakdown", {})
+        refinement = stats.get("refinement", {})
         timed_out = stats.get("task_status") == STATUS_TIMEOUT_WITH_SOLUTION
         record = _record(task, STATUS_TIMEOUT_WITH_SOLUTION if timed_out else STATUS_SOLVED,
                          str(stats.get("task_message", "")), time.perf_counter() - started,
@@ -226,23 +234,28 @@ def execute_bench_run(task: BenchTask) -> dict:
                          lower_bound=_number(stats.get("lower_bound")),
                          single_robot_makespan=_number(stats.get("single_robot_makespan")),
                          planning_time=float(plan.planning_time),
+                         simulated_makespan=_number(refinement.get("simulated_makespan")),
+                         initial_simulated_makespan=_number(refinement.get("initial_simulated_makespan")),
+                         plans_simulated=refinement.get("plans_simulated"),
                          **{cause: _number(breakdown.get(cause)) for cause in TIME_CAUSES})
         return asdict(record)
 
 
 def make_bench_tasks(scenes: Sequence[Scene], tasks: Sequence[str], motion: str, lookaheads: Sequence[bool],
-                     runs: int, time_limit: float) -> list[BenchTask]:
-    """Every (scene, task planner, lookahead, run index) of a benchmark, in that
-    order; run i has seed i."""
+                     runs: int, time_limit: float, refines: Sequence[bool] = (True,)) -> list[BenchTask]:
+    """Every (scene, task planner, lookahead, refine, run index) of a benchmark,
+    in that order; run i has seed i."""
     bench_tasks = []
     for scene in scenes:
         document = scene.model_dump(mode="json")
         sha = scene.sha256()
         for task in tasks:
             for lookahead in lookaheads:
-                for seed in range(runs):
-                    bench_tasks.append(BenchTask(document, scene.name, sha, len(scene.objects), len(scene.robots),
-                                                 task, motion, lookahead, seed, float(time_limit)))
+                for refine in refines:
+                    for seed in range(runs):
+                        bench_tasks.append(BenchTask(document, scene.name, sha, len(scene.objects),
+                                                     len(scene.robots), task, motion, lookahead, seed,
+                                                     float(time_limit), refine))
     return bench_tasks
 
 
@@ -281,6 +294,7 @@ def run_bench(tasks: Sequence[BenchTask], jobs: int, journal: Path,
 
 _SQL_TYPES = {"scene": "TEXT", "scene_sha256": "TEXT", "n_objects": "INTEGER", "k_robots": "INTEGER",
               "task": "TEXT", "motion": "TEXT", "lookahead": "INTEGER", "seed": "INTEGER", "status": "TEXT",
+              "refine": "INTEGER", "plans_simulated": "INTEGER",
               "message": "TEXT"}
 
 
@@ -319,11 +333,12 @@ def csv_text(records: Sequence[BenchRecord]) -> str:
 
 @dataclass(frozen=True)
 class BenchSummaryRow:
-    """Aggregates of one (task planner, lookahead) group; medians over the solved
-    runs (None if none, or no run has the baseline or bound)."""
+    """Aggregates of one (task planner, lookahead, refine) group; medians over the
+    solved runs (None if none, or no run has the baseline or bound)."""
 
     task: str
     lookahead: bool
+    refine: bool
     runs: int
     solved: int
     makespan_over_single: float | None
@@ -342,15 +357,15 @@ def _ratio(numerator: float | None, denominator: float | None) -> float | None:
 
 
 def summarize(records: Sequence[BenchRecord]) -> list[BenchSummaryRow]:
-    """Solved share and medians per (task planner, lookahead), in first-seen order."""
-    groups: dict[tuple[str, bool], list[BenchRecord]] = {}
+    """Solved share and medians per (task planner, lookahead, refine), in first-seen order."""
+    groups: dict[tuple[str, bool, bool], list[BenchRecord]] = {}
     for record in records:
-        groups.setdefault((record.task, bool(record.lookahead)), []).append(record)
+        groups.setdefault((record.task, bool(record.lookahead), bool(record.refine)), []).append(record)
     rows = []
-    for (task, lookahead), group in groups.items():
+    for (task, lookahead, refine), group in groups.items():
         solved = [r for r in group if r.solved]
         rows.append(BenchSummaryRow(
-            task, lookahead, len(group), len(solved),
+            task, lookahead, refine, len(group), len(solved),
             tables.median_or_none(_ratio(r.executed_makespan, r.single_robot_makespan) for r in solved),
             tables.median_or_none(_ratio(r.executed_makespan, r.lower_bound) for r in solved),
             tables.median_or_none(r.planning_time for r in solved)))
@@ -359,8 +374,9 @@ def summarize(records: Sequence[BenchRecord]) -> list[BenchSummaryRow]:
 
 def summary_table(rows: Sequence[BenchSummaryRow]) -> str:
     """The summary as an aligned text table, with a note on what the cells are."""
-    header = ("task", "lookahead", "runs", "solved", "makespan/single", "makespan/bound", "planning (s)")
-    cells = [(r.task, "on" if r.lookahead else "off", str(r.runs), f"{100 * r.solved_share:.0f}%",
+    header = ("task", "lookahead", "refine", "runs", "solved", "makespan/single", "makespan/bound", "planning (s)")
+    cells = [(r.task, "on" if r.lookahead else "off", "on" if r.refine else "off", str(r.runs),
+              f"{100 * r.solved_share:.0f}%",
               tables.number_cell(r.makespan_over_single, 3), tables.number_cell(r.makespan_over_lower_bound, 3),
               tables.number_cell(r.planning_time, 2)) for r in rows]
     return tables.aligned_table(header, cells, name_column=0) + (

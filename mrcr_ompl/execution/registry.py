@@ -82,6 +82,10 @@ class ExecutorEntry:
         One line for ``--help``.
     max_robots
         The most robots it takes (None: any number).
+    refinable
+        Whether it is fast enough (well under a second or two per plan) to judge
+        many candidate plans by executing them
+        (:mod:`mrcr_ompl.execution.refinement`).
     """
 
     module: str
@@ -89,6 +93,7 @@ class ExecutorEntry:
     search_model: str
     summary: str
     max_robots: int | None = None
+    refinable: bool = False
 
     def load(self) -> Executor:
         """The executor function (imports its module)."""
@@ -103,9 +108,9 @@ def _coupled_entry(name: str) -> ExecutorEntry:
 
 EXECUTORS: dict[str, ExecutorEntry] = {
     "vg": ExecutorEntry("mrcr_ompl.execution.waiting", "execute_with_waiting", "vg",
-                        "robots wait at the depot until their trip is clear"),
+                        "robots wait at the depot until their trip is clear", refinable=True),
     "vg-rvo": ExecutorEntry("mrcr_ompl.execution.concurrent", "execute_concurrently", "vg-exit",
-                            "robots move at once, ORCA resolves conflicts"),
+                            "robots move at once, ORCA resolves conflicts", refinable=True),
     **{name: _coupled_entry(name) for name in coupled_planner_names() if name != "vg-rvo"},
 }
 

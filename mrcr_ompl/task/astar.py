@@ -100,7 +100,7 @@ from mrcr_ompl.task.bounds import congested_trip_floors, trip_floors
 from mrcr_ompl.task.dp import plan_dp
 from mrcr_ompl.task.greedy import plan_greedy
 from mrcr_ompl.task.partition_bound import PartitionBound
-from mrcr_ompl.task.result import Budget, PlanStatus, TaskPlanResult
+from mrcr_ompl.task.result import Budget, CandidatePool, PlanStatus, TaskPlanResult
 from mrcr_ompl.task.schedule import ScheduleState, advance
 
 logger = logging.getLogger(__name__)
@@ -278,6 +278,7 @@ def _search(oracle: CostOracle, lookahead: bool, budget: Budget | None) -> TaskP
                               "reach them even in an otherwise empty room")
 
     incumbent, incumbent_trips = math.inf, []
+    pool = CandidatePool(robots)
     # Greedy's plan lies in the searched space. dp's is often better, but with the
     # partition heuristic it pruned nothing up front (the same states were expanded
     # at clutter n = 15 and scattered n = 11) and cost 10-15 s at n = 15, so dp only
@@ -285,6 +286,7 @@ def _search(oracle: CostOracle, lookahead: bool, budget: Budget | None) -> TaskP
     seed = plan_greedy(oracle, lookahead, budget)
     if seed.solved:
         incumbent, incumbent_trips = seed.predicted_makespan, seed.trips
+        pool.offer(incumbent, incumbent_trips)
 
     congested = congested_trip_floors(oracle, floors) if robots == 2 else None
     partition = PartitionBound(floors, congested) if robots == 2 else None
@@ -314,7 +316,7 @@ def _search(oracle: CostOracle, lookahead: bool, budget: Budget | None) -> TaskP
             break  # nothing left can beat the incumbent
         if budget.expired() or (expanded % REPORT_EVERY == 0 and _teardown_due(budget, len(open_list) + len(closed))):
             lower = min(f, incumbent)
-            return _timeout(incumbent, incumbent_trips, lower, expanded, timed, violations)
+            return _timeout(incumbent, incumbent_trips, lower, expanded, timed, violations, pool)
         heapq.heappop(open_list)
 
         if edge is not None:
@@ -330,6 +332,8 @@ def _search(oracle: CostOracle, lookahead: bool, budget: Budget | None) -> TaskP
                                robot_index, object_index, trip.end - trip.departure,
                                floors[robot_index][object_index])
             if child.assigned == oracle.all_objects:
+                if pool.admits(child.makespan):
+                    pool.offer(child.makespan, child.trips())
                 if child.makespan < incumbent - EPSILON:
                     incumbent, incumbent_trips = child.makespan, child.trips()
                 continue
@@ -356,6 +360,8 @@ def _search(oracle: CostOracle, lookahead: bool, budget: Budget | None) -> TaskP
                 assert budget.seconds is not None  # _dp_due holds only under a time limit
                 dp_tried = True
                 fallback = plan_dp(oracle, lookahead, Budget(DP_SHARE * budget.seconds))
+                if fallback.solved:
+                    pool.offer(fallback.predicted_makespan, fallback.trips)
                 if fallback.solved and fallback.predicted_makespan < incumbent - EPSILON:
                     incumbent, incumbent_trips = fallback.predicted_makespan, fallback.trips
         if partition is not None:
@@ -378,11 +384,12 @@ def _search(oracle: CostOracle, lookahead: bool, budget: Budget | None) -> TaskP
     message = f"optimal (proven); {timed} trips timed"
     if violations:
         message += f"; {violations} trips beat their floor, so optimality rests on a violated bound"
-    return TaskPlanResult(PlanStatus.SOLVED, incumbent_trips, incumbent, message=message, expanded=expanded)
+    return TaskPlanResult(PlanStatus.SOLVED, incumbent_trips, incumbent, message=message, expanded=expanded,
+                          candidates=pool.best_first())
 
 
-def _timeout(incumbent: float, trips: list, lower: float, expanded: int, timed: int,
-             violations: int) -> TaskPlanResult:
+def _timeout(incumbent: float, trips: list, lower: float, expanded: int, timed: int, violations: int,
+             pool: CandidatePool) -> TaskPlanResult:
     if math.isinf(incumbent):
         message = f"astar ran out of time before finding a plan; optimum >= {lower:.3f} s (proven lower bound)"
     else:
@@ -392,4 +399,5 @@ def _timeout(incumbent: float, trips: list, lower: float, expanded: int, timed: 
     if violations:
         message += f"; {violations} trips beat their floor"
     status = PlanStatus.TIMEOUT if math.isinf(incumbent) else PlanStatus.TIMEOUT_WITH_SOLUTION
-    return TaskPlanResult(status, trips, incumbent, message=message, expanded=expanded)
+    return TaskPlanResult(status, trips, incumbent, message=message, expanded=expanded,
+                          candidates=pool.best_first())

@@ -8,12 +8,15 @@ approximation: for each subset only the best state is kept, ranked by makespan
 and then by total robot availability time. Every (object, robot) extension of a
 kept state is tried, with the transition of :mod:`mrcr_ompl.task.schedule`. With
 one robot the state *is* sufficient and the DP is exact.
+
+The last layer's extensions are all complete plans: the best few distinct ones
+are kept as the result's candidates, for execution in the loop to choose among.
 """
 
 from __future__ import annotations
 
 from mrcr_ompl.oracle import CostOracle
-from mrcr_ompl.task.result import Budget, PlanStatus, TaskPlanResult
+from mrcr_ompl.task.result import Budget, CandidatePool, PlanStatus, TaskPlanResult
 from mrcr_ompl.task.schedule import ScheduleState, plan_retrieval, successor
 
 
@@ -26,6 +29,7 @@ def plan_dp(oracle: CostOracle, lookahead: bool = True, budget: Budget | None = 
     budget = budget or Budget()
     robots = len(oracle.scene.robots)
     layer: dict[int, ScheduleState] = {0: ScheduleState.initial(robots)}
+    pool = CandidatePool(robots)
     expanded = 0
     for size in range(oracle.n_objects):
         budget.report(size, oracle.n_objects)
@@ -53,6 +57,8 @@ def plan_dp(oracle: CostOracle, lookahead: bool = True, budget: Budget | None = 
                     # Rank before building the state: most extensions lose.
                     key = assigned | (1 << object_index)
                     rank = (max(state.makespan, retrieval.end), busy - state.ready[robot_index] + retrieval.end)
+                    if key == oracle.all_objects and pool.admits(rank[0]):
+                        pool.offer(rank[0], state.trips() + [retrieval])
                     if key not in ranks or rank < ranks[key]:
                         ranks[key] = rank
                         following[key] = successor(state, retrieval, decision_time)
@@ -64,4 +70,5 @@ def plan_dp(oracle: CostOracle, lookahead: bool = True, budget: Budget | None = 
         layer = following
     budget.report(oracle.n_objects, oracle.n_objects)
     final = layer[oracle.all_objects]
-    return TaskPlanResult(PlanStatus.SOLVED, final.trips(), final.makespan, expanded=expanded)
+    return TaskPlanResult(PlanStatus.SOLVED, final.trips(), final.makespan, expanded=expanded,
+                          candidates=pool.best_first())

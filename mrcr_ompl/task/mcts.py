@@ -43,7 +43,7 @@ from mrcr_ompl.task.bounds import makespan_lower_bound
 
 # Greedy's exact step, private there: the first rollout must be greedy's plan.
 from mrcr_ompl.task.greedy import nearest_retrieval, plan_greedy
-from mrcr_ompl.task.result import Budget, PlanStatus, TaskPlanResult
+from mrcr_ompl.task.result import Budget, CandidatePool, PlanStatus, TaskPlanResult
 from mrcr_ompl.task.schedule import ScheduleState, advance, retrieval_end_bound
 
 logger = logging.getLogger(__name__)
@@ -159,7 +159,8 @@ def plan_mcts(oracle: CostOracle, lookahead: bool = True, budget: Budget | None 
     logger.debug("mcts: %d rollouts, makespan %.3f s (greedy %.3f s)", search.rollouts, best.makespan,
                  greedy_end.makespan)
     status = PlanStatus.TIMEOUT_WITH_SOLUTION if cut else PlanStatus.SOLVED
-    return TaskPlanResult(status, best.trips(), best.makespan, message=message, expanded=search.expanded)
+    return TaskPlanResult(status, best.trips(), best.makespan, message=message, expanded=search.expanded,
+                          candidates=search.pool.best_first())
 
 
 class _Search:
@@ -170,6 +171,7 @@ class _Search:
         self.lookahead = lookahead
         self.rng = rng
         self.best: ScheduleState | None = None
+        self.pool = CandidatePool(len(oracle.scene.robots))
         self.reward_scale = (1.0, 1.0)
         self.expanded = 0
         self.rollouts = 0
@@ -280,8 +282,11 @@ class _Search:
 
     def _finish(self, state: ScheduleState | None) -> ScheduleState | None:
         self.rollouts += 1
-        if state is not None and (self.best is None or state.makespan < self.best.makespan - _EPS):
-            self.best = state
+        if state is not None:
+            if self.pool.admits(state.makespan):
+                self.pool.offer(state.makespan, state.trips())
+            if self.best is None or state.makespan < self.best.makespan - _EPS:
+                self.best = state
         return state
 
     def greedy_rollout(self, state: ScheduleState) -> ScheduleState | None:

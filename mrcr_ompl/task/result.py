@@ -28,7 +28,10 @@ class TaskPlanResult:
     """A task plan: the trips in decision order and the makespan the planner
     predicts for them (seconds). ``message`` explains a failure, naming objects.
     ``lower_bound`` is a bound (s) the planner proved on the makespan of every
-    valid plan of the instance (0 when it proved none)."""
+    valid plan of the instance (0 when it proved none). ``candidates`` are other
+    complete plans the search found good (trips in decision order, best
+    predicted first), for execution in the loop to choose among
+    (:mod:`mrcr_ompl.execution.refinement`)."""
 
     status: PlanStatus
     trips: list[Retrieval] = field(default_factory=list)
@@ -36,6 +39,7 @@ class TaskPlanResult:
     message: str = ""
     expanded: int = 0
     lower_bound: float = 0.0
+    candidates: list[list[Retrieval]] = field(default_factory=list)
 
     @property
     def solved(self) -> bool:
@@ -67,3 +71,47 @@ class Budget:
     def report(self, done: int, total: int) -> None:
         if self.progress is not None:
             self.progress(done, total)
+
+
+def assignment_key(trips: list[Retrieval], robots: int) -> tuple[tuple[int, ...], ...]:
+    """Each robot's objects in order: what two plans must share to be the same plan."""
+    sequences: list[list[int]] = [[] for _ in range(robots)]
+    for trip in trips:
+        sequences[trip.robot_index].append(trip.object_index)
+    return tuple(tuple(sequence) for sequence in sequences)
+
+
+class CandidatePool:
+    """The ``capacity`` best distinct complete plans a search meets (by predicted
+    makespan, ties kept in arrival order), for :attr:`TaskPlanResult.candidates`."""
+
+    def __init__(self, robots: int, capacity: int = 8) -> None:
+        self.robots = robots
+        self.capacity = capacity
+        self._plans: dict[tuple[tuple[int, ...], ...], tuple[float, int, list[Retrieval]]] = {}
+        self._arrivals = 0
+
+    def offer(self, makespan: float, trips: list[Retrieval]) -> None:
+        """Keep the plan if it is among the best distinct ones so far."""
+        key = assignment_key(trips, self.robots)
+        known = self._plans.get(key)
+        if known is not None and known[0] <= makespan:
+            return
+        if known is None and len(self._plans) >= self.capacity:
+            worst = max(self._plans, key=lambda item: self._plans[item][:2])
+            if self._plans[worst][0] <= makespan:
+                return
+            del self._plans[worst]
+        self._arrivals += 1
+        self._plans[key] = (makespan, self._arrivals, list(trips))
+
+    def admits(self, makespan: float) -> bool:
+        """Whether a plan of this predicted makespan (s) could be kept; lets a
+        search skip collecting the trips of one that could not."""
+        if len(self._plans) < self.capacity:
+            return True
+        return makespan < max(plan[0] for plan in self._plans.values())
+
+    def best_first(self) -> list[list[Retrieval]]:
+        """The kept plans' trips, best predicted makespan first."""
+        return [trips for _, _, trips in sorted(self._plans.values(), key=lambda item: item[:2])]

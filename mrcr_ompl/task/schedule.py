@@ -21,6 +21,7 @@ Accessibility at a decision:
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 from mrcr_ompl.oracle import CostOracle, Retrieval
@@ -152,3 +153,43 @@ def successor(state: ScheduleState, retrieval: Retrieval, decision_time: float) 
     last_trip[robot_index] = retrieval
     return ScheduleState(state.assigned | (1 << retrieval.object_index), tuple(ready), tuple(last_trip),
                          decision_time, max(state.makespan, retrieval.end), state, retrieval)
+
+
+def replay_sequences(oracle: CostOracle, sequences: Sequence[Sequence[int]], lookahead: bool) -> ScheduleState | None:
+    """The schedule of given per-robot object orders, as the model times it.
+
+    Decisions are taken as the model takes them, in time order: the robot free
+    first (ties: the lower index) takes the next object of its own sequence; if
+    it cannot retrieve that object even after every lift in flight (another
+    robot's later trip must lift a blocker first), the robot free next goes
+    first. None when no robot can go on (the orders deadlock or an object is out
+    of reach).
+
+    Parameters
+    ----------
+    oracle
+        Trip feasibility and timing.
+    sequences
+        For every robot, the object indices it removes, in order; every object
+        exactly once over all robots.
+    lookahead
+        Whether robots may count objects in flight as gone from their lift time.
+    """
+    robots = len(oracle.scene.robots)
+    if len(sequences) != robots:
+        raise ValueError(f"sequences: one per robot ({robots}), got {len(sequences)}")
+    positions = [0] * robots
+    state = ScheduleState.initial(robots)
+    while any(positions[index] < len(sequences[index]) for index in range(robots)):
+        order = sorted((index for index in range(robots) if positions[index] < len(sequences[index])),
+                       key=lambda index: (max(state.ready[index], state.decision_time), index))
+        for robot_index in order:
+            following = advance(oracle, state, robot_index, sequences[robot_index][positions[robot_index]],
+                                lookahead)
+            if following is not None:
+                state = following
+                positions[robot_index] += 1
+                break
+        else:
+            return None
+    return state

@@ -84,7 +84,8 @@ def test_summary_reports_each_task_with_and_without_lookahead(benchmarked: tuple
     summary = [line.split() for line in output.splitlines()]
     for task in TASKS:
         for lookahead in ("on", "off"):
-            assert any(line[:4] == [task, lookahead, "2", "100%"] for line in summary), output
+            # Execution in the loop is on by default.
+            assert any(line[:5] == [task, lookahead, "on", "2", "100%"] for line in summary), output
 
 
 def test_second_invocation_resumes_from_the_journal_and_runs_nothing(benchmarked: tuple[Path, str]) -> None:

@@ -1,0 +1,241 @@
+"""Execution in the loop: the task plan that is best when executed.
+
+A task planner is only as good as its cost model: the harder it searches the
+model, the more it picks plans whose prediction errors flatter them. This module
+judges plans by the executor itself, within a time budget:
+
+1. **Pool.** The planner's plan, the other good plans its search found
+   (:attr:`~mrcr_ompl.task.result.TaskPlanResult.candidates`) and greedy's plan,
+   each executed by the real executor of the motion planner (distinct plans only:
+   two plans are the same when every robot removes the same objects in the same
+   order).
+2. **Local search** from the best executed plan, on executed makespan. The
+   neighbours of a plan (each robot's object order) are: an object moved to
+   another robot (at every position), two objects of different robots swapped,
+   two consecutive objects of one robot swapped. Each neighbour is replayed
+   under the cost model (:func:`~mrcr_ompl.task.schedule.replay_sequences`,
+   milliseconds), the neighbours are executed in the order of their predicted
+   makespan, and the first that executes faster than the current plan becomes
+   it (first improvement). The search stops at the budget or when
+   :data:`PROBES_PER_ROUND` neighbours in a row execute no faster.
+
+The executors are deterministic for a given seed, so the execution the loop
+measured for the chosen plan is the plan's execution: it is returned, not run
+again. What a plan reports as predicted stays the cost model's value for the
+returned plan.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass
+
+from mrcr_ompl.execution.registry import executor_entry
+from mrcr_ompl.execution.result import ExecutionResult
+from mrcr_ompl.oracle import CostOracle, Retrieval
+from mrcr_ompl.task.greedy import plan_greedy
+from mrcr_ompl.task.result import TaskPlanResult, assignment_key
+from mrcr_ompl.task.schedule import replay_sequences
+
+logger = logging.getLogger(__name__)
+
+#: Neighbours executed without improvement before the local search stops.
+PROBES_PER_ROUND = 6
+
+#: Without a time limit, the loop stops after this many seconds or this many
+#: distinct plans executed, whichever comes first (with a limit, only the limit
+#: stops it).
+DEFAULT_SECONDS, DEFAULT_MAX_PLANS = 20.0, 60
+
+Sequences = tuple[tuple[int, ...], ...]
+
+
+@dataclass(frozen=True)
+class Refinement:
+    """What the loop chose and what it measured.
+
+    Attributes
+    ----------
+    task_plan
+        The chosen plan, timed by the cost model (its ``predicted_makespan`` is
+        the model's value for it), with the planner's status and message.
+    execution
+        The chosen plan's execution.
+    initial_executed
+        Executed makespan (s) of the planner's own plan (``inf`` if it failed).
+    executions
+        Distinct plans executed, pool and local search together.
+    pool_size
+        Distinct plans in the pool.
+    improvements
+        Local-search steps that executed faster.
+    """
+
+    task_plan: TaskPlanResult
+    execution: ExecutionResult
+    initial_executed: float
+    executions: int
+    pool_size: int
+    improvements: int
+
+    @property
+    def executed(self) -> float:
+        """Executed makespan (s) of the chosen plan."""
+        return self.execution.makespan
+
+    def stats(self) -> dict[str, float | int | None]:
+        """The loop's entries for a plan's ``stats.refinement``: the simulated
+        makespan (s) of the planner's own plan and of the chosen one, the
+        improvement (s), the plans simulated, the pool's size and the local
+        search's improving steps."""
+        initial = round(self.initial_executed, 6) if math.isfinite(self.initial_executed) else None
+        return {"initial_simulated_makespan": initial, "simulated_makespan": round(self.executed, 6),
+                "improvement": None if initial is None else round(self.initial_executed - self.executed, 6),
+                "plans_simulated": self.executions, "pool": self.pool_size,
+                "local_improvements": self.improvements}
+
+
+def _sequences(trips: Sequence[Retrieval], robots: int) -> Sequences:
+    return assignment_key(list(trips), robots)
+
+
+def neighbours(sequences: Sequences) -> Iterator[Sequences]:
+    """Every plan one move away (see the module docstring), each once."""
+    robots = len(sequences)
+    seen: set[Sequences] = {sequences}
+
+    def fresh(candidate: list[list[int]]) -> Iterator[Sequences]:
+        key = tuple(tuple(sequence) for sequence in candidate)
+        if key not in seen:
+            seen.add(key)
+            yield key
+
+    for source in range(robots):
+        for position, scene_object in enumerate(sequences[source]):
+            rest = list(sequences[source][:position] + sequences[source][position + 1:])
+            for target in range(robots):
+                if target == source:
+                    continue
+                for insert in range(len(sequences[target]) + 1):
+                    moved = [list(sequence) for sequence in sequences]
+                    moved[source] = rest
+                    moved[target] = list(sequences[target][:insert]) + [scene_object] + list(sequences[target][insert:])
+                    yield from fresh(moved)
+    for first in range(robots):
+        for second in range(first + 1, robots):
+            for i, a in enumerate(sequences[first]):
+                for j, b in enumerate(sequences[second]):
+                    swapped = [list(sequence) for sequence in sequences]
+                    swapped[first][i], swapped[second][j] = b, a
+                    yield from fresh(swapped)
+    for robot in range(robots):
+        for position in range(len(sequences[robot]) - 1):
+            reordered = [list(sequence) for sequence in sequences]
+            reordered[robot][position], reordered[robot][position + 1] = (reordered[robot][position + 1],
+                                                                          reordered[robot][position])
+            yield from fresh(reordered)
+
+
+def refine(oracle: CostOracle, task_plan: TaskPlanResult, *, motion_planner: str, lookahead: bool, seed: int,
+           seconds: float | None, progress: Callable[[int, int], None] | None = None) -> Refinement | None:
+    """Choose, among the planner's plans and their neighbours, the one that executes fastest.
+
+    Parameters
+    ----------
+    oracle
+        The oracle the task plan was made with.
+    task_plan
+        A solved task plan, with its candidates.
+    motion_planner
+        The motion planner whose executor judges the plans.
+    lookahead, seed
+        As for the executor.
+    seconds
+        Wall-clock budget of the loop; None: :data:`DEFAULT_SECONDS` and at most
+        :data:`DEFAULT_MAX_PLANS` plans executed. The planner's own plan is
+        always executed.
+    progress
+        Receives (plans executed, plans executed + neighbours left) now and then.
+
+    Returns
+    -------
+    Refinement or None
+        None when no plan of the pool executes (the caller reports the planner's
+        own plan's failure).
+    """
+    started = time.perf_counter()
+    deadline = started + (DEFAULT_SECONDS if seconds is None else max(0.0, seconds))
+    robots = len(oracle.scene.robots)
+    executor = executor_entry(motion_planner).load()
+    executed: dict[Sequences, tuple[float, TaskPlanResult, ExecutionResult]] = {}
+    durations: list[float] = []
+
+    def affordable() -> bool:
+        """Whether one more execution, as long as the longest so far, ends by the deadline."""
+        if seconds is None and len(executed) >= DEFAULT_MAX_PLANS:
+            return False
+        return time.perf_counter() + max(durations, default=0.0) <= deadline
+
+    def execute(plan: TaskPlanResult) -> float:
+        key = _sequences(plan.trips, robots)
+        if key not in executed:
+            begun = time.perf_counter()
+            result = executor(oracle, plan, motion_planner=motion_planner, lookahead=lookahead, seed=seed,
+                              time_limit=None, progress=None)
+            durations.append(time.perf_counter() - begun)
+            executed[key] = (result.makespan if result.solved else math.inf, plan, result)
+        return executed[key][0]
+
+    greedy = plan_greedy(oracle, lookahead)
+    pool = [task_plan.trips, *task_plan.candidates, *([greedy.trips] if greedy.solved else [])]
+    distinct: dict[Sequences, list[Retrieval]] = {}
+    for trips in pool:
+        distinct.setdefault(_sequences(trips, robots), trips)
+    initial = math.inf
+    for index, trips in enumerate(distinct.values()):
+        if index > 0 and not affordable():
+            break
+        plan = task_plan if index == 0 else TaskPlanResult(task_plan.status, list(trips),
+                                                           max(trip.end for trip in trips), task_plan.message,
+                                                           lower_bound=task_plan.lower_bound)
+        value = execute(plan)
+        if index == 0:
+            initial = value
+    solved = {key: entry for key, entry in executed.items() if math.isfinite(entry[0])}
+    if not solved:
+        return None
+    best_key = min(solved, key=lambda key: solved[key][0])
+    improvements = 0
+    while affordable():
+        improved = False
+        ranked = []
+        for neighbour in neighbours(best_key):
+            if neighbour in executed:
+                continue
+            if not affordable():
+                break
+            state = replay_sequences(oracle, neighbour, lookahead)
+            if state is not None:
+                ranked.append((state.makespan, neighbour, state))
+        ranked.sort(key=lambda item: item[0])
+        for probe, (predicted, neighbour, state) in enumerate(ranked[:PROBES_PER_ROUND]):
+            if not affordable():
+                break
+            plan = TaskPlanResult(task_plan.status, state.trips(), state.makespan, task_plan.message,
+                                  lower_bound=task_plan.lower_bound)
+            value = execute(plan)
+            if progress is not None:
+                progress(len(executed), len(executed) + len(ranked) - probe - 1)
+            if value < executed[best_key][0] - 1e-9:
+                logger.debug("refine: %.3f s -> %.3f s (predicted %.3f s)", executed[best_key][0], value, predicted)
+                best_key = neighbour
+                improvements += 1
+                improved = True
+                break
+        if not improved:
+            break
+    _, plan, execution = executed[best_key]
+    return Refinement(plan, execution, initial, len(executed), len(distinct), improvements)

@@ -1,0 +1,95 @@
+"""Execution in the loop: the plan returned executes no slower than the
+planner's own, it validates, and the loop keeps to its time."""
+
+from __future__ import annotations
+
+import itertools
+import time
+
+import pytest
+
+from mrcr_ompl.execution.refinement import neighbours, refine
+from mrcr_ompl.oracle import CostOracle
+from mrcr_ompl.pipeline import PlanRequest, plan_scene
+from mrcr_ompl.scene import Scene
+from mrcr_ompl.task.dp import plan_dp
+from mrcr_ompl.task.greedy import plan_greedy
+from mrcr_ompl.task.result import assignment_key
+from mrcr_ompl.task.schedule import replay_sequences
+from mrcr_ompl.validate import validate_plan
+from tests.helpers import ROOT, make_scene, random_objects
+
+
+@pytest.fixture(scope="module")
+def scene() -> Scene:
+    return make_scene(random_objects(6, seed=21, spacing=0.8), name="refine-test")
+
+
+def test_every_neighbour_removes_every_object_once_and_differs_from_the_plan():
+    plan = ((0, 1, 2), (3, 4))
+    found = list(neighbours(plan))
+    assert len(found) == len(set(found)) and plan not in found
+    for candidate in found:
+        assert sorted(itertools.chain(*candidate)) == [0, 1, 2, 3, 4]
+    # Moves (3 objects to 3 places, 2 objects to 4 places), cross swaps (3 x 2) and
+    # adjacent swaps (2 + 1), less the duplicates among them.
+    assert ((1, 2), (0, 3, 4)) in found and ((3, 1, 2), (0, 4)) in found and ((1, 0, 2), (3, 4)) in found
+    assert len(found) <= 3 * 3 + 2 * 4 + 3 * 2 + 3
+
+
+@pytest.mark.parametrize("model", ["vg", "vg-exit"])
+def test_replaying_greedys_orders_gives_greedys_schedule(scene, model):
+    oracle = CostOracle(scene, model=model)
+    greedy = plan_greedy(oracle, True)
+    state = replay_sequences(oracle, assignment_key(greedy.trips, len(scene.robots)), True)
+    assert state is not None
+    assert state.makespan == pytest.approx(greedy.predicted_makespan, abs=1e-9)
+    assert assignment_key(state.trips(), len(scene.robots)) == assignment_key(greedy.trips, len(scene.robots))
+
+
+def test_an_order_that_needs_a_blocker_lifted_first_waits_for_it():
+    blocked = Scene.load(ROOT / "scenes" / "special" / "blocked-pair.json")
+    oracle = CostOracle(blocked)
+    # o2 (index 1) is reachable only once o1 (index 0) is gone: r1 going for it first must let r2 lift o1.
+    state = replay_sequences(oracle, ((1,), (0,)), lookahead=False)
+    assert state is not None
+    trips = state.trips()
+    assert [trip.object_index for trip in trips] == [0, 1]
+    assert trips[1].departure >= trips[0].lift - 1e-9
+    assert replay_sequences(oracle, ((1, 0), ()), lookahead=False) is None
+
+
+@pytest.mark.parametrize("motion", ["vg", "vg-rvo"])
+def test_the_chosen_plan_executes_no_slower_than_the_planners_own_and_validates(scene, motion):
+    model = "vg-exit" if motion == "vg-rvo" else "vg"
+    oracle = CostOracle(scene, model=model)
+    task_plan = plan_dp(oracle, True)
+    assert task_plan.candidates, "dp keeps its last layer's best plans"
+    refinement = refine(oracle, task_plan, motion_planner=motion, lookahead=True, seed=0, seconds=20.0)
+    assert refinement is not None
+    assert refinement.executed <= refinement.initial_executed + 1e-9
+    assert refinement.execution.solved and refinement.pool_size >= 2
+    stats = refinement.stats()
+    assert stats["simulated_makespan"] == pytest.approx(refinement.executed)
+    assert stats["improvement"] == pytest.approx(refinement.initial_executed - refinement.executed)
+
+
+@pytest.mark.parametrize("task", ["greedy", "dp"])
+def test_refining_never_executes_slower_than_the_planners_own_plan(scene, task):
+    own = plan_scene(scene, PlanRequest(task, "vg-rvo", refine=False))
+    refined = plan_scene(scene, PlanRequest(task, "vg-rvo", time_limit=15.0))
+    assert validate_plan(refined.to_json(), scene).valid
+    assert "refinement" not in own.stats
+    assert refined.makespan <= own.makespan + 1e-9
+    assert refined.stats["refinement"]["initial_simulated_makespan"] == pytest.approx(own.makespan)
+    assert refined.stats["simulated_makespan"] == pytest.approx(refined.makespan)
+    # What the plan reports as predicted is the cost model's value for the plan returned.
+    assert refined.stats["predicted_makespan"] > 0 and refined.stats["predicted_makespan"] != refined.makespan
+
+
+def test_the_loop_keeps_to_the_time_limit():
+    scene = Scene.load(ROOT / "scenes" / "exp1" / "clutter-k2-n9-s0.json")
+    started = time.perf_counter()
+    plan = plan_scene(scene, PlanRequest("greedy", "vg-rvo", time_limit=8.0))
+    assert time.perf_counter() - started <= 8.0 + 1.0
+    assert plan.stats["refinement"]["plans_simulated"] >= 1
