@@ -123,8 +123,10 @@ def plan_scene(scene: Scene, request: PlanRequest = PlanRequest(),
     elapsed = time.perf_counter() - started
     remaining = None if request.time_limit is None else max(0.0, request.time_limit - elapsed)
     if refining:
-        loop_seconds = None if remaining is None else max(
-            0.0, remaining - VALIDATION_RESERVE - VALIDATION_SHARE * request.time_limit)
+        loop_seconds = None
+        if request.time_limit is not None:
+            loop_seconds = max(0.0, request.time_limit - elapsed - VALIDATION_RESERVE
+                               - VALIDATION_SHARE * request.time_limit)
         refinement = refine(oracle, task_plan, motion_planner=request.motion, lookahead=request.lookahead,
                             seed=request.seed, seconds=loop_seconds, progress=progress)
         if refinement is not None:

@@ -14,6 +14,7 @@ are the plan's trajectories.
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import Any
 
 from mrcr_ompl.execution.attribution import attribute_trips, summarize_trips
 from mrcr_ompl.execution.result import ExecutionResult, ExecutionStatus
@@ -76,8 +77,8 @@ def execute_concurrently(oracle: CostOracle, task_plan: TaskPlanResult, *, motio
         raise ValueError(f"task_plan: status {task_plan.status.value}, only a solved task plan can be executed")
     run = simulate(oracle.scene, oracle, robot_queues(task_plan, len(oracle.scene.robots)), pick_time=oracle.pick_time,
                    drop_time=oracle.drop_time, lookahead=lookahead, seed=seed, settings=settings)
-    stats = {"steps": run.steps, "stalls_resolved": run.stalls, "runs": len(run.failures) + 1,
-             "obstacle_time_horizon": run.horizon}
+    stats: dict[str, Any] = {"steps": run.steps, "stalls_resolved": run.stalls, "runs": len(run.failures) + 1,
+                             "obstacle_time_horizon": run.horizon}
     if run.status is not VgRvoStatus.SOLVED:
         return ExecutionResult(_STATUS[run.status], stats=stats, message="; ".join(run.failures))
     simulation = run.simulation
