@@ -28,6 +28,11 @@ any world (below). Then for every completion:
   exceeds the makespan so far, and unlike the seed's heuristic it counts
   ``pick_time + drop_time`` per object, which keeps it admissible and makes it much
   tighter.
+* **pigeonhole** (k >= 3): among the m k + 1 unassigned objects of largest
+  ``min_r p(r, o)`` some robot takes at least m + 1, one after another, after
+  ``min_r e_r``; so the makespan is at least ``min_r e_r`` plus the m + 1 smallest
+  of them, for every m (:func:`~mrcr_ompl.task.bounds.pigeonhole_bound`). The
+  water filling spreads work fractionally and misses this integrality.
 
 * **partition** (k = 2, :mod:`mrcr_ompl.task.partition_bound`): the least over
   every split of the objects left between the two robots of
@@ -96,7 +101,7 @@ import time
 import numpy as np
 
 from mrcr_ompl.oracle import CostOracle
-from mrcr_ompl.task.bounds import congested_trip_floors, trip_floors
+from mrcr_ompl.task.bounds import congested_trip_floors, pigeonhole_bound, trip_floors
 from mrcr_ompl.task.dp import plan_dp
 from mrcr_ompl.task.greedy import plan_greedy
 from mrcr_ompl.task.partition_bound import PartitionBound
@@ -139,16 +144,20 @@ def _teardown_due(budget: Budget, entries: int) -> bool:
 
 def completion_lower_bound(earliest: list[float], unassigned: list[int], floors: list[list[float]]) -> float:
     """A lower bound (s) on the makespan of any completion, from each robot's
-    earliest next decision ``earliest`` (s) and the objects left: the larger of
-    the per-object and the water-filling load bounds (module docstring)."""
+    earliest next decision ``earliest`` (s) and the objects left: the largest of
+    the per-object, the water-filling load and the pigeonhole bounds (module
+    docstring; the pigeonhole bound is :func:`~mrcr_ompl.task.bounds.pigeonhole_bound`
+    of the cheapest floors, after the earliest robot's next decision)."""
     if not unassigned:
         return 0.0
     robots = range(len(earliest))
     per_object = max(min(earliest[r] + floors[r][o] for r in robots) for o in unassigned)
-    work = sum(min(floors[r][o] for r in robots) for o in unassigned)
+    cheapest = [min(floors[r][o] for r in robots) for o in unassigned]
+    work = sum(cheapest)
     if math.isinf(work):
         return math.inf
-    return max(per_object, _water_level(sorted(earliest), work))
+    pigeonhole = min(earliest) + pigeonhole_bound(np.array(cheapest), len(earliest))
+    return max(per_object, _water_level(sorted(earliest), work), pigeonhole)
 
 
 def _water_level(levels: list[float], work: float) -> float:

@@ -43,6 +43,12 @@ With ``w(o) = min_r w(r, o)`` (w = q or p) and ``e = min_r e_r``, for k robots:
   ``w(o)`` two go to one robot (pigeonhole), which then works at least ``e`` plus
   both their ``w``'s, at least the two smallest of those k + 1: ``makespan >=
   e + w_(k) + w_(k+1)`` (sorted in decreasing order). 0 when n <= k.
+* **pigeonhole** (the same argument for every m >= 1 with m k + 1 <= n): among
+  the m k + 1 objects of largest ``w`` some robot removes at least m + 1, so it
+  works at least ``e`` plus the m + 1 smallest of them, ``w_(mk-m+1) + ... +
+  w_(mk+1)``; the bound is the largest over m (m = 1 is the bound above). These
+  are the classic load bounds of identical-machine scheduling, which for k >= 3
+  the partition bound's exact split is too costly to replace.
 * **blocking chain** (model only): b blocks a when no robot that can reach a in the
   world {a} can reach it in {a, b} (other parking spots always included). Adding
   obstacles never opens a path, so then a is inaccessible in every world holding
@@ -89,7 +95,8 @@ GAP_SAMPLES = 400
 
 #: The bounds that hold for every plan the validator accepts; the others hold in
 #: the oracle's model (see the module docstring).
-ANY_PLAN_BOUNDS = ("longest_trip_any_plan", "work_over_k_any_plan", "kth_plus_next_trip_any_plan")
+ANY_PLAN_BOUNDS = ("longest_trip_any_plan", "work_over_k_any_plan", "kth_plus_next_trip_any_plan",
+                   "pigeonhole_any_plan")
 
 
 def bang_bang_time(distance: float, max_speed: float, max_accel: float) -> float:
@@ -193,6 +200,19 @@ def congested_trip_floors(oracle: CostOracle, floors: list[list[float]]) -> list
     return [[fixed + (floor - fixed) * stretch for floor in row] for row in floors]
 
 
+def pigeonhole_bound(weights: np.ndarray, robots: int) -> float:
+    """The largest, over m >= 1 with ``m * robots + 1 <= len(weights)``, of the sum
+    of the m + 1 smallest among the ``m * robots + 1`` largest ``weights`` (s);
+    0 when there are at most ``robots`` weights (module docstring)."""
+    ordered = np.sort(np.asarray(weights, float))[::-1]
+    best = 0.0
+    m = 1
+    while m * robots + 1 <= len(ordered):
+        best = max(best, float(ordered[m * robots - m:m * robots + 1].sum()))
+        m += 1
+    return best
+
+
 def _free_space_bounds(trips: np.ndarray, extra: np.ndarray, robots: int) -> tuple[float, float, float]:
     """(longest trip, work over k, k-th plus (k+1)-th) from per-(robot, object) trip
     bounds ``trips[r, o]`` and per-robot first-trip extras ``extra[r]``."""
@@ -224,6 +244,8 @@ def free_space_bounds(scene: Scene) -> dict[str, float]:
         bounds["longest_trip" + suffix] = longest
         bounds["work_over_k" + suffix] = work
         bounds["kth_plus_next_trip" + suffix] = pair
+        if trips.size:
+            bounds["pigeonhole" + suffix] = pigeonhole_bound(trips.min(axis=0), robots) + float(extra.min())
     return bounds
 
 

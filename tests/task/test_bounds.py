@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from mrcr_ompl.oracle import CostOracle
@@ -84,3 +85,29 @@ def test_two_robot_partition_bound_is_at_least_the_trip_and_work_bounds_and_belo
 def test_partition_bound_is_only_for_two_robots() -> None:
     _, breakdown = best_lower_bound(CostOracle(make_scene(random_objects(4, seed=3), robots=3)))
     assert "partition" not in breakdown
+
+
+def test_pigeonhole_bound_never_exceeds_the_best_split_onto_identical_robots() -> None:
+    import itertools
+
+    from mrcr_ompl.task.bounds import pigeonhole_bound
+
+    rng = np.random.default_rng(4)
+    tight = 0
+    for _ in range(60):
+        robots = int(rng.integers(2, 5))
+        weights = rng.uniform(5.0, 30.0, int(rng.integers(1, 9)))
+        best = min(max(sum(w for w, r in zip(weights, split) if r == robot) for robot in range(robots))
+                   for split in itertools.product(range(robots), repeat=len(weights)))
+        bound = pigeonhole_bound(weights, robots)
+        assert bound <= best + 1e-9
+        tight += bound >= best - 1e-9
+    assert tight > 0  # the bound is attained on some instances
+
+
+def test_pigeonhole_bound_sums_the_smallest_of_the_largest() -> None:
+    from mrcr_ompl.task.bounds import pigeonhole_bound
+
+    # k = 3: m = 1 takes the 3rd and 4th largest (7 + 6), m = 2 the 3 smallest of the 7 largest (5 + 4 + 3).
+    assert pigeonhole_bound(np.array([9, 8, 7, 6, 5, 4, 3, 2]), 3) == 13.0
+    assert pigeonhole_bound(np.array([9, 8, 7]), 3) == 0.0
