@@ -6,10 +6,11 @@ congestion factor), picks, drives back and drops. The concurrent executor does
 something else wherever robots meet. This module compares the two for every
 trip of a vg-rvo execution and splits the difference by cause:
 
-- **departure**: the executed departure minus the predicted one (waiting at the
-  parking spot for the waiting rule, for a lookahead lift, or for the model's
-  exit booking when it is positive in the model too; negative when the robot
-  left earlier than the timetable);
+- **departure**: how much longer the robot stood at its parking spot before the
+  trip than the model said, counted from the end of its previous drop (or from
+  t = 0): waiting for the waiting rule, for a lookahead lift, for an object to
+  become accessible; negative where the model booked a later departure (for the
+  exit) than the executor took;
 - **exit**, **depot lane**, **room**: time spent driving in the exit zone (the
   robot's disc within 0.1 m of the exit gap), in the depot and in the room,
   beyond what the robot alone spends there on the same path (slowed by ORCA,
@@ -22,8 +23,10 @@ trip of a vg-rvo execution and splits the difference by cause:
   congestion (its stretch), to set against the drive excess above.
 
 Times are in seconds. The regions of the robot alone are measured on the same
-timed drive the cost oracle predicts with, so the categories add up to the
-executed drive time minus the drive time alone.
+timed drive the cost oracle predicts with, so the drive causes add up to the
+executed drive time minus the drive time alone, and for every robot the sum over
+its trips of departure + exit + depot lane + room + yielding + lift wait - model
+allowance is how much later than predicted its last drop ends.
 """
 
 from __future__ import annotations
@@ -108,6 +111,9 @@ def attribute_trips(scene: Scene, trips: Sequence[Retrieval], simulation: VgRvoS
     modes = np.stack(simulation.modes) if simulation.modes else np.zeros((0, len(scene.robots)), np.int8)
     departed = {(robot, scene_object): time for robot, scene_object, time in simulation.departures_at}
     events = {(event.robot, event.kind, event.object): event for event in simulation.events}
+    # When each robot was free before its next trip, executed and predicted.
+    executed_ready = [0.0] * len(scene.robots)
+    predicted_ready = [0.0] * len(scene.robots)
     result = []
     for trip in trips:
         robot = scene.robots[trip.robot_index]
@@ -127,9 +133,11 @@ def attribute_trips(scene: Scene, trips: Sequence[Retrieval], simulation: VgRvoS
         alone = 2 * _alone_by_region(scene, exit_zone, trip, robot.radius)
         drive_alone = trip.drive.duration
         predicted = trip.end - trip.departure
+        waited = (departure - executed_ready[trip.robot_index]) - (trip.departure - predicted_ready[trip.robot_index])
+        executed_ready[trip.robot_index], predicted_ready[trip.robot_index] = drop.end, trip.end
         result.append(TripTimes(
             robot.name, name, executed=drop.end - departure, predicted=predicted,
-            departure=departure - trip.departure, exit=spent[_EXIT] - alone[_EXIT],
+            departure=waited, exit=spent[_EXIT] - alone[_EXIT],
             depot_lane=spent[_DEPOT] - alone[_DEPOT], room=spent[_ROOM] - alone[_ROOM], yielding=spent[3],
             lift_wait=spent[4], model_allowance=predicted - 2 * drive_alone - pick_time - drop_time))
     return result

@@ -18,7 +18,7 @@ from typing import Any
 
 from mrcr_ompl.execution.attribution import attribute_trips, summarize_trips
 from mrcr_ompl.execution.result import ExecutionResult, ExecutionStatus
-from mrcr_ompl.motion.vg_rvo import VgRvoSettings, VgRvoStatus, simulate
+from mrcr_ompl.motion.vg_rvo import QueuedTrip, VgRvoSettings, VgRvoStatus, simulate
 from mrcr_ompl.oracle import CostOracle
 from mrcr_ompl.task.result import TaskPlanResult
 
@@ -27,13 +27,13 @@ _STATUS = {VgRvoStatus.SOLVED: ExecutionStatus.SOLVED, VgRvoStatus.STUCK: Execut
            VgRvoStatus.TIMEOUT: ExecutionStatus.TIMEOUT}
 
 
-def robot_queues(task_plan: TaskPlanResult, robots: int) -> list[list[tuple[int, bool]]]:
+def robot_queues(task_plan: TaskPlanResult, robots: int) -> list[list[QueuedTrip]]:
     """What the simulation takes from a task plan: for each of the ``robots``, its
-    objects in the order of ``task_plan.trips``, each as (object index, whether the
-    trip relies on lookahead, i.e. waits for objects other robots lift)."""
-    queues: list[list[tuple[int, bool]]] = [[] for _ in range(robots)]
+    objects in the order of ``task_plan.trips``, each with whether the trip relies
+    on lookahead (waits for objects other robots lift) and its booked departure."""
+    queues: list[list[QueuedTrip]] = [[] for _ in range(robots)]
     for trip in task_plan.trips:
-        queues[trip.robot_index].append((trip.object_index, bool(trip.waited_for)))
+        queues[trip.robot_index].append(QueuedTrip(trip.object_index, bool(trip.waited_for), trip.departure))
     return queues
 
 

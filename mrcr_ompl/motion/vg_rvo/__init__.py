@@ -53,8 +53,8 @@ from mrcr_ompl.motion.vg_rvo.departures import PathSource
 from mrcr_ompl.motion.vg_rvo.runs import SimulationRun, simulate, simulate_transit
 from mrcr_ompl.motion.vg_rvo.settings import ARRIVAL_TOLERANCE, VgRvoSettings, VgRvoStatus
 from mrcr_ompl.motion.vg_rvo.simulation import VgRvoSimulation
-from mrcr_ompl.motion.vg_rvo.state import free_space_walls
+from mrcr_ompl.motion.vg_rvo.state import QueuedTrip, free_space_walls
 from mrcr_ompl.motion.vg_rvo.transit import TransitSimulation
 
-__all__ = ["ARRIVAL_TOLERANCE", "PathSource", "SimulationRun", "TransitSimulation", "VgRvoSettings",
+__all__ = ["ARRIVAL_TOLERANCE", "PathSource", "QueuedTrip", "SimulationRun", "TransitSimulation", "VgRvoSettings",
            "VgRvoSimulation", "VgRvoStatus", "free_space_walls", "simulate", "simulate_transit"]

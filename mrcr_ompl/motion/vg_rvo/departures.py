@@ -14,6 +14,12 @@ carrying an object home is near the first metres of its path and no robot that
 has just left is still beside it, so robots go out one after another instead of
 all at once into the exit.
 
+**Following the schedule.** With ``follow_schedule``, a robot also waits until
+the departure its task plan booked: robots then leave, and reach the exit, in
+the order and at the times the task search scheduled (its exit bookings
+included), waiting where they are off every other robot's way, at their
+parking spots. A robot whose previous trip ran late leaves when it is back.
+
 Units: metres, seconds.
 """
 
@@ -120,11 +126,13 @@ class Departures:
         objects other robots are on their way to lift are gone.
     """
 
-    def __init__(self, world: World, paths: PathSource, pick_time: float, lookahead: bool) -> None:
+    def __init__(self, world: World, paths: PathSource, pick_time: float, lookahead: bool,
+                 follow_schedule: bool = False) -> None:
         self.world = world
         self.paths = paths
         self.pick_time = pick_time
         self.lookahead = lookahead
+        self.follow_schedule = follow_schedule
         # Robot -> (world version, objects in transit) when its departure last found no path: the
         # path source is not asked again until one of them changes.
         self._blocked_at: dict[int, tuple[int, int]] = {}
@@ -133,7 +141,10 @@ class Departures:
         """Start the parked robot on its way to the next object of its queue if
         it has a path and may leave now; whether it left."""
         world = self.world
-        object_index, prefers_lookahead = robot.queue[0]
+        queued = robot.queue[0]
+        if self.follow_schedule and now < queued.not_before - 1e-9:
+            return False
+        object_index, prefers_lookahead = queued.object_index, queued.prefers_lookahead
         in_transit_mask = in_transit(world, robot) if self.lookahead else 0
         key = (world.version, in_transit_mask)
         if self._blocked_at.get(robot.index) == key:

@@ -24,6 +24,7 @@ import numpy as np
 from mrcr_ompl.motion.vg_rvo.departures import PathSource
 from mrcr_ompl.motion.vg_rvo.settings import VgRvoSettings, VgRvoStatus
 from mrcr_ompl.motion.vg_rvo.simulation import VgRvoSimulation
+from mrcr_ompl.motion.vg_rvo.state import QueuedTrip
 from mrcr_ompl.motion.vg_rvo.transit import TransitSimulation
 from mrcr_ompl.scene import Scene
 
@@ -73,7 +74,7 @@ def _simulate_with_retries(make: Callable[[VgRvoSettings], SimulationT],
     return SimulationRun(status, simulation, horizon, steps, stalls, failures, checks)
 
 
-def simulate(scene: Scene, paths: PathSource, queues: Sequence[Sequence[tuple[int, bool]]], *, pick_time: float,
+def simulate(scene: Scene, paths: PathSource, queues: Sequence[Sequence[QueuedTrip]], *, pick_time: float,
              drop_time: float, lookahead: bool, seed: int,
              settings: VgRvoSettings = VgRvoSettings()) -> SimulationRun[VgRvoSimulation]:
     """Simulate the robots working through their ``queues`` (see

@@ -101,6 +101,11 @@ class VgRvoSettings:
         STUCK or TIMEOUT. A jam the stall rule cannot break usually comes from
         ORCA's obstacle constraints at one horizon, and dissolves at another
         (measured: all 4 stuck runs of the benchmark and the exp2 suite).
+    follow_schedule
+        Whether a robot waits at its parking spot until the departure its task
+        plan booked (:attr:`~mrcr_ompl.motion.vg_rvo.state.QueuedTrip.not_before`),
+        so that robots leave, and pass the exit, in the order and at the times
+        the task search scheduled; later only where the plan runs late.
     """
 
     time_step: float = 0.05
@@ -112,6 +117,7 @@ class VgRvoSettings:
     stall_seconds: float = 4.0
     max_seconds: float = 3600.0
     retry_obstacle_horizons: tuple[float, ...] = (2.0, 0.5)
+    follow_schedule: bool = False
 
     def __post_init__(self) -> None:
         if not 0.0 < self.time_step <= MAX_SAMPLE_INTERVAL + 1e-12:

@@ -31,7 +31,7 @@ from mrcr_ompl.motion.vg_rvo.orca import OrcaLayer, needs_orca
 from mrcr_ompl.motion.vg_rvo.safety import commit_in_order
 from mrcr_ompl.motion.vg_rvo.settings import ARRIVAL_TOLERANCE, RunFailure, VgRvoSettings, VgRvoStatus
 from mrcr_ompl.motion.vg_rvo.stalls import check_activity, priority, resolve_stall, stalled_robots
-from mrcr_ompl.motion.vg_rvo.state import Phase, Robot, World
+from mrcr_ompl.motion.vg_rvo.state import Phase, QueuedTrip, Robot, World
 from mrcr_ompl.plan_format import Event, RobotTrajectory
 from mrcr_ompl.scene import Scene
 
@@ -54,9 +54,9 @@ class VgRvoSimulation:
     paths
         Supplies the visibility-graph paths.
     queues
-        For every robot of the scene, its objects in task-plan order as (object
-        index, whether its trip relies on lookahead); a robot with none is done at
-        once. Copied: the simulation pops its own.
+        For every robot of the scene, its objects in task-plan order
+        (:class:`~mrcr_ompl.motion.vg_rvo.state.QueuedTrip`); a robot with none is
+        done at once. Copied: the simulation pops its own.
     pick_time, drop_time
         Duration of one pick and one drop, in seconds.
     lookahead
@@ -94,7 +94,7 @@ class VgRvoSimulation:
         Wall-clock time (``time.perf_counter``) after which a run ends as TIMEOUT; None: no limit.
     """
 
-    def __init__(self, scene: Scene, paths: PathSource, queues: Sequence[Sequence[tuple[int, bool]]], *,
+    def __init__(self, scene: Scene, paths: PathSource, queues: Sequence[Sequence[QueuedTrip]], *,
                  pick_time: float, drop_time: float, lookahead: bool, settings: VgRvoSettings,
                  rng: np.random.Generator) -> None:
         if len(queues) != len(scene.robots):
@@ -112,7 +112,7 @@ class VgRvoSimulation:
                 # A robot the task plan gives nothing (e.g. the others under `single`) is done at once.
                 robots[-1].phase = Phase.DONE
         self.world = World(scene, robots)
-        self.departures = Departures(self.world, paths, pick_time, lookahead)
+        self.departures = Departures(self.world, paths, pick_time, lookahead, settings.follow_schedule)
         self.orca = OrcaLayer(self.world, settings)
         self.lift_times: dict[int, float] = {}
         self.events: list[Event] = []

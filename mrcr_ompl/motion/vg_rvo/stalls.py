@@ -67,7 +67,7 @@ def check_activity(world: World, now: float, last_activity: float) -> None:
     if not any(robot.moving or robot.phase in (Phase.PICKING, Phase.DROPPING) for robot in world.robots):
         waiting = [robot for robot in world.robots if robot.phase is Phase.PARKED and robot.queue]
         if waiting:
-            names = ", ".join(f"{r.name} (next {world.scene.objects[r.queue[0][0]].name})" for r in waiting)
+            names = ", ".join(f"{r.name} (next {world.scene.objects[r.queue[0].object_index].name})" for r in waiting)
             raise RunFailure(VgRvoStatus.STUCK, f"t={now:.1f} s: every robot is parked and no next object is "
                              f"accessible: {names}")
 

@@ -46,6 +46,28 @@ class Phase(enum.Enum):
 MOVING = (Phase.OUTBOUND, Phase.RETURNING, Phase.TRANSIT)
 
 
+@dataclass(frozen=True)
+class QueuedTrip:
+    """One object in a robot's queue.
+
+    Attributes
+    ----------
+    object_index
+        The object to remove.
+    prefers_lookahead
+        Whether the task plan's trip relies on lookahead (waits for objects other
+        robots lift), so the robot takes the path through them when it is shorter.
+    not_before
+        The departure the task plan booked (s): with
+        :attr:`~mrcr_ompl.motion.vg_rvo.settings.VgRvoSettings.follow_schedule`,
+        the robot does not leave earlier.
+    """
+
+    object_index: int
+    prefers_lookahead: bool = False
+    not_before: float = 0.0
+
+
 @dataclass(frozen=True, eq=False)
 class Yield:
     """A yield the stall rule ordered (:mod:`~mrcr_ompl.motion.vg_rvo.stalls`).
@@ -91,7 +113,7 @@ class Robot:
     reach: float
     position: np.ndarray
     velocity: np.ndarray
-    queue: list[tuple[int, bool]]
+    queue: list[QueuedTrip]
     phase: Phase = Phase.PARKED
     target: int | None = None
     waypoints: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
