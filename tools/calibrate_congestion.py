@@ -26,7 +26,7 @@ from mrcr_ompl.oracle import CostOracle
 from mrcr_ompl.task import TASK_PLANNERS
 
 
-def _one(job: tuple[str, int, int, int, float, bool]) -> tuple[float, bool, float, float | None, int]:
+def _one(job: tuple[str, int, int, int, float, str]) -> tuple[float, str, float, float | None, int]:
     """(constant, follow, predicted, executed or None, robots) for one scene."""
     from mrcr_ompl.execution.concurrent import execute_concurrently
     from mrcr_ompl.motion.vg_rvo import VgRvoSettings
@@ -36,7 +36,7 @@ def _one(job: tuple[str, int, int, int, float, bool]) -> tuple[float, bool, floa
     oracle = CostOracle(scene, model="vg-exit", congestion_per_robot=constant)
     task_plan = TASK_PLANNERS["greedy"](oracle, lookahead=True, budget=None, seed=0)
     result = execute_concurrently(oracle, task_plan, lookahead=True, seed=seed,
-                                  settings=VgRvoSettings(follow_schedule=follow))
+                                  settings=VgRvoSettings(schedule=follow))
     executed = result.makespan if result.solved else None
     return constant, follow, task_plan.predicted_makespan, executed, robots
 
@@ -47,14 +47,14 @@ def main() -> None:
     parser.add_argument("--scenes", type=int, default=48, help="scenes per constant, spread over kind x k x n")
     parser.add_argument("--robots", default="2,3,4,5", help="comma-separated robot counts k")
     parser.add_argument("--objects", default="5,9,12", help="comma-separated object counts n, in turn")
-    parser.add_argument("--follow", choices=["on", "off", "both"], default="both",
-                        help="execute with the schedule followed (VgRvoSettings.follow_schedule), without, or both")
+    parser.add_argument("--schedule", default="free,order,timetable",
+                        help="comma-separated schedule rules of the executor (VgRvoSettings.schedule)")
     parser.add_argument("--jobs", type=int, default=2)
     arguments = parser.parse_args()
     constants = [float(value) for value in arguments.values.split(",")]
     robot_counts = [int(value) for value in arguments.robots.split(",")]
     object_counts = [int(value) for value in arguments.objects.split(",")]
-    follows = {"on": (True,), "off": (False,), "both": (False, True)}[arguments.follow]
+    follows = arguments.schedule.split(",")
     scenes = []
     index = 0
     while len(scenes) < arguments.scenes:
@@ -67,7 +67,7 @@ def main() -> None:
     with ProcessPoolExecutor(arguments.jobs) as pool:
         rows = list(pool.map(_one, jobs))
     print(f"vg-exit congestion constant over {len(scenes)} scenes (greedy, executed with vg-rvo)")
-    header = ["constant", "follow", "solved", "median (pred - exec) / exec", "median |pred - exec| / exec",
+    header = ["constant", " schedule", "solved", "median (pred - exec) / exec", "median |pred - exec| / exec",
               "sum exec (s)"]
     print("  ".join(header))
     for constant in constants:
@@ -76,7 +76,7 @@ def main() -> None:
             signed = [(p - e) / e for p, e, _ in solved]
             per_k = ", ".join(f"k={k}: {100 * statistics.median((p - e) / e for p, e, kk in solved if kk == k):+.1f} %"
                               for k in robot_counts if any(kk == k for _, _, kk in solved))
-            print("  ".join([f"{constant:8.3f}", f"{'on' if follow else 'off':>6}", f"{len(solved):6d}",
+            print("  ".join([f"{constant:8.3f}", f"{follow:>9}", f"{len(solved):6d}",
                              f"{100 * statistics.median(signed):26.1f} %",
                              f"{100 * statistics.median(abs(x) for x in signed):27.1f} %",
                              f"{sum(e for _, e, _ in solved):12.0f}", f"  ({per_k})"]))

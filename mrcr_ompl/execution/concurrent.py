@@ -32,8 +32,11 @@ def robot_queues(task_plan: TaskPlanResult, robots: int) -> list[list[QueuedTrip
     objects in the order of ``task_plan.trips``, each with whether the trip relies
     on lookahead (waits for objects other robots lift) and its booked departure."""
     queues: list[list[QueuedTrip]] = [[] for _ in range(robots)]
-    for trip in task_plan.trips:
-        queues[trip.robot_index].append(QueuedTrip(trip.object_index, bool(trip.waited_for), trip.departure))
+    order = sorted(range(len(task_plan.trips)), key=lambda index: (task_plan.trips[index].departure, index))
+    rank = {trip_index: place for place, trip_index in enumerate(order)}
+    for index, trip in enumerate(task_plan.trips):
+        queues[trip.robot_index].append(QueuedTrip(trip.object_index, bool(trip.waited_for), trip.departure,
+                                                   rank[index]))
     return queues
 
 

@@ -14,11 +14,12 @@ carrying an object home is near the first metres of its path and no robot that
 has just left is still beside it, so robots go out one after another instead of
 all at once into the exit.
 
-**Following the schedule.** With ``follow_schedule``, a robot also waits until
-the departure its task plan booked: robots then leave, and reach the exit, in
-the order and at the times the task search scheduled (its exit bookings
-included), waiting where they are off every other robot's way, at their
-parking spots. A robot whose previous trip ran late leaves when it is back.
+**Following the schedule.** Under the ``order`` rule a robot also waits until
+every trip booked to leave before its own has left, so robots leave, and reach
+the exit, in the order the task search scheduled; under ``timetable`` it also
+waits until the departure its task plan booked (its exit bookings included).
+Either way robots wait where they are off every other robot's way, at their
+parking spots, and a robot whose previous trip ran late leaves when it is back.
 
 Units: metres, seconds.
 """
@@ -127,12 +128,14 @@ class Departures:
     """
 
     def __init__(self, world: World, paths: PathSource, pick_time: float, lookahead: bool,
-                 follow_schedule: bool = False) -> None:
+                 schedule: str = "free") -> None:
         self.world = world
         self.paths = paths
         self.pick_time = pick_time
         self.lookahead = lookahead
-        self.follow_schedule = follow_schedule
+        self.schedule = schedule
+        # The ranks of the trips that have not left yet (the order rule lets the least go).
+        self._pending = sorted(queued.rank for robot in world.robots for queued in robot.queue)
         # Robot -> (world version, objects in transit) when its departure last found no path: the
         # path source is not asked again until one of them changes.
         self._blocked_at: dict[int, tuple[int, int]] = {}
@@ -142,7 +145,9 @@ class Departures:
         it has a path and may leave now; whether it left."""
         world = self.world
         queued = robot.queue[0]
-        if self.follow_schedule and now < queued.not_before - 1e-9:
+        if self.schedule == "timetable" and now < queued.not_before - 1e-9:
+            return False
+        if self.schedule == "order" and self._pending and queued.rank != self._pending[0]:
             return False
         object_index, prefers_lookahead = queued.object_index, queued.prefers_lookahead
         in_transit_mask = in_transit(world, robot) if self.lookahead else 0
@@ -165,6 +170,8 @@ class Departures:
         if not departure_clear(world, robot, np.asarray(path.waypoints, float)):
             return False
         robot.queue.pop(0)
+        if queued.rank in self._pending:
+            self._pending.remove(queued.rank)
         robot.target = object_index
         robot.assigned.append(object_index)
         robot.awaited = awaited

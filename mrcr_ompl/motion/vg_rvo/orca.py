@@ -72,8 +72,11 @@ def radius_margin(world: World, robot: Robot, margin: float) -> float:
     robot, so that the ORCA disc never starts inside an obstacle and ORCA does
     not see a robot parked near a wall as touching it."""
     point = robot.position[None, :]
-    wall = float(point_segment_distance(point[:, None, :], world.walls[None, :, 0], world.walls[None, :, 1]).min())
-    margin = min(margin, (wall - robot.radius) / 2)
+    # Only a wall closer than radius + 2 margin lowers the margin.
+    near = world.walls_near(point, robot.radius + 2 * margin)
+    if len(near):
+        wall = float(point_segment_distance(point[:, None, :], near[None, :, 0], near[None, :, 1]).min())
+        margin = min(margin, (wall - robot.radius) / 2)
     indices = world.nearby_objects(point, robot.radius + margin + 0.05)
     if indices.size:
         gap = float(world.objects.distances(point)[0, indices].min())

@@ -105,10 +105,11 @@ def statically_safe(world: World, robot: Robot, points: np.ndarray) -> bool:
     """The sampled motion keeps clear of walls, present objects and, for
     objects the robot awaits, the lookahead clearance."""
     a, b = points[:-1], points[1:]
-    walls = segment_segment_distance(a[:, None, :], b[:, None, :], world.walls[None, :, 0],
-                                      world.walls[None, :, 1])
-    if walls.min() < robot.radius + WALL_BUFFER:
-        return False
+    near = world.walls_near(points, robot.radius + WALL_BUFFER)
+    if len(near):
+        walls = segment_segment_distance(a[:, None, :], b[:, None, :], near[None, :, 0], near[None, :, 1])
+        if walls.min() < robot.radius + WALL_BUFFER:
+            return False
     indices = world.nearby_objects(points, robot.radius + LOOKAHEAD_CLEARANCE + 0.01)
     if indices.size:
         distances = segment_rectangle_distances(a, b, world.objects, indices).min(axis=0)

@@ -68,6 +68,10 @@ CARROT_SPACING = 0.1
 QUIET_SECONDS = 180.0
 
 
+#: The ways departures may follow the booked schedule (:attr:`VgRvoSettings.schedule`).
+SCHEDULE_RULES = ("free", "order", "timetable")
+
+
 @dataclass(frozen=True)
 class VgRvoSettings:
     """Parameters of the VG-RVO simulation.
@@ -101,11 +105,12 @@ class VgRvoSettings:
         STUCK or TIMEOUT. A jam the stall rule cannot break usually comes from
         ORCA's obstacle constraints at one horizon, and dissolves at another
         (measured: all 4 stuck runs of the benchmark and the exp2 suite).
-    follow_schedule
-        Whether a robot waits at its parking spot until the departure its task
-        plan booked (:attr:`~mrcr_ompl.motion.vg_rvo.state.QueuedTrip.not_before`),
-        so that robots leave, and pass the exit, in the order and at the times
-        the task search scheduled; later only where the plan runs late.
+    schedule
+        How departures follow the task plan's booked schedule
+        (:mod:`~mrcr_ompl.motion.vg_rvo.departures`): ``"free"``, a robot leaves as
+        soon as its object is accessible and the waiting rule lets it;
+        ``"order"``, also only once every trip booked to leave before its own has
+        left; ``"timetable"``, also no earlier than its booked departure.
     """
 
     time_step: float = 0.05
@@ -117,7 +122,7 @@ class VgRvoSettings:
     stall_seconds: float = 4.0
     max_seconds: float = 3600.0
     retry_obstacle_horizons: tuple[float, ...] = (2.0, 0.5)
-    follow_schedule: bool = False
+    schedule: str = "free"
 
     def __post_init__(self) -> None:
         if not 0.0 < self.time_step <= MAX_SAMPLE_INTERVAL + 1e-12:
@@ -132,6 +137,8 @@ class VgRvoSettings:
                 raise ValueError(f"retry_obstacle_horizons: must hold positive finite numbers, got {horizon!r}")
         if self.max_neighbors < 1:
             raise ValueError(f"max_neighbors: must be at least 1, got {self.max_neighbors}")
+        if self.schedule not in SCHEDULE_RULES:
+            raise ValueError(f"schedule: must be one of {', '.join(SCHEDULE_RULES)}, got {self.schedule!r}")
         if not (math.isfinite(self.radius_margin) and self.radius_margin >= 0.0):
             raise ValueError(f"radius_margin: must be >= 0, got {self.radius_margin!r}")
 

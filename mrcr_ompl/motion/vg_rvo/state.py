@@ -58,14 +58,18 @@ class QueuedTrip:
         Whether the task plan's trip relies on lookahead (waits for objects other
         robots lift), so the robot takes the path through them when it is shorter.
     not_before
-        The departure the task plan booked (s): with
-        :attr:`~mrcr_ompl.motion.vg_rvo.settings.VgRvoSettings.follow_schedule`,
-        the robot does not leave earlier.
+        The departure the task plan booked (s): under the ``timetable`` schedule
+        rule (:attr:`~mrcr_ompl.motion.vg_rvo.settings.VgRvoSettings.schedule`) the
+        robot does not leave earlier.
+    rank
+        The trip's place in the order of all booked departures (0 first): under
+        the ``order`` rule trips leave in that order.
     """
 
     object_index: int
     prefers_lookahead: bool = False
     not_before: float = 0.0
+    rank: int = 0
 
 
 @dataclass(frozen=True, eq=False)
@@ -209,6 +213,8 @@ class World:
         self.objects = ObjectArrays.from_scene(scene)
         self.object_reach = np.sqrt(np.sum(self.objects.half_extents ** 2, axis=1))
         self.walls = free_space_walls(scene)
+        self._wall_low = self.walls.min(axis=1)
+        self._wall_high = self.walls.max(axis=1)
         self.present = (1 << self.n_objects) - 1
         self.present_array = np.ones(self.n_objects, bool)
         self.version = 0
@@ -221,6 +227,15 @@ class World:
         self.present_array[object_index] = False
         self.version += 1
 
+    def walls_near(self, points: np.ndarray, inflation: float) -> np.ndarray:
+        """The walls (m, 2, 2) whose bounding box, grown by ``inflation`` (m), meets
+        the bounding box of ``points`` (n, 2). Every other wall is farther than
+        ``inflation`` from every segment between the points: a test against the
+        walls near gives the same answer, sooner."""
+        low, high = points.min(axis=0), points.max(axis=0)
+        near = np.all(self._wall_low - inflation <= high, axis=1) & np.all(self._wall_high + inflation >= low, axis=1)
+        return self.walls[near]
+
     def standing(self, robot: Robot) -> list[Robot]:
         """The other robots that stand still (parked, picking, dropping or done)."""
         return [other for other in self.robots if other is not robot and not other.moving]
@@ -231,9 +246,12 @@ class World:
         WALL_VISIBILITY_MARGIN (swept-disc test, exact)."""
         starts = np.repeat(robot.position[None, :], len(targets), axis=0)
         clear = np.ones(len(targets), bool)
-        walls = segment_segment_distance(starts[:, None, :], targets[:, None, :], self.walls[None, :, 0],
-                                          self.walls[None, :, 1])
-        clear &= walls.min(axis=1) >= robot.radius + WALL_VISIBILITY_MARGIN
+        needed = robot.radius + WALL_VISIBILITY_MARGIN
+        near = self.walls_near(np.vstack([robot.position[None, :], targets]), needed)
+        if len(near):
+            walls = segment_segment_distance(starts[:, None, :], targets[:, None, :], near[None, :, 0],
+                                             near[None, :, 1])
+            clear &= walls.min(axis=1) >= needed
         indices = self.nearby_objects(np.vstack([robot.position[None, :], targets]), robot.radius + 0.1)
         if indices.size:
             distances = segment_rectangle_distances(starts, targets, self.objects, indices)
