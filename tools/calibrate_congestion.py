@@ -26,25 +26,26 @@ from mrcr_ompl.oracle import CostOracle
 from mrcr_ompl.task import TASK_PLANNERS
 
 
-def _one(job: tuple[str, int, int, int, float, str]) -> tuple[float, str, float, float | None, int]:
-    """(constant, follow, predicted, executed or None, robots) for one scene."""
+def _one(job: tuple[str, int, int, int, float, str, float]) -> tuple[float, str, float, float | None, int, float]:
+    """(constant, follow, predicted, executed or None, robots, growth) for one scene."""
     from mrcr_ompl.execution.concurrent import execute_concurrently
     from mrcr_ompl.motion.vg_rvo import VgRvoSettings
 
-    kind, robots, objects, seed, constant, follow = job
+    kind, robots, objects, seed, constant, follow, growth = job
     scene = generate_scene(kind, robots, objects, seed, feasibility=removable)
-    oracle = CostOracle(scene, model="vg-exit", congestion_per_robot=constant)
+    oracle = CostOracle(scene, model="vg-exit", congestion_per_robot=constant, congestion_growth=growth)
     task_plan = TASK_PLANNERS["greedy"](oracle, lookahead=True, budget=None, seed=0)
     result = execute_concurrently(oracle, task_plan, lookahead=True, seed=seed,
                                   settings=VgRvoSettings(schedule=follow))
     executed = result.makespan if result.solved else None
-    return constant, follow, task_plan.predicted_makespan, executed, robots
+    return constant, follow, task_plan.predicted_makespan, executed, robots, growth
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--values", default="0,0.05,0.1,0.15,0.2", help="comma-separated constants to try")
     parser.add_argument("--scenes", type=int, default=48, help="scenes per constant, spread over kind x k x n")
+    parser.add_argument("--growth", default="0", help="comma-separated congestion growths to try (stretch_of)")
     parser.add_argument("--robots", default="2,3,4,5", help="comma-separated robot counts k")
     parser.add_argument("--objects", default="5,9,12", help="comma-separated object counts n, in turn")
     parser.add_argument("--schedule", default="free,order,timetable",
@@ -55,6 +56,7 @@ def main() -> None:
     robot_counts = [int(value) for value in arguments.robots.split(",")]
     object_counts = [int(value) for value in arguments.objects.split(",")]
     follows = arguments.schedule.split(",")
+    growths = [float(value) for value in arguments.growth.split(",")]
     scenes = []
     index = 0
     while len(scenes) < arguments.scenes:
@@ -63,24 +65,23 @@ def main() -> None:
                 if len(scenes) < arguments.scenes:
                     scenes.append((kind, robots, object_counts[index % len(object_counts)], 1000 + index))
         index += 1
-    jobs = [scene + (constant, follow) for constant in constants for follow in follows for scene in scenes]
+    jobs = [scene + (constant, follow, growth) for constant in constants for follow in follows for growth in growths
+            for scene in scenes]
     with ProcessPoolExecutor(arguments.jobs) as pool:
         rows = list(pool.map(_one, jobs))
     print(f"vg-exit congestion constant over {len(scenes)} scenes (greedy, executed with vg-rvo)")
-    header = ["constant", " schedule", "solved", "median (pred - exec) / exec", "median |pred - exec| / exec",
+    header = ["constant", "growth", " schedule", "solved", "median (pred - exec) / exec", "median |pred - exec| / exec",
               "sum exec (s)"]
     print("  ".join(header))
-    for constant in constants:
-        for follow in follows:
-            solved = [(p, e, k) for c, f, p, e, k in rows if (c, f) == (constant, follow) and e is not None]
-            signed = [(p - e) / e for p, e, _ in solved]
-            per_k = ", ".join(f"k={k}: {100 * statistics.median((p - e) / e for p, e, kk in solved if kk == k):+.1f} %"
-                              for k in robot_counts if any(kk == k for _, _, kk in solved))
-            print("  ".join([f"{constant:8.3f}", f"{follow:>9}", f"{len(solved):6d}",
-                             f"{100 * statistics.median(signed):26.1f} %",
-                             f"{100 * statistics.median(abs(x) for x in signed):27.1f} %",
-                             f"{sum(e for _, e, _ in solved):12.0f}", f"  ({per_k})"]))
-
+    for constant, follow, growth in ((c, f, g) for c in constants for f in follows for g in growths):
+        solved = [(p, e, k) for c, f, p, e, k, g in rows if (c, f, g) == (constant, follow, growth) and e is not None]
+        signed = [(p - e) / e for p, e, _ in solved]
+        per_k = ", ".join(f"k={k}: {100 * statistics.median((p - e) / e for p, e, kk in solved if kk == k):+.1f} %"
+                          for k in robot_counts if any(kk == k for _, _, kk in solved))
+        print("  ".join([f"{constant:8.3f}", f"{growth:6.3f}", f"{follow:>9}", f"{len(solved):6d}",
+                         f"{100 * statistics.median(signed):26.1f} %",
+                         f"{100 * statistics.median(abs(x) for x in signed):27.1f} %",
+                         f"{sum(e for _, e, _ in solved):12.0f}", f"  ({per_k})"]))
 
 if __name__ == "__main__":
     main()

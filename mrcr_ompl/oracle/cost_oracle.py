@@ -35,7 +35,13 @@ from mrcr_ompl.geometry import LOOKAHEAD_CLEARANCE, ObjectArrays
 from mrcr_ompl.grasp import GripperModel
 from mrcr_ompl.motion.roadmap import Roadmap, RoadmapPath, RoadmapSettings
 from mrcr_ompl.oracle.cache import OracleCache
-from mrcr_ompl.oracle.exit_reservation import CONGESTION_PER_ROBOT, ExitReservation, Window, congestion_stretch
+from mrcr_ompl.oracle.exit_reservation import (
+    CONGESTION_GROWTH,
+    CONGESTION_PER_ROBOT,
+    ExitReservation,
+    Window,
+    congestion_stretch,
+)
 from mrcr_ompl.oracle.retrieval import Retrieval, trip_samples
 from mrcr_ompl.oracle.world import RobotCommitment, WorldState
 from mrcr_ompl.scene import Scene
@@ -44,7 +50,7 @@ from mrcr_ompl.timing import MotionLimits, TimedPath, time_parameterize
 logger = logging.getLogger(__name__)
 
 #: Bumped whenever an answer of the oracle could change for the same inputs.
-ORACLE_VERSION = 2
+ORACLE_VERSION = 3
 
 #: The oracle's cost models: ``vg`` ignores the other robots; ``vg-exit`` also
 #: books the exit and stretches drives by congestion
@@ -92,6 +98,9 @@ class CostOracle:
     motion
         The former name of ``model``: still accepted, with a DeprecationWarning,
         for one release.
+    congestion_growth
+        Model ``vg-exit``'s growth of the slow-down with the number of robots
+        (:func:`~mrcr_ompl.oracle.exit_reservation.stretch_of`).
 
     Examples
     --------
@@ -103,7 +112,8 @@ class CostOracle:
 
     def __init__(self, scene: Scene, model: str = "vg", settings: RoadmapSettings = RoadmapSettings(),
                  congestion_per_robot: float = CONGESTION_PER_ROBOT,
-                 cache: str | os.PathLike[str] | None = None, *, motion: str | None = None) -> None:
+                 cache: str | os.PathLike[str] | None = None, *, motion: str | None = None,
+                 congestion_growth: float = CONGESTION_GROWTH) -> None:
         if motion is not None:
             warnings.warn("CostOracle(motion=...) is now CostOracle(model=...): it names a cost model, not a "
                           "motion planner", DeprecationWarning, stacklevel=2)
@@ -112,7 +122,10 @@ class CostOracle:
             raise ValueError(f"model: unknown cost model {model!r} (available: {', '.join(ORACLE_MODELS)})")
         if not (np.isfinite(congestion_per_robot) and congestion_per_robot >= 0.0):
             raise ValueError(f"congestion_per_robot: must be a finite number >= 0, got {congestion_per_robot!r}")
+        if not (np.isfinite(congestion_growth) and congestion_growth >= 0.0):
+            raise ValueError(f"congestion_growth: must be a finite number >= 0, got {congestion_growth!r}")
         self.congestion_per_robot = float(congestion_per_robot)
+        self.congestion_growth = float(congestion_growth)
         self.scene = scene
         self.model = model
         self.settings = settings
@@ -144,6 +157,7 @@ class CostOracle:
 
         return {"scene": self.scene.model_dump(mode="json"), "model": self.model, "settings": self.settings,
                 "gripper": GripperModel(), "limits": self._limits, "congestion_per_robot": self.congestion_per_robot,
+                "congestion_growth": self.congestion_growth,
                 "oracle_version": ORACLE_VERSION, "package_version": __version__}
 
     def flush(self) -> None:
@@ -389,7 +403,7 @@ class CostOracle:
             if busy is not None:
                 nominal = (departure, departure + self.trip_duration(robot_index, path))
                 stretch = congestion_stretch(nominal, busy, pending, len(self.scene.robots) - 1,
-                                             self.congestion_per_robot)
+                                             self.congestion_per_robot, self.congestion_growth)
             windows = self.passage_windows(robot_index, path, stretch)
             departure = self.exit_model.earliest_departure(departure, windows, booked)
             passages = tuple((departure + start, departure + end) for start, end in windows)

@@ -44,12 +44,26 @@ SIDE_BY_SIDE_CLEARANCE = 0.1
 #: (measured by tools/calibrate_congestion.py; see the module docstring).
 CONGESTION_PER_ROBOT = 0.15
 
+#: How much each further robot adds to the slow-down of each one before it: robots
+#: in one room get in each other's way more than in proportion to their number
+#: (measured by tools/calibrate_congestion.py).
+CONGESTION_GROWTH = 0.0
+
 Window = tuple[float, float]
 
 
+def stretch_of(concurrent: float, per_robot: float = CONGESTION_PER_ROBOT,
+               growth: float = CONGESTION_GROWTH) -> float:
+    """The drive-time factor with ``concurrent`` other robots on a trip at the same
+    time: ``1 + per_robot * m * (1 + growth * (m - 1))`` for ``m >= 1``, growing
+    with ``m``, and ``1 + per_robot * m`` below one."""
+    extra = growth * max(0.0, concurrent - 1.0)
+    return 1.0 + per_robot * concurrent * (1.0 + extra)
+
+
 def congestion_stretch(window: Window, busy: tuple[Window, ...], pending: int, others: int,
-                       per_robot: float = CONGESTION_PER_ROBOT) -> float:
-    """Factor (>= 1) on a trip's drive times: ``1 + per_robot * m``.
+                       per_robot: float = CONGESTION_PER_ROBOT, growth: float = CONGESTION_GROWTH) -> float:
+    """Factor (>= 1) on a trip's drive times: :func:`stretch_of` of ``m``.
 
     ``m`` estimates how many of the ``others`` robots are on a trip during the
     nominal trip ``window`` (absolute (start, end), s): the other robots' trips
@@ -62,7 +76,7 @@ def congestion_stretch(window: Window, busy: tuple[Window, ...], pending: int, o
         return 1.0
     overlap = sum(max(0.0, min(end, other_end) - max(start, other_start)) for other_start, other_end in busy)
     concurrent = min(float(others), overlap / (end - start) + pending)
-    return 1.0 + per_robot * concurrent
+    return stretch_of(concurrent, per_robot, growth)
 
 
 @dataclass(frozen=True)

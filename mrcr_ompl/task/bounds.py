@@ -87,6 +87,7 @@ import numpy as np
 
 from mrcr_ompl.geometry import ObjectArrays
 from mrcr_ompl.oracle import CostOracle
+from mrcr_ompl.oracle.exit_reservation import stretch_of
 from mrcr_ompl.scene import Scene
 from mrcr_ompl.task.partition_bound import PartitionBound
 
@@ -189,14 +190,14 @@ def congested_trip_floors(oracle: CostOracle, floors: list[list[float]]) -> list
     """Floors (s) of the trips the ``vg-exit`` model stretches fully, in the model's
     own terms (not a bound on any plan): a trip decided while at least k - 1 other
     objects are unassigned has its drives stretched by exactly
-    ``1 + c (k - 1)`` (:func:`mrcr_ompl.oracle.exit_reservation.congestion_stretch`),
-    so its floor is ``pick + drop + (p(r, o) - pick - drop) (1 + c (k - 1))``.
+    ``s(k - 1)`` (:func:`mrcr_ompl.oracle.exit_reservation.stretch_of`),
+    so its floor is ``pick + drop + (p(r, o) - pick - drop) s(k - 1)``.
     None when the oracle's model has no congestion (or there is one robot)."""
     robots = len(oracle.scene.robots)
     if oracle.exit_model is None or robots < 2 or oracle.congestion_per_robot <= 0:
         return None
     fixed = oracle.pick_time + oracle.drop_time
-    stretch = 1.0 + oracle.congestion_per_robot * (robots - 1)
+    stretch = stretch_of(robots - 1, oracle.congestion_per_robot, oracle.congestion_growth)
     return [[fixed + (floor - fixed) * stretch for floor in row] for row in floors]
 
 
