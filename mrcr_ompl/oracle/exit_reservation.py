@@ -13,13 +13,17 @@ Robots also slow each other down away from the exit: in the depot lane in front
 of the parking spots and in the room, ORCA makes them swerve, yield and wait
 (measured with ``vg-rvo``: with five robots, drives took 50-76 % longer than
 alone). The second part of the model is a *congestion stretch*: a trip's drives
-take ``1 + CONGESTION_PER_ROBOT * m`` times their time alone, where ``m`` is how
-many other robots are on a trip during it: those already on one, by the share of
-its window they overlap, plus one per object nobody has taken yet (a list
-schedule sends robots for those while this trip runs), at most k - 1.
-The factor is empirical: ``tools/calibrate_congestion.py`` measures it on
-generated scenes disjoint from those of ``tools/bench_vgrvo.py``, which then
-checks the prediction error.
+take ``1 + c m (1 + g (m - 1))`` times their time alone (:func:`stretch_of`),
+where ``m`` is how many other robots are on a trip during it: those already on
+one, by the share of its window they overlap, plus one per object nobody has
+taken yet (a list schedule sends robots for those while this trip runs), at most
+k - 1. The constants are empirical and belong with the executor the model
+predicts: ``tools/calibrate_congestion.py`` measures them on generated scenes
+disjoint from those of the benchmarks. For the vg-rvo executor following the
+booked timetable (robots leave at their booked departures, so the exit bookings
+keep them apart there) the slow-down left is small at k = 2 (c = 0.06) and grows
+faster than linearly with more robots (g = 0.3); the executor left free to leave
+early needed c = 0.15.
 
 It is a model, not a motion planner: the executor checks the real motion.
 """
@@ -40,14 +44,14 @@ ZONE_DEPTH = 0.1
 #: Gap (m) the capacity rule keeps between two robots passing side by side.
 SIDE_BY_SIDE_CLEARANCE = 0.1
 
-#: Relative slow-down of a trip's drives per other robot on a trip at the same time
-#: (measured by tools/calibrate_congestion.py; see the module docstring).
-CONGESTION_PER_ROBOT = 0.15
-
-#: How much each further robot adds to the slow-down of each one before it: robots
-#: in one room get in each other's way more than in proportion to their number
-#: (measured by tools/calibrate_congestion.py).
-CONGESTION_GROWTH = 0.0
+#: Relative slow-down of a trip's drives per other robot on a trip at the same time,
+#: and how much each further robot adds to the slow-down of each one before it
+#: (robots in one room get in each other's way more than in proportion to their
+#: number). Fitted with tools/calibrate_congestion.py for the vg-rvo executor
+#: following the booked timetable, on 32 scenes (k = 2..5, n = 12..25, seeds from
+#: 1000) disjoint from those the benchmarks judge on; see the module docstring.
+CONGESTION_PER_ROBOT = 0.06
+CONGESTION_GROWTH = 0.3
 
 Window = tuple[float, float]
 

@@ -52,15 +52,27 @@ def test_planned_passages_never_exceed_the_capacity(planner, name):
 
 def test_congestion_stretch_counts_overlapping_trips_and_pending_objects():
     window = (10.0, 20.0)
-    assert congestion_stretch(window, (), 0, 4, 0.1) == 1.0
+    assert congestion_stretch(window, (), 0, 4, 0.1, 0.0) == 1.0
     # Half the window overlapped by one trip, all of it by another.
-    assert congestion_stretch(window, ((0.0, 15.0), (5.0, 30.0)), 0, 4, 0.1) == pytest.approx(1.15)
+    assert congestion_stretch(window, ((0.0, 15.0), (5.0, 30.0)), 0, 4, 0.1, 0.0) == pytest.approx(1.15)
     # Trips before or after the window do not count.
-    assert congestion_stretch(window, ((0.0, 10.0), (20.0, 25.0)), 0, 4, 0.1) == 1.0
+    assert congestion_stretch(window, ((0.0, 10.0), (20.0, 25.0)), 0, 4, 0.1, 0.0) == 1.0
     # Pending objects count as concurrent trips, up to the other robots there are.
-    assert congestion_stretch(window, ((0.0, 15.0),), 2, 4, 0.1) == pytest.approx(1.25)
-    assert congestion_stretch(window, ((0.0, 30.0),), 9, 4, 0.1) == pytest.approx(1.4)
-    assert congestion_stretch(window, (), 9, 0, 0.1) == 1.0
+    assert congestion_stretch(window, ((0.0, 15.0),), 2, 4, 0.1, 0.0) == pytest.approx(1.25)
+    assert congestion_stretch(window, ((0.0, 30.0),), 9, 4, 0.1, 0.0) == pytest.approx(1.4)
+    assert congestion_stretch(window, (), 9, 0, 0.1, 0.0) == 1.0
+
+
+def test_each_further_robot_slows_the_others_more_with_growth():
+    from mrcr_ompl.oracle.exit_reservation import stretch_of
+
+    # One other robot: growth does not apply; four: each adds 3 growth steps.
+    assert stretch_of(1.0, 0.1, 0.5) == pytest.approx(1.1)
+    assert stretch_of(4.0, 0.1, 0.5) == pytest.approx(1.0 + 0.1 * 4 * (1 + 0.5 * 3))
+    assert stretch_of(0.5, 0.1, 0.5) == pytest.approx(1.05)
+    values = [stretch_of(m / 4, 0.06, 0.3) for m in range(0, 17)]
+    assert values == sorted(values) and values[0] == 1.0
+    assert congestion_stretch((10.0, 20.0), ((0.0, 30.0),), 9, 4, 0.1, 0.5) == pytest.approx(stretch_of(4.0, 0.1, 0.5))
 
 
 def test_congestion_slows_scheduled_trips_but_not_the_name_api():
@@ -69,7 +81,7 @@ def test_congestion_slows_scheduled_trips_but_not_the_name_api():
     alone = oracle.retrieval(0, 0, oracle.all_objects, 0.0)
     scheduled = oracle.retrieval(0, 0, oracle.all_objects, 0.0, busy=())
     # Nine objects wait and two other robots exist: two concurrent trips.
-    assert scheduled.stretch == pytest.approx(1 + 2 * oracle.congestion_per_robot)
+    assert scheduled.stretch == pytest.approx(1 + 2 * oracle.congestion_per_robot * (1 + oracle.congestion_growth))
     assert scheduled.lift - scheduled.departure == pytest.approx(
         scheduled.stretch * alone.drive.duration + oracle.pick_time)
     assert oracle.retrieval_time("r1", scene.objects[0].name, oracle.initial_world()) == pytest.approx(alone.end)

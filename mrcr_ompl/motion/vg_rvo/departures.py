@@ -136,18 +136,41 @@ class Departures:
         self.schedule = schedule
         # The ranks of the trips that have not left yet (the order rule lets the least go).
         self._pending = sorted(queued.rank for robot in world.robots for queued in robot.queue)
+        self._robot_of = {queued.rank: robot.index for robot in world.robots for queued in robot.queue}
         # Robot -> (world version, objects in transit) when its departure last found no path: the
         # path source is not asked again until one of them changes.
         self._blocked_at: dict[int, tuple[int, int]] = {}
+
+    def _blocked(self, robot: Robot) -> bool:
+        """Whether the parked robot's next trip found no path in the world as it is now."""
+        key = (self.world.version, in_transit(self.world, robot) if self.lookahead else 0)
+        return self._blocked_at.get(robot.index) == key
+
+    def held(self, robot: Robot, now: float) -> bool:
+        """Whether the schedule rule alone keeps the parked robot's next trip from
+        leaving at ``now`` (s): its booked departure is still to come
+        (``timetable``), or a trip booked before it may still leave first
+        (``order``; one whose robot waits at its parking spot for an object that
+        is not accessible yet does not hold the others up)."""
+        queued = robot.queue[0]
+        if self.schedule == "timetable":
+            return now < queued.not_before - 1e-9
+        if self.schedule == "order":
+            for rank in self._pending:
+                if rank >= queued.rank:
+                    return False
+                other = self.world.robots[self._robot_of[rank]]
+                if not (other.phase is Phase.PARKED and other.queue and other.queue[0].rank == rank
+                        and self._blocked(other)):
+                    return True
+        return False
 
     def try_depart(self, robot: Robot, now: float) -> bool:
         """Start the parked robot on its way to the next object of its queue if
         it has a path and may leave now; whether it left."""
         world = self.world
         queued = robot.queue[0]
-        if self.schedule == "timetable" and now < queued.not_before - 1e-9:
-            return False
-        if self.schedule == "order" and self._pending and queued.rank != self._pending[0]:
+        if self.held(robot, now):
             return False
         object_index, prefers_lookahead = queued.object_index, queued.prefers_lookahead
         in_transit_mask = in_transit(world, robot) if self.lookahead else 0

@@ -110,7 +110,9 @@ class VgRvoSettings:
         (:mod:`~mrcr_ompl.motion.vg_rvo.departures`): ``"free"``, a robot leaves as
         soon as its object is accessible and the waiting rule lets it;
         ``"order"``, also only once every trip booked to leave before its own has
-        left; ``"timetable"``, also no earlier than its booked departure.
+        left; ``"timetable"`` (the default), also no earlier than its booked
+        departure, so the exit bookings the search made keep robots apart there
+        and execution follows the schedule the search judged.
     """
 
     time_step: float = 0.05
@@ -122,7 +124,7 @@ class VgRvoSettings:
     stall_seconds: float = 4.0
     max_seconds: float = 3600.0
     retry_obstacle_horizons: tuple[float, ...] = (2.0, 0.5)
-    schedule: str = "free"
+    schedule: str = "timetable"
 
     def __post_init__(self) -> None:
         if not 0.0 < self.time_step <= MAX_SAMPLE_INTERVAL + 1e-12:

@@ -232,7 +232,7 @@ class VgRvoSimulation:
 
     def _check_progress(self, now: float) -> None:
         stall_seconds = self.settings.stall_seconds
-        check_activity(self.world, now, self.last_activity)
+        check_activity(self.world, now, self.last_activity, self.departures.held)
         for robot in stalled_robots(self.world, now, stall_seconds):
             # An earlier resolution in this step may have reset the robot's progress.
             if now - robot.progress_time > stall_seconds:

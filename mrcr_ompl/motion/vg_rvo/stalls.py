@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import logging
 import math
+from collections.abc import Callable
 
 import numpy as np
 
@@ -56,17 +57,20 @@ def priority(world: World, robot: Robot) -> tuple[int, int, int]:
     return (int(awaited_by_others), int(robot.phase is Phase.RETURNING), -robot.index)
 
 
-def check_activity(world: World, now: float, last_activity: float) -> None:
+def check_activity(world: World, now: float, last_activity: float,
+                   held: Callable[[Robot, float], bool] | None = None) -> None:
     """Raise STUCK when nothing happened (no pick, drop, departure or arrival) for
     :data:`QUIET_SECONDS` since ``last_activity`` (s), or when every robot is
-    parked and none of their next objects is accessible."""
+    parked and none of their next objects is accessible. A robot that ``held``
+    says waits for its booked departure (the schedule rule of
+    :mod:`~mrcr_ompl.motion.vg_rvo.departures`) will still leave: no STUCK then."""
     if now - last_activity > QUIET_SECONDS:
         busy = ", ".join(f"{r.name} ({r.phase.value})" for r in world.robots if r.phase is not Phase.DONE)
         raise RunFailure(VgRvoStatus.STUCK, f"nothing happened for {QUIET_SECONDS:g} s of simulated time "
                          f"(t={now:.1f} s); robots: {busy}")
     if not any(robot.moving or robot.phase in (Phase.PICKING, Phase.DROPPING) for robot in world.robots):
         waiting = [robot for robot in world.robots if robot.phase is Phase.PARKED and robot.queue]
-        if waiting:
+        if waiting and not (held is not None and any(held(robot, now) for robot in waiting)):
             names = ", ".join(f"{r.name} (next {world.scene.objects[r.queue[0].object_index].name})" for r in waiting)
             raise RunFailure(VgRvoStatus.STUCK, f"t={now:.1f} s: every robot is parked and no next object is "
                              f"accessible: {names}")
