@@ -90,7 +90,8 @@ def plan_scene(scene: Scene, request: PlanRequest = PlanRequest(),
     planner = task_planner(request.task)
     check_scene(request.motion, scene)
     started = time.perf_counter()
-    refining = request.refine and executor_entry(request.motion).refinable
+    # The single-robot baseline stays one robot's plan.
+    refining = request.refine and executor_entry(request.motion).refinable and request.task != "single"
     planner_seconds = request.time_limit
     if refining and request.time_limit is not None:
         planner_seconds = PLANNER_SHARE * request.time_limit
@@ -128,7 +129,8 @@ def plan_scene(scene: Scene, request: PlanRequest = PlanRequest(),
             loop_seconds = max(0.0, request.time_limit - elapsed - VALIDATION_RESERVE
                                - VALIDATION_SHARE * request.time_limit)
         refinement = refine(oracle, task_plan, motion_planner=request.motion, lookahead=request.lookahead,
-                            seed=request.seed, seconds=loop_seconds, progress=progress)
+                            seed=request.seed, seconds=loop_seconds, progress=progress,
+                            add_greedy=request.task != "greedy")
         if refinement is not None:
             stats["simulated_makespan"] = round(refinement.executed, 6)
             stats["refinement"] = refinement.stats()

@@ -140,7 +140,8 @@ def neighbours(sequences: Sequences) -> Iterator[Sequences]:
 
 
 def refine(oracle: CostOracle, task_plan: TaskPlanResult, *, motion_planner: str, lookahead: bool, seed: int,
-           seconds: float | None, progress: Callable[[int, int], None] | None = None) -> Refinement | None:
+           seconds: float | None, progress: Callable[[int, int], None] | None = None,
+           add_greedy: bool = True) -> Refinement | None:
     """Choose, among the planner's plans and their neighbours, the one that executes fastest.
 
     Parameters
@@ -159,6 +160,9 @@ def refine(oracle: CostOracle, task_plan: TaskPlanResult, *, motion_planner: str
         always executed.
     progress
         Receives (plans executed, plans executed + neighbours left) now and then.
+    add_greedy
+        Whether to add greedy's plan to the pool (pointless when the task plan is
+        greedy's).
 
     Returns
     -------
@@ -189,8 +193,11 @@ def refine(oracle: CostOracle, task_plan: TaskPlanResult, *, motion_planner: str
             executed[key] = (result.makespan if result.solved else math.inf, plan, result)
         return executed[key][0]
 
-    greedy = plan_greedy(oracle, lookahead)
-    pool = [task_plan.trips, *task_plan.candidates, *([greedy.trips] if greedy.solved else [])]
+    pool = [task_plan.trips, *task_plan.candidates]
+    if add_greedy:
+        greedy = plan_greedy(oracle, lookahead)
+        if greedy.solved:
+            pool.append(greedy.trips)
     distinct: dict[Sequences, list[Retrieval]] = {}
     for trips in pool:
         distinct.setdefault(_sequences(trips, robots), trips)

@@ -93,3 +93,9 @@ def test_the_loop_keeps_to_the_time_limit():
     plan = plan_scene(scene, PlanRequest("greedy", "vg-rvo", time_limit=8.0))
     assert time.perf_counter() - started <= 8.0 + 1.0
     assert plan.stats["refinement"]["plans_simulated"] >= 1
+
+
+def test_the_single_robot_baseline_is_not_refined_into_a_plan_of_several_robots(scene):
+    plan = plan_scene(scene, PlanRequest("single", "vg-rvo"))
+    assert "refinement" not in plan.stats
+    assert plan.assignments["r2"] == [] and len(plan.assignments["r1"]) == len(scene.objects)
