@@ -92,18 +92,18 @@ def _figure(records: list, tasks: list[str], path: Path) -> None:
 
 def _ratio_table(records: list, tasks: list[str]) -> list[list]:
     rows = []
-    for kind in sorted({_kind(r) for r in records}):
-        for n in sorted({r.n_objects for r in records if _kind(r) == kind}):
+    for kind, k in sorted({(_kind(r), r.k_robots) for r in records}):
+        for n in sorted({r.n_objects for r in records if (_kind(r), r.k_robots) == (kind, k)}):
             for task in tasks:
                 for lookahead, refine in sorted({(r.lookahead, r.refine) for r in records}, reverse=True):
-                    group = [r for r in records if (_kind(r), r.n_objects, r.task, r.lookahead, r.refine) ==
-                             (kind, n, task, lookahead, refine)]
+                    group = [r for r in records if (_kind(r), r.k_robots, r.n_objects, r.task, r.lookahead,
+                                                    r.refine) == (kind, k, n, task, lookahead, refine)]
                     if not group:
                         continue
                     done = [r for r in group if r.solved]
                     cut = sum(r.status == "timeout-with-solution" for r in done)
-                    cells = [kind, n, task, "on" if lookahead else "off", "on" if refine else "off", len(done), cut,
-                             len(group) - len(done)]
+                    cells = [kind, k, n, task, "on" if lookahead else "off", "on" if refine else "off", len(done),
+                             cut, len(group) - len(done)]
                     if done:
                         with_single = [r for r in done if r.single_robot_makespan]
                         ratios = [r.executed_makespan / r.single_robot_makespan for r in with_single]
@@ -118,32 +118,58 @@ def _ratio_table(records: list, tasks: list[str]) -> list[list]:
 
 
 def _error_table(records: list, tasks: list[str]) -> list[list]:
-    """Per kind and planner (lookahead on): the prediction error of the executed
+    """Per kind, k and planner (lookahead on): the prediction error of the executed
     plans, signed (executed - predicted) / executed and absolute, and where the
     executed time went that the model did not predict (mean seconds per trip,
     median over the runs)."""
     rows = []
-    for kind in sorted({_kind(r) for r in records}):
+    for kind, k in sorted({(_kind(r), r.k_robots) for r in records}):
         for task in tasks:
             for refine in sorted({r.refine for r in records}, reverse=True):
-                done = [r for r in records if (_kind(r), r.task, r.refine) == (kind, task, refine) and r.lookahead
-                        and r.solved]
+                done = [r for r in records if (_kind(r), r.k_robots, r.task, r.refine) == (kind, k, task, refine)
+                        and r.lookahead and r.solved]
                 if done:
-                    rows.append(_error_cells(kind, task, refine, done))
+                    rows.append(_error_cells(kind, k, task, refine, done))
     return rows
 
 
-def _error_cells(kind: str, task: str, refine: bool, done: list) -> list:
+def _error_cells(kind: str, k: int, task: str, refine: bool, done: list) -> list:
     from mrcr_ompl.bench.task_planners import TIME_CAUSES
 
     signed = [(r.executed_makespan - r.predicted_makespan) / r.executed_makespan for r in done]
-    cells = [kind, task, "on" if refine else "off", len(done), f"{100 * statistics.median(signed):+.1f} %",
+    cells = [kind, k, task, "on" if refine else "off", len(done), f"{100 * statistics.median(signed):+.1f} %",
              f"{100 * statistics.median(abs(e) for e in signed):.1f} %",
              f"{100 * min(signed):+.1f} .. {100 * max(signed):+.1f} %"]
     for cause in TIME_CAUSES:
         values = [getattr(r, cause) for r in done if getattr(r, cause) is not None]
         cells.append(f"{statistics.median(values):+.2f}" if values else "-")
     return cells
+
+
+def _ranking_table(records: list, tasks: list[str]) -> list[list]:
+    """Per planner and refinement setting (lookahead on), over the scenes where
+    both it and greedy have a plan: on how many it executes no worse than greedy,
+    the median of its executed makespan over greedy's, and how many of its plans
+    execute below their own lower bound (which would make the bound wrong)."""
+    by_key = {(r.scene, r.task, r.lookahead, r.refine): r for r in records if r.solved}
+    rows = []
+    for task in tasks:
+        for refine in sorted({r.refine for r in records}, reverse=True):
+            pairs = [(r, by_key[(r.scene, "greedy", True, refine)]) for r in by_key.values()
+                     if (r.task, r.lookahead, r.refine) == (task, True, refine)
+                     and (r.scene, "greedy", True, refine) in by_key]
+            own = [r for r in by_key.values() if (r.task, r.lookahead, r.refine) == (task, True, refine)]
+            if not own:
+                continue
+            below = sum(r.executed_makespan < r.lower_bound * (1 - 1e-9) for r in own)
+            if task == "greedy" or not pairs:
+                rows.append([task, "on" if refine else "off", len(own), "-", "-", below])
+                continue
+            no_worse = sum(r.executed_makespan <= g.executed_makespan * (1 + 1e-9) for r, g in pairs)
+            ratio = statistics.median(r.executed_makespan / g.executed_makespan for r, g in pairs)
+            share = f"{no_worse} ({100 * no_worse / len(pairs):.0f} %)"
+            rows.append([task, "on" if refine else "off", len(pairs), share, f"{ratio:.3f}", below])
+    return rows
 
 
 def _gain_table(records: list, tasks: list[str]) -> list[list]:
@@ -223,15 +249,20 @@ def main() -> None:
     print_table(f"task planners on {'the given scenes' if arguments.scenes else 'scenes/exp1 (k = 2)'}, executed "
                 f"with {arguments.motion}; medians over seeds "
                 f"(time limits: {', '.join(f'{t} {limits[t]:g} s' for t in tasks)})",
-                ["kind", "n", "task", "lookahead", "refine", "plans", "cut", "failed", "exec / single",
+                ["kind", "k", "n", "task", "lookahead", "refine", "plans", "cut", "failed", "exec / single",
                  "exec / lower bound", "predicted / lower bound", "planning (s)"],
                 _ratio_table(records, tasks))
     print_table("prediction error of the executed plans (lookahead on): (executed - predicted) / executed, median "
                 "and range over runs; then the executed time beyond the prediction, mean s per trip (median over "
                 "runs): departure (left later than predicted), driving in the exit zone, the depot lane and the "
                 "room beyond the robot alone, yielding, waiting for a lift, and the model's congestion allowance",
-                ["kind", "task", "refine", "plans", "signed", "|error|", "range", "departure", "exit", "lane", "room",
-                 "yielding", "lift wait", "allowance"], _error_table(records, tasks))
+                ["kind", "k", "task", "refine", "plans", "signed", "|error|", "range", "departure", "exit", "lane",
+                 "room", "yielding", "lift wait", "allowance"], _error_table(records, tasks))
+    print_table("ranking after execution (lookahead on): scenes where the planner executes no worse than greedy "
+                "with the same refinement setting, its executed makespan over greedy's (median), and plans that "
+                "execute below their own lower bound",
+                ["task", "refine", "scenes", "no worse than greedy", "exec / greedy", "below bound"],
+                _ranking_table(records, tasks))
     print_table("lookahead gain: executed makespan without / with lookahead, per scene",
                 ["kind", "task", "scenes", "median", "min", "max"], _gain_table(records, tasks))
     for r in records:

@@ -4,11 +4,14 @@ A task planner is only as good as its cost model: the harder it searches the
 model, the more it picks plans whose prediction errors flatter them. This module
 judges plans by the executor itself, within a time budget:
 
-1. **Pool.** The planner's plan, the other good plans its search found
-   (:attr:`~mrcr_ompl.task.result.TaskPlanResult.candidates`) and greedy's plan,
-   each executed by the real executor of the motion planner (distinct plans only:
-   two plans are the same when every robot removes the same objects in the same
-   order).
+1. **Pool.** The planner's plan, greedy's plan and the other good plans the
+   planner's search found
+   (:attr:`~mrcr_ompl.task.result.TaskPlanResult.candidates`, best predicted
+   first), each executed by the real executor of the motion planner (distinct
+   plans only: two plans are the same when every robot removes the same objects
+   in the same order). With a time limit the first :data:`POOL_FIRST` are
+   executed at once and the rest as the budget allows; without one, all of
+   them.
 2. **Local search** from the best executed plan, on executed makespan. The
    neighbours of a plan (each robot's object order) are: an object moved to
    another robot (at every position), two objects of different robots swapped,
@@ -16,8 +19,13 @@ judges plans by the executor itself, within a time budget:
    under the cost model (:func:`~mrcr_ompl.task.schedule.replay_sequences`,
    milliseconds), the neighbours are executed in the order of their predicted
    makespan, and the first that executes faster than the current plan becomes
-   it (first improvement). The search stops at the budget or when
-   :data:`PROBES_PER_ROUND` neighbours in a row execute no faster.
+   it (first improvement). A search stops when :data:`PROBES_PER_ROUND`
+   neighbours in a row execute no faster.
+3. **Restarts.** While budget is left, a new local search starts from the best
+   executed plan of the pool no search has passed through (executing more of
+   the pool when there is none; once the pool is done, from the best plan a
+   search probed), so the budget goes to other basins rather than unused.
+   Everything stops at the budget. Without a time limit there is one search.
 
 The executors are deterministic for a given seed, so the execution the loop
 measured for the chosen plan is the plan's execution: it is returned, not run
@@ -42,8 +50,13 @@ from mrcr_ompl.task.schedule import replay_sequences
 
 logger = logging.getLogger(__name__)
 
-#: Neighbours executed without improvement before the local search stops.
+#: Neighbours executed without improvement before a local search stops.
 PROBES_PER_ROUND = 6
+
+#: Plans of the pool executed before the first local search (the planner's,
+#: greedy's and the planner's next best); the rest of the pool waits for budget
+#: left after a local search has stopped.
+POOL_FIRST = 3
 
 #: Without a time limit, the loop stops after this many seconds or this many
 #: distinct plans executed, whichever comes first (with a limit, only the limit
@@ -193,33 +206,70 @@ def refine(oracle: CostOracle, task_plan: TaskPlanResult, *, motion_planner: str
             executed[key] = (result.makespan if result.solved else math.inf, plan, result)
         return executed[key][0]
 
-    pool = [task_plan.trips, *task_plan.candidates]
+    # The planner's plan, then greedy's, then the planner's other plans best first.
+    pool = [task_plan.trips]
     if add_greedy:
         greedy = plan_greedy(oracle, lookahead)
         if greedy.solved:
             pool.append(greedy.trips)
+    pool.extend(task_plan.candidates)
     distinct: dict[Sequences, list[Retrieval]] = {}
     for trips in pool:
         distinct.setdefault(_sequences(trips, robots), trips)
-    initial = math.inf
-    for index, trips in enumerate(distinct.values()):
-        if index > 0 and not affordable():
+    waiting = list(distinct.values())
+
+    def execute_next_of_pool() -> None:
+        trips = waiting.pop(0)
+        first = not executed
+        plan = task_plan if first else TaskPlanResult(task_plan.status, list(trips), max(trip.end for trip in trips),
+                                                      task_plan.message, lower_bound=task_plan.lower_bound)
+        execute(plan)
+
+    execute_next_of_pool()
+    initial = next(iter(executed.values()))[0]
+    # Without a time limit the whole pool is executed and one search made.
+    first_batch = POOL_FIRST if seconds is not None else len(distinct)
+    while waiting and len(executed) < first_batch and affordable():
+        execute_next_of_pool()
+    pooled = set(distinct)
+    searched: set[Sequences] = set()
+    improvements = 0
+    while affordable():
+        finished = [key for key, entry in executed.items() if math.isfinite(entry[0]) and key not in searched]
+        starts = [key for key in finished if key in pooled]
+        if not starts and waiting:
+            execute_next_of_pool()
+            continue
+        # With the pool done, the best plans the searches probed start new ones.
+        starts = starts or finished
+        if not starts:
             break
-        plan = task_plan if index == 0 else TaskPlanResult(task_plan.status, list(trips),
-                                                           max(trip.end for trip in trips), task_plan.message,
-                                                           lower_bound=task_plan.lower_bound)
-        value = execute(plan)
-        if index == 0:
-            initial = value
+        if searched and seconds is None:
+            break
+        current = min(starts, key=lambda key: executed[key][0])
+        improvements += _descend(current, executed, searched, execute, affordable, oracle, task_plan, lookahead,
+                                 progress)
     solved = {key: entry for key, entry in executed.items() if math.isfinite(entry[0])}
     if not solved:
         return None
     best_key = min(solved, key=lambda key: solved[key][0])
+    _, plan, execution = executed[best_key]
+    return Refinement(plan, execution, initial, len(executed), len(distinct), improvements)
+
+
+def _descend(current: Sequences, executed: dict[Sequences, tuple[float, TaskPlanResult, ExecutionResult]],
+             searched: set[Sequences], execute: Callable[[TaskPlanResult], float], affordable: Callable[[], bool],
+             oracle: CostOracle, task_plan: TaskPlanResult, lookahead: bool,
+             progress: Callable[[int, int], None] | None) -> int:
+    """First-improvement local search from ``current`` on executed makespan (the
+    module docstring); adds every plan it passes through to ``searched`` and
+    returns its improving steps."""
     improvements = 0
+    searched.add(current)
     while affordable():
         improved = False
         ranked = []
-        for neighbour in neighbours(best_key):
+        for neighbour in neighbours(current):
             if neighbour in executed:
                 continue
             if not affordable():
@@ -236,13 +286,13 @@ def refine(oracle: CostOracle, task_plan: TaskPlanResult, *, motion_planner: str
             value = execute(plan)
             if progress is not None:
                 progress(len(executed), len(executed) + len(ranked) - probe - 1)
-            if value < executed[best_key][0] - 1e-9:
-                logger.debug("refine: %.3f s -> %.3f s (predicted %.3f s)", executed[best_key][0], value, predicted)
-                best_key = neighbour
+            if value < executed[current][0] - 1e-9:
+                logger.debug("refine: %.3f s -> %.3f s (predicted %.3f s)", executed[current][0], value, predicted)
+                current = neighbour
+                searched.add(current)
                 improvements += 1
                 improved = True
                 break
         if not improved:
             break
-    _, plan, execution = executed[best_key]
-    return Refinement(plan, execution, initial, len(executed), len(distinct), improvements)
+    return improvements

@@ -99,3 +99,16 @@ def test_the_single_robot_baseline_is_not_refined_into_a_plan_of_several_robots(
     plan = plan_scene(scene, PlanRequest("single", "vg-rvo"))
     assert "refinement" not in plan.stats
     assert plan.assignments["r2"] == [] and len(plan.assignments["r1"]) == len(scene.objects)
+
+
+def test_budget_left_after_a_search_goes_to_restarts():
+    small = make_scene(random_objects(4, seed=5, spacing=0.8), name="refine-restarts")
+    oracle = CostOracle(small, model="vg-exit")
+    task_plan = plan_greedy(oracle, True)
+    once = refine(oracle, task_plan, motion_planner="vg-rvo", lookahead=True, seed=0, seconds=None, add_greedy=False)
+    budgeted = refine(oracle, task_plan, motion_planner="vg-rvo", lookahead=True, seed=0, seconds=12.0,
+                      add_greedy=False)
+    assert once is not None and budgeted is not None
+    # The first search is the same; the restarts can only add plans and find faster ones.
+    assert budgeted.executions > once.executions
+    assert budgeted.executed <= once.executed + 1e-9
