@@ -48,13 +48,14 @@ import weakref
 from collections.abc import Container, Iterator, Mapping
 from dataclasses import fields, is_dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, get_args
 
 import numpy as np
 
-from mrcr_ompl.grasp import BasePose, TopGrasp
+from mrcr_ompl.grasp import BasePose, ClosingAxis, TopGrasp
 from mrcr_ompl.motion.roadmap import RoadmapPath
 from mrcr_ompl.timing import TimedPath, read_only_array
+from mrcr_ompl.timing.planar import TimingMethod
 
 logger = logging.getLogger(__name__)
 
@@ -139,6 +140,47 @@ def key_sha256(value: Any) -> str:
 
 # -- serialization ---------------------------------------------------------------------
 
+#: What a row decoder may raise on bytes it does not understand (always turned into
+#: ValueError by :func:`decode_path` and :func:`decode_drive`).
+_DECODE_ERRORS = (ValueError, TypeError, KeyError, IndexError, AttributeError, RecursionError)
+
+_TIMING_METHODS = frozenset(get_args(TimingMethod))
+_CLOSING_AXES = frozenset(get_args(ClosingAxis))
+
+
+def _refuse_constant(name: str) -> Any:
+    raise ValueError(f"{name} is not a number")
+
+
+def _load_json(data: bytes) -> Any:
+    """JSON with NaN and infinities refused (no stored number may be either)."""
+    return json.loads(data, parse_constant=_refuse_constant)
+
+
+def _integer(value: Any, what: str, low: int = 0, high: int | None = None) -> int:
+    if type(value) is not int or value < low or (high is not None and value > high):
+        raise ValueError(f"{what}: expected an integer in [{low}, {high if high is not None else 'inf'}], "
+                         f"got {value!r}")
+    return value
+
+
+def _number(value: Any, what: str, low: float = -math.inf) -> float:
+    if type(value) not in (int, float) or not math.isfinite(value) or value < low:
+        raise ValueError(f"{what}: expected a finite number >= {low}, got {value!r}")
+    return float(value)
+
+
+def _bit_mask(value: Any, what: str) -> int:
+    if type(value) is not str or not value.isascii() or not value.isdigit():
+        raise ValueError(f"{what}: expected a bit mask in decimal digits, got {value!r}")
+    return int(value)
+
+
+def _items(value: Any, what: str, count: int | None = None) -> list[Any]:
+    if type(value) is not list or (count is not None and len(value) != count):
+        raise ValueError(f"{what}: expected a list{'' if count is None else f' of {count}'}, got {value!r:.60}")
+    return value
+
 
 def encode_path(path: RoadmapPath | None) -> bytes | None:
     """A roadmap path as compact JSON (floats round-trip exactly); None stays None."""
@@ -153,14 +195,37 @@ def encode_path(path: RoadmapPath | None) -> bytes | None:
 
 
 def decode_path(blob: bytes | None) -> RoadmapPath | None:
-    """Inverse of :func:`encode_path`."""
+    """Inverse of :func:`encode_path`; every field is checked for its type, shape
+    and range, and NaN and infinities are refused.
+
+    Raises
+    ------
+    ValueError
+        If ``blob`` is not what :func:`encode_path` writes.
+    """
     if blob is None:
         return None
-    robot, scene_object, nodes, waypoints, length, conflicts, pose, grasp = json.loads(blob)
-    return RoadmapPath(robot, scene_object, tuple(nodes),
-                       read_only_array(np.array(waypoints, dtype=float).reshape(-1, 2)), length, int(conflicts),
-                       BasePose(pose[0], pose[1], (pose[2][0], pose[2][1]), pose[3]),
-                       TopGrasp(grasp[0], grasp[1], grasp[2], int(grasp[3]), grasp[4]))
+    try:
+        robot, scene_object, nodes, waypoints, length, conflicts, pose, grasp = _items(_load_json(blob), "path", 8)
+        points = [tuple(_number(coordinate, "waypoint") for coordinate in _items(point, "waypoint", 2))
+                  for point in _items(waypoints, "waypoints")]
+        if not points:
+            raise ValueError("path: no waypoints")
+        pose_object, face, pose_xy, yaw = _items(pose, "base pose", 4)
+        x, y = (_number(coordinate, "base pose xy") for coordinate in _items(pose_xy, "base pose xy", 2))
+        grasp_object, axis, possible, grasp_conflicts, reason = _items(grasp, "grasp", 5)
+        if axis not in _CLOSING_AXES or type(possible) is not bool or type(reason) is not str:
+            raise ValueError(f"grasp: unexpected {grasp!r:.80}")
+        return RoadmapPath(_integer(robot, "robot"), _integer(scene_object, "object"),
+                           tuple(_integer(node, "node") for node in _items(nodes, "nodes")),
+                           read_only_array(np.array(points, dtype=float)), _number(length, "length", 0.0),
+                           _bit_mask(conflicts, "conflicts"),
+                           BasePose(_integer(pose_object, "base pose object"), _integer(face, "face", 0, 3), (x, y),
+                                    _number(yaw, "yaw")),
+                           TopGrasp(_integer(grasp_object, "grasp object"), axis, possible,
+                                    _bit_mask(grasp_conflicts, "grasp conflicts"), reason))
+    except _DECODE_ERRORS as error:
+        raise ValueError(f"path: {error}") from None
 
 
 def encode_drive(drive: TimedPath) -> bytes:
@@ -171,14 +236,33 @@ def encode_drive(drive: TimedPath) -> bytes:
 
 
 def decode_drive(blob: bytes) -> TimedPath:
-    """Inverse of :func:`encode_drive`."""
-    split = blob.index(b"\n")
-    method, duration, samples = json.loads(blob[:split])
-    values = np.frombuffer(blob, "<f8", offset=split + 1)
-    if values.size != 3 * samples:
-        raise ValueError(f"drive: {values.size} values for {samples} samples")
-    return TimedPath(read_only_array(values[:samples]), read_only_array(values[samples:].reshape(samples, 2)),
-                     duration, method)
+    """Inverse of :func:`encode_drive`; the header's types, the number of samples,
+    their finiteness and the end times (0 and the duration) are checked.
+
+    Raises
+    ------
+    ValueError
+        If ``blob`` is not what :func:`encode_drive` writes.
+    """
+    try:
+        split = blob.index(b"\n")
+        method, duration, samples = _items(_load_json(blob[:split]), "drive header", 3)
+        if method not in _TIMING_METHODS:
+            raise ValueError(f"unknown timing method {method!r}")
+        duration = _number(duration, "duration", 0.0)
+        samples = _integer(samples, "samples", 1)
+        values = np.frombuffer(blob, "<f8", offset=split + 1)
+        if values.size != 3 * samples:
+            raise ValueError(f"{values.size} values for {samples} samples")
+        if not np.isfinite(values).all():
+            raise ValueError("samples that are not finite")
+        times = values[:samples]
+        if times[0] != 0.0 or times[-1] != duration:
+            raise ValueError(f"samples from {times[0]} s to {times[-1]} s for a duration of {duration} s")
+        return TimedPath(read_only_array(times), read_only_array(values[samples:].reshape(samples, 2)), duration,
+                         method)
+    except _DECODE_ERRORS as error:
+        raise ValueError(f"drive: {error}") from None
 
 
 # -- the database ----------------------------------------------------------------------
