@@ -38,6 +38,7 @@ Worker processes that exit through ``os._exit`` (``multiprocessing``) skip
 from __future__ import annotations
 
 import atexit
+import enum
 import hashlib
 import json
 import logging
@@ -45,6 +46,7 @@ import math
 import os
 import sqlite3
 import weakref
+from collections import Counter
 from collections.abc import Container, Iterator, Mapping
 from dataclasses import fields, is_dataclass
 from pathlib import Path
@@ -60,13 +62,19 @@ from mrcr_ompl.timing.planar import TimingMethod
 logger = logging.getLogger(__name__)
 
 #: Written into every cache file; a file with another format is refused.
-CACHE_FORMAT = "mrcr-oracle-cache/1"
+CACHE_FORMAT = "mrcr-oracle-cache/2"
+
+#: The format before rows carried digests; such a file is migrated when opened.
+LEGACY_FORMAT = "mrcr-oracle-cache/1"
 
 #: SQLite ``application_id`` of a cache file ("MRCR" in ASCII).
 APPLICATION_ID = 0x4D524352
 
 #: Significant digits kept of every float in a key.
 KEY_DIGITS = 12
+
+#: Bytes kept of a row's sha256 digest.
+DIGEST_BYTES = 16
 
 _SCHEMA = """
 CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
@@ -82,17 +90,27 @@ CREATE TABLE IF NOT EXISTS witnesses (
     object INTEGER NOT NULL,
     mask TEXT NOT NULL,
     path BLOB,
+    digest BLOB,
     PRIMARY KEY (namespace, robot, object, mask));
 CREATE TABLE IF NOT EXISTS drives (
     namespace INTEGER NOT NULL REFERENCES namespaces (id),
     key TEXT NOT NULL,
     drive BLOB NOT NULL,
+    digest BLOB,
     PRIMARY KEY (namespace, key));
 """
 
 
 class OracleCacheError(RuntimeError):
     """A cache file that cannot be used: corrupt, foreign or unreadable."""
+
+
+class RowProblem(enum.Enum):
+    """Why a stored row was not served (it is a miss, recomputed and replaced)."""
+
+    NO_DIGEST = "without a digest (written before rows carried one)"
+    DIGEST_MISMATCH = "failing the digest check (edited or damaged on disk)"
+    UNDECODABLE = "that cannot be decoded"
 
 
 # -- keys ------------------------------------------------------------------------------
@@ -299,6 +317,15 @@ class OracleCache:
     timeout
         Seconds a connection waits for another process's write lock.
 
+    Attributes
+    ----------
+    rows_written
+        Answer rows this object has written (``INSERT OR IGNORE``: a row another
+        process wrote first counts too).
+    rejected_rows
+        Stored rows that were not served, by table (``"witness"``, ``"drive"``)
+        and :class:`RowProblem`; each was deleted at the next :meth:`flush`.
+
     Raises
     ------
     OracleCacheError
@@ -318,34 +345,44 @@ class OracleCache:
         self.scene_sha256 = key_sha256(namespace.get("scene"))
         self.settings_sha256 = key_sha256(rest)
         self._description = canonical_json(rest)
-        self._pending_witnesses: list[tuple[int, int, int, str, bytes | None]] = []
-        self._pending_drives: list[tuple[int, str, bytes]] = []
+        self._digest_prefix = f"{self.scene_sha256}\0{self.settings_sha256}\0".encode()
+        self._pending_witnesses: list[tuple[int, int, int, str, bytes | None, bytes]] = []
+        self._pending_drives: list[tuple[int, str, bytes, bytes]] = []
+        # Rejected rows to delete at the next flush, as (rowid, stored digest):
+        # a row another process has replaced since no longer has that digest.
+        self._doomed_witnesses: list[tuple[int, object]] = []
+        self._doomed_drives: list[tuple[int, object]] = []
+        self._doomed_rowids: set[tuple[str, int]] = set()
         self._connection: sqlite3.Connection | None = None
         self._seen_rowid: dict[tuple[int, int], int] = {}
         self._pid = os.getpid()
         self.rows_written = 0
+        self.rejected_rows: Counter[tuple[str, RowProblem]] = Counter()
         self._open()
         _OPEN_CACHES.add(self)
 
     # -- connection ---------------------------------------------------------------
 
-    def _error(self, what: str, error: BaseException) -> OracleCacheError:
-        return OracleCacheError(f"oracle cache {str(self.path)!r}: {what} ({error})")
+    def _message(self, what: str) -> str:
+        return f"oracle cache {self.path}: {what}"
+
+    def _failure(self, action: str, error: sqlite3.Error) -> OracleCacheError:
+        return OracleCacheError(self._message(f"{action} ({error})"))
 
     def _open(self) -> None:
         try:
             connection = sqlite3.connect(self.path, timeout=self.timeout, isolation_level=None)
         except sqlite3.Error as error:
-            raise self._error("cannot open", error) from error
+            raise self._failure("cannot open", error) from error
         try:
             connection.execute(f"PRAGMA busy_timeout = {int(self.timeout * 1000)}")
             tables = {row[0] for row in connection.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
             application_id = connection.execute("PRAGMA application_id").fetchone()[0]
             if tables and ("meta" not in tables or application_id != APPLICATION_ID):
-                raise OracleCacheError(f"oracle cache {str(self.path)!r}: an SQLite database that is not an oracle "
-                                       f"cache (tables: {', '.join(sorted(tables))}); refusing to write into it")
+                raise OracleCacheError(self._message(f"an SQLite database that is not an oracle cache (tables: "
+                                                     f"{', '.join(sorted(tables))}); refusing to write into it"))
             if connection.execute("PRAGMA journal_mode = WAL").fetchone()[0].lower() != "wal":
-                raise OracleCacheError(f"oracle cache {str(self.path)!r}: cannot switch to WAL mode")
+                raise OracleCacheError(self._message("cannot switch to WAL mode"))
             connection.execute("PRAGMA synchronous = NORMAL")
             connection.execute("BEGIN IMMEDIATE")
             try:
@@ -354,11 +391,14 @@ class OracleCache:
                     if statement.strip():
                         connection.execute(statement)
                 connection.execute(f"PRAGMA application_id = {APPLICATION_ID}")
-                connection.execute("INSERT OR IGNORE INTO meta VALUES ('format', ?)", (CACHE_FORMAT,))
-                stored = connection.execute("SELECT value FROM meta WHERE key = 'format'").fetchone()[0]
-                if stored != CACHE_FORMAT:
-                    raise OracleCacheError(f"oracle cache {str(self.path)!r}: format {stored!r}, expected "
-                                           f"{CACHE_FORMAT!r}; delete the file to start afresh")
+                stored = connection.execute("SELECT value FROM meta WHERE key = 'format'").fetchone()
+                if stored is None:
+                    connection.execute("INSERT INTO meta VALUES ('format', ?)", (CACHE_FORMAT,))
+                elif stored[0] == LEGACY_FORMAT:
+                    self._migrate(connection)
+                elif stored[0] != CACHE_FORMAT:
+                    raise OracleCacheError(self._message(f"format {stored[0]!r}, expected {CACHE_FORMAT!r}; delete "
+                                                         "the file to start afresh"))
                 connection.execute("INSERT OR IGNORE INTO namespaces (scene_sha256, settings_sha256, description) "
                                    "VALUES (?, ?, ?)", (self.scene_sha256, self.settings_sha256, self._description))
                 self.namespace_id = connection.execute(
@@ -366,16 +406,27 @@ class OracleCache:
                     (self.scene_sha256, self.settings_sha256)).fetchone()[0]
                 connection.execute("COMMIT")
             except BaseException:
-                connection.execute("ROLLBACK")
+                if connection.in_transaction:  # SQLite rolls back by itself after some errors
+                    connection.execute("ROLLBACK")
                 raise
         except OracleCacheError:
             connection.close()
             raise
         except sqlite3.DatabaseError as error:
             connection.close()
-            raise self._error("not a usable oracle cache (corrupt or not SQLite); delete it to start afresh",
-                              error) from error
+            raise OracleCacheError(self._message(f"not a usable oracle cache (corrupt or not SQLite); delete it to "
+                                                 f"start afresh ({error})")) from error
         self._connection = connection
+
+    def _migrate(self, connection: sqlite3.Connection) -> None:
+        """Add the digest columns to a file of :data:`LEGACY_FORMAT`: its rows have
+        none, so each is a miss when read, and replaced."""
+        for table in ("witnesses", "drives"):
+            if "digest" not in {row[1] for row in connection.execute(f"PRAGMA table_info({table})")}:
+                connection.execute(f"ALTER TABLE {table} ADD COLUMN digest BLOB")
+        connection.execute("UPDATE meta SET value = ? WHERE key = 'format'", (CACHE_FORMAT,))
+        logger.info("oracle cache %s: migrated from %s to %s; its rows are recomputed as they are read", self.path,
+                    LEGACY_FORMAT, CACHE_FORMAT)
 
     def _db(self) -> sqlite3.Connection:
         if self._pid != os.getpid():
@@ -383,13 +434,41 @@ class OracleCache:
             if self._connection is not None:
                 _ORPHANED.append(self._connection)
             self._connection = None
-            self._pending_witnesses.clear()
-            self._pending_drives.clear()
+            for queue in (self._pending_witnesses, self._pending_drives, self._doomed_witnesses, self._doomed_drives,
+                          self._doomed_rowids, self.rejected_rows):
+                queue.clear()
             self._pid = os.getpid()
             self._open()
         if self._connection is None:
-            raise OracleCacheError(f"oracle cache {str(self.path)!r}: closed")
+            raise OracleCacheError(self._message("closed"))
         return self._connection
+
+    # -- integrity ----------------------------------------------------------------
+
+    def witness_digest(self, robot_index: int, object_index: int, mask: str, path: bytes | None) -> bytes:
+        """The digest stored with a witness row: sha256 of this namespace, the key
+        columns and the path's bytes, truncated to :data:`DIGEST_BYTES`."""
+        key = b"witness\0" + self._digest_prefix + f"{robot_index}\0{object_index}\0{mask}\0".encode()
+        return hashlib.sha256(key + (b"\0" if path is None else b"\1" + path)).digest()[:DIGEST_BYTES]
+
+    def drive_digest(self, key: str, drive: bytes) -> bytes:
+        """The digest stored with a drive row: sha256 of this namespace, the key
+        and the drive's bytes, truncated to :data:`DIGEST_BYTES`."""
+        digest = hashlib.sha256(b"drive\0" + self._digest_prefix + key.encode() + b"\0")
+        digest.update(drive)
+        return digest.digest()[:DIGEST_BYTES]
+
+    def _reject(self, table: str, problem: RowProblem, rowid: int, digest: object) -> None:
+        """Count a row that is not served and queue its deletion."""
+        if (table, rowid) in self._doomed_rowids:
+            return
+        self._doomed_rowids.add((table, rowid))
+        (self._doomed_witnesses if table == "witness" else self._doomed_drives).append((rowid, digest))
+        self.rejected_rows[table, problem] += 1
+        if self.rejected_rows[table, problem] == 1:
+            logger.warning("oracle cache %s: a %s row %s was not used; it is deleted and its answer recomputed "
+                           "(further such rows are counted, the total is logged at close)", self.path, table,
+                           problem.value)
 
     # -- reads --------------------------------------------------------------------
 
@@ -397,27 +476,66 @@ class OracleCache:
                   known: Container[int] = ()) -> Iterator[tuple[int, RoadmapPath | None]]:
         """The stored witnesses (mask, path or None) of this robot and object that
         this object has not returned before (rows written since the last call),
-        except those whose mask is in ``known`` (not even decoded)."""
+        except those whose mask is in ``known`` (not even decoded). A row that
+        fails its digest or does not decode is left out (see :meth:`_reject`)."""
         seen = self._seen_rowid.get((robot_index, object_index), 0)
         try:
-            rows = self._db().execute("SELECT rowid, mask, path FROM witnesses WHERE namespace = ? AND robot = ? AND "
-                                      "object = ? AND rowid > ?",
+            rows = self._db().execute("SELECT rowid, mask, path, digest FROM witnesses WHERE namespace = ? AND "
+                                      "robot = ? AND object = ? AND rowid > ?",
                                       (self.namespace_id, robot_index, object_index, seen)).fetchall()
-            if rows:
-                self._seen_rowid[(robot_index, object_index)] = max(row[0] for row in rows)
-            masks = [int(mask, 16) for _, mask, _ in rows]
-            return iter([(mask, decode_path(row[2])) for mask, row in zip(masks, rows) if mask not in known])
-        except (sqlite3.DatabaseError, ValueError, TypeError, KeyError, IndexError) as error:
-            raise self._error("unreadable witness row", error) from error
+        except sqlite3.Error as error:
+            raise self._failure("cannot read", error) from error
+        if rows:
+            self._seen_rowid[(robot_index, object_index)] = max(row[0] for row in rows)
+        found = []
+        for rowid, mask_text, blob, digest in rows:
+            try:
+                mask: int | None = int(mask_text, 16)
+            except (TypeError, ValueError):
+                mask = None
+            if mask is not None and mask in known:
+                continue
+            if digest is None:
+                self._reject("witness", RowProblem.NO_DIGEST, rowid, digest)
+            elif not isinstance(blob, (bytes, type(None))) or \
+                    digest != self.witness_digest(robot_index, object_index, mask_text, blob):
+                self._reject("witness", RowProblem.DIGEST_MISMATCH, rowid, digest)
+            else:
+                try:
+                    if mask is None:
+                        raise ValueError(f"mask {mask_text!r}")
+                    path = decode_path(blob)
+                    if path is not None and (path.robot_index, path.object_index, path.base_pose.object_index,
+                                             path.grasp.object_index) != (robot_index, *[object_index] * 3):
+                        raise ValueError("the path of another robot or object")
+                except ValueError:
+                    self._reject("witness", RowProblem.UNDECODABLE, rowid, digest)
+                    continue
+                found.append((mask, path))
+        return iter(found)
 
     def drive(self, robot_index: int, nodes: tuple[int, ...]) -> TimedPath | None:
-        """The stored drive along these roadmap nodes, or None."""
+        """The stored drive along these roadmap nodes, or None (also for a row that
+        fails its digest or does not decode, see :meth:`_reject`)."""
+        key = self._drive_key(robot_index, nodes)
         try:
-            row = self._db().execute("SELECT drive FROM drives WHERE namespace = ? AND key = ?",
-                                     (self.namespace_id, self._drive_key(robot_index, nodes))).fetchone()
-            return None if row is None else decode_drive(row[0])
-        except (sqlite3.DatabaseError, ValueError, TypeError) as error:
-            raise self._error("unreadable drive row", error) from error
+            row = self._db().execute("SELECT rowid, drive, digest FROM drives WHERE namespace = ? AND key = ?",
+                                     (self.namespace_id, key)).fetchone()
+        except sqlite3.Error as error:
+            raise self._failure("cannot read", error) from error
+        if row is None:
+            return None
+        rowid, blob, digest = row
+        if digest is None:
+            self._reject("drive", RowProblem.NO_DIGEST, rowid, digest)
+        elif not isinstance(blob, bytes) or digest != self.drive_digest(key, blob):
+            self._reject("drive", RowProblem.DIGEST_MISMATCH, rowid, digest)
+        else:
+            try:
+                return decode_drive(blob)
+            except ValueError:
+                self._reject("drive", RowProblem.UNDECODABLE, rowid, digest)
+        return None
 
     # -- writes -------------------------------------------------------------------
 
@@ -428,27 +546,31 @@ class OracleCache:
     def add_witness(self, robot_index: int, object_index: int, mask: int, path: RoadmapPath | None) -> None:
         """Queue a witness for writing."""
         self._db()
-        self._pending_witnesses.append((self.namespace_id, robot_index, object_index, format(mask, "x"),
-                                        encode_path(path)))
+        mask_text, blob = format(mask, "x"), encode_path(path)
+        self._pending_witnesses.append((self.namespace_id, robot_index, object_index, mask_text, blob,
+                                        self.witness_digest(robot_index, object_index, mask_text, blob)))
         self._maybe_flush()
 
     def add_drive(self, robot_index: int, nodes: tuple[int, ...], drive: TimedPath) -> None:
         """Queue a drive for writing."""
         self._db()
-        self._pending_drives.append((self.namespace_id, self._drive_key(robot_index, nodes), encode_drive(drive)))
+        key, blob = self._drive_key(robot_index, nodes), encode_drive(drive)
+        self._pending_drives.append((self.namespace_id, key, blob, self.drive_digest(key, blob)))
         self._maybe_flush()
 
     @property
     def pending(self) -> int:
-        """Rows queued and not yet written."""
-        return len(self._pending_witnesses) + len(self._pending_drives)
+        """Rows queued and not yet written or deleted."""
+        return (len(self._pending_witnesses) + len(self._pending_drives) + len(self._doomed_witnesses)
+                + len(self._doomed_drives))
 
     def _maybe_flush(self) -> None:
         if self.pending >= self.batch_size:
             self.flush()
 
     def flush(self) -> None:
-        """Write the queued rows in one ``BEGIN IMMEDIATE`` transaction."""
+        """Delete the rejected rows and write the queued ones, in one ``BEGIN
+        IMMEDIATE`` transaction."""
         if not self.pending or self._connection is None:
             return
         connection = self._db()
@@ -457,21 +579,28 @@ class OracleCache:
         try:
             connection.execute("BEGIN IMMEDIATE")
             try:
-                connection.executemany("INSERT OR IGNORE INTO witnesses VALUES (?, ?, ?, ?, ?)",
-                                       self._pending_witnesses)
-                connection.executemany("INSERT OR IGNORE INTO drives VALUES (?, ?, ?)", self._pending_drives)
+                # Deletions first, so that a repaired row's fresh answer takes its key.
+                connection.executemany("DELETE FROM witnesses WHERE rowid = ? AND digest IS ?", self._doomed_witnesses)
+                connection.executemany("DELETE FROM drives WHERE rowid = ? AND digest IS ?", self._doomed_drives)
+                connection.executemany("INSERT OR IGNORE INTO witnesses (namespace, robot, object, mask, path, digest) "
+                                       "VALUES (?, ?, ?, ?, ?, ?)", self._pending_witnesses)
+                connection.executemany("INSERT OR IGNORE INTO drives (namespace, key, drive, digest) "
+                                       "VALUES (?, ?, ?, ?)", self._pending_drives)
                 connection.execute("COMMIT")
             except BaseException:
-                connection.execute("ROLLBACK")
+                if connection.in_transaction:  # SQLite rolls back by itself after some errors
+                    connection.execute("ROLLBACK")
                 raise
-        except sqlite3.DatabaseError as error:
-            raise self._error("cannot write", error) from error
-        self.rows_written += self.pending
-        self._pending_witnesses.clear()
-        self._pending_drives.clear()
+        except sqlite3.Error as error:
+            raise self._failure("cannot write", error) from error
+        self.rows_written += len(self._pending_witnesses) + len(self._pending_drives)
+        for queue in (self._pending_witnesses, self._pending_drives, self._doomed_witnesses, self._doomed_drives,
+                      self._doomed_rowids):
+            queue.clear()
 
     def close(self) -> None:
-        """Flush and close the connection (idempotent)."""
+        """Flush and close the connection (idempotent); log how many rows of each
+        kind were rejected, when more than the one already logged."""
         if self._connection is None:
             return
         if self._pid == os.getpid():
@@ -479,6 +608,10 @@ class OracleCache:
                 self.flush()
             finally:
                 self._connection.close()
+                for (table, problem), count in self.rejected_rows.items():
+                    if count > 1:
+                        logger.warning("oracle cache %s: %d %s rows %s were not used, deleted and their answers "
+                                       "recomputed", self.path, count, table, problem.value)
         else:
             _ORPHANED.append(self._connection)
         self._connection = None
