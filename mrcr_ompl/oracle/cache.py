@@ -102,7 +102,18 @@ CREATE TABLE IF NOT EXISTS drives (
 
 
 class OracleCacheError(RuntimeError):
-    """A cache file that cannot be used: corrupt, foreign or unreadable."""
+    """A cache file that cannot be used: corrupt, foreign, locked or unwritable.
+    The message is one line that starts with ``oracle cache <path>:``."""
+
+
+class CacheNotWritableError(OracleCacheError):
+    """The cache location cannot be written: a read-only file or folder, a folder
+    where the file should be, a missing folder. Pass ``cache=None`` to run
+    without a persistent cache instead."""
+
+
+class CacheCorruptError(OracleCacheError):
+    """The cache file is not an SQLite database, or a damaged one: delete it."""
 
 
 class RowProblem(enum.Enum):
@@ -301,6 +312,27 @@ def _flush_open_caches() -> None:
             logger.exception("oracle cache %s: could not write at exit", cache.path)
 
 
+def _location_problem(path: Path) -> str | None:
+    """What makes ``path`` unusable as a cache file, as far as the file system
+    tells without opening it (None: nothing found)."""
+    try:
+        if path.is_dir():
+            return "is a folder, not a file"
+        folder = path.absolute().parent
+        if not folder.exists():
+            return f"the folder {folder} does not exist"
+        if not folder.is_dir():
+            return f"{folder} is a file, not a folder"
+        if path.exists():
+            if not os.access(path, os.R_OK):
+                return "the file is not readable"
+            if not os.access(path, os.W_OK):
+                return "the file is not writable"
+    except OSError as error:
+        return f"cannot be looked at ({error.strerror})"
+    return None
+
+
 class OracleCache:
     """One namespace of an oracle cache file.
 
@@ -328,8 +360,14 @@ class OracleCache:
 
     Raises
     ------
+    CacheNotWritableError
+        If the location cannot hold a cache this process writes: a read-only
+        file or folder, a folder at ``path``, a missing parent folder.
+    CacheCorruptError
+        If the file is not an SQLite database, or a damaged one.
     OracleCacheError
-        If the file is not an SQLite database, or one that is not an oracle cache.
+        If the file is an SQLite database that is not an oracle cache, has
+        another format, or stays locked longer than ``timeout``.
     ValueError
         If ``namespace`` contains a NaN.
     """
@@ -358,6 +396,9 @@ class OracleCache:
         self._pid = os.getpid()
         self.rows_written = 0
         self.rejected_rows: Counter[tuple[str, RowProblem]] = Counter()
+        problem = _location_problem(self.path)
+        if problem is not None:
+            raise CacheNotWritableError(self._message(problem))
         self._open()
         _OPEN_CACHES.add(self)
 
@@ -367,6 +408,20 @@ class OracleCache:
         return f"oracle cache {self.path}: {what}"
 
     def _failure(self, action: str, error: sqlite3.Error) -> OracleCacheError:
+        """The error to raise for an SQLite failure, told apart by SQLite's code."""
+        name = getattr(error, "sqlite_errorname", "")
+        if name.startswith(("SQLITE_READONLY", "SQLITE_CANTOPEN", "SQLITE_PERM", "SQLITE_AUTH")):
+            problem = _location_problem(self.path)
+            folder = self.path.absolute().parent
+            if problem is None and not os.access(folder, os.W_OK | os.X_OK):
+                problem = f"the folder {folder} is not writable (the cache needs its -wal and -shm files beside it)"
+            return CacheNotWritableError(self._message(problem or f"{action}: SQLite may not write here ({error})"))
+        if name.startswith(("SQLITE_NOTADB", "SQLITE_CORRUPT")):
+            return CacheCorruptError(self._message(f"corrupt or not an SQLite database ({error}); delete it to start "
+                                                   "afresh"))
+        if name.startswith(("SQLITE_BUSY", "SQLITE_LOCKED")):
+            return OracleCacheError(self._message(f"{action}: another process held the lock for more than "
+                                                  f"{self.timeout:g} s ({error})"))
         return OracleCacheError(self._message(f"{action} ({error})"))
 
     def _open(self) -> None:
@@ -412,10 +467,9 @@ class OracleCache:
         except OracleCacheError:
             connection.close()
             raise
-        except sqlite3.DatabaseError as error:
+        except sqlite3.Error as error:
             connection.close()
-            raise OracleCacheError(self._message(f"not a usable oracle cache (corrupt or not SQLite); delete it to "
-                                                 f"start afresh ({error})")) from error
+            raise self._failure("cannot open", error) from error
         self._connection = connection
 
     def _migrate(self, connection: sqlite3.Connection) -> None:

@@ -1,5 +1,5 @@
-"""The oracle cache never serves a row it cannot vouch for
-(mrcr_ompl.oracle.cache).
+"""The oracle cache never serves a row it cannot vouch for, and says plainly why a
+cache location cannot be used (mrcr_ompl.oracle.cache).
 
 Rows are damaged with sqlite3 directly, the way a stray edit or a bad disk would,
 and every answer is compared with a fresh oracle that has no cache at all.
@@ -11,10 +11,12 @@ import json
 import logging
 import math
 import multiprocessing
+import os
 import re
 import shutil
 import sqlite3
-from collections.abc import Callable
+import tempfile
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import numpy as np
@@ -25,6 +27,8 @@ from mrcr_ompl.motion.roadmap import RoadmapPath
 from mrcr_ompl.oracle import CostOracle
 from mrcr_ompl.oracle.cache import (
     CACHE_FORMAT,
+    CacheCorruptError,
+    CacheNotWritableError,
     OracleCache,
     decode_drive,
     decode_path,
@@ -34,6 +38,9 @@ from mrcr_ompl.oracle.cache import (
 from mrcr_ompl.scene import Scene
 from mrcr_ompl.timing import TimedPath, read_only_array
 from tests.oracle.test_cache import CLUTTER, _worker, answer, random_queries
+
+#: The user id unprivileged children switch to when the tests run as root.
+NOBODY = 65534
 
 
 @pytest.fixture(scope="module")
@@ -298,3 +305,115 @@ def test_decode_drive_refuses_wrong_counts_and_nan() -> None:
                  b'["ruckig",2.0,3]\n' + samples, samples]:
         with pytest.raises(ValueError):
             decode_drive(blob)
+
+
+# -- locations that cannot be used ---------------------------------------------------
+
+
+@pytest.fixture
+def open_folder() -> Iterator[Path]:
+    """A folder every user can enter (pytest's own are private to their owner)."""
+    folder = Path(tempfile.mkdtemp(prefix="mrcr-cache-test-"))
+    folder.chmod(0o755)
+    yield folder
+    for inner in [folder, *folder.rglob("*")]:
+        if inner.is_dir():
+            inner.chmod(0o755)
+    shutil.rmtree(folder)
+
+
+def open_unprivileged(clutter: Scene, path: Path) -> tuple[str, str]:
+    """Open ``path`` as a cache in a child process without root's power to write
+    anywhere (as root, the child becomes ``nobody``); returns ("writable", "") if
+    the location is writable all the same, ("opened", "") if the cache opened,
+    else the error's class name and message."""
+    context = multiprocessing.get_context("fork")
+    receiver, sender = context.Pipe(duplex=False)
+
+    def child() -> None:
+        if os.geteuid() == 0:
+            os.setgroups([])
+            os.setgid(NOBODY)
+            os.setuid(NOBODY)
+        # SQLite needs to write the file and, for its -wal and -shm files, the folder.
+        if os.access(path.parent, os.W_OK) and (not path.exists() or os.access(path, os.W_OK)):
+            sender.send(("writable", ""))
+            return
+        try:
+            CostOracle(clutter, cache=path).close()
+            sender.send(("opened", ""))
+        except Exception as error:  # noqa: BLE001 -- reported to the parent as it is
+            sender.send((type(error).__name__, str(error)))
+
+    process = context.Process(target=child)
+    process.start()
+    process.join(60)
+    assert process.exitcode == 0
+    return receiver.recv()
+
+
+def make_read_only_file(folder: Path) -> Path:
+    path = folder / "oracle.db"
+    OracleCache(path, {"scene": "any"}).close()
+    path.chmod(0o444)
+    return path
+
+
+def make_read_only_folder(folder: Path) -> Path:
+    inner = folder / "read-only"
+    inner.mkdir()
+    inner.chmod(0o555)
+    return inner / "oracle.db"
+
+
+def make_writable_file_in_a_read_only_folder(folder: Path) -> Path:
+    inner = folder / "read-only"
+    inner.mkdir()
+    path = inner / "oracle.db"
+    OracleCache(path, {"scene": "any"}).close()
+    path.chmod(0o666)
+    inner.chmod(0o555)
+    return path
+
+
+@pytest.mark.parametrize(("make", "expected"), [
+    (make_read_only_file, "the file is not writable"),
+    (make_read_only_folder, "the folder .* is not writable"),
+    (make_writable_file_in_a_read_only_folder, "the folder .* is not writable"),
+], ids=["read-only file", "read-only folder", "writable file, read-only folder"])
+def test_an_unwritable_location_is_reported_as_such(clutter: Scene, open_folder: Path,
+                                                    make: Callable[[Path], Path], expected: str) -> None:
+    path = make(open_folder)
+    kind, message = open_unprivileged(clutter, path)
+    if kind == "writable":
+        pytest.skip("cannot produce an unwritable location here (root that cannot switch to an unprivileged user)")
+    assert kind == CacheNotWritableError.__name__, message
+    assert message.startswith(f"oracle cache {path}: ") and "\n" not in message
+    assert re.search(expected, message), message
+    assert "corrupt" not in message and "delete" not in message
+
+
+@pytest.mark.parametrize(("where", "expected"), [
+    (lambda folder: folder, "is a folder, not a file"),
+    (lambda folder: folder / "missing" / "oracle.db", "the folder .*missing does not exist"),
+    (lambda folder: folder / "a-file" / "oracle.db", ".*a-file is a file, not a folder"),
+], ids=["a folder", "missing parent", "parent is a file"])
+def test_a_path_that_cannot_be_a_cache_file_is_reported_as_such(
+        clutter: Scene, tmp_path: Path, where: Callable[[Path], Path], expected: str) -> None:
+    (tmp_path / "a-file").write_text("not a folder")
+    path = where(tmp_path)
+    with pytest.raises(CacheNotWritableError) as raised:
+        CostOracle(clutter, cache=path)
+    message = str(raised.value)
+    assert message.startswith(f"oracle cache {path}: ") and "\n" not in message
+    assert re.search(expected, message), message
+
+
+def test_a_file_that_is_not_a_database_is_called_corrupt(clutter: Scene, tmp_path: Path) -> None:
+    path = tmp_path / "oracle.db"
+    path.write_bytes(np.random.default_rng(0).bytes(8192))
+    with pytest.raises(CacheCorruptError) as raised:
+        CostOracle(clutter, cache=path)
+    message = str(raised.value)
+    assert message.startswith(f"oracle cache {path}: ") and "\n" not in message
+    assert "corrupt" in message and "delete it" in message
