@@ -181,9 +181,13 @@ def _refuse_constant(name: str) -> Any:
     raise ValueError(f"{name} is not a number")
 
 
+#: One decoder for every row: json.loads(..., parse_constant=...) would build one per call.
+_JSON = json.JSONDecoder(parse_constant=_refuse_constant)
+
+
 def _load_json(data: bytes) -> Any:
     """JSON with NaN and infinities refused (no stored number may be either)."""
-    return json.loads(data, parse_constant=_refuse_constant)
+    return _JSON.decode(data.decode())
 
 
 def _integer(value: Any, what: str, low: int = 0, high: int | None = None) -> int:
@@ -236,18 +240,20 @@ def decode_path(blob: bytes | None) -> RoadmapPath | None:
         return None
     try:
         robot, scene_object, nodes, waypoints, length, conflicts, pose, grasp = _items(_load_json(blob), "path", 8)
-        points = [tuple(_number(coordinate, "waypoint") for coordinate in _items(point, "waypoint", 2))
-                  for point in _items(waypoints, "waypoints")]
-        if not points:
-            raise ValueError("path: no waypoints")
+        # Strings and nulls make another dtype, ragged lists another shape or an error.
+        points = np.array(_items(waypoints, "waypoints"))
+        if points.dtype != np.float64 or points.ndim != 2 or points.shape[1] != 2 or not len(points) or \
+                not np.isfinite(points).all():
+            raise ValueError(f"waypoints: expected (m, 2) finite coordinates, got {waypoints!r:.60}")
+        if not all(type(node) is int and node >= 0 for node in _items(nodes, "nodes")):
+            raise ValueError(f"nodes: expected integers >= 0, got {nodes!r:.60}")
         pose_object, face, pose_xy, yaw = _items(pose, "base pose", 4)
         x, y = (_number(coordinate, "base pose xy") for coordinate in _items(pose_xy, "base pose xy", 2))
         grasp_object, axis, possible, grasp_conflicts, reason = _items(grasp, "grasp", 5)
         if axis not in _CLOSING_AXES or type(possible) is not bool or type(reason) is not str:
             raise ValueError(f"grasp: unexpected {grasp!r:.80}")
         return RoadmapPath(_integer(robot, "robot"), _integer(scene_object, "object"),
-                           tuple(_integer(node, "node") for node in _items(nodes, "nodes")),
-                           read_only_array(np.array(points, dtype=float)), _number(length, "length", 0.0),
+                           tuple(nodes), read_only_array(points), _number(length, "length", 0.0),
                            _bit_mask(conflicts, "conflicts"),
                            BasePose(_integer(pose_object, "base pose object"), _integer(face, "face", 0, 3), (x, y),
                                     _number(yaw, "yaw")),
