@@ -18,16 +18,51 @@ every answer row names its namespace, so a scene moved by 1 cm or a changed
 margin simply finds no rows. Canonical JSON sorts keys, drops spaces, quantizes
 floats to 12 significant digits (far below any length that matters, far above
 float noise such as ``0.1 + 0.2``), folds -0.0 into 0.0 and rejects NaN
-(:func:`canonical_json`).
+(:func:`canonical_json`). A witness row's key is (namespace, robot, object, mask),
+a drive row's (namespace, sha256 of the robot and the nodes).
+
+Integrity. SQLite's integrity check looks at pages, not at answers: one changed
+digit in a stored duration passes it. Every row therefore carries a *digest*, the
+first :data:`DIGEST_BYTES` bytes of the sha256 of the namespace's two hashes, the
+row's key columns and its value bytes (:meth:`OracleCache.witness_digest`,
+:meth:`OracleCache.drive_digest`), written with the row and checked on every read
+before the row is decoded; the decoders (:func:`decode_path`,
+:func:`decode_drive`) then check each field's type, shape and range and refuse
+NaN and infinities. A row that has no digest, fails it or does not decode is a
+miss: never returned nor raised, logged (one ``logging.warning`` per kind of
+problem and table, the total at :meth:`~OracleCache.close`; counted in
+:attr:`OracleCache.rejected_rows`) and deleted at the next flush; the oracle
+recomputes the answer and writes it afresh. Because the key is in the digest, a
+row filed under another key or namespace fails it too. The digest is against
+accidents (a stray edit, a damaged disk, a bug), not against someone who
+recomputes it on purpose. A file of :data:`LEGACY_FORMAT` (no digests) is migrated
+when opened: the digest columns are added and the format tag becomes
+:data:`CACHE_FORMAT`, so older code refuses the file instead of failing on its
+inserts; its rows have no digest and are recomputed as they are read. Checking
+costs a few microseconds per row (``tools/bench_cache.py``).
+
+Opening. A location this process cannot write is refused at once, before any
+query, with :class:`CacheNotWritableError` naming what is wrong: the file is not
+writable; the folder is not writable (WAL keeps ``-wal`` and ``-shm`` files beside
+the cache, so a writable file in a read-only folder is not enough either); a
+folder where the file should be; a missing folder. The planning does not go on
+without the cache that was asked for: pass ``cache=None`` for that. A file that is
+not an SQLite database, or a damaged one, raises :class:`CacheCorruptError`, which
+says to delete it; an SQLite database of another kind or format, and a lock held
+longer than ``timeout``, raise :class:`OracleCacheError`. Each message is one line
+that starts with ``oracle cache <path>:``.
 
 Concurrency. The file is in WAL mode (readers never block and are never blocked),
 writes are batched (:attr:`OracleCache.batch_size` rows, and at :meth:`flush`,
 :meth:`close`, garbage collection and interpreter exit) into one ``BEGIN
 IMMEDIATE`` transaction each -- the write lock is taken up front, so two writers
 cannot deadlock upgrading read locks -- and every connection waits up to
-``timeout`` seconds for the lock. Rows are only ever inserted (``INSERT OR
-IGNORE``): two processes computing the same answer write the same bytes. WAL needs
-a local file system (not NFS).
+``timeout`` seconds for the lock. Answers are only inserted (``INSERT OR
+IGNORE``): two processes computing the same answer write the same bytes. A row is
+deleted only when it failed its check, by rowid *and* the bad digest it was read
+with, before the transaction's inserts: a row another process has repaired in the
+meantime no longer matches and is left alone. WAL needs a local file system (not
+NFS).
 
 A connection is never used across ``fork``: a child process that inherits a cache
 opens its own connection and leaves the parent's pending rows to the parent.
@@ -362,7 +397,7 @@ class OracleCache:
         process wrote first counts too).
     rejected_rows
         Stored rows that were not served, by table (``"witness"``, ``"drive"``)
-        and :class:`RowProblem`; each was deleted at the next :meth:`flush`.
+        and :class:`RowProblem`; each is deleted at the next :meth:`flush`.
 
     Raises
     ------
