@@ -30,6 +30,7 @@ from mrcr_ompl.oracle.cache import (
     CacheCorruptError,
     CacheNotWritableError,
     OracleCache,
+    OracleCacheError,
     decode_drive,
     decode_path,
     encode_drive,
@@ -417,3 +418,17 @@ def test_a_file_that_is_not_a_database_is_called_corrupt(clutter: Scene, tmp_pat
     message = str(raised.value)
     assert message.startswith(f"oracle cache {path}: ") and "\n" not in message
     assert "corrupt" in message and "delete it" in message
+
+
+def test_a_lock_held_too_long_is_called_a_lock_not_corruption(clutter: Scene, cache: Path) -> None:
+    holder = sqlite3.connect(cache, isolation_level=None)
+    holder.execute("BEGIN IMMEDIATE")  # another process writing, and never done
+    try:
+        with pytest.raises(OracleCacheError) as raised:
+            OracleCache(cache, CostOracle(clutter).cache_namespace(), timeout=0.2)
+    finally:
+        holder.execute("ROLLBACK")
+        holder.close()
+    message = str(raised.value)
+    assert message.startswith(f"oracle cache {cache}: ") and "another process held the lock" in message
+    assert not isinstance(raised.value, CacheCorruptError) and "corrupt" not in message
