@@ -636,7 +636,10 @@ class OracleCache:
 
     @staticmethod
     def _drive_key(robot_index: int, nodes: tuple[int, ...]) -> str:
-        return key_sha256({"robot": robot_index, "nodes": nodes})
+        """``key_sha256({"robot": robot_index, "nodes": nodes})``, spelled out for
+        integers: the general canonicalization cost more than the rest of a read."""
+        canonical = f'{{"nodes":[{",".join(str(int(node)) for node in nodes)}],"robot":{int(robot_index)}}}'
+        return hashlib.sha256(canonical.encode()).hexdigest()
 
     def add_witness(self, robot_index: int, object_index: int, mask: int, path: RoadmapPath | None) -> None:
         """Queue a witness for writing."""

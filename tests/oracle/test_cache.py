@@ -16,7 +16,7 @@ import pytest
 
 from mrcr_ompl.motion.roadmap import RoadmapSettings
 from mrcr_ompl.oracle import CostOracle, RobotCommitment, WorldState
-from mrcr_ompl.oracle.cache import OracleCacheError, canonical_json, key_sha256
+from mrcr_ompl.oracle.cache import OracleCache, OracleCacheError, canonical_json, key_sha256
 from mrcr_ompl.scene import Scene
 from mrcr_ompl.tamp import OracleCostFunction, can_retrieve, optimistic_retrieval_cost, retrieval_cost
 from tests.helpers import ROOT
@@ -230,3 +230,9 @@ def test_example_runs_warm_from_the_cache_and_from_two_processes_at_once(tmp_pat
         stdout, stderr = process.communicate(timeout=60)
         assert process.returncode == 0, stderr
         assert stdout.splitlines()[:-1] == answers
+
+
+@pytest.mark.parametrize("nodes", [(), (0,), (212, 203, 159, 95), tuple(np.arange(30, dtype=np.int64))])
+def test_drive_keys_are_the_canonical_key_of_robot_and_nodes(nodes: tuple[int, ...]) -> None:
+    for robot in (0, 3, np.int64(1)):
+        assert OracleCache._drive_key(robot, nodes) == key_sha256({"robot": robot, "nodes": nodes})
