@@ -333,9 +333,13 @@ def open_unprivileged(clutter: Scene, path: Path) -> tuple[str, str]:
 
     def child() -> None:
         if os.geteuid() == 0:
-            os.setgroups([])
-            os.setgid(NOBODY)
-            os.setuid(NOBODY)
+            try:
+                os.setgroups([])
+                os.setgid(NOBODY)
+                os.setuid(NOBODY)
+            except PermissionError:  # root without the capability to switch users
+                sender.send(("writable", ""))
+                return
         # SQLite needs to write the file and, for its -wal and -shm files, the folder.
         if os.access(path.parent, os.W_OK) and (not path.exists() or os.access(path, os.W_OK)):
             sender.send(("writable", ""))
