@@ -9,9 +9,11 @@ Run twice: the second run reads its paths and drives from the cache file
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 from mrcr_ompl import CostOracle, Scene
+from mrcr_ompl.oracle.cache import OracleCacheError
 from mrcr_ompl.tamp import OracleCostFunction, can_retrieve, optimistic_retrieval_cost, retrieval_cost
 
 SCENE = Path(__file__).resolve().parent.parent / "scenes" / "special" / "blocked-pair.json"
@@ -23,7 +25,12 @@ def main() -> None:
     parser.add_argument("--cache", type=Path, default=Path("oracle-cache.db"), help="SQLite cache file")
     arguments = parser.parse_args()
 
-    with CostOracle(Scene.load(arguments.scene), model="vg", cache=arguments.cache) as oracle:
+    try:
+        oracle = CostOracle(Scene.load(arguments.scene), model="vg", cache=arguments.cache)
+    except OracleCacheError as error:
+        print(f"--cache: {error}", file=sys.stderr)
+        sys.exit(2)
+    with oracle:
         world = oracle.initial_world()
         cost = OracleCostFunction(oracle, lookahead=True)
         for robot in (r.name for r in oracle.scene.robots):
