@@ -10,7 +10,9 @@ from __future__ import annotations
 
 import functools
 import json
+import os
 import sys
+import tempfile
 import traceback
 from collections.abc import Callable
 from pathlib import Path
@@ -37,12 +39,48 @@ def _load_scene(path: str) -> Scene:
 
 
 def _check_output(path: str, suffixes: tuple[str, ...], option: str) -> Path:
+    """The output file ``path`` of ``option``, checked before any work starts: its
+    suffix, and that it can be written (exit 2 naming the option otherwise)."""
     output = Path(path)
     if output.suffix.lower() not in suffixes:
         _fail(EXIT_BAD_INPUT, f"{option} {path}: must end in {' or '.join(suffixes)}")
-    if not output.parent.exists():
-        _fail(EXIT_BAD_INPUT, f"{option} {path}: folder {output.parent} does not exist")
+    _check_writable_file(output, f"{option} {path}")
     return output
+
+
+def _check_writable_file(output: Path, label: str) -> None:
+    """Refuse an output file that could not be written: a folder, or a file in a
+    folder that is missing or cannot be written. Files are written through a
+    temporary file in the same folder and a rename, so the folder decides."""
+    if output.is_dir():
+        _fail(EXIT_BAD_INPUT, f"{label}: is a folder, not a file")
+    _check_writable_folder(output.parent, label)
+
+
+def _check_writable_folder(folder: Path, label: str) -> None:
+    """Refuse a folder that is missing, not a folder, or that this process cannot
+    create files in. The last is tried, not inferred from permission bits (which
+    say nothing for root, or on a read-only file system): with O_TMPFILE, where
+    the file system has it, the trial leaves no name in the folder even for an
+    instant."""
+    if not folder.exists():
+        _fail(EXIT_BAD_INPUT, f"{label}: folder {folder} does not exist")
+    if not folder.is_dir():
+        _fail(EXIT_BAD_INPUT, f"{label}: {folder} is not a folder")
+    try:
+        with tempfile.TemporaryFile(dir=folder):
+            pass
+    except OSError as error:
+        _fail(EXIT_BAD_INPUT, f"{label}: cannot write in folder {folder} ({error.strerror or error})")
+
+
+def _check_journal(db_path: Path, journal: Path) -> None:
+    """Refuse a sweep's journal (appended to in place, next to the database) that
+    could not be appended to."""
+    if journal.is_dir():
+        _fail(EXIT_BAD_INPUT, f"--db {db_path}: its journal {journal} is a folder")
+    if journal.exists() and not os.access(journal, os.W_OK):
+        _fail(EXIT_BAD_INPUT, f"--db {db_path}: its journal {journal} cannot be appended to (no write permission)")
 
 
 def _guard(action: Callable[[], None]) -> None:
@@ -347,11 +385,12 @@ def compare(scene_options: tuple[str, ...], more_scenes: tuple[str, ...], planne
     csv_path = _check_output(csv_output, (".csv",), "--csv") if csv_output else None
     if time_limit is not None and not (time_limit > 0 and time_limit < float("inf")):
         _fail(EXIT_BAD_INPUT, f"--time-limit {time_limit}: must be positive and finite")
+    _check_journal(db_path, journal_path(db_path))
     logs_path = Path(logs_output) if logs_output else db_path.with_name(db_path.name + ".logs")
+    logs_label = f"--logs {logs_path}" if logs_output else f"--db {db_output}: logs folder {logs_path}"
     if logs_path.exists() and not logs_path.is_dir():
-        _fail(EXIT_BAD_INPUT, f"--logs {logs_path}: exists and is not a folder")
-    if not logs_path.parent.exists():
-        _fail(EXIT_BAD_INPUT, f"--logs {logs_path}: folder {logs_path.parent} does not exist")
+        _fail(EXIT_BAD_INPUT, f"{logs_label}: exists and is not a folder")
+    _check_writable_folder(logs_path if logs_path.is_dir() else logs_path.parent, logs_label)
     queries: list[tuple[str, MultiRobotQuery]] = []
     for path in scene_options + more_scenes:
         try:
@@ -362,6 +401,10 @@ def compare(scene_options: tuple[str, ...], more_scenes: tuple[str, ...], planne
             if comparison.log_file_name(other.name) == comparison.log_file_name(query.name):
                 _fail(EXIT_BAD_INPUT, f"{path}: name: query name {query.name!r} is also used by {other_path}")
         queries.append((path, query))
+    for path, query in queries:
+        if (logs_path / comparison.log_file_name(query.name)).is_dir():
+            _fail(EXIT_BAD_INPUT, f"{logs_label}: {logs_path / comparison.log_file_name(query.name)}, the log of "
+                                  f"{path}, is a folder")
     try:
         choices = resolve_planners(name.strip() for name in planner_names.split(",") if name.strip())
     except PresetError as error:
@@ -435,6 +478,7 @@ def bench(scene_options: tuple[str, ...], more_scenes: tuple[str, ...], task_nam
 
     db_path = _check_output(db_output, (".db", ".sqlite", ".sqlite3"), "--db")
     csv_path = _check_output(csv_output, (".csv",), "--csv") if csv_output else None
+    _check_journal(db_path, benchmark.bench_journal_path(db_path))
     if not (time_limit > 0 and time_limit < float("inf")):
         _fail(EXIT_BAD_INPUT, f"--time-limit {time_limit}: must be positive and finite")
     try:

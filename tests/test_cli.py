@@ -211,3 +211,71 @@ def test_top_level_help_does_not_import_the_planner_registries():
              "print(sorted(m for m in sys.modules if m.startswith(('mrcr_ompl.task', 'mrcr_ompl.coupled', 'ompl'))))")
     done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True)
     assert done.stdout.splitlines()[-1] == "[]"
+
+
+def _unwritable_outputs(tmp_path: Path) -> dict[str, Path]:
+    """Output paths that cannot be written even by root: a folder, a file inside a
+    regular file, a file in a folder that does not exist."""
+    (tmp_path / "folder.json").mkdir()
+    (tmp_path / "folder.png").mkdir()
+    (tmp_path / "regular").write_text("")
+    return {"is a folder": tmp_path / "folder.json", "is not a folder": tmp_path / "regular" / "out.json",
+            "does not exist": tmp_path / "missing" / "out.json"}
+
+
+@pytest.mark.parametrize("reason", ["is a folder", "is not a folder", "does not exist"])
+def test_plan_refuses_an_output_it_cannot_write_before_planning(runner, scene_file, tmp_path, reason):
+    output = _unwritable_outputs(tmp_path)[reason]
+    before = sorted(tmp_path.rglob("*"))
+    result = runner.invoke(main, ["plan", str(scene_file), "-o", str(output), "--task", "greedy"])
+    assert result.exit_code == 2, result.output
+    assert f"--output {output}" in result.output and reason in result.output
+    assert "plan, makespan" not in result.output
+    assert sorted(tmp_path.rglob("*")) == before
+
+
+def test_plan_refuses_a_figure_it_cannot_write_before_writing_the_plan(runner, scene_file, tmp_path):
+    folder = tmp_path / "figure.png"
+    folder.mkdir()
+    result = runner.invoke(main, ["plan", str(scene_file), "-o", str(tmp_path / "plan.json"), "--task", "greedy",
+                                  "--figure", str(folder)])
+    assert result.exit_code == 2, result.output
+    assert f"--figure {folder}: is a folder" in result.output
+    assert not (tmp_path / "plan.json").exists()
+
+
+def test_plot_and_scene_generate_refuse_an_output_they_cannot_write(runner, scene_file, tmp_path):
+    outputs = _unwritable_outputs(tmp_path)
+    before = sorted(tmp_path.rglob("*"))
+    for reason, output in outputs.items():
+        figure = output.with_suffix(".png")
+        drawn = runner.invoke(main, ["plot", str(scene_file), "-o", str(figure)])
+        assert drawn.exit_code == 2 and f"--output {figure}" in drawn.output and reason in drawn.output, drawn.output
+        generated = runner.invoke(main, ["scene", "generate", "--kind", "clutter", "--robots", "2", "--objects", "3",
+                                         "--seed", "0", "-o", str(output)])
+        assert generated.exit_code == 2 and f"--output {output}" in generated.output, generated.output
+    assert sorted(tmp_path.rglob("*")) == before
+
+
+def _folder_root_cannot_write_in() -> Path | None:
+    """A folder that refuses new files even to root (sysfs), or None if this machine has none."""
+    import tempfile
+
+    for candidate in (Path("/sys"), Path("/proc")):
+        if candidate.is_dir():
+            try:
+                with tempfile.TemporaryFile(dir=candidate):
+                    pass
+            except OSError:
+                return candidate
+    return None
+
+
+def test_plan_refuses_an_output_in_a_folder_that_refuses_new_files(runner, scene_file):
+    folder = _folder_root_cannot_write_in()
+    if folder is None:
+        pytest.skip("no folder here refuses new files to this user")
+    output = folder / "plan.json"
+    result = runner.invoke(main, ["plan", str(scene_file), "-o", str(output), "--task", "greedy"])
+    assert result.exit_code == 2, result.output
+    assert f"--output {output}: cannot write in folder {folder}" in result.output

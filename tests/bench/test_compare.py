@@ -238,3 +238,22 @@ def test_an_edited_query_under_the_same_name_is_not_taken_from_the_journal(tmp_p
     # The time limit is part of the key; the query's own limit is not.
     [longer] = compare.make_tasks([dataclasses.replace(query, time_limit=99.0)], choices, 1, 2.0)
     assert longer.key == before.key
+
+
+@pytest.mark.parametrize("make_bad,option,reason", [
+    (lambda folder: (folder / "out.db").mkdir(), "--db", "is a folder"),
+    (lambda folder: (folder / "out.csv").mkdir(), "--csv", "is a folder"),
+    (lambda folder: (folder / "out.db.runs.jsonl").mkdir(), "--db", "journal"),
+    (lambda folder: (folder / "logs").write_text(""), "--logs", "is not a folder"),
+    (lambda folder: (folder / "out.db.logs" / "park-to-room-k2.log").mkdir(parents=True), "--db", "is a folder"),
+], ids=["db-folder", "csv-folder", "journal-folder", "logs-in-a-file", "log-file-folder"])
+def test_an_output_that_cannot_be_written_exits_2_before_any_run(tmp_path, make_bad, option, reason):
+    query = write_query(tmp_path, 2)
+    make_bad(tmp_path)
+    before = sorted(tmp_path.rglob("*"))
+    logs = ("--logs", str(tmp_path / "logs" / "inside")) if option == "--logs" else ()
+    result = CliRunner().invoke(main, compare_args([query], tmp_path / "out.db", planners="ompl-rrtconnect", runs=1,
+                                                   extra=("--csv", str(tmp_path / "out.csv"), *logs)))
+    assert result.exit_code == 2, result.output
+    assert option in result.output and reason in result.output
+    assert sorted(tmp_path.rglob("*")) == before

@@ -131,3 +131,18 @@ def test_a_run_that_outlives_its_guard_is_stopped_and_recorded_as_an_error() -> 
     [record] = records
     assert record.status == "error" and "wall-clock guard" in record.message
     assert record.executed_makespan is None
+
+
+@pytest.mark.parametrize("make_bad,option,reason", [
+    (lambda folder: (folder / "out.db").mkdir(), "--db", "is a folder"),
+    (lambda folder: (folder / "out.csv").mkdir(), "--csv", "is a folder"),
+    (lambda folder: (folder / "out.db.runs.jsonl").mkdir(), "--db", "journal"),
+], ids=["db-folder", "csv-folder", "journal-folder"])
+def test_an_output_that_cannot_be_written_exits_2_before_any_run(tmp_path: Path, make_bad, option: str,
+                                                                 reason: str) -> None:
+    make_bad(tmp_path)
+    before = sorted(tmp_path.rglob("*"))
+    result = CliRunner().invoke(main, bench_args(tmp_path, tasks="greedy"))
+    assert result.exit_code == 2, result.output
+    assert option in result.output and reason in result.output
+    assert sorted(tmp_path.rglob("*")) == before
