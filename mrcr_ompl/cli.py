@@ -83,6 +83,18 @@ def _check_journal(db_path: Path, journal: Path) -> None:
         _fail(EXIT_BAD_INPUT, f"--db {db_path}: its journal {journal} cannot be appended to (no write permission)")
 
 
+def _fail_if_runs_crashed(crashed: list[str], total: int, status: str, journal: Path) -> None:
+    """End a sweep with exit 1 if any of its runs crashed (``crashed`` describes
+    each): its outputs are written all the same, but a crash is a bug of a
+    planner or of the run machinery, or a run over its limits, never a result to
+    pass over in silence."""
+    if not crashed:
+        return
+    shown = "\n  ".join(crashed[:3]) + (f"\n  ... and {len(crashed) - 3} more" if len(crashed) > 3 else "")
+    _fail(EXIT_INTERNAL, f"{len(crashed)} of {total} runs crashed (status {status!r} in the outputs and in "
+                         f"{journal}; they are not run again while the journal keeps them):\n  {shown}")
+
+
 def _guard(action: Callable[[], None]) -> None:
     """Run a command body, mapping unexpected exceptions to exit code 1."""
     try:
@@ -95,6 +107,40 @@ def _guard(action: Callable[[], None]) -> None:
         frame = traceback.extract_tb(error.__traceback__)[-1]
         _fail(EXIT_INTERNAL, f"internal error (a bug) in {Path(frame.filename).name}:{frame.lineno}: "
                              f"{type(error).__name__}: {error}")
+
+
+#: The longest time limit accepted, in seconds (about 11.6 days): a run's
+#: wall-clock guard must stay a time the watchdog can arm.
+MAX_TIME_LIMIT = 1e6
+#: The largest seed accepted: it fits the SQLite INTEGER of the benchmark databases.
+MAX_SEED = 2**63 - 1
+
+
+class _Bounded(click.ParamType):
+    """A finite number in ``(low, high]`` (``[low, high]`` with ``low_closed``),
+    refused at parse time otherwise; click names the option in its message and
+    exits 2. Unlike ``click.FloatRange`` it refuses NaN."""
+
+    name = "number"
+
+    def __init__(self, low: float, high: float, unit: str, *, low_closed: bool = False) -> None:
+        self.low, self.high, self.unit, self.low_closed = low, high, unit, low_closed
+        self.name = unit  # the metavar in --help
+
+    def convert(self, value: Any, param: click.Parameter | None, ctx: click.Context | None) -> float:
+        try:
+            number = float(value)
+        except (TypeError, ValueError):
+            self.fail(f"{value!r} is not a number ({self.unit})", param, ctx)
+        above_low = number >= self.low if self.low_closed else number > self.low
+        if not (above_low and number <= self.high):  # also refuses NaN
+            interval = f"{'[' if self.low_closed else '('}{self.low:g}, {self.high:g}]"
+            self.fail(f"{value} is not in {interval} {self.unit}", param, ctx)
+        return number
+
+
+TIME_LIMIT = _Bounded(0.0, MAX_TIME_LIMIT, "seconds")
+SEED = click.IntRange(0, MAX_SEED)
 
 
 class _RegistryHelpOption(click.Option):
@@ -152,8 +198,9 @@ def main() -> None:
 @click.option("--motion", default="vg", show_default=True, cls=_RegistryHelpOption, help_text=_motion_planner_help)
 @click.option("--lookahead/--no-lookahead", default=True, show_default=True,
               help="Count objects other robots are about to lift as gone from their lift time.")
-@click.option("--seed", default=0, show_default=True, type=int, help="Random seed (recorded in the plan).")
-@click.option("--time-limit", type=float, default=None, help="Wall-clock limit in seconds.")
+@click.option("--seed", default=0, show_default=True, type=SEED, help="Random seed (recorded in the plan).")
+@click.option("--time-limit", type=TIME_LIMIT, default=None,
+              help=f"Wall-clock limit in seconds, at most {MAX_TIME_LIMIT:g}.")
 @click.option("--refine/--no-refine", default=True, show_default=True,
               help="Return the plan that executes best among the planner's candidates and their neighbours, "
                    "judged by the executor within the time limit (vg and vg-rvo); --no-refine returns the "
@@ -167,8 +214,6 @@ def plan(scene_path: str, output: str, task: str, motion: str, lookahead: bool, 
     scene = _load_scene(scene_path)
     plan_path = _check_output(output, (".json",), "--output")
     figure_path = _check_output(figure, (".png", ".pdf", ".svg"), "--figure") if figure else None
-    if time_limit is not None and not time_limit > 0:
-        _fail(EXIT_BAD_INPUT, f"--time-limit {time_limit}: must be positive")
 
     def body() -> None:
         # A bar on a terminal, nothing when piped (tqdm's disable=None).
@@ -312,11 +357,13 @@ def scene_validate(scene_path: str) -> None:
 @click.option("--kind", type=click.Choice(["clutter", "scattered"]), required=True)
 @click.option("--robots", type=click.IntRange(1, 8), required=True, help="Number of robots k.")
 @click.option("--objects", type=click.IntRange(0, 40), required=True, help="Number of objects n.")
-@click.option("--seed", type=int, required=True)
+@click.option("--seed", type=SEED, required=True)
 @click.option("--exit-side", type=click.Choice(["south", "north", "west", "east"]), default="south",
               show_default=True)
-@click.option("--exit-width", type=float, default=None, help="Exit width in metres (default by k).")
-@click.option("--size", type=float, default=None, help="Workspace side in metres (default by n).")
+@click.option("--exit-width", type=_Bounded(0.0, 1000.0, "metres"), default=None,
+              help="Exit width in metres (default by k).")
+@click.option("--size", type=_Bounded(0.0, 1000.0, "metres"), default=None,
+              help="Workspace side in metres (default by n).")
 @click.option("--feasible/--any", default=True, show_default=True,
               help="Resample until every object can be removed by the planner's rules.")
 @click.option("-o", "--output", required=True, help="Scene file to write (.json).")
@@ -352,11 +399,11 @@ def scene_generate(kind: str, robots: int, objects: int, seed: int, exit_side: s
               help_text=_coupled_planners_help)
 @click.option("--runs", type=click.IntRange(min=1), default=10, show_default=True,
               help="Runs per query and planner; run i uses seed query seed + i.")
-@click.option("--time-limit", type=float, default=None,
-              help="Seconds per run (default: each query's own time limit).")
+@click.option("--time-limit", type=TIME_LIMIT, default=None,
+              help=f"Seconds per run, at most {MAX_TIME_LIMIT:g} (default: each query's own time limit).")
 @click.option("--jobs", type=click.IntRange(min=1), default=1, show_default=True,
               help="Runs at a time, each in its own process.")
-@click.option("--memory-limit", type=click.FloatRange(min=0), default=4096.0, show_default=True,
+@click.option("--memory-limit", type=_Bounded(0.0, 1e9, "MB", low_closed=True), default=4096.0, show_default=True,
               help="Address space a run may add, in MB (0: no limit); a run that exceeds it is a crash.")
 @click.option("--db", "db_output", required=True, help="Planner Arena database to write (.db).")
 @click.option("--csv", "csv_output", default=None, help="Also write one row per run (.csv).")
@@ -383,8 +430,6 @@ def compare(scene_options: tuple[str, ...], more_scenes: tuple[str, ...], planne
 
     db_path = _check_output(db_output, (".db", ".sqlite", ".sqlite3"), "--db")
     csv_path = _check_output(csv_output, (".csv",), "--csv") if csv_output else None
-    if time_limit is not None and not (time_limit > 0 and time_limit < float("inf")):
-        _fail(EXIT_BAD_INPUT, f"--time-limit {time_limit}: must be positive and finite")
     _check_journal(db_path, journal_path(db_path))
     logs_path = Path(logs_output) if logs_output else db_path.with_name(db_path.name + ".logs")
     logs_label = f"--logs {logs_path}" if logs_output else f"--db {db_output}: logs folder {logs_path}"
@@ -402,6 +447,9 @@ def compare(scene_options: tuple[str, ...], more_scenes: tuple[str, ...], planne
                 _fail(EXIT_BAD_INPUT, f"{path}: name: query name {query.name!r} is also used by {other_path}")
         queries.append((path, query))
     for path, query in queries:
+        if query.seed + runs - 1 > MAX_SEED:
+            _fail(EXIT_BAD_INPUT, f"--runs {runs}: the last run of {path} would have seed {query.seed + runs - 1}, "
+                                  f"above {MAX_SEED}")
         if (logs_path / comparison.log_file_name(query.name)).is_dir():
             _fail(EXIT_BAD_INPUT, f"{logs_label}: {logs_path / comparison.log_file_name(query.name)}, the log of "
                                   f"{path}, is a folder")
@@ -438,6 +486,9 @@ def compare(scene_options: tuple[str, ...], more_scenes: tuple[str, ...], planne
         click.echo(comparison.summary_table(comparison.summarize(records)))
         written = f"{db_path} ({len(records)} runs, {todo} new; logs in {logs_path}"
         click.echo(written + (f"; {csv_path})" if csv_path else ")"))
+        _fail_if_runs_crashed([f"{r.query} {r.planner} run {r.run} (seed {r.seed}): {r.message}"
+                               for r in records if r.status == comparison.STATUS_CRASH], len(records),
+                              comparison.STATUS_CRASH, journal)
 
     _guard(body)
 
@@ -458,7 +509,8 @@ def compare(scene_options: tuple[str, ...], more_scenes: tuple[str, ...], planne
                    "the two can be compared side by side.")
 @click.option("--runs", type=click.IntRange(min=1), default=1, show_default=True,
               help="Runs per scene, task planner and lookahead; run i uses seed i.")
-@click.option("--time-limit", type=float, default=60.0, show_default=True, help="Seconds per run.")
+@click.option("--time-limit", type=TIME_LIMIT, default=60.0, show_default=True,
+              help=f"Seconds per run, at most {MAX_TIME_LIMIT:g}.")
 @click.option("--jobs", type=click.IntRange(min=1), default=1, show_default=True,
               help="Runs at a time, each in its own process.")
 @click.option("--db", "db_output", required=True, help="SQLite database to write (.db).")
@@ -479,8 +531,6 @@ def bench(scene_options: tuple[str, ...], more_scenes: tuple[str, ...], task_nam
     db_path = _check_output(db_output, (".db", ".sqlite", ".sqlite3"), "--db")
     csv_path = _check_output(csv_output, (".csv",), "--csv") if csv_output else None
     _check_journal(db_path, benchmark.bench_journal_path(db_path))
-    if not (time_limit > 0 and time_limit < float("inf")):
-        _fail(EXIT_BAD_INPUT, f"--time-limit {time_limit}: must be positive and finite")
     try:
         tasks = benchmark.parse_tasks(task_names)
         benchmark.check_motion(motion)
@@ -507,6 +557,9 @@ def bench(scene_options: tuple[str, ...], more_scenes: tuple[str, ...], task_nam
         click.echo(benchmark.summary_table(benchmark.summarize(records)))
         written = f"{db_path} ({len(records)} runs, {todo} new; journal {journal}"
         click.echo(written + (f"; {csv_path})" if csv_path else ")"))
+        _fail_if_runs_crashed([f"{r.scene} {r.task} seed {r.seed}: {r.message}"
+                               for r in records if r.status == benchmark.STATUS_ERROR], len(records),
+                              benchmark.STATUS_ERROR, journal)
 
     _guard(body)
 

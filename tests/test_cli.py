@@ -279,3 +279,48 @@ def test_plan_refuses_an_output_in_a_folder_that_refuses_new_files(runner, scene
     result = runner.invoke(main, ["plan", str(scene_file), "-o", str(output), "--task", "greedy"])
     assert result.exit_code == 2, result.output
     assert f"--output {output}: cannot write in folder {folder}" in result.output
+
+
+@pytest.mark.parametrize("value", ["1e308", "inf", "nan", "0", "-1", "1000001"])
+@pytest.mark.parametrize("command", ["plan", "compare", "bench"])
+def test_a_time_limit_outside_its_range_is_refused_at_parse_time_naming_it(runner, scene_file, tmp_path, command,
+                                                                            value):
+    arguments = {"plan": ["plan", str(scene_file), "-o", str(tmp_path / "plan.json")],
+                 "compare": ["compare", "--scenes", str(tmp_path / "query.json"), "--planners", "drrt",
+                             "--db", str(tmp_path / "out.db")],
+                 "bench": ["bench", "--scenes", str(scene_file), "--tasks", "greedy", "--db", str(tmp_path / "out.db")]}
+    before = sorted(tmp_path.rglob("*"))
+    result = runner.invoke(main, arguments[command] + ["--time-limit", value])
+    assert result.exit_code == 2, result.output
+    assert "'--time-limit'" in result.output and "(0, 1e+06] seconds" in result.output
+    assert sorted(tmp_path.rglob("*")) == before
+
+
+@pytest.mark.parametrize("arguments,option", [
+    (["scene", "generate", "--kind", "clutter", "--robots", "2", "--objects", "3", "--seed", "-1"], "--seed"),
+    (["scene", "generate", "--kind", "clutter", "--robots", "2", "--objects", "3", "--seed", str(2**70)], "--seed"),
+    (["scene", "generate", "--kind", "clutter", "--robots", "2", "--objects", "3", "--seed", "0",
+      "--size", "nan"], "--size"),
+    (["scene", "generate", "--kind", "clutter", "--robots", "2", "--objects", "3", "--seed", "0",
+      "--exit-width", "-1"], "--exit-width"),
+    (["scene", "generate", "--kind", "clutter", "--robots", "9", "--objects", "3", "--seed", "0"], "--robots"),
+    (["plan", "SCENE", "--seed", "-1"], "--seed"),
+    (["plan", "SCENE", "--seed", str(2**70)], "--seed"),
+    (["compare", "--scenes", "q.json", "--planners", "drrt", "--db", "out.db", "--memory-limit", "inf"],
+     "--memory-limit"),
+    (["compare", "--scenes", "q.json", "--planners", "drrt", "--db", "out.db", "--runs", "0"], "--runs"),
+    (["bench", "--scenes", "SCENE", "--tasks", "greedy", "--db", "out.db", "--jobs", "0"], "--jobs"),
+], ids=["generate-seed-negative", "generate-seed-2^70", "generate-size-nan", "generate-exit-width-negative",
+        "generate-robots-9", "plan-seed-negative", "plan-seed-2^70", "compare-memory-limit-inf", "compare-runs-0",
+        "bench-jobs-0"])
+def test_a_number_option_out_of_range_exits_2_naming_the_option(runner, scene_file, tmp_path, monkeypatch,
+                                                                 arguments, option):
+    monkeypatch.chdir(tmp_path)
+    arguments = [str(scene_file) if a == "SCENE" else a for a in arguments]
+    if arguments[0] in ("plan", "scene"):
+        arguments += ["-o", "out.json"]
+    before = sorted(tmp_path.rglob("*"))
+    result = runner.invoke(main, arguments)
+    assert result.exit_code == 2, result.output
+    assert f"'{option}'" in result.output
+    assert sorted(tmp_path.rglob("*")) == before

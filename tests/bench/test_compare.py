@@ -215,13 +215,16 @@ def test_a_run_that_outlives_its_guard_is_stopped_and_recorded_as_a_crash(tmp_pa
     assert record.status == "crash" and "wall-clock guard" in record.message
 
 
-def test_a_crashing_run_is_recorded_with_its_message_and_the_command_goes_on(tmp_path):
+def test_a_crashing_run_is_recorded_with_its_message_and_the_command_exits_1_saying_so(tmp_path):
     # 1 MB of address space is not enough to load the planners: every run fails.
     query = write_query(tmp_path, 2)
     db = tmp_path / "crash.db"
     result = CliRunner().invoke(main, compare_args([query], db, planners="ompl-rrtconnect", runs=1,
                                                    extra=("--memory-limit", "1")))
-    assert result.exit_code == 0, result.output
+    # The outputs are written all the same; the exit code does not hide the crash.
+    assert result.exit_code == 1, result.output
+    assert "1 of 1 runs crashed (status 'crash'" in result.output
+    assert "park-to-room-k2 ompl-rrtconnect run 0 (seed 7): " in result.output
     [(status, solved)] = table(db, "SELECT status, solved FROM runs")
     assert table(db, f"SELECT description FROM enums WHERE name = 'status' AND value = {status}") == [("Crash",)]
     assert solved == 0
@@ -257,3 +260,15 @@ def test_an_output_that_cannot_be_written_exits_2_before_any_run(tmp_path, make_
     assert result.exit_code == 2, result.output
     assert option in result.output and reason in result.output
     assert sorted(tmp_path.rglob("*")) == before
+
+
+def test_runs_whose_seeds_would_pass_the_largest_seed_are_refused_before_any_run(tmp_path):
+    path = write_query(tmp_path, 2)
+    document = json.loads(path.read_text())
+    document["seed"] = 2**63 - 2
+    path.write_text(json.dumps(document))
+    result = CliRunner().invoke(main, compare_args([path], tmp_path / "out.db", planners="ompl-rrtconnect", runs=3))
+    assert result.exit_code == 2, result.output
+    # The query reader may refuse such a seed itself; if not, --runs is named.
+    assert "--runs 3: the last run of" in result.output or "seed:" in result.output
+    assert sorted(p.name for p in tmp_path.iterdir()) == [path.name]

@@ -146,3 +146,22 @@ def test_an_output_that_cannot_be_written_exits_2_before_any_run(tmp_path: Path,
     assert result.exit_code == 2, result.output
     assert option in result.output and reason in result.output
     assert sorted(tmp_path.rglob("*")) == before
+
+
+def test_a_sweep_with_a_crashed_run_writes_its_outputs_and_exits_1_saying_so(tmp_path: Path) -> None:
+    # A journal that already holds every run, one of them crashed: nothing runs,
+    # the outputs are written, and the exit code does not hide the crash.
+    scene = Scene.load(SCENES[0])
+    tasks = bench.make_bench_tasks([scene], ["greedy"], "vg", [True, False], 1, 20.0)
+    journal = bench.bench_journal_path(tmp_path / "out.db")
+    lines = [bench.BenchRecord(scene.name, scene.sha256(), len(scene.objects), len(scene.robots), task.task,
+                               task.motion, task.lookahead, task.seed, task.time_limit,
+                               "error" if task.lookahead else "solved", executed_makespan=10.0, refine=task.refine,
+                               message="RuntimeError: boom" if task.lookahead else "").to_json() for task in tasks]
+    journal.write_text("\n".join(lines) + "\n")
+    result = CliRunner().invoke(main, ["bench", "--scenes", str(SCENES[0]), "--tasks", "greedy", "--time-limit", "20",
+                                       "--db", str(tmp_path / "out.db"), "--csv", str(tmp_path / "out.csv")])
+    assert result.exit_code == 1, result.output
+    assert "1 of 2 runs crashed" in result.output and "seed 0: RuntimeError: boom" in result.output
+    assert (tmp_path / "out.csv").exists()
+    assert sorted(status for (status,) in rows(tmp_path / "out.db", "SELECT status FROM runs")) == ["error", "solved"]
