@@ -11,10 +11,12 @@ from __future__ import annotations
 import functools
 import json
 import os
+import shlex
 import sys
 import tempfile
 import traceback
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, NoReturn, cast
 
@@ -76,11 +78,15 @@ def _check_writable_folder(folder: Path, label: str) -> None:
 
 def _check_journal(db_path: Path, journal: Path) -> None:
     """Refuse a sweep's journal (appended to in place, next to the database) that
-    could not be appended to."""
+    could not be appended to, and a lock file that could not be made."""
+    from mrcr_ompl.bench.runner import lock_path
+
     if journal.is_dir():
         _fail(EXIT_BAD_INPUT, f"--db {db_path}: its journal {journal} is a folder")
     if journal.exists() and not os.access(journal, os.W_OK):
         _fail(EXIT_BAD_INPUT, f"--db {db_path}: its journal {journal} cannot be appended to (no write permission)")
+    if lock_path(db_path).is_dir():
+        _fail(EXIT_BAD_INPUT, f"--db {db_path}: its lock file {lock_path(db_path)} is a folder")
 
 
 def _fail_if_runs_crashed(crashed: list[str], total: int, status: str, journal: Path) -> None:
@@ -93,6 +99,34 @@ def _fail_if_runs_crashed(crashed: list[str], total: int, status: str, journal: 
     shown = "\n  ".join(crashed[:3]) + (f"\n  ... and {len(crashed) - 3} more" if len(crashed) > 3 else "")
     _fail(EXIT_INTERNAL, f"{len(crashed)} of {total} runs crashed (status {status!r} in the outputs and in "
                          f"{journal}; they are not run again while the journal keeps them):\n  {shown}")
+
+
+def _command_line(db_path: Path) -> str:
+    """This command's line, for the lock of a sweep: whoever finds it held reads it."""
+    context = click.get_current_context()
+    arguments = sys.argv[1:]
+    if arguments[:1] == [context.info_name]:
+        return shlex.join([context.find_root().info_name or "mrcr", *arguments])
+    return f"{context.command_path} --db {db_path}"  # called from Python, not from a shell
+
+
+@contextmanager
+def _sweep_lock(db_path: Path, outputs: list[Path]) -> Iterator[None]:
+    """Hold the lock of the sweep writing ``db_path`` (exit 2 naming the holder if
+    another sweep holds it); say what was left by a sweep that was killed."""
+    from mrcr_ompl.bench.runner import SweepLocked, sweep_lock
+
+    try:
+        with sweep_lock(db_path, _command_line(db_path), outputs) as lock:
+            if lock.previous is not None:
+                click.echo(f"mrcr: {db_path}: took over the lock left by {lock.previous.describe()}, "
+                           f"which has ended", err=True)
+            if lock.removed:
+                click.echo(f"mrcr: removed {len(lock.removed)} temporary file(s) a killed sweep left: "
+                           f"{', '.join(str(path) for path in lock.removed)}", err=True)
+            yield
+    except SweepLocked as error:
+        _fail(EXIT_BAD_INPUT, f"--db {db_path}: {error}; wait for it to end, or give another --db")
 
 
 def _guard(action: Callable[[], None]) -> None:
@@ -459,6 +493,10 @@ def compare(scene_options: tuple[str, ...], more_scenes: tuple[str, ...], planne
         _fail(EXIT_BAD_INPUT, str(error))
 
     def body() -> None:
+        with _sweep_lock(db_path, [logs_path / comparison.log_file_name(q.name) for _, q in queries]):
+            run_and_write()
+
+    def run_and_write() -> None:
         tasks = comparison.make_tasks([q for _, q in queries], choices, runs, time_limit, memory_limit)
         journal = journal_path(db_path)
         todo = comparison.pending_comparison_count(tasks, journal)
@@ -541,6 +579,10 @@ def bench(scene_options: tuple[str, ...], more_scenes: tuple[str, ...], task_nam
     refines = {"on": (True,), "off": (False,), "both": (True, False)}[refine_mode]
 
     def body() -> None:
+        with _sweep_lock(db_path, []):
+            run_and_write()
+
+    def run_and_write() -> None:
         runs_to_do = benchmark.make_bench_tasks(list(scenes.values()), tasks, motion, lookaheads, runs, time_limit,
                                                 refines)
         journal = benchmark.bench_journal_path(db_path)

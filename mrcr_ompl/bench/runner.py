@@ -21,6 +21,13 @@ only the tasks whose key the journal lacks. This module knows nothing of what a
 task runs: a task has a ``key``, a ``time_limit`` and ``guard_seconds``
 (:class:`GuardedTask`), a record a ``key`` and ``to_json()``
 (:class:`JournalRecord`).
+
+One sweep at a time writes a database and its journal: :func:`sweep_lock` holds
+an exclusive lock on a file next to the database (:func:`lock_path`) that says
+who holds it. Two sweeps into one database would otherwise both run every task
+and write every record twice. The lock also makes the temporary files that a
+killed sweep left beside its outputs safe to remove: while it is held, no live
+writer can own them.
 """
 
 from __future__ import annotations
@@ -31,12 +38,15 @@ import json
 import logging
 import multiprocessing
 import os
+import re
+import socket
 import time
 from collections import Counter
-from collections.abc import Callable, Hashable, Iterator, Sequence
+from collections.abc import Callable, Hashable, Iterable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, Protocol, TypeVar
 
@@ -243,6 +253,144 @@ def pending_count(tasks: Sequence[GuardedTask], journal: Path,
     """How many of ``tasks`` the journal (read by ``read``) does not hold yet."""
     done = read(journal)
     return sum(task.key not in done for task in tasks)
+
+
+# ----------------------------------------------------------------------------- one writer per database
+
+
+def lock_path(database: Path) -> Path:
+    """The lock file of a sweep writing ``database`` (``OUT.db.lock``)."""
+    return database.with_name(database.name + ".lock")
+
+
+@dataclass(frozen=True)
+class LockHolder:
+    """Who holds a sweep's lock: process id, host, command line and start (a Unix time)."""
+
+    pid: int
+    host: str
+    command: str
+    started_at: float
+
+    def describe(self) -> str:
+        """``pid 123 on host (mrcr bench ...) since 2025-01-31 12:00:00``."""
+        since = time.strftime("%Y-%m-%d %H:%M:%S", time.localtime(self.started_at))
+        return f"pid {self.pid} on {self.host} ({self.command}) since {since}"
+
+    @classmethod
+    def parse(cls, text: str) -> LockHolder | None:
+        """The holder a lock file names, or None if it names none (empty or cut short)."""
+        try:
+            data = json.loads(text)
+            return cls(int(data["pid"]), str(data["host"]), str(data["command"]), float(data["started_at"]))
+        except (json.JSONDecodeError, KeyError, TypeError, ValueError):
+            return None
+
+
+class SweepLocked(Exception):
+    """Another live process holds the lock of the database; ``holder`` names it
+    (None if it has not written its name yet)."""
+
+    def __init__(self, database: Path, holder: LockHolder | None) -> None:
+        who = holder.describe() if holder is not None else "another process (it has not said which yet)"
+        super().__init__(f"{database} is being written by {who}")
+        self.database = database
+        self.holder = holder
+
+
+@dataclass(frozen=True)
+class SweepLock:
+    """A held sweep lock: this process as ``holder``; ``previous``, the holder a
+    lock file still named when it was taken over (a sweep that was killed); and
+    the ``removed`` temporary files such sweeps had left."""
+
+    path: Path
+    holder: LockHolder
+    previous: LockHolder | None
+    removed: tuple[Path, ...]
+
+
+def stale_temporaries(output: Path) -> list[Path]:
+    """The temporary files of ``output`` beside it, named as the writers name them
+    (``tempfile.mkstemp`` with prefix ``.NAME.`` and suffix ``.tmp``)."""
+    pattern = re.compile(rf"\.{re.escape(output.name)}\.[a-z0-9_]{{8}}\.tmp")
+    try:
+        return sorted(path for path in output.parent.iterdir() if pattern.fullmatch(path.name))
+    except OSError:
+        return []
+
+
+@contextmanager
+def sweep_lock(database: Path, command: str, outputs: Iterable[Path] = ()) -> Iterator[SweepLock]:
+    """Hold the exclusive lock of the sweep writing ``database`` for the block.
+
+    The lock is an ``flock`` on :func:`lock_path`, which holds this process's
+    :class:`LockHolder` as JSON while the block runs and is removed after it.
+    The kernel releases the lock of a process that dies, however it dies, so the
+    lock of a killed sweep is simply taken: its file still names it, and the
+    returned :attr:`SweepLock.previous` says so. Once the lock is held, the
+    temporary files of ``database`` and of ``outputs`` (:func:`stale_temporaries`)
+    are removed: every writer of them held this lock, so they are a dead
+    writer's. Spawned workers do not inherit the lock (the descriptor is not
+    inheritable). POSIX only (``fcntl``).
+
+    Parameters
+    ----------
+    database
+        The sweep's database.
+    command
+        The command line, recorded for whoever finds the lock held.
+    outputs
+        More files that only this sweep writes (e.g. its benchmark logs).
+
+    Raises
+    ------
+    SweepLocked
+        Another live process holds the lock.
+    """
+    import fcntl
+
+    path = lock_path(database)
+    while True:
+        descriptor = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(descriptor, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = LockHolder.parse(_read_descriptor(descriptor))
+            os.close(descriptor)
+            raise SweepLocked(database, holder) from None
+        # A holder that was releasing may have removed the file between our open
+        # and our lock: then the lock is on a file nobody else will open.
+        try:
+            same = os.path.samestat(os.fstat(descriptor), os.stat(path))
+        except FileNotFoundError:
+            same = False
+        if same:
+            break
+        os.close(descriptor)
+    try:
+        previous = LockHolder.parse(_read_descriptor(descriptor))
+        holder = LockHolder(os.getpid(), socket.gethostname(), command, time.time())
+        os.ftruncate(descriptor, 0)
+        os.pwrite(descriptor, (json.dumps(asdict(holder)) + "\n").encode(), 0)
+        os.fsync(descriptor)
+        removed = []
+        for output in (database, *outputs):
+            for temporary in stale_temporaries(output):
+                temporary.unlink(missing_ok=True)
+                removed.append(temporary)
+        yield SweepLock(path, holder, previous, tuple(removed))
+    finally:
+        # Removed while still locked, so that no one takes a lock on a file about to go.
+        path.unlink(missing_ok=True)
+        os.close(descriptor)
+
+
+def _read_descriptor(descriptor: int) -> str:
+    try:
+        return os.pread(descriptor, 4096, 0).decode("utf-8", errors="replace")
+    except OSError:
+        return ""
 
 
 # ----------------------------------------------------------------------------- in the parent

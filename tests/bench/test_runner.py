@@ -13,6 +13,7 @@ from pathlib import Path
 import pytest
 
 from mrcr_ompl.bench import runner
+from tests.helpers import ROOT
 
 
 @dataclass(frozen=True)
@@ -136,3 +137,60 @@ def test_a_journal_line_cut_short_is_skipped_and_the_next_record_starts_a_new_li
                                    progress=lambda record: seen.append(record.name))
     assert seen == ["b"] and [record.name for record in records] == ["a", "b"]
     assert list(read(journal)) == ["a", "b"]
+
+
+def test_a_second_writer_of_a_database_is_refused_naming_the_first(tmp_path: Path) -> None:
+    database = tmp_path / "out.db"
+    with runner.sweep_lock(database, "mrcr bench --db out.db") as lock:
+        assert json.loads(runner.lock_path(database).read_text())["pid"] == os.getpid()
+        with pytest.raises(runner.SweepLocked) as refused:
+            with runner.sweep_lock(database, "mrcr compare --db out.db"):
+                raise AssertionError("two writers of one database")
+        assert refused.value.holder == lock.holder
+        assert f"is being written by pid {os.getpid()} on " in str(refused.value)
+        assert "(mrcr bench --db out.db) since " in str(refused.value)
+    # Released and removed; the next writer finds no one's lock to take over.
+    assert not runner.lock_path(database).exists()
+    with runner.sweep_lock(database, "again") as lock:
+        assert lock.previous is None
+
+
+HOLD_THE_LOCK = """
+import sys, time
+from pathlib import Path
+from mrcr_ompl.bench.runner import sweep_lock
+with sweep_lock(Path(sys.argv[1]), "the sweep that is killed"):
+    print("held", flush=True)
+    time.sleep(120)
+"""
+
+
+def test_the_lock_of_a_killed_sweep_is_taken_over_and_its_temporary_files_removed(tmp_path: Path) -> None:
+    import signal
+    import subprocess
+    import sys
+
+    database = tmp_path / "out.db"
+    log = tmp_path / "out.db.logs" / "query.log"
+    log.parent.mkdir()
+    holder = subprocess.Popen([sys.executable, "-c", HOLD_THE_LOCK, str(database)], stdout=subprocess.PIPE, text=True,
+                              env={**os.environ, "PYTHONPATH": str(ROOT)})
+    try:
+        assert holder.stdout is not None and holder.stdout.readline() == "held\n"
+        with pytest.raises(runner.SweepLocked) as refused:
+            with runner.sweep_lock(database, "while it runs"):
+                pass
+        assert refused.value.holder is not None and refused.value.holder.pid == holder.pid
+    finally:
+        holder.send_signal(signal.SIGKILL)
+        holder.wait()
+    # What the killed sweep left: half-written database and log, beside files that are not its temporaries.
+    left = [tmp_path / ".out.db.k3v_9x2a.tmp", log.parent / ".query.log.0abc_def.tmp"]
+    kept = [tmp_path / ".other.db.k3v_9x2a.tmp", tmp_path / "out.db.runs.jsonl", tmp_path / ".out.db.notmine.tmp"]
+    for path in left + kept:
+        path.write_text("")
+    with runner.sweep_lock(database, "the next sweep", [log]) as lock:
+        assert lock.previous is not None and lock.previous.pid == holder.pid
+        assert lock.previous.command == "the sweep that is killed"
+        assert sorted(lock.removed) == sorted(left)
+    assert not any(path.exists() for path in left) and all(path.exists() for path in kept)

@@ -165,3 +165,34 @@ def test_a_sweep_with_a_crashed_run_writes_its_outputs_and_exits_1_saying_so(tmp
     assert "1 of 2 runs crashed" in result.output and "seed 0: RuntimeError: boom" in result.output
     assert (tmp_path / "out.csv").exists()
     assert sorted(status for (status,) in rows(tmp_path / "out.db", "SELECT status FROM runs")) == ["error", "solved"]
+
+
+def test_two_benches_into_one_database_at_once_run_every_run_once(tmp_path: Path) -> None:
+    import os
+    import subprocess
+    import sys
+
+    command = [sys.executable, "-m", "mrcr_ompl.cli", *bench_args(tmp_path)[:-2], "--jobs", "1"]
+    environment = {**os.environ, "PYTHONPATH": str(ROOT)}
+    sweeps = [subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=environment)
+              for _ in range(2)]
+    outcomes = sorted((sweep.returncode, stderr) for sweep in sweeps for _, stderr in [sweep.communicate(timeout=600)])
+    # The one that came second was refused at once, naming the first.
+    [(first_code, _), (second_code, refusal)] = outcomes
+    assert (first_code, second_code) == (0, 2), outcomes
+    assert "is being written by pid " in refusal and " bench --scenes " in refusal and " since " in refusal
+    journal = bench.read_bench_journal(bench.bench_journal_path(tmp_path / "out.db"))
+    lines = bench.bench_journal_path(tmp_path / "out.db").read_text().splitlines()
+    assert len(lines) == len(journal) == len(SCENES) * len(TASKS) * 2
+    assert not list(tmp_path.glob("*.lock"))
+
+
+def test_a_sweep_into_a_database_another_holds_exits_2_and_runs_nothing(tmp_path: Path) -> None:
+    from mrcr_ompl.bench import runner
+
+    with runner.sweep_lock(tmp_path / "out.db", "mrcr compare --db out.db"):
+        result = CliRunner().invoke(main, bench_args(tmp_path, tasks="greedy"))
+    assert result.exit_code == 2, result.output
+    assert f"--db {tmp_path / 'out.db'}: {tmp_path / 'out.db'} is being written by pid " in result.output
+    assert "(mrcr compare --db out.db) since " in result.output
+    assert list(tmp_path.iterdir()) == []
