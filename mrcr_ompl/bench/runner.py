@@ -13,7 +13,9 @@ GIL; it also sends the planners' C++ output away from the parent's stdout, and
 can cap the address space the run may add (like ``ompl::tools::Benchmark``'s
 memory limit). In the parent, :func:`run_in_fresh_processes` records a run whose
 worker died through the front end's ``failure`` (as a crash, an error), and
-kills a worker that outlives its guard by :data:`PARENT_GUARD_SLACK`.
+kills a worker that outlives its guard by :data:`PARENT_GUARD_SLACK`. A worker
+whose parent dies ends too (:func:`end_with_parent`), so a killed sweep leaves
+no planner running on.
 
 Finished runs are appended to a journal (JSON lines, one flushed and synced line
 per run, next to the database: :func:`journal_path`); :func:`run_journaled` runs
@@ -40,6 +42,8 @@ import multiprocessing
 import os
 import re
 import socket
+import sys
+import threading
 import time
 from collections import Counter
 from collections.abc import Callable, Hashable, Iterable, Iterator, Sequence
@@ -61,6 +65,8 @@ GUARD_RELATIVE_GRACE = 0.25
 #: Extra seconds the parent waits beyond the guard (process start, imports)
 #: before it kills a worker that did not stop itself.
 PARENT_GUARD_SLACK = 30.0
+#: Seconds between a worker's checks that its parent is alive (see :func:`watch_parent`).
+PARENT_CHECK_INTERVAL = 1.0
 
 
 class GuardedTask(Protocol):
@@ -143,6 +149,61 @@ def worker_guard(seconds: float, memory_limit: float = 0.0) -> Iterator[None]:
         yield
     finally:
         faulthandler.cancel_dump_traceback_later()
+
+
+def end_with_parent(parent_pid: int) -> None:
+    """Make this worker process end when its parent ends: the initializer of the
+    workers of :func:`run_in_fresh_processes`.
+
+    A worker of a sweep killed with SIGKILL would otherwise run its planner on
+    to its guard, with nobody to take the result. On Linux the kernel is asked
+    to send SIGKILL to this process when its parent dies (``prctl`` with
+    ``PR_SET_PDEATHSIG``), which works even while a planner holds the GIL;
+    everywhere, :func:`watch_parent` checks too, as the fallback.
+
+    Parameters
+    ----------
+    parent_pid
+        The process id of the parent, as the parent saw it.
+    """
+    if sys.platform.startswith("linux"):
+        _ask_kernel_to_end_with_parent()
+    watch_parent(parent_pid, PARENT_CHECK_INTERVAL)
+
+
+def _ask_kernel_to_end_with_parent() -> None:
+    import ctypes
+    import signal
+
+    pr_set_pdeathsig = 1  # <linux/prctl.h>
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        if libc.prctl(pr_set_pdeathsig, int(signal.SIGKILL), 0, 0, 0) != 0:
+            logger.debug("prctl(PR_SET_PDEATHSIG) failed: %s", os.strerror(ctypes.get_errno()))
+    except (OSError, AttributeError) as error:
+        logger.debug("no prctl: %s", error)
+
+
+def watch_parent(parent_pid: int, interval: float) -> None:
+    """End this process, now or later, once its parent is no longer ``parent_pid``.
+
+    A process whose parent dies gets a new parent (init or a subreaper), so
+    ``os.getppid()`` changes. Checked at once (the parent may have died before
+    this process could ask anything), then every ``interval`` seconds from a
+    daemon thread, which runs only when the GIL is free.
+    """
+    def parent_is_gone() -> bool:
+        return os.getppid() != parent_pid
+
+    if parent_is_gone():
+        os._exit(1)
+
+    def watch() -> None:
+        while not parent_is_gone():
+            time.sleep(interval)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="watch-parent", daemon=True).start()
 
 
 def peak_memory_mb() -> float:
@@ -417,7 +478,8 @@ def run_in_fresh_processes(tasks: Sequence[TaskT], jobs: int, execute: Callable[
     a run that reached its guard is recorded through ``failure``; the others are
     run again once in a new pool, and recorded as failures if their worker dies
     again. A worker still running :data:`PARENT_GUARD_SLACK` seconds after its
-    guard is killed.
+    guard is killed. Workers end when this process ends, however it ends
+    (:func:`end_with_parent`).
 
     Parameters
     ----------
@@ -442,7 +504,8 @@ def run_in_fresh_processes(tasks: Sequence[TaskT], jobs: int, execute: Callable[
     retries: Counter = Counter()
     context = multiprocessing.get_context("spawn")
     while pending:
-        with ProcessPoolExecutor(max_workers=jobs, mp_context=context, max_tasks_per_child=1) as pool:
+        with ProcessPoolExecutor(max_workers=jobs, mp_context=context, max_tasks_per_child=1,
+                                 initializer=end_with_parent, initargs=(os.getpid(),)) as pool:
             in_flight: dict[Future, tuple[TaskT, float, float]] = {}
             broken = False
             while (pending and not broken) or in_flight:

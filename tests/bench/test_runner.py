@@ -5,6 +5,9 @@ from __future__ import annotations
 
 import json
 import os
+import signal
+import subprocess
+import sys
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
@@ -166,10 +169,6 @@ with sweep_lock(Path(sys.argv[1]), "the sweep that is killed"):
 
 
 def test_the_lock_of_a_killed_sweep_is_taken_over_and_its_temporary_files_removed(tmp_path: Path) -> None:
-    import signal
-    import subprocess
-    import sys
-
     database = tmp_path / "out.db"
     log = tmp_path / "out.db.logs" / "query.log"
     log.parent.mkdir()
@@ -194,3 +193,108 @@ def test_the_lock_of_a_killed_sweep_is_taken_over_and_its_temporary_files_remove
         assert lock.previous.command == "the sweep that is killed"
         assert sorted(lock.removed) == sorted(left)
     assert not any(path.exists() for path in left) and all(path.exists() for path in kept)
+
+
+def write_pid_and_sleep(task: SleepTask) -> dict:
+    """The worker: write this process's id to ``task.attempts``, then sleep."""
+    Path(task.attempts).write_text(str(os.getpid()))
+    time.sleep(task.seconds)
+    return asdict(SleepRecord(task.name, "finished"))
+
+
+def _has_ended(pid: int) -> bool:
+    """Whether process ``pid`` is gone or a zombie (ended, not yet reaped by its new parent)."""
+    try:
+        status = Path(f"/proc/{pid}/status").read_text()
+    except FileNotFoundError:
+        return True
+    except OSError:
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            return True
+        return False
+    return any(line.split()[1:2] == ["Z"] for line in status.splitlines() if line.startswith("State:"))
+
+
+def _kill_if_running(pid: int | None) -> None:
+    """Leave no process of a failed test behind."""
+    if pid is not None and not _has_ended(pid):
+        os.kill(pid, signal.SIGKILL)
+
+
+def _wait_until_ended(pid: int, seconds: float) -> bool:
+    deadline = time.monotonic() + seconds
+    while time.monotonic() < deadline:
+        if _has_ended(pid):
+            return True
+        time.sleep(0.05)
+    return _has_ended(pid)
+
+
+SWEEP_OF_ONE_LONG_RUN = """
+import sys
+from tests.bench.test_runner import SleepTask, run, write_pid_and_sleep
+run([SleepTask("long", seconds=120.0, guard_seconds=300.0, attempts=sys.argv[1])], write_pid_and_sleep, jobs=1)
+"""
+
+
+def _start(script: str, *arguments: str) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-c", script, *arguments], env={**os.environ, "PYTHONPATH": str(ROOT)})
+
+
+def _pid_written_to(path: Path, process: subprocess.Popen, seconds: float = 60.0) -> int:
+    deadline = time.monotonic() + seconds
+    while time.monotonic() < deadline and process.poll() is None:
+        if path.exists() and path.read_text().strip():
+            return int(path.read_text())
+        time.sleep(0.05)
+    raise AssertionError(f"no process id in {path}")
+
+
+def test_a_worker_ends_when_its_sweep_is_killed(tmp_path: Path) -> None:
+    pid_file = tmp_path / "worker.pid"
+    sweep = _start(SWEEP_OF_ONE_LONG_RUN, str(pid_file))
+    worker = None
+    try:
+        worker = _pid_written_to(pid_file, sweep)
+        assert not _has_ended(worker)
+        sweep.send_signal(signal.SIGKILL)
+        sweep.wait()
+        assert _wait_until_ended(worker, 5.0), f"worker {worker} outlived its killed parent"
+    finally:
+        sweep.kill()
+        sweep.wait()
+        _kill_if_running(worker)
+
+
+CHILD_THAT_WATCHES_ITS_PARENT = """
+import os, sys, time
+from mrcr_ompl.bench import runner
+runner.watch_parent(os.getppid(), 0.1)
+open(sys.argv[1], "w").write(str(os.getpid()))
+time.sleep(120)
+"""
+PARENT_OF_A_WATCHING_CHILD = """
+import os, subprocess, sys, time
+subprocess.Popen([sys.executable, "-c", sys.argv[1], sys.argv[2]])
+time.sleep(120)
+"""
+
+
+def test_without_the_kernels_help_a_worker_notices_its_parent_is_gone(tmp_path: Path) -> None:
+    # watch_parent alone (the fallback where prctl is not available).
+    pid_file = tmp_path / "child.pid"
+    parent = _start(PARENT_OF_A_WATCHING_CHILD, CHILD_THAT_WATCHES_ITS_PARENT, str(pid_file))
+    child = None
+    try:
+        child = _pid_written_to(pid_file, parent)
+        time.sleep(0.3)
+        assert not _has_ended(child)
+        parent.send_signal(signal.SIGKILL)
+        parent.wait()
+        assert _wait_until_ended(child, 5.0), f"process {child} outlived its killed parent"
+    finally:
+        parent.kill()
+        parent.wait()
+        _kill_if_running(child)
