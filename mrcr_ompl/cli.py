@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import functools
 import json
+import math
 import os
 import shlex
 import sys
@@ -356,6 +357,9 @@ def plot(inputs: tuple[str, ...], scene_path: str | None, kind: str, output: str
         _fail(EXIT_BAD_INPUT, f"{inputs[0]}: cannot be read as a plan ({error})")
     if not isinstance(document, dict):
         _fail(EXIT_BAD_INPUT, f"{inputs[0]}: not a plan (a JSON object is expected)")
+    _check_plan_to_draw(inputs[0], document, scene_path, scene)
+    if snapshot_times is not None:
+        _check_snapshot_times(times or "", snapshot_times, inputs[0], document)
     drawers: dict[str, Callable[[Scene, dict[str, Any], Path], object]] = {
         "snapshot": functools.partial(figures.plot_plan, times=snapshot_times), "spacetime": figures.plot_spacetime,
         "profile": figures.plot_profiles, "animation": figures.animate_plan}
@@ -372,6 +376,43 @@ def plot(inputs: tuple[str, ...], scene_path: str | None, kind: str, output: str
         click.echo(f"{figure_path}: {kind} written{detail}")
 
     _guard(body)
+
+
+def _check_plan_to_draw(plan_path: str, document: dict[str, Any], scene_path: str, scene: Scene) -> None:
+    """Refuse to draw a plan on a scene it was not made for, or a plan with
+    nothing to draw (exit 2). The figure functions draw whatever they are
+    given; the command line is where a wrong file is caught."""
+    reference = document.get("scene")
+    if not (isinstance(reference, dict) and isinstance(reference.get("name"), str)
+            and isinstance(reference.get("sha256"), str)):
+        _fail(EXIT_BAD_INPUT, f"{plan_path}: scene: missing, or not {{name, sha256}}: it cannot say which scene "
+                              f"the plan was made for")
+    name, digest = reference["name"], reference["sha256"]
+    if name != scene.name or digest != scene.sha256():
+        same_name = " (another version of it)" if name == scene.name else ""
+        _fail(EXIT_BAD_INPUT, f"{plan_path} was made for scene {name!r} (sha256 {digest[:12]}...), not for "
+                              f"{scene_path}: scene {scene.name!r} (sha256 {scene.sha256()[:12]}...){same_name}")
+    trajectories = document.get("trajectories")
+    if not (isinstance(trajectories, dict) and any(isinstance(samples, dict) and samples.get("t")
+                                                   for samples in trajectories.values())):
+        _fail(EXIT_BAD_INPUT, f"{plan_path}: trajectories: none with a sample, nothing to draw")
+    if scene.objects and not document.get("events"):
+        _fail(EXIT_BAD_INPUT, f"{plan_path}: events: none, the plan removes none of the {len(scene.objects)} "
+                              f"objects of {scene_path}")
+
+
+def _check_snapshot_times(option_value: str, snapshot_times: list[float], plan_path: str,
+                          document: dict[str, Any]) -> None:
+    """Refuse ``--at`` times outside the plan's time range [0, makespan] (exit 2)."""
+    if not snapshot_times:
+        _fail(EXIT_BAD_INPUT, f"--at {option_value!r}: give at least one time in seconds")
+    makespan = document.get("makespan")
+    if isinstance(makespan, bool) or not isinstance(makespan, (int, float)) or not math.isfinite(makespan):
+        _fail(EXIT_BAD_INPUT, f"{plan_path}: makespan: not a finite number of seconds, so --at cannot be checked")
+    outside = [time for time in snapshot_times if not 0.0 <= time <= makespan]
+    if outside:
+        _fail(EXIT_BAD_INPUT, f"--at {option_value}: {outside[0]:g} s is outside the plan's time range "
+                              f"[0, {makespan:g}] s")
 
 
 @main.group("scene")

@@ -4,6 +4,7 @@ space-time, profile and animation views of plans, and the ``mrcr plot`` paths to
 from __future__ import annotations
 
 import functools
+import json
 import math
 import subprocess
 import sys
@@ -521,3 +522,74 @@ def test_cli_mp4_without_ffmpeg_is_bad_input(tmp_path: Path, special_plan: Path)
     assert result.exit_code == 2
     assert "ffmpeg" in result.output
     assert list(tmp_path.iterdir()) == []
+
+
+def _edited_plan(folder: Path, plan: Path, edit: Any) -> Path:
+    document = json.loads(plan.read_text())
+    edit(document)
+    edited = folder / "edited.json"
+    edited.write_text(json.dumps(document))
+    return edited
+
+
+def test_cli_refuses_to_draw_a_plan_on_another_scene_naming_both(tmp_path: Path, special_plan: Path) -> None:
+    other = ROOT / "scenes" / "special" / "blocked-pair.json"
+    output = tmp_path / "figure.png"
+    result = CliRunner().invoke(main, ["plot", str(special_plan), "--scene", str(other), "-o", str(output)])
+    assert result.exit_code == 2, result.output
+    assert f"{special_plan} was made for scene 'exit-south-k2-n5'" in result.output
+    assert f"not for {other}: scene '{Scene.load(other).name}'" in result.output
+    assert not output.exists()
+
+
+def test_cli_refuses_to_draw_a_plan_on_another_version_of_its_scene(tmp_path: Path, special_plan: Path) -> None:
+    moved = json.loads(SPECIAL_SCENE.read_text())
+    moved["objects"][0]["x"] += 0.01
+    scene = tmp_path / "moved.json"
+    scene.write_text(json.dumps(moved))
+    result = CliRunner().invoke(main, ["plot", str(special_plan), "--scene", str(scene), "-o",
+                                       str(tmp_path / "figure.png")])
+    assert result.exit_code == 2, result.output
+    assert "(another version of it)" in result.output and "sha256" in result.output
+
+
+@pytest.mark.parametrize(("edit", "message"), [
+    (lambda plan: plan.update(trajectories={}), "trajectories: none with a sample, nothing to draw"),
+    (lambda plan: plan.update(events=[]), "events: none, the plan removes none of the 5 objects"),
+    (lambda plan: plan.pop("scene"), "scene: missing"),
+], ids=["no-trajectories", "no-events", "no-scene"])
+def test_cli_refuses_a_plan_with_nothing_to_draw(tmp_path: Path, special_plan: Path, edit: Any,
+                                                 message: str) -> None:
+    plan = _edited_plan(tmp_path, special_plan, edit)
+    output = tmp_path / "figure.png"
+    result = CliRunner().invoke(main, ["plot", str(plan), "--scene", str(SPECIAL_SCENE), "-o", str(output)])
+    assert result.exit_code == 2, result.output
+    assert message in result.output
+    assert not output.exists()
+
+
+@pytest.mark.parametrize("times", ["-1", "1e9", "0,nan", "inf", ","])
+def test_cli_refuses_snapshot_times_outside_the_plan_naming_at(tmp_path: Path, special_plan: Path,
+                                                               times: str) -> None:
+    output = tmp_path / "figure.png"
+    result = CliRunner().invoke(main, ["plot", str(special_plan), "--scene", str(SPECIAL_SCENE), "--at", times,
+                                       "-o", str(output)])
+    assert result.exit_code == 2, result.output
+    assert f"--at {times}" in result.output or f"--at {times!r}" in result.output
+    assert not output.exists()
+
+
+def test_cli_draws_snapshots_at_the_ends_of_the_plan(tmp_path: Path, special_plan: Path) -> None:
+    makespan = json.loads(special_plan.read_text())["makespan"]
+    output = tmp_path / "figure.png"
+    result = CliRunner().invoke(main, ["plot", str(special_plan), "--scene", str(SPECIAL_SCENE),
+                                       "--at", f"0,{makespan!r}", "-o", str(output)])
+    assert result.exit_code == 0, result.output
+    assert output.read_bytes().startswith(PNG_MAGIC)
+
+
+def test_validate_says_a_plan_was_made_for_another_scene(tmp_path: Path, special_plan: Path) -> None:
+    other = ROOT / "scenes" / "special" / "blocked-pair.json"
+    result = CliRunner().invoke(main, ["validate", str(special_plan), "--scene", str(other)])
+    assert result.exit_code == 2, result.output
+    assert "scene-mismatch" in result.output
