@@ -15,6 +15,7 @@ import os
 import shlex
 import sys
 import tempfile
+import time
 import traceback
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -241,8 +242,13 @@ def main() -> None:
                    "judged by the executor within the time limit (vg and vg-rvo); --no-refine returns the "
                    "planner's own plan.")
 @click.option("--figure", default=None, help="Also write a snapshot figure (.png or .pdf).")
+@click.option("--deterministic", is_flag=True,
+              help="Write the same bytes for the same scene, options and seed: planning_time 0, no wall-clock "
+                   "stats, and execution in the loop stopped by its plan count rather than its clock. Holds when "
+                   "no stage is cut by --time-limit; not for cpsat or the coupled motion planners, which plan "
+                   "on a clock.")
 def plan(scene_path: str, output: str, task: str, motion: str, lookahead: bool, seed: int,
-         time_limit: float | None, refine: bool, figure: str | None) -> None:
+         time_limit: float | None, refine: bool, figure: str | None, deterministic: bool) -> None:
     """Plan SCENE and write a validated mrcr-plan/1 file."""
     from mrcr_ompl.pipeline import InfeasibleScene, InvalidPlanError, PlanningFailure, PlanRequest, plan_scene
 
@@ -257,8 +263,10 @@ def plan(scene_path: str, output: str, task: str, motion: str, lookahead: bool, 
                 bar.total = total
                 bar.update(done - bar.n)
 
+            started = time.perf_counter()
             try:
-                result = plan_scene(scene, PlanRequest(task, motion, lookahead, seed, time_limit, refine), progress)
+                result = plan_scene(scene, PlanRequest(task, motion, lookahead, seed, time_limit, refine,
+                                                       deterministic), progress)
             except InfeasibleScene as error:
                 _fail(EXIT_INFEASIBLE, f"{scene_path}: infeasible: {error}")
             except PlanningFailure as error:
@@ -268,15 +276,19 @@ def plan(scene_path: str, output: str, task: str, motion: str, lookahead: bool, 
             except ValueError as error:
                 _fail(EXIT_BAD_INPUT, str(error))
         result.save(plan_path)
+        # A deterministic plan records no planning time; the user still sees it.
+        planned = time.perf_counter() - started if deterministic else result.planning_time
         message = (f"{plan_path}: {task}/{motion} plan, makespan {result.makespan:.2f} s "
                    f"(predicted {result.stats['predicted_makespan']:.2f} s, lower bound "
-                   f"{result.stats['lower_bound']:.2f} s), planned in {result.planning_time:.2f} s")
+                   f"{result.stats['lower_bound']:.2f} s), planned in {planned:.2f} s")
         refinement = result.stats.get("refinement")
         if refinement and refinement.get("improvement"):
             message += (f"; execution in the loop improved the planner's own plan by {refinement['improvement']:.2f} s "
                         f"({refinement['plans_simulated']} plans simulated)")
         if result.stats.get("task_status") == "timeout-with-solution":
             message += f"; the time limit cut the search, this is the best plan found ({result.stats['task_message']})"
+            if deterministic:
+                message += "; so another run may find another plan, --deterministic notwithstanding"
         if figure_path is not None:
             from mrcr_ompl.plot import plot_plan
 
@@ -409,7 +421,7 @@ def _check_snapshot_times(option_value: str, snapshot_times: list[float], plan_p
     makespan = document.get("makespan")
     if isinstance(makespan, bool) or not isinstance(makespan, (int, float)) or not math.isfinite(makespan):
         _fail(EXIT_BAD_INPUT, f"{plan_path}: makespan: not a finite number of seconds, so --at cannot be checked")
-    outside = [time for time in snapshot_times if not 0.0 <= time <= makespan]
+    outside = [moment for moment in snapshot_times if not 0.0 <= moment <= makespan]
     if outside:
         _fail(EXIT_BAD_INPUT, f"--at {option_value}: {outside[0]:g} s is outside the plan's time range "
                               f"[0, {makespan:g}] s")

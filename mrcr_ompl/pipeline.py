@@ -62,7 +62,16 @@ class PlanRequest:
     wall-clock limit in seconds (None for none), and whether to choose the plan
     that executes best among the planner's candidates and their neighbours
     (``refine``; only for executors fast enough, see
-    :attr:`~mrcr_ompl.execution.registry.ExecutorEntry.refinable`)."""
+    :attr:`~mrcr_ompl.execution.registry.ExecutorEntry.refinable`).
+
+    ``deterministic`` makes the same request give the same plan, byte for byte:
+    the plan leaves out what the wall clock measured
+    (:meth:`~mrcr_ompl.plan_format.Plan.without_wall_clock`), and execution in
+    the loop, without a time limit, stops at its plan count rather than at its
+    own default seconds. A stage cut by the time limit, or a planner that plans
+    on a clock by design (``cpsat``, the coupled motion planners), still
+    depends on how fast the machine was.
+    """
 
     task: str = "dp"
     motion: str = "vg"
@@ -70,6 +79,7 @@ class PlanRequest:
     seed: int = 0
     time_limit: float | None = None
     refine: bool = True
+    deterministic: bool = False
 
 
 def plan_scene(scene: Scene, request: PlanRequest = PlanRequest(),
@@ -130,18 +140,18 @@ def plan_scene(scene: Scene, request: PlanRequest = PlanRequest(),
                                - VALIDATION_SHARE * request.time_limit)
         refinement = refine(oracle, task_plan, motion_planner=request.motion, lookahead=request.lookahead,
                             seed=request.seed, seconds=loop_seconds, progress=progress,
-                            add_greedy=request.task != "greedy")
+                            add_greedy=request.task != "greedy", clock=not request.deterministic)
         if refinement is not None:
             stats["simulated_makespan"] = round(refinement.executed, 6)
             stats["refinement"] = refinement.stats()
             plan = checked_plan(oracle, refinement.task_plan, refinement.execution, request,
                                 planning_time=planning_time, stats=stats)
             plan.planning_time = time.perf_counter() - started
-            return plan
+            return plan.without_wall_clock() if request.deterministic else plan
     plan = execute_plan(oracle, task_plan, request, planning_time=planning_time, time_limit=remaining,
                         progress=progress, stats=stats)
     plan.planning_time = time.perf_counter() - started
-    return plan
+    return plan.without_wall_clock() if request.deterministic else plan
 
 
 def execute_plan(oracle: CostOracle, task_plan: TaskPlanResult, request: PlanRequest, *,

@@ -10,7 +10,7 @@ with this module beyond JSON.
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Literal
 
@@ -25,6 +25,10 @@ PLAN_FORMAT = "mrcr-plan/1"
 MAX_SAMPLE_INTERVAL = 0.05
 
 EventKind = Literal["pick", "drop"]
+
+#: The ``stats`` entries that the wall clock measures (seconds): they differ
+#: between two runs that made the same plan.
+WALL_CLOCK_STATS = ("execution_time",)
 
 
 @dataclass(frozen=True)
@@ -91,6 +95,13 @@ class Plan:
             "trajectories": {name: trajectory.to_json() for name, trajectory in self.trajectories.items()},
             "stats": self.stats,
         }
+
+    def without_wall_clock(self) -> Plan:
+        """This plan without what the wall clock measured: ``planning_time`` 0 and
+        the ``stats`` entries of :data:`WALL_CLOCK_STATS` left out, so that two
+        runs that made the same plan write the same bytes."""
+        return replace(self, planning_time=0.0,
+                       stats={key: value for key, value in self.stats.items() if key not in WALL_CLOCK_STATS})
 
     def save(self, path: str | Path) -> None:
         """Write the plan atomically: either the whole file or nothing."""

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -324,3 +325,46 @@ def test_a_number_option_out_of_range_exits_2_naming_the_option(runner, scene_fi
     assert result.exit_code == 2, result.output
     assert f"'{option}'" in result.output
     assert sorted(tmp_path.rglob("*")) == before
+
+
+def test_deterministic_plans_of_the_same_seed_are_byte_identical(scene_file, tmp_path):
+    # Separate processes, as a user would run them twice.
+    paths = [tmp_path / "first.json", tmp_path / "second.json"]
+    for path in paths:
+        subprocess.run([sys.executable, "-m", "mrcr_ompl.cli", "plan", str(scene_file), "-o", str(path), "--task",
+                        "greedy", "--motion", "vg", "--deterministic", "--seed", "0"], check=True, capture_output=True,
+                       env={**os.environ, "PYTHONPATH": str(ROOT)})
+    assert paths[0].read_bytes() == paths[1].read_bytes()
+    assert json.loads(paths[0].read_text())["planning_time"] == 0
+
+
+def test_without_deterministic_the_plan_records_its_planning_time(runner, scene_file, tmp_path):
+    plan = tmp_path / "plan.json"
+    assert runner.invoke(main, ["plan", str(scene_file), "-o", str(plan), "--task", "greedy"]).exit_code == 0
+    assert json.loads(plan.read_text())["planning_time"] > 0
+
+
+def test_a_deterministic_plan_does_not_depend_on_the_loops_own_seconds(runner, scene_file, tmp_path, monkeypatch):
+    from mrcr_ompl.execution import refinement
+
+    arguments = ["plan", str(scene_file), "--task", "greedy", "--motion", "vg", "--deterministic"]
+    assert runner.invoke(main, arguments + ["-o", str(tmp_path / "unhurried.json")]).exit_code == 0
+    # As if every execution took the loop's whole default budget: the clock would stop it at once.
+    monkeypatch.setattr(refinement, "DEFAULT_SECONDS", 0.0)
+    assert runner.invoke(main, arguments + ["-o", str(tmp_path / "hurried.json")]).exit_code == 0
+    assert (tmp_path / "unhurried.json").read_bytes() == (tmp_path / "hurried.json").read_bytes()
+    hurried = runner.invoke(main, ["plan", str(scene_file), "--task", "greedy", "-o", str(tmp_path / "clocked.json")])
+    assert hurried.exit_code == 0
+    clocked = json.loads((tmp_path / "clocked.json").read_text())
+    assert clocked["stats"]["refinement"]["plans_simulated"] == 1
+
+
+def test_a_plan_without_wall_clock_keeps_everything_else():
+    from mrcr_ompl.plan_format import Plan
+
+    plan = Plan(scene_name="s", scene_sha256="0" * 64, task_planner="greedy", motion_planner="drrt", lookahead=True,
+                seed=0, makespan=1.0, planning_time=2.5, assignments={}, events=[], trajectories={},
+                stats={"execution_time": 1.25, "rounds": 3})
+    same = plan.without_wall_clock()
+    assert same.planning_time == 0.0 and same.stats == {"rounds": 3}
+    assert same.to_json() | {"planning_time": 2.5, "stats": plan.stats} == plan.to_json()

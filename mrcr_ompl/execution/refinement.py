@@ -154,7 +154,7 @@ def neighbours(sequences: Sequences) -> Iterator[Sequences]:
 
 def refine(oracle: CostOracle, task_plan: TaskPlanResult, *, motion_planner: str, lookahead: bool, seed: int,
            seconds: float | None, progress: Callable[[int, int], None] | None = None,
-           add_greedy: bool = True) -> Refinement | None:
+           add_greedy: bool = True, clock: bool = True) -> Refinement | None:
     """Choose, among the planner's plans and their neighbours, the one that executes fastest.
 
     Parameters
@@ -176,6 +176,10 @@ def refine(oracle: CostOracle, task_plan: TaskPlanResult, *, motion_planner: str
     add_greedy
         Whether to add greedy's plan to the pool (pointless when the task plan is
         greedy's).
+    clock
+        False: without ``seconds``, only :data:`DEFAULT_MAX_PLANS` stops the loop,
+        not :data:`DEFAULT_SECONDS`, so that it executes the same plans on any
+        machine (``mrcr plan --deterministic``).
 
     Returns
     -------
@@ -184,7 +188,10 @@ def refine(oracle: CostOracle, task_plan: TaskPlanResult, *, motion_planner: str
         own plan's failure).
     """
     started = time.perf_counter()
-    deadline = started + (DEFAULT_SECONDS if seconds is None else max(0.0, seconds))
+    if seconds is None:
+        deadline = started + DEFAULT_SECONDS if clock else math.inf
+    else:
+        deadline = started + max(0.0, seconds)
     robots = len(oracle.scene.robots)
     executor = executor_entry(motion_planner).load()
     executed: dict[Sequences, tuple[float, TaskPlanResult, ExecutionResult]] = {}
