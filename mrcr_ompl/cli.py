@@ -2,8 +2,12 @@
 
 Exit codes: 0 done; 2 bad input (the message names the field); 3 the instance is
 infeasible (the message names the object or robot); 4 no solution within the time
-limit; 1 an internal error (a bug: it says so and where). Results go only to the
-files the user names, and they are written whole or not at all.
+limit; 1 an internal error (a bug: it says so and where). A sweep (compare,
+bench) in which a run crashed writes its outputs, lists the crashed runs and
+exits 1. Bad input is found before any work starts: options when the command
+line is read, outputs (folder there, new file possible) before planning.
+Results go only to the files the user names, and they are written whole or not
+at all.
 """
 
 from __future__ import annotations
@@ -506,7 +510,8 @@ def compare(scene_options: tuple[str, ...], more_scenes: tuple[str, ...], planne
     finished runs are kept in OUT.db.runs.jsonl, so the same command run again
     resumes. Writes one OMPL benchmark log per query, the database made from them
     by ompl_benchmark_statistics, the CSV if asked, and prints a summary per
-    (k, planner).
+    (k, planner). One sweep at a time writes OUT.db (lock OUT.db.lock). Exits 1,
+    after writing, if any run crashed.
     """
     from mrcr_ompl.bench import compare as comparison
     from mrcr_ompl.bench.ompl_log import BenchmarkLogError, build_database, format_benchmark_log
@@ -615,6 +620,8 @@ def bench(scene_options: tuple[str, ...], more_scenes: tuple[str, ...], task_nam
     fresh process with the same time limit; finished runs are kept in
     OUT.db.runs.jsonl, so the same command run again resumes. Writes the tables
     scenes and runs, the CSV if asked, and prints a summary per (task, lookahead).
+    One sweep at a time writes OUT.db (lock OUT.db.lock). Exits 1, after
+    writing, if any run ended in error.
     """
     from mrcr_ompl.bench import task_planners as benchmark
     from mrcr_ompl.documents import write_text_atomically
