@@ -112,7 +112,7 @@ def _command_line(db_path: Path) -> str:
     context = click.get_current_context()
     arguments = sys.argv[1:]
     if arguments[:1] == [context.info_name]:
-        return shlex.join([context.find_root().info_name or "mrcr", *arguments])
+        return f"{context.find_root().info_name or 'mrcr'} {shlex.join(arguments)}"
     return f"{context.command_path} --db {db_path}"  # called from Python, not from a shell
 
 
@@ -539,6 +539,8 @@ def compare(scene_options: tuple[str, ...], more_scenes: tuple[str, ...], planne
                 _fail(EXIT_BAD_INPUT, f"{path}: name: query name {query.name!r} is also used by {other_path}")
         queries.append((path, query))
     for path, query in queries:
+        if query.seed > MAX_SEED:
+            _fail(EXIT_BAD_INPUT, f"{path}: seed: {query.seed} is above the largest seed, {MAX_SEED}")
         if query.seed + runs - 1 > MAX_SEED:
             _fail(EXIT_BAD_INPUT, f"--runs {runs}: the last run of {path} would have seed {query.seed + runs - 1}, "
                                   f"above {MAX_SEED}")

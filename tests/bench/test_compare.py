@@ -272,3 +272,14 @@ def test_runs_whose_seeds_would_pass_the_largest_seed_are_refused_before_any_run
     # The query reader may refuse such a seed itself; if not, --runs is named.
     assert "--runs 3: the last run of" in result.output or "seed:" in result.output
     assert sorted(p.name for p in tmp_path.iterdir()) == [path.name]
+
+
+def test_a_query_seed_above_the_largest_seed_is_refused_naming_the_field(tmp_path):
+    path = write_query(tmp_path, 2)
+    document = json.loads(path.read_text())
+    document["seed"] = 2**70
+    path.write_text(json.dumps(document))
+    result = CliRunner().invoke(main, compare_args([path], tmp_path / "out.db", planners="ompl-rrtconnect", runs=1))
+    assert result.exit_code == 2, result.output
+    assert f"{path}: seed: " in result.output
+    assert sorted(p.name for p in tmp_path.iterdir()) == [path.name]
