@@ -2,17 +2,27 @@
 
 Exit codes: 0 done; 2 bad input (the message names the field); 3 the instance is
 infeasible (the message names the object or robot); 4 no solution within the time
-limit; 1 an internal error (a bug: it says so and where). Results go only to the
-files the user names, and they are written whole or not at all.
+limit; 1 an internal error (a bug: it says so and where). A sweep (compare,
+bench) in which a run crashed writes its outputs, lists the crashed runs and
+exits 1. Bad input is found before any work starts: options when the command
+line is read, outputs (folder there, new file possible) before planning.
+Results go only to the files the user names, and they are written whole or not
+at all.
 """
 
 from __future__ import annotations
 
 import functools
 import json
+import math
+import os
+import shlex
 import sys
+import tempfile
+import time
 import traceback
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, NoReturn, cast
 
@@ -37,12 +47,92 @@ def _load_scene(path: str) -> Scene:
 
 
 def _check_output(path: str, suffixes: tuple[str, ...], option: str) -> Path:
+    """The output file ``path`` of ``option``, checked before any work starts: its
+    suffix, and that it can be written (exit 2 naming the option otherwise)."""
     output = Path(path)
     if output.suffix.lower() not in suffixes:
         _fail(EXIT_BAD_INPUT, f"{option} {path}: must end in {' or '.join(suffixes)}")
-    if not output.parent.exists():
-        _fail(EXIT_BAD_INPUT, f"{option} {path}: folder {output.parent} does not exist")
+    _check_writable_file(output, f"{option} {path}")
     return output
+
+
+def _check_writable_file(output: Path, label: str) -> None:
+    """Refuse an output file that could not be written: a folder, or a file in a
+    folder that is missing or cannot be written. Files are written through a
+    temporary file in the same folder and a rename, so the folder decides."""
+    if output.is_dir():
+        _fail(EXIT_BAD_INPUT, f"{label}: is a folder, not a file")
+    _check_writable_folder(output.parent, label)
+
+
+def _check_writable_folder(folder: Path, label: str) -> None:
+    """Refuse a folder that is missing, not a folder, or that this process cannot
+    create files in. The last is tried, not inferred from permission bits (which
+    say nothing for root, or on a read-only file system): with O_TMPFILE, where
+    the file system has it, the trial leaves no name in the folder even for an
+    instant."""
+    if not folder.exists():
+        _fail(EXIT_BAD_INPUT, f"{label}: folder {folder} does not exist")
+    if not folder.is_dir():
+        _fail(EXIT_BAD_INPUT, f"{label}: {folder} is not a folder")
+    try:
+        with tempfile.TemporaryFile(dir=folder):
+            pass
+    except OSError as error:
+        _fail(EXIT_BAD_INPUT, f"{label}: cannot write in folder {folder} ({error.strerror or error})")
+
+
+def _check_journal(db_path: Path, journal: Path) -> None:
+    """Refuse a sweep's journal (appended to in place, next to the database) that
+    could not be appended to, and a lock file that could not be made."""
+    from mrcr_ompl.bench.runner import lock_path
+
+    if journal.is_dir():
+        _fail(EXIT_BAD_INPUT, f"--db {db_path}: its journal {journal} is a folder")
+    if journal.exists() and not os.access(journal, os.W_OK):
+        _fail(EXIT_BAD_INPUT, f"--db {db_path}: its journal {journal} cannot be appended to (no write permission)")
+    if lock_path(db_path).is_dir():
+        _fail(EXIT_BAD_INPUT, f"--db {db_path}: its lock file {lock_path(db_path)} is a folder")
+
+
+def _fail_if_runs_crashed(crashed: list[str], total: int, status: str, journal: Path) -> None:
+    """End a sweep with exit 1 if any of its runs crashed (``crashed`` describes
+    each): its outputs are written all the same, but a crash is a bug of a
+    planner or of the run machinery, or a run over its limits, never a result to
+    pass over in silence."""
+    if not crashed:
+        return
+    shown = "\n  ".join(crashed[:3]) + (f"\n  ... and {len(crashed) - 3} more" if len(crashed) > 3 else "")
+    _fail(EXIT_INTERNAL, f"{len(crashed)} of {total} runs crashed (status {status!r} in the outputs and in "
+                         f"{journal}; they are not run again while the journal keeps them):\n  {shown}")
+
+
+def _command_line(db_path: Path) -> str:
+    """This command's line, for the lock of a sweep: whoever finds it held reads it."""
+    context = click.get_current_context()
+    arguments = sys.argv[1:]
+    if arguments[:1] == [context.info_name]:
+        return f"{context.find_root().info_name or 'mrcr'} {shlex.join(arguments)}"
+    return f"{context.command_path} --db {db_path}"  # called from Python, not from a shell
+
+
+@contextmanager
+def _sweep_lock(db_path: Path, outputs: list[Path]) -> Iterator[None]:
+    """Hold the lock of the sweep writing ``db_path`` (exit 2 naming the holder if
+    another sweep holds it); say what was left by a sweep that was killed."""
+    from mrcr_ompl.bench.runner import SweepLocked, sweep_lock
+
+    try:
+        with sweep_lock(db_path, _command_line(db_path), outputs) as lock:
+            if lock.previous is not None:
+                click.echo(f"mrcr: {db_path}: took over the lock left by {lock.previous.describe()}, "
+                           f"which has ended", err=True)
+            if lock.removed:
+                click.echo(f"mrcr: removed {len(lock.removed)} temporary file(s) a killed sweep left: "
+                           f"{', '.join(str(path) for path in lock.removed)}", err=True)
+            yield
+    except SweepLocked as error:
+        _fail(EXIT_BAD_INPUT, f"--db {db_path}: {error}; wait for it to end, or give another --db")
 
 
 def _guard(action: Callable[[], None]) -> None:
@@ -57,6 +147,40 @@ def _guard(action: Callable[[], None]) -> None:
         frame = traceback.extract_tb(error.__traceback__)[-1]
         _fail(EXIT_INTERNAL, f"internal error (a bug) in {Path(frame.filename).name}:{frame.lineno}: "
                              f"{type(error).__name__}: {error}")
+
+
+#: The longest time limit accepted, in seconds (about 11.6 days): a run's
+#: wall-clock guard must stay a time the watchdog can arm.
+MAX_TIME_LIMIT = 1e6
+#: The largest seed accepted: it fits the SQLite INTEGER of the benchmark databases.
+MAX_SEED = 2**63 - 1
+
+
+class _Bounded(click.ParamType):
+    """A finite number in ``(low, high]`` (``[low, high]`` with ``low_closed``),
+    refused at parse time otherwise; click names the option in its message and
+    exits 2. Unlike ``click.FloatRange`` it refuses NaN."""
+
+    name = "number"
+
+    def __init__(self, low: float, high: float, unit: str, *, low_closed: bool = False) -> None:
+        self.low, self.high, self.unit, self.low_closed = low, high, unit, low_closed
+        self.name = unit  # the metavar in --help
+
+    def convert(self, value: Any, param: click.Parameter | None, ctx: click.Context | None) -> float:
+        try:
+            number = float(value)
+        except (TypeError, ValueError):
+            self.fail(f"{value!r} is not a number ({self.unit})", param, ctx)
+        above_low = number >= self.low if self.low_closed else number > self.low
+        if not (above_low and number <= self.high):  # also refuses NaN
+            interval = f"{'[' if self.low_closed else '('}{self.low:g}, {self.high:g}]"
+            self.fail(f"{value} is not in {interval} {self.unit}", param, ctx)
+        return number
+
+
+TIME_LIMIT = _Bounded(0.0, MAX_TIME_LIMIT, "seconds")
+SEED = click.IntRange(0, MAX_SEED)
 
 
 class _RegistryHelpOption(click.Option):
@@ -114,23 +238,27 @@ def main() -> None:
 @click.option("--motion", default="vg", show_default=True, cls=_RegistryHelpOption, help_text=_motion_planner_help)
 @click.option("--lookahead/--no-lookahead", default=True, show_default=True,
               help="Count objects other robots are about to lift as gone from their lift time.")
-@click.option("--seed", default=0, show_default=True, type=int, help="Random seed (recorded in the plan).")
-@click.option("--time-limit", type=float, default=None, help="Wall-clock limit in seconds.")
+@click.option("--seed", default=0, show_default=True, type=SEED, help="Random seed (recorded in the plan).")
+@click.option("--time-limit", type=TIME_LIMIT, default=None,
+              help=f"Wall-clock limit in seconds, at most {MAX_TIME_LIMIT:g}.")
 @click.option("--refine/--no-refine", default=True, show_default=True,
               help="Return the plan that executes best among the planner's candidates and their neighbours, "
                    "judged by the executor within the time limit (vg and vg-rvo); --no-refine returns the "
                    "planner's own plan.")
 @click.option("--figure", default=None, help="Also write a snapshot figure (.png or .pdf).")
+@click.option("--deterministic", is_flag=True,
+              help="Write the same bytes for the same scene, options and seed: planning_time 0, no wall-clock "
+                   "stats, and execution in the loop stopped by its plan count rather than its clock. Holds when "
+                   "no stage is cut by --time-limit; not for cpsat or the coupled motion planners, which plan "
+                   "on a clock.")
 def plan(scene_path: str, output: str, task: str, motion: str, lookahead: bool, seed: int,
-         time_limit: float | None, refine: bool, figure: str | None) -> None:
+         time_limit: float | None, refine: bool, figure: str | None, deterministic: bool) -> None:
     """Plan SCENE and write a validated mrcr-plan/1 file."""
     from mrcr_ompl.pipeline import InfeasibleScene, InvalidPlanError, PlanningFailure, PlanRequest, plan_scene
 
     scene = _load_scene(scene_path)
     plan_path = _check_output(output, (".json",), "--output")
     figure_path = _check_output(figure, (".png", ".pdf", ".svg"), "--figure") if figure else None
-    if time_limit is not None and not time_limit > 0:
-        _fail(EXIT_BAD_INPUT, f"--time-limit {time_limit}: must be positive")
 
     def body() -> None:
         # A bar on a terminal, nothing when piped (tqdm's disable=None).
@@ -139,8 +267,10 @@ def plan(scene_path: str, output: str, task: str, motion: str, lookahead: bool, 
                 bar.total = total
                 bar.update(done - bar.n)
 
+            started = time.perf_counter()
             try:
-                result = plan_scene(scene, PlanRequest(task, motion, lookahead, seed, time_limit, refine), progress)
+                result = plan_scene(scene, PlanRequest(task, motion, lookahead, seed, time_limit, refine,
+                                                       deterministic), progress)
             except InfeasibleScene as error:
                 _fail(EXIT_INFEASIBLE, f"{scene_path}: infeasible: {error}")
             except PlanningFailure as error:
@@ -150,15 +280,19 @@ def plan(scene_path: str, output: str, task: str, motion: str, lookahead: bool, 
             except ValueError as error:
                 _fail(EXIT_BAD_INPUT, str(error))
         result.save(plan_path)
+        # A deterministic plan records no planning time; the user still sees it.
+        planned = time.perf_counter() - started if deterministic else result.planning_time
         message = (f"{plan_path}: {task}/{motion} plan, makespan {result.makespan:.2f} s "
                    f"(predicted {result.stats['predicted_makespan']:.2f} s, lower bound "
-                   f"{result.stats['lower_bound']:.2f} s), planned in {result.planning_time:.2f} s")
+                   f"{result.stats['lower_bound']:.2f} s), planned in {planned:.2f} s")
         refinement = result.stats.get("refinement")
         if refinement and refinement.get("improvement"):
             message += (f"; execution in the loop improved the planner's own plan by {refinement['improvement']:.2f} s "
                         f"({refinement['plans_simulated']} plans simulated)")
         if result.stats.get("task_status") == "timeout-with-solution":
             message += f"; the time limit cut the search, this is the best plan found ({result.stats['task_message']})"
+            if deterministic:
+                message += "; so another run may find another plan, --deterministic notwithstanding"
         if figure_path is not None:
             from mrcr_ompl.plot import plot_plan
 
@@ -239,6 +373,9 @@ def plot(inputs: tuple[str, ...], scene_path: str | None, kind: str, output: str
         _fail(EXIT_BAD_INPUT, f"{inputs[0]}: cannot be read as a plan ({error})")
     if not isinstance(document, dict):
         _fail(EXIT_BAD_INPUT, f"{inputs[0]}: not a plan (a JSON object is expected)")
+    _check_plan_to_draw(inputs[0], document, scene_path, scene)
+    if snapshot_times is not None:
+        _check_snapshot_times(times or "", snapshot_times, inputs[0], document)
     drawers: dict[str, Callable[[Scene, dict[str, Any], Path], object]] = {
         "snapshot": functools.partial(figures.plot_plan, times=snapshot_times), "spacetime": figures.plot_spacetime,
         "profile": figures.plot_profiles, "animation": figures.animate_plan}
@@ -255,6 +392,43 @@ def plot(inputs: tuple[str, ...], scene_path: str | None, kind: str, output: str
         click.echo(f"{figure_path}: {kind} written{detail}")
 
     _guard(body)
+
+
+def _check_plan_to_draw(plan_path: str, document: dict[str, Any], scene_path: str, scene: Scene) -> None:
+    """Refuse to draw a plan on a scene it was not made for, or a plan with
+    nothing to draw (exit 2). The figure functions draw whatever they are
+    given; the command line is where a wrong file is caught."""
+    reference = document.get("scene")
+    if not (isinstance(reference, dict) and isinstance(reference.get("name"), str)
+            and isinstance(reference.get("sha256"), str)):
+        _fail(EXIT_BAD_INPUT, f"{plan_path}: scene: missing, or not {{name, sha256}}: it cannot say which scene "
+                              f"the plan was made for")
+    name, digest = reference["name"], reference["sha256"]
+    if name != scene.name or digest != scene.sha256():
+        same_name = " (another version of it)" if name == scene.name else ""
+        _fail(EXIT_BAD_INPUT, f"{plan_path} was made for scene {name!r} (sha256 {digest[:12]}...), not for "
+                              f"{scene_path}: scene {scene.name!r} (sha256 {scene.sha256()[:12]}...){same_name}")
+    trajectories = document.get("trajectories")
+    if not (isinstance(trajectories, dict) and any(isinstance(samples, dict) and samples.get("t")
+                                                   for samples in trajectories.values())):
+        _fail(EXIT_BAD_INPUT, f"{plan_path}: trajectories: none with a sample, nothing to draw")
+    if scene.objects and not document.get("events"):
+        _fail(EXIT_BAD_INPUT, f"{plan_path}: events: none, the plan removes none of the {len(scene.objects)} "
+                              f"objects of {scene_path}")
+
+
+def _check_snapshot_times(option_value: str, snapshot_times: list[float], plan_path: str,
+                          document: dict[str, Any]) -> None:
+    """Refuse ``--at`` times outside the plan's time range [0, makespan] (exit 2)."""
+    if not snapshot_times:
+        _fail(EXIT_BAD_INPUT, f"--at {option_value!r}: give at least one time in seconds")
+    makespan = document.get("makespan")
+    if isinstance(makespan, bool) or not isinstance(makespan, (int, float)) or not math.isfinite(makespan):
+        _fail(EXIT_BAD_INPUT, f"{plan_path}: makespan: not a finite number of seconds, so --at cannot be checked")
+    outside = [moment for moment in snapshot_times if not 0.0 <= moment <= makespan]
+    if outside:
+        _fail(EXIT_BAD_INPUT, f"--at {option_value}: {outside[0]:g} s is outside the plan's time range "
+                              f"[0, {makespan:g}] s")
 
 
 @main.group("scene")
@@ -274,11 +448,13 @@ def scene_validate(scene_path: str) -> None:
 @click.option("--kind", type=click.Choice(["clutter", "scattered"]), required=True)
 @click.option("--robots", type=click.IntRange(1, 8), required=True, help="Number of robots k.")
 @click.option("--objects", type=click.IntRange(0, 40), required=True, help="Number of objects n.")
-@click.option("--seed", type=int, required=True)
+@click.option("--seed", type=SEED, required=True)
 @click.option("--exit-side", type=click.Choice(["south", "north", "west", "east"]), default="south",
               show_default=True)
-@click.option("--exit-width", type=float, default=None, help="Exit width in metres (default by k).")
-@click.option("--size", type=float, default=None, help="Workspace side in metres (default by n).")
+@click.option("--exit-width", type=_Bounded(0.0, 1000.0, "metres"), default=None,
+              help="Exit width in metres (default by k).")
+@click.option("--size", type=_Bounded(0.0, 1000.0, "metres"), default=None,
+              help="Workspace side in metres (default by n).")
 @click.option("--feasible/--any", default=True, show_default=True,
               help="Resample until every object can be removed by the planner's rules.")
 @click.option("-o", "--output", required=True, help="Scene file to write (.json).")
@@ -314,11 +490,11 @@ def scene_generate(kind: str, robots: int, objects: int, seed: int, exit_side: s
               help_text=_coupled_planners_help)
 @click.option("--runs", type=click.IntRange(min=1), default=10, show_default=True,
               help="Runs per query and planner; run i uses seed query seed + i.")
-@click.option("--time-limit", type=float, default=None,
-              help="Seconds per run (default: each query's own time limit).")
+@click.option("--time-limit", type=TIME_LIMIT, default=None,
+              help=f"Seconds per run, at most {MAX_TIME_LIMIT:g} (default: each query's own time limit).")
 @click.option("--jobs", type=click.IntRange(min=1), default=1, show_default=True,
               help="Runs at a time, each in its own process.")
-@click.option("--memory-limit", type=click.FloatRange(min=0), default=4096.0, show_default=True,
+@click.option("--memory-limit", type=_Bounded(0.0, 1e9, "MB", low_closed=True), default=4096.0, show_default=True,
               help="Address space a run may add, in MB (0: no limit); a run that exceeds it is a crash.")
 @click.option("--db", "db_output", required=True, help="Planner Arena database to write (.db).")
 @click.option("--csv", "csv_output", default=None, help="Also write one row per run (.csv).")
@@ -334,7 +510,8 @@ def compare(scene_options: tuple[str, ...], more_scenes: tuple[str, ...], planne
     finished runs are kept in OUT.db.runs.jsonl, so the same command run again
     resumes. Writes one OMPL benchmark log per query, the database made from them
     by ompl_benchmark_statistics, the CSV if asked, and prints a summary per
-    (k, planner).
+    (k, planner). One sweep at a time writes OUT.db (lock OUT.db.lock). Exits 1,
+    after writing, if any run crashed.
     """
     from mrcr_ompl.bench import compare as comparison
     from mrcr_ompl.bench.ompl_log import BenchmarkLogError, build_database, format_benchmark_log
@@ -345,13 +522,12 @@ def compare(scene_options: tuple[str, ...], more_scenes: tuple[str, ...], planne
 
     db_path = _check_output(db_output, (".db", ".sqlite", ".sqlite3"), "--db")
     csv_path = _check_output(csv_output, (".csv",), "--csv") if csv_output else None
-    if time_limit is not None and not (time_limit > 0 and time_limit < float("inf")):
-        _fail(EXIT_BAD_INPUT, f"--time-limit {time_limit}: must be positive and finite")
+    _check_journal(db_path, journal_path(db_path))
     logs_path = Path(logs_output) if logs_output else db_path.with_name(db_path.name + ".logs")
+    logs_label = f"--logs {logs_path}" if logs_output else f"--db {db_output}: logs folder {logs_path}"
     if logs_path.exists() and not logs_path.is_dir():
-        _fail(EXIT_BAD_INPUT, f"--logs {logs_path}: exists and is not a folder")
-    if not logs_path.parent.exists():
-        _fail(EXIT_BAD_INPUT, f"--logs {logs_path}: folder {logs_path.parent} does not exist")
+        _fail(EXIT_BAD_INPUT, f"{logs_label}: exists and is not a folder")
+    _check_writable_folder(logs_path if logs_path.is_dir() else logs_path.parent, logs_label)
     queries: list[tuple[str, MultiRobotQuery]] = []
     for path in scene_options + more_scenes:
         try:
@@ -362,12 +538,25 @@ def compare(scene_options: tuple[str, ...], more_scenes: tuple[str, ...], planne
             if comparison.log_file_name(other.name) == comparison.log_file_name(query.name):
                 _fail(EXIT_BAD_INPUT, f"{path}: name: query name {query.name!r} is also used by {other_path}")
         queries.append((path, query))
+    for path, query in queries:
+        if query.seed > MAX_SEED:
+            _fail(EXIT_BAD_INPUT, f"{path}: seed: {query.seed} is above the largest seed, {MAX_SEED}")
+        if query.seed + runs - 1 > MAX_SEED:
+            _fail(EXIT_BAD_INPUT, f"--runs {runs}: the last run of {path} would have seed {query.seed + runs - 1}, "
+                                  f"above {MAX_SEED}")
+        if (logs_path / comparison.log_file_name(query.name)).is_dir():
+            _fail(EXIT_BAD_INPUT, f"{logs_label}: {logs_path / comparison.log_file_name(query.name)}, the log of "
+                                  f"{path}, is a folder")
     try:
         choices = resolve_planners(name.strip() for name in planner_names.split(",") if name.strip())
     except PresetError as error:
         _fail(EXIT_BAD_INPUT, str(error))
 
     def body() -> None:
+        with _sweep_lock(db_path, [logs_path / comparison.log_file_name(q.name) for _, q in queries]):
+            run_and_write()
+
+    def run_and_write() -> None:
         tasks = comparison.make_tasks([q for _, q in queries], choices, runs, time_limit, memory_limit)
         journal = journal_path(db_path)
         todo = comparison.pending_comparison_count(tasks, journal)
@@ -395,6 +584,9 @@ def compare(scene_options: tuple[str, ...], more_scenes: tuple[str, ...], planne
         click.echo(comparison.summary_table(comparison.summarize(records)))
         written = f"{db_path} ({len(records)} runs, {todo} new; logs in {logs_path}"
         click.echo(written + (f"; {csv_path})" if csv_path else ")"))
+        _fail_if_runs_crashed([f"{r.query} {r.planner} run {r.run} (seed {r.seed}): {r.message}"
+                               for r in records if r.status == comparison.STATUS_CRASH], len(records),
+                              comparison.STATUS_CRASH, journal)
 
     _guard(body)
 
@@ -415,7 +607,8 @@ def compare(scene_options: tuple[str, ...], more_scenes: tuple[str, ...], planne
                    "the two can be compared side by side.")
 @click.option("--runs", type=click.IntRange(min=1), default=1, show_default=True,
               help="Runs per scene, task planner and lookahead; run i uses seed i.")
-@click.option("--time-limit", type=float, default=60.0, show_default=True, help="Seconds per run.")
+@click.option("--time-limit", type=TIME_LIMIT, default=60.0, show_default=True,
+              help=f"Seconds per run, at most {MAX_TIME_LIMIT:g}.")
 @click.option("--jobs", type=click.IntRange(min=1), default=1, show_default=True,
               help="Runs at a time, each in its own process.")
 @click.option("--db", "db_output", required=True, help="SQLite database to write (.db).")
@@ -429,14 +622,15 @@ def bench(scene_options: tuple[str, ...], more_scenes: tuple[str, ...], task_nam
     fresh process with the same time limit; finished runs are kept in
     OUT.db.runs.jsonl, so the same command run again resumes. Writes the tables
     scenes and runs, the CSV if asked, and prints a summary per (task, lookahead).
+    One sweep at a time writes OUT.db (lock OUT.db.lock). Exits 1, after
+    writing, if any run ended in error.
     """
     from mrcr_ompl.bench import task_planners as benchmark
     from mrcr_ompl.documents import write_text_atomically
 
     db_path = _check_output(db_output, (".db", ".sqlite", ".sqlite3"), "--db")
     csv_path = _check_output(csv_output, (".csv",), "--csv") if csv_output else None
-    if not (time_limit > 0 and time_limit < float("inf")):
-        _fail(EXIT_BAD_INPUT, f"--time-limit {time_limit}: must be positive and finite")
+    _check_journal(db_path, benchmark.bench_journal_path(db_path))
     try:
         tasks = benchmark.parse_tasks(task_names)
         benchmark.check_motion(motion)
@@ -447,6 +641,10 @@ def bench(scene_options: tuple[str, ...], more_scenes: tuple[str, ...], task_nam
     refines = {"on": (True,), "off": (False,), "both": (True, False)}[refine_mode]
 
     def body() -> None:
+        with _sweep_lock(db_path, []):
+            run_and_write()
+
+    def run_and_write() -> None:
         runs_to_do = benchmark.make_bench_tasks(list(scenes.values()), tasks, motion, lookaheads, runs, time_limit,
                                                 refines)
         journal = benchmark.bench_journal_path(db_path)
@@ -463,6 +661,9 @@ def bench(scene_options: tuple[str, ...], more_scenes: tuple[str, ...], task_nam
         click.echo(benchmark.summary_table(benchmark.summarize(records)))
         written = f"{db_path} ({len(records)} runs, {todo} new; journal {journal}"
         click.echo(written + (f"; {csv_path})" if csv_path else ")"))
+        _fail_if_runs_crashed([f"{r.scene} {r.task} seed {r.seed}: {r.message}"
+                               for r in records if r.status == benchmark.STATUS_ERROR], len(records),
+                              benchmark.STATUS_ERROR, journal)
 
     _guard(body)
 

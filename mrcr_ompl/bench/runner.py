@@ -13,7 +13,9 @@ GIL; it also sends the planners' C++ output away from the parent's stdout, and
 can cap the address space the run may add (like ``ompl::tools::Benchmark``'s
 memory limit). In the parent, :func:`run_in_fresh_processes` records a run whose
 worker died through the front end's ``failure`` (as a crash, an error), and
-kills a worker that outlives its guard by :data:`PARENT_GUARD_SLACK`.
+kills a worker that outlives its guard by :data:`PARENT_GUARD_SLACK`. A worker
+whose parent dies ends too (:func:`end_with_parent`), so a killed sweep leaves
+no planner running on.
 
 Finished runs are appended to a journal (JSON lines, one flushed and synced line
 per run, next to the database: :func:`journal_path`); :func:`run_journaled` runs
@@ -21,6 +23,13 @@ only the tasks whose key the journal lacks. This module knows nothing of what a
 task runs: a task has a ``key``, a ``time_limit`` and ``guard_seconds``
 (:class:`GuardedTask`), a record a ``key`` and ``to_json()``
 (:class:`JournalRecord`).
+
+One sweep at a time writes a database and its journal: :func:`sweep_lock` holds
+an exclusive lock on a file next to the database (:func:`lock_path`) that says
+who holds it. Two sweeps into one database would otherwise both run every task
+and write every record twice. The lock also makes the temporary files that a
+killed sweep left beside its outputs safe to remove: while it is held, no live
+writer can own them.
 """
 
 from __future__ import annotations
@@ -31,12 +40,17 @@ import json
 import logging
 import multiprocessing
 import os
+import re
+import socket
+import sys
+import threading
 import time
 from collections import Counter
-from collections.abc import Callable, Hashable, Iterator, Sequence
+from collections.abc import Callable, Hashable, Iterable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, Protocol, TypeVar
 
@@ -51,6 +65,8 @@ GUARD_RELATIVE_GRACE = 0.25
 #: Extra seconds the parent waits beyond the guard (process start, imports)
 #: before it kills a worker that did not stop itself.
 PARENT_GUARD_SLACK = 30.0
+#: Seconds between a worker's checks that its parent is alive (see :func:`watch_parent`).
+PARENT_CHECK_INTERVAL = 1.0
 
 
 class GuardedTask(Protocol):
@@ -133,6 +149,61 @@ def worker_guard(seconds: float, memory_limit: float = 0.0) -> Iterator[None]:
         yield
     finally:
         faulthandler.cancel_dump_traceback_later()
+
+
+def end_with_parent(parent_pid: int) -> None:
+    """Make this worker process end when its parent ends: the initializer of the
+    workers of :func:`run_in_fresh_processes`.
+
+    A worker of a sweep killed with SIGKILL would otherwise run its planner on
+    to its guard, with nobody to take the result. On Linux the kernel is asked
+    to send SIGKILL to this process when its parent dies (``prctl`` with
+    ``PR_SET_PDEATHSIG``), which works even while a planner holds the GIL;
+    everywhere, :func:`watch_parent` checks too, as the fallback.
+
+    Parameters
+    ----------
+    parent_pid
+        The process id of the parent, as the parent saw it.
+    """
+    if sys.platform.startswith("linux"):
+        _ask_kernel_to_end_with_parent()
+    watch_parent(parent_pid, PARENT_CHECK_INTERVAL)
+
+
+def _ask_kernel_to_end_with_parent() -> None:
+    import ctypes
+    import signal
+
+    pr_set_pdeathsig = 1  # <linux/prctl.h>
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        if libc.prctl(pr_set_pdeathsig, int(signal.SIGKILL), 0, 0, 0) != 0:
+            logger.debug("prctl(PR_SET_PDEATHSIG) failed: %s", os.strerror(ctypes.get_errno()))
+    except (OSError, AttributeError) as error:
+        logger.debug("no prctl: %s", error)
+
+
+def watch_parent(parent_pid: int, interval: float) -> None:
+    """End this process, now or later, once its parent is no longer ``parent_pid``.
+
+    A process whose parent dies gets a new parent (init or a subreaper), so
+    ``os.getppid()`` changes. Checked at once (the parent may have died before
+    this process could ask anything), then every ``interval`` seconds from a
+    daemon thread, which runs only when the GIL is free.
+    """
+    def parent_is_gone() -> bool:
+        return os.getppid() != parent_pid
+
+    if parent_is_gone():
+        os._exit(1)
+
+    def watch() -> None:
+        while not parent_is_gone():
+            time.sleep(interval)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="watch-parent", daemon=True).start()
 
 
 def peak_memory_mb() -> float:
@@ -245,6 +316,144 @@ def pending_count(tasks: Sequence[GuardedTask], journal: Path,
     return sum(task.key not in done for task in tasks)
 
 
+# ----------------------------------------------------------------------------- one writer per database
+
+
+def lock_path(database: Path) -> Path:
+    """The lock file of a sweep writing ``database`` (``OUT.db.lock``)."""
+    return database.with_name(database.name + ".lock")
+
+
+@dataclass(frozen=True)
+class LockHolder:
+    """Who holds a sweep's lock: process id, host, command line and start (a Unix time)."""
+
+    pid: int
+    host: str
+    command: str
+    started_at: float
+
+    def describe(self) -> str:
+        """``pid 123 on host (mrcr bench ...) since 2025-01-31 12:00:00``."""
+        since = time.strftime("%Y-%m-%d %H:%M:%S", time.localtime(self.started_at))
+        return f"pid {self.pid} on {self.host} ({self.command}) since {since}"
+
+    @classmethod
+    def parse(cls, text: str) -> LockHolder | None:
+        """The holder a lock file names, or None if it names none (empty or cut short)."""
+        try:
+            data = json.loads(text)
+            return cls(int(data["pid"]), str(data["host"]), str(data["command"]), float(data["started_at"]))
+        except (json.JSONDecodeError, KeyError, TypeError, ValueError):
+            return None
+
+
+class SweepLocked(Exception):
+    """Another live process holds the lock of the database; ``holder`` names it
+    (None if it has not written its name yet)."""
+
+    def __init__(self, database: Path, holder: LockHolder | None) -> None:
+        who = holder.describe() if holder is not None else "another process (it has not said which yet)"
+        super().__init__(f"{database} is being written by {who}")
+        self.database = database
+        self.holder = holder
+
+
+@dataclass(frozen=True)
+class SweepLock:
+    """A held sweep lock: this process as ``holder``; ``previous``, the holder a
+    lock file still named when it was taken over (a sweep that was killed); and
+    the ``removed`` temporary files such sweeps had left."""
+
+    path: Path
+    holder: LockHolder
+    previous: LockHolder | None
+    removed: tuple[Path, ...]
+
+
+def stale_temporaries(output: Path) -> list[Path]:
+    """The temporary files of ``output`` beside it, named as the writers name them
+    (``tempfile.mkstemp`` with prefix ``.NAME.`` and suffix ``.tmp``)."""
+    pattern = re.compile(rf"\.{re.escape(output.name)}\.[a-z0-9_]{{8}}\.tmp")
+    try:
+        return sorted(path for path in output.parent.iterdir() if pattern.fullmatch(path.name))
+    except OSError:
+        return []
+
+
+@contextmanager
+def sweep_lock(database: Path, command: str, outputs: Iterable[Path] = ()) -> Iterator[SweepLock]:
+    """Hold the exclusive lock of the sweep writing ``database`` for the block.
+
+    The lock is an ``flock`` on :func:`lock_path`, which holds this process's
+    :class:`LockHolder` as JSON while the block runs and is removed after it.
+    The kernel releases the lock of a process that dies, however it dies, so the
+    lock of a killed sweep is simply taken: its file still names it, and the
+    returned :attr:`SweepLock.previous` says so. Once the lock is held, the
+    temporary files of ``database`` and of ``outputs`` (:func:`stale_temporaries`)
+    are removed: every writer of them held this lock, so they are a dead
+    writer's. Spawned workers do not inherit the lock (the descriptor is not
+    inheritable). POSIX only (``fcntl``).
+
+    Parameters
+    ----------
+    database
+        The sweep's database.
+    command
+        The command line, recorded for whoever finds the lock held.
+    outputs
+        More files that only this sweep writes (e.g. its benchmark logs).
+
+    Raises
+    ------
+    SweepLocked
+        Another live process holds the lock.
+    """
+    import fcntl
+
+    path = lock_path(database)
+    while True:
+        descriptor = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(descriptor, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = LockHolder.parse(_read_descriptor(descriptor))
+            os.close(descriptor)
+            raise SweepLocked(database, holder) from None
+        # A holder that was releasing may have removed the file between our open
+        # and our lock: then the lock is on a file nobody else will open.
+        try:
+            same = os.path.samestat(os.fstat(descriptor), os.stat(path))
+        except FileNotFoundError:
+            same = False
+        if same:
+            break
+        os.close(descriptor)
+    try:
+        previous = LockHolder.parse(_read_descriptor(descriptor))
+        holder = LockHolder(os.getpid(), socket.gethostname(), command, time.time())
+        os.ftruncate(descriptor, 0)
+        os.pwrite(descriptor, (json.dumps(asdict(holder)) + "\n").encode(), 0)
+        os.fsync(descriptor)
+        removed = []
+        for output in (database, *outputs):
+            for temporary in stale_temporaries(output):
+                temporary.unlink(missing_ok=True)
+                removed.append(temporary)
+        yield SweepLock(path, holder, previous, tuple(removed))
+    finally:
+        # Removed while still locked, so that no one takes a lock on a file about to go.
+        path.unlink(missing_ok=True)
+        os.close(descriptor)
+
+
+def _read_descriptor(descriptor: int) -> str:
+    try:
+        return os.pread(descriptor, 4096, 0).decode("utf-8", errors="replace")
+    except OSError:
+        return ""
+
+
 # ----------------------------------------------------------------------------- in the parent
 
 
@@ -269,7 +478,8 @@ def run_in_fresh_processes(tasks: Sequence[TaskT], jobs: int, execute: Callable[
     a run that reached its guard is recorded through ``failure``; the others are
     run again once in a new pool, and recorded as failures if their worker dies
     again. A worker still running :data:`PARENT_GUARD_SLACK` seconds after its
-    guard is killed.
+    guard is killed. Workers end when this process ends, however it ends
+    (:func:`end_with_parent`).
 
     Parameters
     ----------
@@ -294,7 +504,8 @@ def run_in_fresh_processes(tasks: Sequence[TaskT], jobs: int, execute: Callable[
     retries: Counter = Counter()
     context = multiprocessing.get_context("spawn")
     while pending:
-        with ProcessPoolExecutor(max_workers=jobs, mp_context=context, max_tasks_per_child=1) as pool:
+        with ProcessPoolExecutor(max_workers=jobs, mp_context=context, max_tasks_per_child=1,
+                                 initializer=end_with_parent, initargs=(os.getpid(),)) as pool:
             in_flight: dict[Future, tuple[TaskT, float, float]] = {}
             broken = False
             while (pending and not broken) or in_flight:
