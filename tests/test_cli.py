@@ -368,3 +368,15 @@ def test_a_plan_without_wall_clock_keeps_everything_else():
     same = plan.without_wall_clock()
     assert same.planning_time == 0.0 and same.stats == {"rounds": 3}
     assert same.to_json() | {"planning_time": 2.5, "stats": plan.stats} == plan.to_json()
+
+
+@pytest.mark.parametrize("task", ["greedy", "dp"])
+def test_a_scene_with_no_objects_gives_an_empty_valid_plan(runner, tmp_path, task):
+    scene_path, plan = tmp_path / "empty.json", tmp_path / "plan.json"
+    make_scene([], name="empty-room").save(scene_path)
+    result = runner.invoke(main, ["plan", str(scene_path), "-o", str(plan), "--task", task])
+    assert result.exit_code == 0, result.output
+    document = json.loads(plan.read_text())
+    assert document["makespan"] == 0 and all(not objects for objects in document["assignments"].values())
+    checked = runner.invoke(main, ["validate", str(plan), "--scene", str(scene_path)])
+    assert checked.exit_code == 0, checked.output

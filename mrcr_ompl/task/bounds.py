@@ -245,8 +245,9 @@ def free_space_bounds(scene: Scene) -> dict[str, float]:
         bounds["longest_trip" + suffix] = longest
         bounds["work_over_k" + suffix] = work
         bounds["kth_plus_next_trip" + suffix] = pair
-        if trips.size:
-            bounds["pigeonhole" + suffix] = pigeonhole_bound(trips.min(axis=0), robots) + float(extra.min())
+        # With no objects every bound is 0 s.
+        bounds["pigeonhole" + suffix] = (pigeonhole_bound(trips.min(axis=0), robots) + float(extra.min())
+                                         if trips.size else 0.0)
     return bounds
 
 
