@@ -34,7 +34,8 @@ Rule ids (stable; tools may match on them)
 ``event-overlap``          two events of one robot overlap in time
 ``assignment-mismatch``    ``assignments`` does not list a robot's picks in order
 ``moves-during-event``     a robot moves during one of its picks or drops
-``reach``                  a pick from too far away, or of an object already removed
+``reach``                  a pick from too far away, reaching across a wall, or of an
+                           object already removed
 ``drop-outside-depot``     a drop with the robot centre outside the depot
 ``object-collision``       a robot disc overlaps an object still in the world
 ``free-space``             a robot disc leaves the workspace, exit gap and depot
@@ -861,6 +862,7 @@ def _check_event_poses(robot: Robot, trajectory: _Trajectory, scene: Scene, even
             if distance > allowed + GEOMETRIC_TOLERANCE:
                 found.add("reach", f"{robot.name} picks {event.object} at t={event.start:.3f} s from "
                                    f"{distance:.6g} m away (radius + reach = {allowed:g})", robot.name, event.start)
+            _check_reach_through_walls(event, points, scene_objects[event.object], scene, found)
         else:
             tol = GEOMETRIC_TOLERANCE
             inside = ((points[:, 0] >= xmin - tol) & (points[:, 0] <= xmax + tol)
@@ -871,6 +873,77 @@ def _check_event_poses(robot: Robot, trajectory: _Trajectory, scene: Scene, even
                                                 f"its centre at ({x:.6g}, {y:.6g}), outside the depot "
                                                 f"[{xmin:g}, {xmax:g}] x [{ymin:g}, {ymax:g}]",
                           robot.name, event.start)
+
+
+def _nearest_rectangle_points(points: FloatArray, scene_object: SceneObject) -> FloatArray:
+    """The points (m) of the object's footprint nearest to ``points`` (themselves when inside)."""
+    local = _object_frame(points, scene_object)
+    half = np.array([scene_object.length / 2, scene_object.width / 2])
+    clamped = np.clip(local, -half, half)
+    c, s = math.cos(scene_object.yaw), math.sin(scene_object.yaw)
+    return np.column_stack([scene_object.x + clamped[:, 0] * c - clamped[:, 1] * s,
+                            scene_object.y + clamped[:, 0] * s + clamped[:, 1] * c])
+
+
+def _first_reach_wall_crossing(centres: FloatArray, targets: FloatArray, scene: Scene) -> tuple[int, str] | None:
+    """The first reach segment centre -> target (m, shape (n, 2)) that crosses a
+    wall, as (its index, the wall and where it is crossed); None when none does.
+
+    The room [0, width] x [0, height] is walled on its four sides except the exit
+    gap. The room and the gap are open, the walls closed: a gap end point belongs
+    to its wall, and so does every point within GEOMETRIC_TOLERANCE of it, so that
+    rounding cannot turn a reach over the wall end into a pass. The targets lie in
+    the room (objects do) and may touch a wall from inside it.
+
+    * A centre more than GEOMETRIC_TOLERANCE inside the room reaches without
+      leaving it: no wall.
+    * Any other centre (outside the room, or on its boundary within that
+      tolerance, e.g. in the gap line) reaches in from outside: the first point
+      where its segment meets the closed room must lie in the gap, and the
+      segment must keep more than GEOMETRIC_TOLERANCE from both gap ends. A
+      segment running along the exit wall line from the gap past a gap end
+      therefore crosses the wall there, and a target touching the wall from
+      inside cannot be reached from outside it.
+    """
+    width, height = scene.workspace.width, scene.workspace.height
+    gap_ends = np.array(scene.exit_segment(), dtype=float)
+    targets = np.clip(targets, (0.0, 0.0), (width, height))  # objects may poke out by the scene's tolerance
+    tol = GEOMETRIC_TOLERANCE
+    inside = np.all((centres > tol) & (centres < (width - tol, height - tol)), axis=1)
+    # Liang-Barsky: the fraction of each segment at which it enters the closed room.
+    direction = targets - centres
+    with np.errstate(divide="ignore", invalid="ignore"):
+        enter = np.where(direction > 0.0, -centres / direction,
+                         np.where(direction < 0.0, ((width, height) - centres) / direction, -np.inf))
+    entry = centres + np.clip(np.max(enter, axis=1), 0.0, 1.0)[:, None] * direction
+    enters_gap = _point_segment_distance(entry, gap_ends[0], gap_ends[1]) <= tol
+    end_distance = np.minimum(_point_segment_distance(gap_ends[0], centres, targets),
+                              _point_segment_distance(gap_ends[1], centres, targets))
+    crossing = np.flatnonzero(~inside & ~(enters_gap & (end_distance > tol)))
+    if not crossing.size:
+        return None
+    index = int(crossing[0])
+    if not enters_gap[index]:
+        x, y = entry[index]
+        side = min((abs(y), "south"), (abs(y - height), "north"), (abs(x), "west"), (abs(x - width), "east"))[1]
+        wall = f"{side} wall beside the exit gap" if side == scene.exit.side else f"{side} wall"
+        return index, f"the {wall} at ({x:.6g}, {y:.6g})"
+    x, y = min(gap_ends, key=lambda end: float(_point_segment_distance(end, centres[index], targets[index])))
+    return index, f"the {scene.exit.side} wall at the end of the exit gap ({x:.6g}, {y:.6g})"
+
+
+def _check_reach_through_walls(event: _Event, points: FloatArray, scene_object: SceneObject, scene: Scene,
+                               found: _Violations) -> None:
+    """The reach segment from the robot centre to the object's nearest point
+    crosses no wall, at every centre of the pick (one report per pick)."""
+    targets = _nearest_rectangle_points(points, scene_object)
+    crossing = _first_reach_wall_crossing(points, targets, scene)
+    if crossing is not None:
+        index, where = crossing
+        (x, y), (target_x, target_y) = points[index], targets[index]
+        found.add("reach", f"{event.describe()}: the reach segment from the robot centre ({x:.6g}, {y:.6g}) to "
+                           f"the nearest point of {event.object} ({target_x:.6g}, {target_y:.6g}) crosses {where}",
+                  event.robot, event.start)
 
 
 def _check_robot_pairs(scene: Scene, trajectories: dict[str, _Trajectory], found: _Violations) -> None:
