@@ -7,7 +7,9 @@ possible when
 * some base pose is collision-free (checked with the motion planner's inflated
   obstacles; see :mod:`mrcr_ompl.motion.roadmap`), within reach (the scene's
   reach rule: the distance from the robot centre to the object's rectangle is at most
-  radius + reach), and reachable from the depot; and
+  radius + reach, and the straight segment from the centre to the rectangle's
+  nearest point crosses no wall; see :func:`reach_clears_walls`), and reachable
+  from the depot; and
 * the open fingers and the palm, lowered around the object, miss every
   neighbouring cuboid *in 3D*: a low neighbour under the palm is fine, a tall one
   beside the finger is not. That check uses python-fcl boxes, because heights
@@ -29,6 +31,16 @@ import numpy as np
 from mrcr_ompl.scene import Scene, SceneObject
 
 ClosingAxis = Literal["width", "length"]
+
+#: How far (m) the reach segment of a base pose that is not well inside the room
+#: keeps from the exit gap's end points. The executors pick from within
+#: ARRIVAL_TOLERANCE (0.01 m) of the pose; three times that keeps the reach of
+#: every such stop clear of the walls.
+REACH_WALL_CLEARANCE = 0.03
+
+#: The unit vector along the exit wall and the one into the room, per exit side.
+_EXIT_FRAMES = {"south": ((1.0, 0.0), (0.0, 1.0)), "north": ((1.0, 0.0), (0.0, -1.0)),
+                "west": ((0.0, 1.0), (1.0, 0.0)), "east": ((0.0, 1.0), (-1.0, 0.0))}
 
 
 @dataclass(frozen=True)
@@ -192,3 +204,80 @@ def base_poses(scene_object: SceneObject, object_index: int, standoff: float,
             yaw = math.atan2(-normal[1], -normal[0])
             poses.append(BasePose(object_index, face, (float(point[0]), float(point[1])), yaw))
     return poses
+
+
+def nearest_footprint_point(point: tuple[float, float], scene_object: SceneObject) -> np.ndarray:
+    """The point (m) of the object's footprint nearest to ``point`` (itself when inside)."""
+    c, s = math.cos(scene_object.yaw), math.sin(scene_object.yaw)
+    dx, dy = point[0] - scene_object.x, point[1] - scene_object.y
+    along = min(max(dx * c + dy * s, -scene_object.length / 2), scene_object.length / 2)
+    across = min(max(-dx * s + dy * c, -scene_object.width / 2), scene_object.width / 2)
+    return np.array([scene_object.x + along * c - across * s, scene_object.y + along * s + across * c])
+
+
+def _distance_to_segment(point: np.ndarray, start: np.ndarray, end: np.ndarray) -> float:
+    """Distance (m) from ``point`` to the segment from ``start`` to ``end``."""
+    span = end - start
+    length_sq = float(span @ span)
+    fraction = 0.0 if length_sq == 0.0 else min(max(float((point - start) @ span) / length_sq, 0.0), 1.0)
+    return float(np.linalg.norm(point - (start + fraction * span)))
+
+
+def reach_clears_walls(scene: Scene, xy: tuple[float, float], scene_object: SceneObject,
+                       clearance: float = REACH_WALL_CLEARANCE) -> bool:
+    """Whether a robot centred at ``xy`` reaches the object without reaching across a wall.
+
+    The reach segment runs from the centre to the footprint's nearest point. The
+    room's walls are its four sides except the exit gap, so a centre at least
+    ``clearance`` metres inside the room (from every wall) reaches freely. A
+    centre in the gap or out in the depot (less than ``clearance`` inside the
+    exit wall's line, or beyond it) must reach in through the gap: its segment
+    meets that line inside the gap (or starts there) and keeps ``clearance`` from
+    both gap ends, so that a robot stopping up to ``clearance / 3`` away from
+    ``xy`` still reaches through the open gap. Any other centre is refused.
+
+    Parameters
+    ----------
+    scene
+        The scene whose room and exit gap bound the reach.
+    xy
+        The robot centre, in metres.
+    scene_object
+        The object to grasp.
+    clearance
+        Margin in metres, see above.
+    """
+    along_axis, inward_axis = (np.array(axis) for axis in _EXIT_FRAMES[scene.exit.side])
+    gap_start, gap_end = (np.array(end, float) for end in scene.exit_segment())
+    width, height = scene.workspace.width, scene.workspace.height
+    room_depth = height if scene.exit.side in ("south", "north") else width
+    wall_length = width if scene.exit.side in ("south", "north") else height
+    centre = np.array(xy, float)
+    target = np.clip(nearest_footprint_point(xy, scene_object), (0.0, 0.0), (width, height))
+    # Coordinates along the exit wall (from its low end) and into the room (from the wall).
+    origin = gap_start - along_axis * float(gap_start @ along_axis)
+    centre_along, centre_in = float((centre - origin) @ along_axis), float((centre - origin) @ inward_axis)
+    target_along, target_in = float((target - origin) @ along_axis), float((target - origin) @ inward_axis)
+    if clearance <= centre_in <= room_depth - clearance and clearance <= centre_along <= wall_length - clearance:
+        return True
+    if centre_in < 0.0:
+        # Out in the depot: where the segment meets the exit wall's line (the target is in the room).
+        crossing = centre_along + (target_along - centre_along) * (-centre_in) / (target_in - centre_in)
+    elif centre_in < clearance:
+        # In the gap, on the exit wall's line or just inside it.
+        crossing = centre_along
+    else:
+        # Near another wall (no robot disc fits there) or beyond it.
+        return False
+    gap_low, gap_high = float(gap_start @ along_axis), float(gap_end @ along_axis)
+    return (gap_low < crossing < gap_high
+            and _distance_to_segment(gap_start, centre, target) >= clearance
+            and _distance_to_segment(gap_end, centre, target) >= clearance)
+
+
+def grasp_base_poses(scene: Scene, object_index: int, standoff: float, radius: float) -> list[BasePose]:
+    """The base poses beside the object's faces (:func:`base_poses`) from which its
+    reach crosses no wall (:func:`reach_clears_walls`); metres."""
+    scene_object = scene.objects[object_index]
+    return [pose for pose in base_poses(scene_object, object_index, standoff, radius)
+            if reach_clears_walls(scene, pose.xy, scene_object)]

@@ -51,7 +51,7 @@ from mrcr_ompl.geometry import (
     points_inside_convex,
     segments_enter_convex,
 )
-from mrcr_ompl.grasp import BasePose, GripperModel, TopGrasp, base_poses, top_grasps
+from mrcr_ompl.grasp import BasePose, GripperModel, TopGrasp, grasp_base_poses, top_grasps
 from mrcr_ompl.scene import Scene
 
 #: The widest obstacle set the bit masks hold (objects plus parked robots and extra discs).
@@ -202,12 +202,13 @@ class Roadmap:
         self.sink_pose: list[BasePose] = []
         self.sink_grasp: list[TopGrasp] = []
         self.sinks_of_object: list[list[int]] = [[] for _ in range(self.n_objects)]
-        # Base poses sit just outside the target's inflated polygon.
+        # Base poses sit just outside the target's inflated polygon, and never
+        # where the reach to the target would cross a wall.
         standoff = circumscribed_radius(self.planning_radius) - self.radius + self.settings.standoff_extra
         self.standoff = standoff
         sink_info: list[tuple[BasePose, TopGrasp]] = []
-        for object_index, scene_object in enumerate(self.scene.objects):
-            for pose in base_poses(scene_object, object_index, standoff, self.radius):
+        for object_index in range(self.n_objects):
+            for pose in grasp_base_poses(self.scene, object_index, standoff, self.radius):
                 for grasp in self.grasps[object_index]:
                     if grasp.possible:
                         sink_info.append((pose, grasp))
