@@ -50,7 +50,7 @@ from mrcr_ompl.timing import MotionLimits, TimedPath, time_parameterize
 logger = logging.getLogger(__name__)
 
 #: Bumped whenever an answer of the oracle could change for the same inputs.
-ORACLE_VERSION = 3
+ORACLE_VERSION = 4
 
 #: The oracle's cost models: ``vg`` ignores the other robots; ``vg-exit`` also
 #: books the exit and stretches drives by congestion
