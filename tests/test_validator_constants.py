@@ -9,7 +9,9 @@ import inspect
 import pytest
 
 from mrcr_ompl import plan_format, validate
+from mrcr_ompl.grasp import REACH_WALL_CLEARANCE
 from mrcr_ompl.motion.vg_rvo import VgRvoSettings
+from mrcr_ompl.motion.vg_rvo.settings import ARRIVAL_TOLERANCE
 from mrcr_ompl.timing import planar, synchronized
 
 
@@ -33,3 +35,11 @@ def test_the_validator_allows_the_sample_interval_the_planners_sample_at():
                                   "ACCEL_SLACK_ABSOLUTE"])
 def test_synchronized_timing_checks_its_trajectories_with_the_validators_slack(name):
     assert getattr(synchronized, name) == getattr(validate, name)
+
+
+def test_grasp_poses_keep_the_gap_ends_clear_by_more_than_the_validator_and_executors_need():
+    # A robot picks from up to ARRIVAL_TOLERANCE away from its grasp pose, which
+    # shifts its reach segment by as much; the segment must still pass the gap
+    # ends by more than the validator's tolerance, and must not swing past an end
+    # on the way (the argument needs twice the shift).
+    assert REACH_WALL_CLEARANCE > 2 * ARRIVAL_TOLERANCE + validate.GEOMETRIC_TOLERANCE
