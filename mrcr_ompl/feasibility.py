@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from shapely.geometry import box
 
+from mrcr_ompl.grasp import REACH_ARRIVAL_SLACK
 from mrcr_ompl.oracle import CostOracle
 from mrcr_ompl.scene import Scene
 
@@ -39,6 +40,13 @@ def check_feasible(oracle: CostOracle) -> None:
             raise InfeasibleScene(f"robot {robot.name}: cannot pass the {scene.exit.width:g} m exit "
                                   f"(it needs {2 * (robot.radius + margin):.3g} m with the {margin:g} m "
                                   "clearance margin)")
+    if scene.objects and not any(oracle.reaches(index) for index in range(len(scene.robots))):
+        robot = scene.robots[0]
+        standoff = oracle.roadmap(0).standoff
+        raise InfeasibleScene(f"robot {robot.name}: reach {robot.reach:g} m is shorter than the "
+                              f"{standoff + REACH_ARRIVAL_SLACK:.3g} m a grasp needs (its grasp poses stand "
+                              f"{standoff:.3g} m off an object, plus {REACH_ARRIVAL_SLACK:g} m for where it "
+                              "stops), and no robot reaches further")
     for object_index, scene_object in enumerate(scene.objects):
         grasps = oracle.roadmap(0).grasps[object_index]
         if not any(grasp.possible for grasp in grasps):

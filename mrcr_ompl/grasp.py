@@ -38,6 +38,16 @@ ClosingAxis = Literal["width", "length"]
 #: every such stop clear of the walls.
 REACH_WALL_CLEARANCE = 0.03
 
+#: How much reach (m) a robot needs beyond its grasp poses' standoff: the
+#: executors pick from within ARRIVAL_TOLERANCE (0.01 m) of the pose.
+REACH_ARRIVAL_SLACK = 0.01
+
+
+def reach_suffices(reach: float, standoff: float) -> bool:
+    """Whether a robot of ``reach`` (m) can grasp from base poses ``standoff``
+    metres beyond its disc, wherever within the arrival tolerance it stops."""
+    return reach >= standoff + REACH_ARRIVAL_SLACK
+
 #: The unit vector along the exit wall and the one into the room, per exit side.
 _EXIT_FRAMES = {"south": ((1.0, 0.0), (0.0, 1.0)), "north": ((1.0, 0.0), (0.0, -1.0)),
                 "west": ((0.0, 1.0), (1.0, 0.0)), "east": ((0.0, 1.0), (-1.0, 0.0))}

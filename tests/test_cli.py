@@ -380,3 +380,25 @@ def test_a_scene_with_no_objects_gives_an_empty_valid_plan(runner, tmp_path, tas
     assert document["makespan"] == 0 and all(not objects for objects in document["assignments"].values())
     checked = runner.invoke(main, ["validate", str(plan), "--scene", str(scene_path)])
     assert checked.exit_code == 0, checked.output
+
+
+def _with_reaches(tmp_path: Path, reaches: list[float]) -> Path:
+    document = make_scene(random_objects(4, seed=3, spacing=0.8), name="short-reach").model_dump(mode="json")
+    for robot, reach in zip(document["robots"], reaches):
+        robot["reach"] = reach
+    return _write(tmp_path, document, "short-reach.json")
+
+
+def test_robots_too_short_to_reach_from_any_grasp_pose_exit_3_naming_the_reach(runner, tmp_path):
+    result = runner.invoke(main, ["plan", str(_with_reaches(tmp_path, [0.02, 0.02])), "-o",
+                                  str(tmp_path / "plan.json"), "--task", "greedy"])
+    assert result.exit_code == 3, result.output
+    assert "reach 0.02 m is shorter" in result.output and not (tmp_path / "plan.json").exists()
+
+
+def test_a_robot_too_short_to_reach_is_left_out_of_the_plan(runner, tmp_path):
+    scene_path, plan = _with_reaches(tmp_path, [0.02, 0.25]), tmp_path / "plan.json"
+    result = runner.invoke(main, ["plan", str(scene_path), "-o", str(plan), "--task", "greedy", "--motion", "vg-rvo"])
+    assert result.exit_code == 0, result.output
+    assert json.loads(plan.read_text())["assignments"]["r1"] == []
+    assert runner.invoke(main, ["validate", str(plan), "--scene", str(scene_path)]).exit_code == 0

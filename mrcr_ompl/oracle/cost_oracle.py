@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 
 from mrcr_ompl.geometry import LOOKAHEAD_CLEARANCE, ObjectArrays
-from mrcr_ompl.grasp import GripperModel
+from mrcr_ompl.grasp import GripperModel, reach_suffices
 from mrcr_ompl.motion.roadmap import Roadmap, RoadmapPath, RoadmapSettings
 from mrcr_ompl.oracle.cache import OracleCache
 from mrcr_ompl.oracle.exit_reservation import (
@@ -135,6 +135,7 @@ class CostOracle:
         self.drop_time = scene.drop_duration
         self.stats = OracleStats()
         self._roadmaps: dict[float, Roadmap] = {}
+        self._reaching: dict[int, bool] = {}
         self._objects = ObjectArrays.from_scene(scene)
         self._limits = [MotionLimits(r.max_speed, r.max_accel, r.max_jerk) for r in scene.robots]
         self._exact: dict[tuple[int, int, int], RoadmapPath | None] = {}
@@ -186,6 +187,15 @@ class CostOracle:
             self._roadmaps[radius] = Roadmap(self.scene, radius, self.settings)
         return self._roadmaps[radius]
 
+    def reaches(self, robot_index: int) -> bool:
+        """Whether the robot's reach covers its grasp poses' standoff (a robot
+        that cannot reach from any grasp pose retrieves nothing)."""
+        known = self._reaching.get(robot_index)
+        if known is None:
+            known = reach_suffices(self.scene.robots[robot_index].reach, self.roadmap(robot_index).standoff)
+            self._reaching[robot_index] = known
+        return known
+
     def obstacle_mask(self, robot_index: int, present_objects: int) -> int:
         """The full obstacle mask a robot plans with: present objects and the other
         robots' parking spots (bits n + j)."""
@@ -209,6 +219,8 @@ class CostOracle:
         a subset of ``present`` such that ``answer`` is the shortest path in *every*
         world Q that contains W and none of ``answer.conflicts`` (None: no path in
         any world containing W)."""
+        if not self.reaches(robot_index):
+            return 0, None
         witnesses = self._witnesses.setdefault((robot_index, object_index), [])
         for witness, answer in witnesses:
             if witness & ~present == 0 and (answer is None or answer.conflicts & present == 0):
