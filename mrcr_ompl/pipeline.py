@@ -30,8 +30,9 @@ from mrcr_ompl.validate import validate_plan
 
 logger = logging.getLogger(__name__)
 
-#: Objects up to which every plan reports the exact single-robot makespan.
-SINGLE_BASELINE_OBJECTS = 15
+#: Objects up to which every plan reports the exact single-robot makespan, and
+#: the share of a time limit its computation may take.
+SINGLE_BASELINE_OBJECTS, SINGLE_BASELINE_SHARE = 15, 0.1
 
 
 class PlanningFailure(Exception):
@@ -50,9 +51,11 @@ class InvalidPlanError(RuntimeError):
 #: validating the plan, plus this share of the limit.
 VALIDATION_RESERVE, VALIDATION_SHARE = 1.0, 0.03
 
-#: With execution in the loop and a time limit, the share of the limit the task
-#: planner may use; the loop has the rest (an anytime planner would otherwise
-#: spend all of it on the cost model).
+#: With execution in the loop, or a slow executor (vg-rvo), and a time limit, the
+#: share of the limit the task planner may use; the loop, or the one execution,
+#: has the rest (an anytime planner would otherwise spend all of it
+#: on the cost model, and a simulation of k = 5 robots and 25 objects takes
+#: 10-20 s).
 PLANNER_SHARE = 0.5
 
 
@@ -103,7 +106,8 @@ def plan_scene(scene: Scene, request: PlanRequest = PlanRequest(),
     # The single-robot baseline stays one robot's plan.
     refining = request.refine and executor_entry(request.motion).refinable and request.task != "single"
     planner_seconds = request.time_limit
-    if refining and request.time_limit is not None:
+    if request.time_limit is not None and (refining or executor_entry(request.motion).slow):
+        # Executions (the loop's many, or one simulation) take seconds too.
         planner_seconds = PLANNER_SHARE * request.time_limit
     budget = Budget(planner_seconds, progress)
     oracle = CostOracle(scene, model=executor_entry(request.motion).search_model)
@@ -128,7 +132,9 @@ def plan_scene(scene: Scene, request: PlanRequest = PlanRequest(),
     if request.task == "single":
         stats["single_robot_makespan"] = round(task_plan.predicted_makespan, 6)
     elif oracle.n_objects <= SINGLE_BASELINE_OBJECTS and (request.time_limit is None or request.time_limit >= 10.0):
-        single = plan_single(oracle, budget=Budget(request.time_limit))
+        # A statistic, so it may not eat the time the plan needs.
+        single = plan_single(oracle, budget=Budget(None if request.time_limit is None
+                                                   else SINGLE_BASELINE_SHARE * request.time_limit))
         if single.solved:
             stats["single_robot_makespan"] = round(single.predicted_makespan, 6)
     elapsed = time.perf_counter() - started

@@ -13,6 +13,7 @@ are the plan's trajectories.
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
 from typing import Any
 
@@ -60,9 +61,12 @@ def execute_concurrently(oracle: CostOracle, task_plan: TaskPlanResult, *, motio
         objects other robots are on their way to lift are gone.
     seed
         Seeds the only random choice (sideways pushes of stalled robots).
-    time_limit, progress
-        Unused: the simulation is bounded by simulated time
-        (``settings.max_seconds``) and reports no progress.
+    time_limit
+        Wall-clock seconds the simulation may take (None: no limit); past it
+        the result is TIMEOUT. Simulated time is bounded by
+        ``settings.max_seconds`` either way.
+    progress
+        Unused: the simulation reports no progress.
     settings
         Simulation parameters.
 
@@ -78,8 +82,9 @@ def execute_concurrently(oracle: CostOracle, task_plan: TaskPlanResult, *, motio
     """
     if not task_plan.solved:
         raise ValueError(f"task_plan: status {task_plan.status.value}, only a solved task plan can be executed")
+    deadline = None if time_limit is None else time.perf_counter() + time_limit
     run = simulate(oracle.scene, oracle, robot_queues(task_plan, len(oracle.scene.robots)), pick_time=oracle.pick_time,
-                   drop_time=oracle.drop_time, lookahead=lookahead, seed=seed, settings=settings)
+                   drop_time=oracle.drop_time, lookahead=lookahead, seed=seed, settings=settings, deadline=deadline)
     stats: dict[str, Any] = {"steps": run.steps, "stalls_resolved": run.stalls, "runs": len(run.failures) + 1,
                              "obstacle_time_horizon": run.horizon}
     if run.status is not VgRvoStatus.SOLVED:

@@ -86,6 +86,9 @@ class ExecutorEntry:
         Whether it is fast enough (well under a second or two per plan) to judge
         many candidate plans by executing them
         (:mod:`mrcr_ompl.execution.refinement`).
+    slow
+        Whether one execution takes seconds (a simulation), so that a time limit
+        must leave room for it after the task search.
     """
 
     module: str
@@ -94,6 +97,7 @@ class ExecutorEntry:
     summary: str
     max_robots: int | None = None
     refinable: bool = False
+    slow: bool = False
 
     def load(self) -> Executor:
         """The executor function (imports its module)."""
@@ -110,7 +114,7 @@ EXECUTORS: dict[str, ExecutorEntry] = {
     "vg": ExecutorEntry("mrcr_ompl.execution.waiting", "execute_with_waiting", "vg",
                         "robots wait at the depot until their trip is clear", refinable=True),
     "vg-rvo": ExecutorEntry("mrcr_ompl.execution.concurrent", "execute_concurrently", "vg-exit",
-                            "robots move at once, ORCA resolves conflicts", refinable=True),
+                            "robots move at once, ORCA resolves conflicts", refinable=True, slow=True),
     **{name: _coupled_entry(name) for name in coupled_planner_names() if name != "vg-rvo"},
 }
 

@@ -112,3 +112,11 @@ def test_budget_left_after_a_search_goes_to_restarts():
     # The first search is the same; the restarts can only add plans and find faster ones.
     assert budgeted.executions > once.executions
     assert budgeted.executed <= once.executed + 1e-9
+
+
+def test_without_the_loop_an_anytime_planner_leaves_time_for_the_simulation():
+    scene = Scene.load(ROOT / "scenes" / "exp1" / "clutter-k2-n15-s0.json")
+    started = time.perf_counter()
+    plan = plan_scene(scene, PlanRequest("astar", "vg-rvo", time_limit=20.0, refine=False))
+    assert time.perf_counter() - started <= 20.0 + 1.0
+    assert validate_plan(plan.to_json(), scene).valid

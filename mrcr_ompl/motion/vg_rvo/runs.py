@@ -75,18 +75,23 @@ def _simulate_with_retries(make: Callable[[VgRvoSettings], SimulationT],
 
 
 def simulate(scene: Scene, paths: PathSource, queues: Sequence[Sequence[QueuedTrip]], *, pick_time: float,
-             drop_time: float, lookahead: bool, seed: int,
-             settings: VgRvoSettings = VgRvoSettings()) -> SimulationRun[VgRvoSimulation]:
+             drop_time: float, lookahead: bool, seed: int, settings: VgRvoSettings = VgRvoSettings(),
+             deadline: float | None = None) -> SimulationRun[VgRvoSimulation]:
     """Simulate the robots working through their ``queues`` (see
     :class:`VgRvoSimulation`; a task plan, possibly covering only some objects)
     with the retry rule of the module docstring; the events and trajectories are
     in ``run.simulation``. No plan is made or validated: the executor
     (:func:`mrcr_ompl.execution.concurrent.execute_concurrently`) does that, and the
-    simulated cost model (:mod:`mrcr_ompl.execution.vg_rvo_model`) reads the events."""
-    return _simulate_with_retries(
-        lambda attempt: VgRvoSimulation(scene, paths, queues, pick_time=pick_time, drop_time=drop_time,
-                                        lookahead=lookahead, settings=attempt, rng=np.random.default_rng(seed)),
-        settings)
+    simulated cost model (:mod:`mrcr_ompl.execution.vg_rvo_model`) reads the events.
+    A run still going at the wall-clock ``deadline`` (``time.perf_counter``) ends
+    as TIMEOUT."""
+    def attempt_with(attempt: VgRvoSettings) -> VgRvoSimulation:
+        simulation = VgRvoSimulation(scene, paths, queues, pick_time=pick_time, drop_time=drop_time,
+                                     lookahead=lookahead, settings=attempt, rng=np.random.default_rng(seed))
+        simulation.deadline = deadline
+        return simulation
+
+    return _simulate_with_retries(attempt_with, settings)
 
 
 def simulate_transit(scene: Scene, legs: Mapping[int, np.ndarray], present: int, *, seed: int,
