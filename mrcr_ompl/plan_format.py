@@ -16,7 +16,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from mrcr_ompl.documents import write_text_atomically
+from mrcr_ompl.documents import read_json_document, write_text_atomically
 from mrcr_ompl.scene import Scene
 
 PLAN_FORMAT = "mrcr-plan/1"
@@ -95,6 +95,22 @@ class Plan:
     def save(self, path: str | Path) -> None:
         """Write the plan atomically: either the whole file or nothing."""
         write_text_atomically(Path(path), json.dumps(self.to_json(), indent=1) + "\n")
+
+
+def read_plan_document(path: str | Path) -> dict[str, Any]:
+    """Read a plan file as its JSON object, through the safe reader.
+
+    Checking the fields is :func:`mrcr_ompl.validate.validate_plan`'s job; this
+    refuses only what is not a JSON object a plan could be (see
+    :func:`mrcr_ompl.documents.read_json_document`).
+
+    Raises
+    ------
+    mrcr_ompl.documents.DocumentError
+        Naming the file and the reason, e.g. ``plan.json: this is a scene
+        (mrcr-scene/1), not a plan; ...``.
+    """
+    return read_json_document(path, "plan")
 
 
 def plan_header(scene: Scene) -> tuple[str, str]:

@@ -22,7 +22,7 @@ from typing import Any, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
-from mrcr_ompl.documents import describe_validation_error, write_text_atomically
+from mrcr_ompl.documents import DocumentError, describe_validation_error, read_json_document, write_text_atomically
 
 SCENE_FORMAT = "mrcr-scene/1"
 
@@ -32,7 +32,7 @@ GEOMETRY_TOLERANCE = 1e-9
 WallSide = Literal["south", "north", "west", "east"]
 
 
-class SceneError(ValueError):
+class SceneError(DocumentError):
     """A scene file that cannot be accepted; the message names the field and the reason."""
 
 
@@ -223,19 +223,14 @@ class Scene(_Strict):
 
     @classmethod
     def load(cls, path: str | Path) -> Scene:
-        """Read and validate a scene file; raises :class:`SceneError` on any problem."""
-        path = Path(path)
+        """Read and validate a scene file; raises :class:`SceneError` on any problem,
+        its message starting with the file (see
+        :func:`mrcr_ompl.documents.read_json_document` for what the reader refuses)."""
+        document = read_json_document(path, "scene", SceneError)
         try:
-            text = path.read_text()
-        except OSError as error:
-            raise SceneError(f"{path}: cannot be read ({error.strerror})") from None
-        try:
-            # NaN and Infinity parse here and are refused by the models, which
-            # can then name the field they stand in.
-            data = json.loads(text)
-        except json.JSONDecodeError as error:
-            raise SceneError(f"{path}: not valid JSON ({error})") from None
-        return cls.from_dict(data)
+            return cls.from_dict(document)
+        except SceneError as error:
+            raise SceneError(error.reason, path) from None
 
     def save(self, path: str | Path) -> None:
         """Write the scene as indented JSON, atomically (no half-written file)."""

@@ -1,9 +1,9 @@
 """An independent checker of ``mrcr-plan/1`` plans against their scene (docs/formats.md).
 
 The validator shares no code with the planners: it imports only the scene data
-model, numpy and the standard library, parses the raw plan JSON itself and does
-its own geometry. A bug in the planners' geometry therefore cannot hide the same
-bug here.
+model, the safe JSON reader, numpy and the standard library, parses the raw plan
+JSON itself and does its own geometry. A bug in the planners' geometry therefore
+cannot hide the same bug here.
 
 Motion between two trajectory samples is the straight line between them, so every
 collision rule is checked *continuously*: robot-robot clearance is the exact
@@ -46,7 +46,6 @@ Rule ids (stable; tools may match on them)
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -56,6 +55,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from mrcr_ompl.documents import read_json_document
 from mrcr_ompl.scene import Robot, Scene, SceneObject
 
 FloatArray = NDArray[np.float64]
@@ -159,23 +159,16 @@ def validate_plan_file(plan_path: str | Path, scene_path: str | Path) -> Validat
     Raises
     ------
     ValueError
-        When either file cannot be read or is not JSON (the message names the file
-        and the reason); a bad scene raises :class:`mrcr_ompl.scene.SceneError`, a
-        ValueError too. A plan that is JSON but malformed is not an error: it gives
-        a report with ``format`` violations.
+        When either file cannot be read, or is not a JSON object of its kind
+        (:func:`mrcr_ompl.documents.read_json_document` says what it refuses: not
+        UTF-8, too large or too deep, numbers that are not finite, a scene or
+        query given as the plan); the message names the file and the reason. A
+        bad scene raises :class:`mrcr_ompl.scene.SceneError`, a ValueError too. A
+        plan object with malformed fields is not an error: it gives a report with
+        ``format`` violations.
     """
     scene = Scene.load(scene_path)
-    path = Path(plan_path)
-    try:
-        text = path.read_text()
-    except OSError as error:
-        raise ValueError(f"{path}: cannot be read ({error.strerror or error})") from None
-    except UnicodeDecodeError:
-        raise ValueError(f"{path}: not valid JSON (not UTF-8 text)") from None
-    try:
-        plan = json.loads(text)
-    except json.JSONDecodeError as error:
-        raise ValueError(f"{path}: not valid JSON ({error})") from None
+    plan = read_json_document(plan_path, "plan")
     return validate_plan(plan, scene)
 
 

@@ -22,7 +22,6 @@ docs/planner-presets.md.
 
 from __future__ import annotations
 
-import json
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -30,8 +29,10 @@ from typing import Any
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
+from mrcr_ompl.documents import DocumentError
 
-class PresetError(ValueError):
+
+class PresetError(DocumentError):
     """A planner name that is neither built in nor a valid preset file; the
     message names the option, the file and the field."""
 
@@ -90,7 +91,7 @@ def resolve_planner(name: str) -> PlannerChoice:
     # Workers unpickle a PlannerChoice before they arm their guard: the planning
     # stack is imported only when a name is resolved.
     from mrcr_ompl.coupled.planners import coupled_planner_names, validate_params
-    from mrcr_ompl.documents import describe_validation_error
+    from mrcr_ompl.documents import describe_validation_error, read_json_document
 
     builtins = coupled_planner_names()
     if name in builtins:
@@ -101,11 +102,9 @@ def resolve_planner(name: str) -> PlannerChoice:
                           "or the path of a preset .json file)")
 
     try:
-        document = json.loads(path.read_text())
-    except OSError as error:
-        raise PresetError(f"--planners {name}: cannot be read ({error.strerror})") from None
-    except json.JSONDecodeError as error:
-        raise PresetError(f"--planners {name}: not valid JSON ({error})") from None
+        document = read_json_document(path, "planner preset")
+    except DocumentError as error:
+        raise PresetError(f"--planners {name}: {error.reason}") from None
     try:
         preset = PlannerPreset.model_validate(document)
     except ValidationError as error:

@@ -35,7 +35,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from mrcr_ompl.coupled.collision import CompositeChecker
-from mrcr_ompl.documents import describe_validation_error, write_text_atomically
+from mrcr_ompl.documents import describe_validation_error, read_json_document, write_text_atomically
 from mrcr_ompl.geometry import FreeSpace, ObjectArrays
 from mrcr_ompl.scene import SCENE_FORMAT, Scene, SceneError
 from mrcr_ompl.timing import RobotLimits, SynchronizedTrajectory
@@ -237,19 +237,14 @@ class MultiRobotQuery:
 
     @classmethod
     def load(cls, path: str | Path) -> MultiRobotQuery:
-        """Read and check a query file; raises :class:`QueryError` naming the field."""
-        path = Path(path)
+        """Read and check a query file; raises :class:`QueryError` naming the file
+        and the field (see :func:`mrcr_ompl.documents.read_json_document` for what
+        the reader refuses)."""
+        document = read_json_document(path, "query", QueryError)
         try:
-            text = path.read_text(encoding="utf-8")
-        except OSError as error:
-            raise QueryError(f"{path}: cannot be read ({error.strerror})") from None
-        except UnicodeDecodeError as error:
-            raise QueryError(f"{path}: not valid JSON (not UTF-8 text: {error.reason} at byte {error.start})") from None
-        try:
-            data = json.loads(text)
-        except json.JSONDecodeError as error:
-            raise QueryError(f"{path}: not valid JSON ({error})") from None
-        return cls.from_dict(data)
+            return cls.from_dict(document)
+        except QueryError as error:
+            raise QueryError(error.reason, path) from None
 
     def to_dict(self) -> dict:
         if self.static_discs_override is not None:

@@ -207,3 +207,24 @@ def test_compare_refuses_a_bad_preset_with_exit_2_naming_file_and_field(tmp_path
     assert result.exit_code == 2, result.output
     assert "bad.json" in result.output and "params.range: must be a positive number, got -1" in result.output
     assert sorted(p.name for p in tmp_path.iterdir()) == before
+
+
+@pytest.mark.parametrize("content,message", [
+    ('{"planner": "ompl-rrtconnect"}'.encode("utf-16"), "not UTF-8 JSON: it is UTF-16 text"),
+    (b'{"planner": "ompl-rrtconnect", "params": {"range": \xff}}', "not UTF-8 JSON: invalid start byte at byte"),
+    (b'{"planner": "ompl-rrtconnect"}\x00', "not UTF-8 JSON: a NUL byte at byte 30"),
+    (b'{"planner": "ompl-rrtconnect", "params": {"range": ' + b"[" * 100_000, "nested 100002 levels deep"),
+    (b'{"planner": "ompl-rrtconnect", "params": {"range": 1e400}}', "params.range: 1e400 does not fit a double"),
+    (b'{"planner": "ompl-rrtconnect", "params": {"range": NaN}}', "params.range: NaN is not a number JSON allows"),
+    (b'{"planner": "ompl-rrtconnect", "params": {"range": ' + b"9" * 400 + b"}}",
+     "params.range: an integer of 400 digits does not fit a double"),
+    (b'{"format": "mrcr-scene/1", "name": "s"}',
+     "this is a scene (mrcr-scene/1), not a planner preset; pass it as SCENE"),
+], ids=["utf-16", "not-utf8", "nul", "deep", "1e400", "nan", "huge-integer", "a-scene"])
+def test_a_preset_file_that_is_not_plain_json_is_refused_naming_option_and_file(tmp_path, content, message):
+    preset = tmp_path / "bad.json"
+    preset.write_bytes(content)
+    with pytest.raises(presets.PresetError) as error:
+        presets.resolve_planner(str(preset))
+    assert str(error.value).startswith(f"--planners {preset}: {message}"), str(error.value)
+    assert "\n" not in str(error.value)

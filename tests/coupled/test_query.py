@@ -192,7 +192,7 @@ BAD = {
     "duplicate robot": (_duplicate_robot, "robots[1].name: robot 'r1' appears twice"),
     "object not in scene": (_set(("present",), ["o1", "o99"]), "present[1]: no object 'o99' in the scene"),
     "object listed twice": (_present_twice, "present[3]: object"),
-    "present not a list": (_set(("present",), "o1"), "present: Input should be a valid list"),
+    "present not a list": (_set(("present",), "o1"), "present: expected an array, got a string"),
     "start on an object": (_start_on_present_object, "robots[1].start: the disc at"),
     "start on a parked robot": (_start_on_parked_robot, "robots[1].start: the disc at"),
     "goal outside the free space": (_set(("robots", 0, "goal"), [-1.0, 2.5]), "robots[0].goal: the disc at"),
@@ -201,17 +201,17 @@ BAD = {
     "goal with three numbers": (_set(("robots", 0, "goal"), [1.0, 2.0, 0.0]),
                                 "robots[0].goal: Tuple should have at most 2"),
     "start as strings": (_set(("robots", 0, "start"), ["1.0", "2.0"]),
-                         "robots[0].start[0]: Input should be a valid number"),
+                         "robots[0].start[0]: expected a number, got a string"),
     "overlapping starts": (_overlapping_starts, "robots[1].start: overlaps robots[0].start (r2 and r1)"),
     "overlapping goals": (_overlapping_goals, "robots[1].goal: overlaps robots[0].goal (r2 and r1)"),
     "zero time limit": (_set(("time_limit",), 0.0), "time_limit: Input should be greater than 0"),
     "negative time limit": (_set(("time_limit",), -5.0), "time_limit: Input should be greater than 0"),
     "NaN time limit": (_set(("time_limit",), math.nan), "time_limit: Input should be a finite number"),
     "infinite time limit": (_set(("time_limit",), math.inf), "time_limit: Input should be a finite number"),
-    "boolean time limit": (_set(("time_limit",), True), "time_limit: Input should be a valid number"),
+    "boolean time limit": (_set(("time_limit",), True), "time_limit: expected a number, got a boolean"),
     "negative seed": (_set(("seed",), -1), "seed: Input should be greater than or equal to 0"),
-    "fractional seed": (_set(("seed",), 1.5), "seed: Input should be a valid integer"),
-    "boolean seed": (_set(("seed",), True), "seed: Input should be a valid integer"),
+    "fractional seed": (_set(("seed",), 1.5), "seed: expected an integer, got 1.5"),
+    "boolean seed": (_set(("seed",), True), "seed: expected an integer, got a boolean"),
 }
 
 
@@ -237,7 +237,7 @@ def test_overlap_messages_say_what_is_hit():
 
 
 def test_a_document_that_is_not_an_object_is_refused():
-    with pytest.raises(QueryError, match="valid dictionary"):
+    with pytest.raises(QueryError, match="expected an object, got an array"):
         MultiRobotQuery.from_dict([1, 2])
 
 
@@ -248,12 +248,14 @@ def test_unreadable_file_is_refused(tmp_path):
         MultiRobotQuery.load(tmp_path)
 
 
-@pytest.mark.parametrize("content", [b"{\"format\": \"mrcr-query/1\",", b"", b"\xff\xfe\x00garbage"],
-                         ids=["truncated", "empty", "not-utf8"])
-def test_invalid_json_is_refused(tmp_path, content):
+@pytest.mark.parametrize("content,message", [
+    (b"{\"format\": \"mrcr-query/1\",", "not valid JSON"), (b"", "not valid JSON"),
+    (b"\xff\xfe\x00garbage", "not UTF-8 JSON: it is UTF-16 text"),
+], ids=["truncated", "empty", "not-utf8"])
+def test_invalid_json_is_refused(tmp_path, content, message):
     path = tmp_path / "bad.json"
     path.write_bytes(content)
-    with pytest.raises(QueryError, match=r"bad\.json: not valid JSON"):
+    with pytest.raises(QueryError, match=rf"bad\.json: {message}"):
         MultiRobotQuery.load(path)
 
 
@@ -261,5 +263,6 @@ def test_nan_in_a_file_is_refused_by_field(tmp_path):
     path = tmp_path / "nan.json"
     text = json.dumps(_document(), indent=2).replace('"time_limit": 10.0', '"time_limit": NaN')
     path.write_text(text)
-    with pytest.raises(QueryError, match="^time_limit: Input should be a finite number"):
+    with pytest.raises(QueryError, match=r"nan\.json: time_limit: NaN is not a number JSON allows"):
         MultiRobotQuery.load(path)
+
