@@ -15,19 +15,30 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from mrcr_ompl.documents import DocumentError, describe_validation_error, read_json_document, write_text_atomically
+from mrcr_ompl.documents import (
+    DocumentError,
+    describe_validation_error,
+    read_json_document,
+    write_text_atomically,
+)
 
 SCENE_FORMAT = "mrcr-scene/1"
 
 #: Tolerance (in metres) below which two shapes are said to touch rather than overlap.
 GEOMETRY_TOLERANCE = 1e-9
+
+#: The most objects and robots a scene may have; larger files are refused before anything else is checked.
+MAX_OBJECTS = 500
+MAX_ROBOTS = 32
+
+#: The longest robot, object or scene name, in characters.
+MAX_NAME_LENGTH = 64
 
 WallSide = Literal["south", "north", "west", "east"]
 
@@ -36,17 +47,50 @@ class SceneError(DocumentError):
     """A scene file that cannot be accepted; the message names the field and the reason."""
 
 
-def _finite(value: float, what: str = "value") -> float:
-    if not math.isfinite(value):
-        raise ValueError(f"{what} must be finite, got {value}")
-    return value
+def _within(low: float, high: float, unit: str) -> Any:
+    """A validator that keeps a number in [low, high] (the physical bounds of the format)."""
+    def check(value: float) -> float:
+        if not low <= value <= high:
+            raise ValueError(f"must be between {low:g} and {high:g} {unit}, got {value:g}")
+        return value
+    return AfterValidator(check)
 
 
-def _positive(value: float) -> float:
-    _finite(value)
-    if value <= 0.0:
-        raise ValueError(f"must be positive, got {value}")
-    return value
+def _bounds(low: float, high: float) -> Any:
+    # Strict: a JSON string or boolean is refused, never read as a number (an int is fine).
+    return Field(strict=True, json_schema_extra={"minimum": low, "maximum": high})
+
+
+def _printable(name: str) -> str:
+    if not name.isprintable():
+        raise ValueError(f"{name!r} has a control or unprintable character "
+                         f"(names are 1 to {MAX_NAME_LENGTH} printable characters)")
+    return name
+
+
+#: The physical bounds (inclusive) of the format's quantities, with their units.
+LENGTH_RANGE = (0.001, 1000.0)          # m: sides, sizes, radii
+REACH_RANGE = (0.0, 1000.0)             # m
+SPEED_RANGE = (0.001, 100.0)            # m/s
+ACCEL_RANGE = (0.001, 1000.0)           # m/s^2
+JERK_RANGE = (0.001, 100000.0)          # m/s^3
+YAW_RATE_RANGE = (0.001, 100.0)         # rad/s
+DWELL_RANGE = (0.0, 3600.0)             # s: pick and drop times
+
+#: A finite number (coordinates, yaw): any int or float, not a string or boolean.
+Finite = Annotated[float, Field(strict=True)]
+#: A length in metres: sides, sizes, radii.
+Length = Annotated[float, _bounds(*LENGTH_RANGE), _within(*LENGTH_RANGE, "m")]
+#: How far beyond its disc a robot grasps, in metres (0: only what touches it).
+Reach = Annotated[float, _bounds(*REACH_RANGE), _within(*REACH_RANGE, "m")]
+Speed = Annotated[float, _bounds(*SPEED_RANGE), _within(*SPEED_RANGE, "m/s")]
+Acceleration = Annotated[float, _bounds(*ACCEL_RANGE), _within(*ACCEL_RANGE, "m/s^2")]
+Jerk = Annotated[float, _bounds(*JERK_RANGE), _within(*JERK_RANGE, "m/s^3")]
+YawRate = Annotated[float, _bounds(*YAW_RATE_RANGE), _within(*YAW_RATE_RANGE, "rad/s")]
+#: How long a pick or a drop takes, in seconds.
+Dwell = Annotated[float, _bounds(*DWELL_RANGE), _within(*DWELL_RANGE, "s")]
+#: A robot, object or scene name: 1 to 64 printable characters.
+Name = Annotated[str, Field(strict=True, min_length=1, max_length=MAX_NAME_LENGTH), AfterValidator(_printable)]
 
 
 class _Strict(BaseModel):
@@ -56,10 +100,8 @@ class _Strict(BaseModel):
 class Workspace(_Strict):
     """The room: the axis-aligned rectangle [0, width] x [0, height], in metres."""
 
-    width: float
-    height: float
-
-    _check = field_validator("width", "height")(_positive)
+    width: Length
+    height: Length
 
 
 class Exit(_Strict):
@@ -67,21 +109,16 @@ class Exit(_Strict):
     south/north walls, y for west/east walls), ``width`` its opening, in metres."""
 
     side: WallSide
-    center: float
-    width: float
-
-    _check_width = field_validator("width")(_positive)
-    _check_center = field_validator("center")(_finite)
+    center: Finite
+    width: Length
 
 
 class Depot(_Strict):
     """The drop area outside the exit: ``width`` along the wall, ``depth`` away from
     it, centred on the exit (metres)."""
 
-    width: float
-    depth: float
-
-    _check = field_validator("width", "depth")(_positive)
+    width: Length
+    depth: Length
 
 
 class Robot(_Strict):
@@ -92,39 +129,27 @@ class Robot(_Strict):
     robot can grasp (metres).
     """
 
-    name: str = Field(min_length=1)
-    radius: float
-    start: tuple[float, float, float]
-    max_speed: float
-    max_accel: float
-    max_jerk: float = 5.0
-    max_yaw_rate: float = 1.5
-    reach: float = 0.25
-
-    _check = field_validator("radius", "max_speed", "max_accel", "max_jerk", "max_yaw_rate", "reach")(_positive)
-
-    @field_validator("start")
-    @classmethod
-    def _start_finite(cls, value: tuple[float, float, float]) -> tuple[float, float, float]:
-        for coordinate in value:
-            _finite(coordinate, "start coordinates")
-        return value
+    name: Name
+    radius: Length
+    start: tuple[Finite, Finite, Finite]
+    max_speed: Speed
+    max_accel: Acceleration
+    max_jerk: Jerk = 5.0
+    max_yaw_rate: YawRate = 1.5
+    reach: Reach = 0.25
 
 
 class SceneObject(_Strict):
     """A rigid cuboid: centre (x, y), yaw, ``length`` along yaw, ``width`` across,
     ``height`` up, all in metres and radians."""
 
-    name: str = Field(min_length=1)
-    x: float
-    y: float
-    yaw: float = 0.0
-    length: float
-    width: float
-    height: float
-
-    _check_size = field_validator("length", "width", "height")(_positive)
-    _check_pose = field_validator("x", "y", "yaw")(_finite)
+    name: Name
+    x: Finite
+    y: Finite
+    yaw: Finite = 0.0
+    length: Length
+    width: Length
+    height: Length
 
     def corners(self) -> np.ndarray:
         """The four footprint corners, counter-clockwise, as a (4, 2) array in metres."""
@@ -138,24 +163,25 @@ class Scene(_Strict):
     """A complete MRCR instance."""
 
     format: Literal["mrcr-scene/1"]
-    name: str = Field(min_length=1)
+    name: Name
     workspace: Workspace
     exit: Exit
     depot: Depot
-    robots: list[Robot] = Field(min_length=1)
-    objects: list[SceneObject]
-    pick_time: float | None = None
-    drop_time: float | None = None
+    robots: list[Robot] = Field(min_length=1, max_length=MAX_ROBOTS)
+    objects: list[SceneObject] = Field(max_length=MAX_OBJECTS)
+    pick_time: Dwell | None = None
+    drop_time: Dwell | None = None
 
-    @field_validator("pick_time", "drop_time")
+    @model_validator(mode="before")
     @classmethod
-    def _durations(cls, value: float | None) -> float | None:
-        if value is None:
-            return None
-        _finite(value)
-        if value < 0.0:
-            raise ValueError(f"must not be negative, got {value}")
-        return value
+    def _counts(cls, data: Any) -> Any:
+        # Before the items are checked, so that a huge file is refused at once.
+        if isinstance(data, dict):
+            for field, limit in (("robots", MAX_ROBOTS), ("objects", MAX_OBJECTS)):
+                items = data.get(field)
+                if isinstance(items, list) and len(items) > limit:
+                    raise ValueError(f"{field}: {len(items)} {field}, at most {limit} are allowed")
+        return data
 
     @model_validator(mode="after")
     def _geometry(self) -> Scene:
@@ -285,14 +311,15 @@ def _geometry_problems(scene: Scene) -> list[str]:
     problems: list[str] = []
     workspace, exit, depot = scene.workspace, scene.exit, scene.depot
 
-    named: tuple[tuple[str, Sequence[Robot | SceneObject]], ...] = (("robots", scene.robots),
-                                                                    ("objects", scene.objects))
-    for kind, items in named:
-        seen: dict[str, int] = {}
-        for index, item in enumerate(items):
-            if item.name in seen:
-                problems.append(f"{kind}[{index}].name: {item.name!r} is also the name of {kind}[{seen[item.name]}]")
-            seen[item.name] = index
+    # One namespace: plans and queries name robots and objects alike.
+    first_use: dict[str, str] = {}
+    items: list[tuple[str, Robot | SceneObject]] = [(f"robots[{i}]", r) for i, r in enumerate(scene.robots)]
+    items += [(f"objects[{i}]", o) for i, o in enumerate(scene.objects)]
+    for where, item in items:
+        if item.name in first_use:
+            problems.append(f"{where}.name: {item.name!r} is also the name of {first_use[item.name]}")
+        else:
+            first_use[item.name] = where
 
     along = wall_length(workspace, exit.side)
     if exit.center - exit.width / 2 < -GEOMETRY_TOLERANCE or exit.center + exit.width / 2 > along + GEOMETRY_TOLERANCE:

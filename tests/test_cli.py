@@ -60,7 +60,7 @@ def test_validate_refuses_a_tampered_plan(runner, scene_file, tmp_path):
     (lambda d: d.update(colour="red"), "colour: unknown field"),
     (lambda d: d.pop("depot"), "depot: missing field"),
     (lambda d: d.update(format="mrcr-scene/2"), "format: must be 'mrcr-scene/1'"),
-    (lambda d: d["objects"][2].update(length=-0.1), "objects[2].length: must be positive"),
+    (lambda d: d["objects"][2].update(length=-0.1), "objects[2].length: must be between 0.001 and 1000 m, got -0.1"),
     (lambda d: d["objects"][2].update(height=float("nan")), "objects[2].height"),
     (lambda d: d["objects"][0].update(x=4.99), "objects[0]: o1 leaves the workspace"),
     (lambda d: d["exit"].update(width=0.6), "exit.width 0.6 is narrower than robot r1"),

@@ -1,9 +1,11 @@
-"""The scene model: the committed schema is current, files round-trip, errors name fields."""
+"""The scene model: the committed schema is current, files round-trip, errors name
+fields, numbers are strict and bounded."""
 
 from __future__ import annotations
 
 import json
 import os
+import time
 
 import jsonschema
 import pytest
@@ -76,3 +78,172 @@ def test_default_pick_time_is_half_the_longer_side_at_the_slowest_speed():
     scene = Scene.from_dict(document)
     assert scene.pick_duration == pytest.approx(0.5 * 5.0 / 0.5)
     assert scene.drop_duration == scene.pick_duration
+
+
+# -- strict numbers, physical bounds, names and counts ---------------------------------
+
+BLOCKED_PAIR = ROOT / "scenes" / "special" / "blocked-pair.json"
+
+
+def _document() -> dict:
+    return json.loads(BLOCKED_PAIR.read_text())
+
+
+def _refusal(edit) -> str:
+    document = _document()
+    edit(document)
+    with pytest.raises(SceneError) as error:
+        Scene.from_dict(document)
+    return str(error.value)
+
+
+@pytest.mark.parametrize("edit,message", [
+    (lambda d: d["objects"][1].update(x="1.1"), "objects[1].x: expected a number, got a string"),
+    (lambda d: d["workspace"].update(width="5.0"), "workspace.width: expected a number, got a string"),
+    (lambda d: d["robots"][0].update(reach=True), "robots[0].reach: expected a number, got a boolean"),
+    (lambda d: d["robots"][1].update(max_speed=False), "robots[1].max_speed: expected a number, got a boolean"),
+    (lambda d: d["robots"][0].update(start=[0.925, "-1.38", 1.272]),
+     "robots[0].start[1]: expected a number, got a string"),
+    (lambda d: d.update(pick_time="3"), "pick_time: expected a number, got a string"),
+    (lambda d: d["exit"].update(center=None), "exit.center: expected a number, got null"),
+    (lambda d: d["depot"].update(depth=[1.4]), "depot.depth: expected a number, got an array"),
+    (lambda d: d["objects"][0].update(name=7), "objects[0].name: expected a string, got a number"),
+    (lambda d: d.update(workspace=[4.0, 5.0]), "workspace: expected an object, got an array"),
+], ids=["x-string", "width-string", "reach-true", "speed-false", "start-string", "pick-time-string", "center-null",
+        "depth-array", "name-number", "workspace-array"])
+def test_a_string_or_boolean_is_never_read_as_a_number(edit, message):
+    assert _refusal(edit) == message
+
+
+def test_integers_are_numbers_and_read_as_floats():
+    document = _document()
+    document["workspace"] = {"width": 4, "height": 5}
+    document["robots"][0]["reach"] = 0
+    scene = Scene.from_dict(document)
+    assert scene.workspace.width == 4.0 and isinstance(scene.workspace.width, float)
+    assert scene.robots[0].reach == 0.0
+
+
+BOUNDS = [
+    # (where, field, lowest, highest, unit)
+    (("workspace",), "width", 0.001, 1000, "m"),
+    (("workspace",), "height", 0.001, 1000, "m"),
+    (("exit",), "width", 0.001, 1000, "m"),
+    (("depot",), "width", 0.001, 1000, "m"),
+    (("depot",), "depth", 0.001, 1000, "m"),
+    (("robots", 0), "radius", 0.001, 1000, "m"),
+    (("robots", 0), "reach", 0, 1000, "m"),
+    (("robots", 0), "max_speed", 0.001, 100, "m/s"),
+    (("robots", 0), "max_yaw_rate", 0.001, 100, "rad/s"),
+    (("robots", 0), "max_accel", 0.001, 1000, "m/s^2"),
+    (("robots", 0), "max_jerk", 0.001, 100000, "m/s^3"),
+    (("objects", 1), "length", 0.001, 1000, "m"),
+    (("objects", 1), "width", 0.001, 1000, "m"),
+    (("objects", 1), "height", 0.001, 1000, "m"),
+    ((), "pick_time", 0, 3600, "s"),
+    ((), "drop_time", 0, 3600, "s"),
+]
+
+
+def _location(where: tuple, field: str) -> str:
+    text = ""
+    for part in (*where, field):
+        text += f"[{part}]" if isinstance(part, int) else ("." if text else "") + part
+    return text
+
+
+@pytest.mark.parametrize("where,field,lowest,highest,unit", BOUNDS, ids=lambda v: str(v))
+def test_physical_bounds_are_enforced_at_load(where, field, lowest, highest, unit):
+    def setter(value):
+        def edit(document):
+            target = document
+            for part in where:
+                target = target[part]
+            target[field] = value
+        return edit
+
+    expected = f"{_location(where, field)}: must be between {lowest:g} and {highest:g} {unit}"
+    for value in (lowest / 2 if lowest else -1e-9, highest * 1.0001, 1e308, -1e308, 1e-308 if lowest else -1.0):
+        assert _refusal(setter(value)).startswith(expected), value
+
+
+@pytest.mark.parametrize("field,value", [("max_speed", 1e308), ("max_accel", 1e-308), ("pick_time", 1e308)])
+def test_the_absurd_values_that_crashed_planning_are_refused(field, value):
+    def edit(document):
+        (document if field == "pick_time" else document["robots"][0])[field] = value
+    assert "must be between" in _refusal(edit)
+
+
+def test_yaw_and_start_coordinates_may_be_any_finite_number():
+    document = _document()
+    document["objects"][1]["yaw"] = 1e300
+    document["robots"][0]["start"][2] = -1e300
+    Scene.from_dict(document)
+    document["robots"][0]["start"][0] = float("inf")
+    with pytest.raises(SceneError, match=r"robots\[0\]\.start\[0\]: Input should be a finite number"):
+        Scene.from_dict(document)
+
+
+@pytest.mark.parametrize("name,message", [
+    ("", "String should have at least 1 character"),
+    ("x" * 65, "String should have at most 64 characters"),
+    ("o\n1", "'o\\n1' has a control or unprintable character (names are 1 to 64 printable characters)"),
+    ("o\x001", "'o\\x001' has a control or unprintable character"),
+    ("o\u200b1", "'o\\u200b1' has a control or unprintable character"),
+])
+def test_names_are_1_to_64_printable_characters(name, message):
+    def edit(document):
+        document["objects"][0]["name"] = name
+    assert _refusal(edit).startswith(f"objects[0].name: {message}")
+
+
+def test_a_name_of_64_printable_characters_is_fine():
+    document = _document()
+    document["objects"][0]["name"] = "Kiste ä-" + "x" * 56
+    document["name"] = "élan " * 12
+    assert Scene.from_dict(document).objects[0].name == document["objects"][0]["name"]
+
+
+def test_a_robot_and_an_object_may_not_share_a_name():
+    def edit(document):
+        document["objects"][1]["name"] = "r2"
+    assert _refusal(edit) == "objects[1].name: 'r2' is also the name of robots[1]"
+
+
+def test_committed_scenes_keep_robot_and_object_names_apart():
+    for path in COMMITTED:
+        scene = Scene.load(path)
+        names = [robot.name for robot in scene.robots] + [o.name for o in scene.objects]
+        assert len(set(names)) == len(names), path
+
+
+def _objects_in_a_grid(count: int, side: float, spacing: float) -> list[dict]:
+    per_row = int(side // spacing)
+    return [{"name": f"o{i + 1}", "x": (i % per_row + 0.5) * spacing, "y": (i // per_row + 0.5) * spacing,
+             "yaw": 0.3 * (i % 7), "length": 0.3, "width": 0.15, "height": 0.1} for i in range(count)]
+
+
+def _big_room(objects: list[dict], side: float = 60.0) -> dict:
+    document = _document()
+    document["workspace"] = {"width": side, "height": side}
+    document["exit"]["center"] = 1.35
+    document["objects"] = objects
+    return document
+
+
+def test_more_than_500_objects_are_refused_before_they_are_checked():
+    document = _big_room([{"name": "o", "x": "not even a number"}] * 5000)
+    started = time.perf_counter()
+    with pytest.raises(SceneError) as error:
+        Scene.from_dict(document)
+    assert str(error.value) == "objects: 5000 objects, at most 500 are allowed"
+    assert time.perf_counter() - started < 0.5
+    assert "objects: 501 objects" in str(pytest.raises(SceneError, Scene.from_dict,
+                                                       _big_room(_objects_in_a_grid(501, 60.0, 2.0))).value)
+
+
+def test_more_than_32_robots_are_refused():
+    document = _document()
+    document["robots"] = [dict(document["robots"][0], name=f"r{i}") for i in range(33)]
+    with pytest.raises(SceneError, match="^robots: 33 robots, at most 32 are allowed$"):
+        Scene.from_dict(document)
