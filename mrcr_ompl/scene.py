@@ -24,6 +24,7 @@ from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationErr
 from mrcr_ompl.documents import (
     DocumentError,
     describe_validation_error,
+    join_problems,
     read_json_document,
     write_text_atomically,
 )
@@ -187,7 +188,7 @@ class Scene(_Strict):
     def _geometry(self) -> Scene:
         problems = _geometry_problems(self)
         if problems:
-            raise ValueError("; ".join(problems))
+            raise ValueError(join_problems(problems))
         return self
 
     # -- derived quantities -------------------------------------------------
@@ -292,22 +293,62 @@ def depot_rectangle(workspace: Workspace, exit: Exit, depot: Depot) -> tuple[flo
     return workspace.width, low, workspace.width + depot.depth, high
 
 
-def _rectangles_overlap(first: np.ndarray, second: np.ndarray) -> bool:
-    """Separating-axis test for two convex quadrilaterals given by corners;
-    touching (within tolerance) does not count as overlapping."""
-    for polygon in (first, second):
-        edges = np.roll(polygon, -1, axis=0) - polygon
-        normals = np.stack([-edges[:, 1], edges[:, 0]], axis=1)
-        for normal in normals:
-            normal = normal / np.linalg.norm(normal)
-            a, b = first @ normal, second @ normal
-            if a.max() <= b.min() + GEOMETRY_TOLERANCE or b.max() <= a.min() + GEOMETRY_TOLERANCE:
-                return False
-    return True
+def _overlapping_boxes(lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
+    """Index pairs (i, j), i < j, sorted, of axis-aligned boxes that overlap or touch.
+
+    ``lower`` and ``upper`` are (n, 2) corners. A sweep along x: sorted by their
+    lower x, each box meets only the boxes that start before it ends; those that
+    also meet it in y are kept. O(n log n) plus the pairs found.
+    """
+    count = len(lower)
+    if count < 2:
+        return np.empty((0, 2), dtype=np.intp)
+    order = np.argsort(lower[:, 0], kind="stable")
+    starts = lower[order, 0]
+    # Sorted positions after a, up to the first box starting beyond a's end.
+    ends = np.searchsorted(starts, upper[order, 0], side="right")
+    counts = np.maximum(ends - np.arange(1, count + 1), 0)
+    first = np.repeat(np.arange(count), counts)
+    second = first + 1 + np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts)
+    i, j = order[first], order[second]
+    meet = (lower[j, 1] <= upper[i, 1]) & (lower[i, 1] <= upper[j, 1])
+    pairs = np.stack([np.minimum(i, j), np.maximum(i, j)], axis=1)[meet]
+    return pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]
+
+
+def _object_corners(objects: list[SceneObject]) -> tuple[np.ndarray, np.ndarray]:
+    """Every object's footprint corners (n, 4, 2) like :meth:`SceneObject.corners`, and
+    its two unit axes (n, 2, 2): along yaw and across."""
+    x, y, yaw, length, width = (np.array([getattr(o, field) for o in objects], float).reshape(-1)
+                                for field in ("x", "y", "yaw", "length", "width"))
+    along = np.stack([np.cos(yaw), np.sin(yaw)], axis=1)
+    across = np.stack([-along[:, 1], along[:, 0]], axis=1)
+    signs = np.array([[1, 1], [-1, 1], [-1, -1], [1, -1]], float)
+    corners = (np.stack([x, y], axis=1)[:, None, :]
+               + (signs[None, :, 0, None] * (length / 2)[:, None, None]) * along[:, None, :]
+               + (signs[None, :, 1, None] * (width / 2)[:, None, None]) * across[:, None, :])
+    return corners, np.stack([along, across], axis=1)
+
+
+def _rectangles_overlap(corners: np.ndarray, axes: np.ndarray, pairs: np.ndarray) -> np.ndarray:
+    """For each pair (i, j), whether rectangles i and j overlap: the separating-axis
+    test on the four axes of the two (an axis separates them when their projections
+    on it are apart, or touch within :data:`GEOMETRY_TOLERANCE`)."""
+    first, second = corners[pairs[:, 0]], corners[pairs[:, 1]]                          # (p, 4, 2)
+    normals = np.concatenate([axes[pairs[:, 0]], axes[pairs[:, 1]]], axis=1)             # (p, 4, 2)
+    a = np.einsum("pkd,pcd->pkc", normals, first)                                        # (p, 4 axes, 4 corners)
+    b = np.einsum("pkd,pcd->pkc", normals, second)
+    separated = (a.max(axis=2) <= b.min(axis=2) + GEOMETRY_TOLERANCE) | \
+                (b.max(axis=2) <= a.min(axis=2) + GEOMETRY_TOLERANCE)
+    return ~separated.any(axis=1)
 
 
 def _geometry_problems(scene: Scene) -> list[str]:
-    """Every geometric reason to refuse the scene, as 'field: reason' strings."""
+    """Every reason beyond the fields' own to refuse the scene, as 'field: reason'
+    strings: names shared, an exit or depot that does not fit, robots outside the
+    depot or on each other, objects outside the room or on each other.
+
+    O(n log n) in the objects and robots (a sweep finds the candidate pairs)."""
     problems: list[str] = []
     workspace, exit, depot = scene.workspace, scene.exit, scene.depot
 
@@ -335,7 +376,17 @@ def _geometry_problems(scene: Scene) -> list[str]:
             problems.append(f"depot: {depot.width:g} x {depot.depth:g} cannot hold robot {robot.name} "
                             f"(diameter {diameter:g})")
 
-    xmin, ymin, xmax, ymax = depot_rectangle(workspace, exit, depot)
+    # Coordinates are finite but may be huge: far-away shapes may overflow to inf,
+    # which compares as apart.
+    with np.errstate(over="ignore", invalid="ignore"):
+        problems += _robot_problems(scene)
+        problems += _object_problems(scene)
+    return problems
+
+
+def _robot_problems(scene: Scene) -> list[str]:
+    problems: list[str] = []
+    xmin, ymin, xmax, ymax = depot_rectangle(scene.workspace, scene.exit, scene.depot)
     for index, robot in enumerate(scene.robots):
         x, y, _ = robot.start
         r = robot.radius
@@ -343,25 +394,35 @@ def _geometry_problems(scene: Scene) -> list[str]:
                 or y - r < ymin - GEOMETRY_TOLERANCE or y + r > ymax + GEOMETRY_TOLERANCE:
             problems.append(f"robots[{index}].start: robot {robot.name} at ({x:g}, {y:g}) with radius {r:g} "
                             f"is not inside the depot [{xmin:g}, {xmax:g}] x [{ymin:g}, {ymax:g}]")
-        for other_index in range(index):
-            other = scene.robots[other_index]
-            gap = math.dist(robot.start[:2], other.start[:2]) - r - other.radius
-            if gap < -GEOMETRY_TOLERANCE:
-                problems.append(f"robots[{index}].start: robot {robot.name} overlaps robots[{other_index}] "
-                                f"({other.name}) by {-gap:.3g} m")
+    centres = np.array([robot.start[:2] for robot in scene.robots], float)
+    radii = np.array([robot.radius for robot in scene.robots], float)
+    pairs = _overlapping_boxes(centres - radii[:, None], centres + radii[:, None])
+    gaps = np.hypot(*(centres[pairs[:, 1]] - centres[pairs[:, 0]]).T) - radii[pairs[:, 0]] - radii[pairs[:, 1]]
+    # Listed by the later robot, as "robots[j] overlaps robots[i]" with i < j.
+    overlapping = sorted((int(j), int(i), float(gap)) for (i, j), gap in zip(pairs, gaps)
+                         if gap < -GEOMETRY_TOLERANCE)
+    for index, other_index, gap in overlapping:
+        problems.append(f"robots[{index}].start: robot {scene.robots[index].name} overlaps robots[{other_index}] "
+                        f"({scene.robots[other_index].name}) by {-gap:.3g} m")
+    return problems
 
-    corners = [scene_object.corners() for scene_object in scene.objects]
-    for index, polygon in enumerate(corners):
-        if (polygon[:, 0].min() < -GEOMETRY_TOLERANCE or polygon[:, 0].max() > workspace.width + GEOMETRY_TOLERANCE
-                or polygon[:, 1].min() < -GEOMETRY_TOLERANCE
-                or polygon[:, 1].max() > workspace.height + GEOMETRY_TOLERANCE):
-            problems.append(f"objects[{index}]: {scene.objects[index].name} leaves the workspace "
-                            f"[0, {workspace.width:g}] x [0, {workspace.height:g}]")
-    for index, polygon in enumerate(corners):
-        for other_index in range(index + 1, len(corners)):
-            if _rectangles_overlap(polygon, corners[other_index]):
-                problems.append(f"objects[{index}]: overlaps objects[{other_index}] "
-                                f"({scene.objects[index].name} and {scene.objects[other_index].name})")
+
+def _object_problems(scene: Scene) -> list[str]:
+    problems: list[str] = []
+    if not scene.objects:
+        return problems
+    width, height = scene.workspace.width, scene.workspace.height
+    corners, axes = _object_corners(scene.objects)
+    lower, upper = corners.min(axis=1), corners.max(axis=1)
+    outside = ((lower[:, 0] < -GEOMETRY_TOLERANCE) | (upper[:, 0] > width + GEOMETRY_TOLERANCE)
+               | (lower[:, 1] < -GEOMETRY_TOLERANCE) | (upper[:, 1] > height + GEOMETRY_TOLERANCE))
+    for index in np.flatnonzero(outside):
+        problems.append(f"objects[{index}]: {scene.objects[index].name} leaves the workspace "
+                        f"[0, {width:g}] x [0, {height:g}]")
+    pairs = _overlapping_boxes(lower, upper)
+    for index, other_index in pairs[_rectangles_overlap(corners, axes, pairs)]:
+        problems.append(f"objects[{index}]: overlaps objects[{other_index}] "
+                        f"({scene.objects[index].name} and {scene.objects[other_index].name})")
     return problems
 
 

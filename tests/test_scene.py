@@ -1,5 +1,5 @@
 """The scene model: the committed schema is current, files round-trip, errors name
-fields, numbers are strict and bounded."""
+fields, numbers are strict and bounded, and large scenes validate quickly."""
 
 from __future__ import annotations
 
@@ -8,9 +8,11 @@ import os
 import time
 
 import jsonschema
+import numpy as np
 import pytest
+import shapely
 
-from mrcr_ompl.scene import Scene, SceneError, scene_json_schema
+from mrcr_ompl.scene import Scene, SceneError, SceneObject, scene_json_schema
 from tests.helpers import ROOT
 
 SCHEMA = ROOT / "mrcr_ompl" / "schemas" / "mrcr-scene-1.schema.json"
@@ -247,3 +249,63 @@ def test_more_than_32_robots_are_refused():
     document["robots"] = [dict(document["robots"][0], name=f"r{i}") for i in range(33)]
     with pytest.raises(SceneError, match="^robots: 33 robots, at most 32 are allowed$"):
         Scene.from_dict(document)
+
+
+def test_a_valid_500_object_scene_validates_quickly():
+    document = _big_room(_objects_in_a_grid(500, 58.0, 2.5))
+    started = time.perf_counter()
+    scene = Scene.from_dict(document)
+    assert len(scene.objects) == 500
+    assert time.perf_counter() - started < 1.0
+
+
+def test_500_objects_on_one_spot_list_20_problems_and_count_the_rest():
+    document = _big_room([dict(_objects_in_a_grid(1, 58.0, 2.5)[0], name=f"o{i}") for i in range(500)])
+    started = time.perf_counter()
+    message = _refusal(lambda d: d.update(document))
+    assert time.perf_counter() - started < 5.0
+    problems = message.split("; ")
+    assert len(problems) == 21 and problems[-1] == f"... and {500 * 499 // 2 - 20} more"
+    assert problems[0] == "objects[0]: overlaps objects[1] (o0 and o1)"
+    assert problems[19] == "objects[0]: overlaps objects[20] (o0 and o20)"
+
+
+def test_32_robots_on_one_spot_list_20_problems_and_count_the_rest():
+    def edit(document):
+        document["robots"] = [dict(document["robots"][0], name=f"r{i}") for i in range(32)]
+    problems = _refusal(edit).split("; ")
+    assert len(problems) == 21 and problems[-1] == f"... and {32 * 31 // 2 - 20} more"
+    assert problems[0] == "robots[1].start: robot r1 overlaps robots[0] (r0) by 0.7 m"
+
+
+def test_object_overlaps_agree_with_shapely():
+    # An independent method: exact polygon intersection.
+    rng = np.random.default_rng(5)
+    checked = 0
+    for _ in range(40):
+        objects = [{"name": f"o{i}", "x": float(x), "y": float(y), "yaw": float(yaw), "length": float(length),
+                    "width": float(width), "height": 0.1}
+                   for i, (x, y, yaw, length, width) in enumerate(zip(
+                       rng.uniform(1, 9, 30), rng.uniform(1, 9, 30), rng.uniform(-4, 4, 30),
+                       rng.uniform(0.05, 1.5, 30), rng.uniform(0.01, 0.4, 30)))]
+        document = _big_room(objects, side=10.0)
+        polygons = [shapely.Polygon(SceneObject(**o).corners()) for o in objects]
+        expected = []
+        for i in range(len(polygons)):
+            for j in range(i + 1, len(polygons)):
+                area = polygons[i].intersection(polygons[j]).area
+                if 0 < area < 1e-9:
+                    pytest.skip("a near-touching pair; change the seed")
+                if area > 0:
+                    expected.append(f"objects[{i}]: overlaps objects[{j}] (o{i} and o{j})")
+        try:
+            Scene.from_dict(document)
+            found: list[str] = []
+        except SceneError as error:
+            found = [p for p in str(error).split("; ") if "overlaps" in p]
+        if len(expected) > 20:
+            assert found[:20] == expected[:20] and found[20] == f"... and {len(expected) - 20} more"
+        else:
+            assert found == expected
+        checked += len(expected)
+    assert checked > 100
