@@ -37,10 +37,14 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 from mrcr_ompl.coupled.collision import CompositeChecker
 from mrcr_ompl.documents import describe_validation_error, read_json_document, write_text_atomically
 from mrcr_ompl.geometry import FreeSpace, ObjectArrays
-from mrcr_ompl.scene import SCENE_FORMAT, Scene, SceneError
+from mrcr_ompl.scene import MAX_OBJECTS, MAX_ROBOTS, SCENE_FORMAT, Name, Scene, SceneError
 from mrcr_ompl.timing import RobotLimits, SynchronizedTrajectory
 
 QUERY_FORMAT = "mrcr-query/1"
+
+#: The largest seed: a 32-bit unsigned integer, which numpy's and OMPL's generators
+#: take as it is (a benchmark adds the run index to it).
+MAX_SEED = 2**32 - 1
 
 
 class QueryError(SceneError):
@@ -67,13 +71,13 @@ class QueryDocument(_Strict):
     """The JSON document of a query file (``mrcr-query/1``)."""
 
     format: Literal["mrcr-query/1"]
-    name: str = Field(min_length=1)
+    name: Name
     scene: Scene
-    present: list[str] | None = None
-    robots: list[QueryRobot] = Field(min_length=1)
+    present: list[str] | None = Field(default=None, max_length=MAX_OBJECTS)
+    robots: list[QueryRobot] = Field(min_length=1, max_length=MAX_ROBOTS)
     # Strict: a JSON boolean or string is refused, not read as 1 or parsed.
     time_limit: float = Field(default=10.0, gt=0.0, strict=True)
-    seed: int = Field(default=0, ge=0, strict=True)
+    seed: int = Field(default=0, ge=0, le=MAX_SEED, strict=True)
 
     @field_validator("time_limit")
     @classmethod

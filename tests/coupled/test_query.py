@@ -7,6 +7,7 @@ import copy
 import importlib.util
 import json
 import math
+import re
 
 import numpy as np
 import pytest
@@ -266,3 +267,42 @@ def test_nan_in_a_file_is_refused_by_field(tmp_path):
     with pytest.raises(QueryError, match=r"nan\.json: time_limit: NaN is not a number JSON allows"):
         MultiRobotQuery.load(path)
 
+
+@pytest.mark.parametrize("seed,accepted", [(0, True), (2**32 - 1, True), (2**32, False), (2**70, False)])
+def test_seeds_are_what_the_random_generators_accept(seed, accepted):
+    document = _document()
+    document["seed"] = seed
+    if accepted:
+        assert MultiRobotQuery.from_dict(document).seed == seed
+        return
+    with pytest.raises(QueryError, match="^seed: Input should be less than or equal to 4294967295$"):
+        MultiRobotQuery.from_dict(document)
+
+
+def test_a_seed_of_2_to_the_70_in_a_file_is_refused_naming_the_file(tmp_path):
+    path = tmp_path / "query.json"
+    path.write_text(json.dumps(_document()).replace('"seed": 0', f'"seed": {2**70}'))
+    with pytest.raises(QueryError, match=r"query\.json: seed: Input should be less than or equal to 4294967295"):
+        MultiRobotQuery.load(path)
+
+
+@pytest.mark.parametrize("document,message", [
+    ({"format": "mrcr-scene/1"}, "this is a scene (mrcr-scene/1), not a motion query; pass it as SCENE"),
+    ({"format": "mrcr-plan/1"}, "this is a plan (mrcr-plan/1), not a motion query; pass it as PLAN"),
+])
+def test_a_scene_or_plan_given_as_a_query_says_what_it_is(tmp_path, document, message):
+    path = tmp_path / "other.json"
+    path.write_text(json.dumps(document))
+    with pytest.raises(QueryError, match=re.escape(f"{path}: {message}")):
+        MultiRobotQuery.load(path)
+
+
+def test_robot_and_present_lists_are_bounded_by_the_scene_limits():
+    document = _document()
+    document["present"] = document["present"] * 200
+    with pytest.raises(QueryError, match="^present: List should have at most 500 items"):
+        MultiRobotQuery.from_dict(document)
+    document = _document()
+    document["robots"] = document["robots"] * 17
+    with pytest.raises(QueryError, match="^robots: List should have at most 32 items"):
+        MultiRobotQuery.from_dict(document)
