@@ -9,7 +9,6 @@ files the user names, and they are written whole or not at all.
 from __future__ import annotations
 
 import functools
-import json
 import sys
 import traceback
 from collections.abc import Callable
@@ -32,8 +31,19 @@ def _fail(code: int, message: str) -> NoReturn:
 def _load_scene(path: str) -> Scene:
     try:
         return Scene.load(path)
-    except SceneError as error:
-        _fail(EXIT_BAD_INPUT, f"{path}: {error}")
+    except SceneError as error:  # the message starts with the file
+        _fail(EXIT_BAD_INPUT, str(error))
+
+
+def _load_plan_document(path: str) -> dict[str, Any]:
+    """A plan file's JSON object, for the validator and the plots to check."""
+    from mrcr_ompl.documents import DocumentError
+    from mrcr_ompl.plan_format import read_plan_document
+
+    try:
+        return read_plan_document(path)
+    except DocumentError as error:  # the message starts with the file
+        _fail(EXIT_BAD_INPUT, str(error))
 
 
 def _check_output(path: str, suffixes: tuple[str, ...], option: str) -> Path:
@@ -177,12 +187,7 @@ def validate(plan_path: str, scene_path: str) -> None:
     from mrcr_ompl.validate import validate_plan
 
     scene = _load_scene(scene_path)
-    try:
-        document = json.loads(Path(plan_path).read_text())
-    except OSError as error:
-        _fail(EXIT_BAD_INPUT, f"{plan_path}: cannot be read ({error.strerror})")
-    except json.JSONDecodeError as error:
-        _fail(EXIT_BAD_INPUT, f"{plan_path}: not valid JSON ({error})")
+    document = _load_plan_document(plan_path)
 
     def body() -> None:
         report = validate_plan(document, scene)
@@ -233,12 +238,7 @@ def plot(inputs: tuple[str, ...], scene_path: str | None, kind: str, output: str
         return
 
     scene = _load_scene(scene_path)
-    try:
-        document = json.loads(Path(inputs[0]).read_text())
-    except (OSError, json.JSONDecodeError) as error:
-        _fail(EXIT_BAD_INPUT, f"{inputs[0]}: cannot be read as a plan ({error})")
-    if not isinstance(document, dict):
-        _fail(EXIT_BAD_INPUT, f"{inputs[0]}: not a plan (a JSON object is expected)")
+    document = _load_plan_document(inputs[0])
     drawers: dict[str, Callable[[Scene, dict[str, Any], Path], object]] = {
         "snapshot": functools.partial(figures.plot_plan, times=snapshot_times), "spacetime": figures.plot_spacetime,
         "profile": figures.plot_profiles, "animation": figures.animate_plan}

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -211,3 +212,156 @@ def test_top_level_help_does_not_import_the_planner_registries():
              "print(sorted(m for m in sys.modules if m.startswith(('mrcr_ompl.task', 'mrcr_ompl.coupled', 'ompl'))))")
     done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True)
     assert done.stdout.splitlines()[-1] == "[]"
+
+
+# -- every input file goes through the safe reader: exit 2 with one line ---------------
+
+BLOCKED_PAIR = ROOT / "scenes" / "special" / "blocked-pair.json"
+QUERY = ROOT / "scenes" / "queries" / "enter-leave" / "enter-leave-k2-s0.json"
+
+UNSAFE_BYTES = {
+    "utf-16": lambda text: text.encode("utf-16"),
+    "latin-1": lambda text: text.replace("{", '{"\xf6": 0, ', 1).encode("latin-1"),
+    "nul": lambda text: text.encode() + b"\x00",
+    "deep": lambda text: b"[" * 100_000,
+    "1e400": lambda text: text.replace("{", '{"huge": 1e400, ', 1).encode(),
+    "400-digit integer": lambda text: text.replace("{", '{"huge": ' + "9" * 400 + ", ", 1).encode(),
+    # Beyond Python's own limit on the digits of an integer read from text.
+    "5000-digit integer": lambda text: text.replace("{", '{"huge": ' + "9" * 5000 + ", ", 1).encode(),
+}
+
+
+def _unsafe(tmp_path: Path, source: Path, case: str, name: str) -> Path:
+    path = tmp_path / name
+    path.write_bytes(UNSAFE_BYTES[case](source.read_text()))
+    return path
+
+
+def _assert_refused_in_one_line(result, *expected: str) -> None:
+    assert result.exit_code == 2, (result.exit_code, result.output, result.exception)
+    assert isinstance(result.exception, SystemExit)
+    lines = result.output.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("mrcr: "), result.output
+    assert all(text in lines[0] for text in expected), lines[0]
+
+
+@pytest.fixture(scope="module")
+def plan_file(tmp_path_factory) -> Path:
+    path = tmp_path_factory.mktemp("plan") / "plan.json"
+    result = CliRunner().invoke(main, ["plan", str(BLOCKED_PAIR), "-o", str(path), "--task", "greedy", "--no-refine"])
+    assert result.exit_code == 0, result.output
+    return path
+
+
+@pytest.mark.parametrize("case", UNSAFE_BYTES)
+def test_unsafe_scene_files_exit_2_in_every_command(runner, tmp_path, plan_file, case):
+    scene = _unsafe(tmp_path, BLOCKED_PAIR, case, "scene.json")
+    out = tmp_path / "out"
+    commands = [
+        ["scene", "validate", str(scene)],
+        ["plan", str(scene), "-o", f"{out}.json"],
+        ["validate", str(plan_file), "--scene", str(scene)],
+        ["plot", str(scene), "-o", f"{out}.png"],
+        ["plot", str(plan_file), "--scene", str(scene), "-o", f"{out}.png"],
+        ["bench", "--scenes", str(scene), "--tasks", "greedy", "--db", f"{out}.db"],
+    ]
+    for command in commands:
+        _assert_refused_in_one_line(runner.invoke(main, command), str(scene))
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["scene.json"]
+
+
+@pytest.mark.parametrize("case", UNSAFE_BYTES)
+def test_unsafe_plan_files_exit_2_in_validate_and_plot(runner, tmp_path, plan_file, case):
+    plan = _unsafe(tmp_path, plan_file, case, "plan.json")
+    for command in (["validate", str(plan), "--scene", str(BLOCKED_PAIR)],
+                    ["plot", str(plan), "--scene", str(BLOCKED_PAIR), "-o", str(tmp_path / "out.png")]):
+        _assert_refused_in_one_line(runner.invoke(main, command), str(plan))
+    assert not (tmp_path / "out.png").exists()
+
+
+@pytest.mark.parametrize("case", UNSAFE_BYTES)
+def test_unsafe_query_and_preset_files_exit_2_in_compare(runner, tmp_path, case):
+    query = _unsafe(tmp_path, QUERY, case, "query.json")
+    preset = tmp_path / "preset.json"
+    preset.write_text(json.dumps({"planner": "ompl-rrtconnect", "params": {"range": 0.5}}))
+    preset = _unsafe(tmp_path, preset, case, "preset.json")
+    # One short run, should the refusal ever fail to happen.
+    run = ["--runs", "1", "--time-limit", "0.1", "--db", str(tmp_path / "out.db")]
+    _assert_refused_in_one_line(runner.invoke(main, ["compare", "--scenes", str(query), "--planners",
+                                                     "ompl-rrtconnect", *run]), str(query))
+    _assert_refused_in_one_line(runner.invoke(main, ["compare", "--scenes", str(QUERY), "--planners", str(preset),
+                                                     *run]), f"--planners {preset}")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["preset.json", "query.json"]
+
+
+def test_a_file_of_another_kind_says_what_it_is(runner, tmp_path, plan_file):
+    db = str(tmp_path / "out.db")
+    cases = [
+        (["plan", str(plan_file), "-o", str(tmp_path / "p.json")],
+         f"{plan_file}: this is a plan (mrcr-plan/1), not a scene; pass it as PLAN, with --scene SCENE"),
+        (["scene", "validate", str(QUERY)],
+         f"{QUERY}: this is a motion query (mrcr-query/1), not a scene; pass it to mrcr compare --scenes"),
+        (["validate", str(BLOCKED_PAIR), "--scene", str(BLOCKED_PAIR)],
+         f"{BLOCKED_PAIR}: this is a scene (mrcr-scene/1), not a plan; pass it as SCENE"),
+        (["plot", str(plan_file), "-o", str(tmp_path / "f.png")], "this is a plan (mrcr-plan/1), not a scene"),
+        (["compare", "--scenes", str(BLOCKED_PAIR), "--planners", "ompl-rrtconnect", "--db", db],
+         f"{BLOCKED_PAIR}: this is a scene (mrcr-scene/1), not a motion query"),
+        (["compare", "--scenes", str(QUERY), "--planners", str(plan_file), "--db", db],
+         f"--planners {plan_file}: this is a plan (mrcr-plan/1), not a planner preset"),
+    ]
+    for command, message in cases:
+        _assert_refused_in_one_line(runner.invoke(main, command), message)
+
+
+@pytest.mark.parametrize("edit,message", [
+    (lambda d: d["objects"][0].update(x="1.1"), "objects[0].x: expected a number, got a string"),
+    (lambda d: d["objects"][1].update(width="5.0"), "objects[1].width: expected a number, got a string"),
+    (lambda d: d["robots"][0].update(reach=True), "robots[0].reach: expected a number, got a boolean"),
+    (lambda d: d["robots"][0].update(max_speed=1e308), "robots[0].max_speed: must be between 0.001 and 100 m/s"),
+    (lambda d: d["robots"][0].update(max_accel=1e-308), "robots[0].max_accel: must be between 0.001 and 1000"),
+    (lambda d: d.update(pick_time=1e308), "pick_time: must be between 0 and 3600 s"),
+    (lambda d: d["objects"][0].update(name="r1"), "objects[0].name: 'r1' is also the name of robots[0]"),
+], ids=["x-string", "width-string", "reach-true", "max-speed-huge", "max-accel-tiny", "pick-time-huge",
+        "shared-name"])
+def test_scenes_that_were_coerced_or_crashed_planning_exit_2_naming_the_field(runner, tmp_path, edit, message):
+    document = json.loads(BLOCKED_PAIR.read_text())
+    edit(document)
+    bad = _write(tmp_path, document)
+    for command in (["scene", "validate", str(bad)], ["plan", str(bad), "-o", str(tmp_path / "plan.json")]):
+        _assert_refused_in_one_line(runner.invoke(main, command), f"{bad}: {message}")
+    assert not (tmp_path / "plan.json").exists()
+
+
+def test_a_query_seed_of_2_to_the_70_exits_2_before_any_run(runner, tmp_path):
+    query = tmp_path / "query.json"
+    query.write_text(QUERY.read_text().replace('"seed": 0', f'"seed": {2**70}'))
+    db = tmp_path / "out.db"
+    result = runner.invoke(main, ["compare", "--scenes", str(query), "--planners", "ompl-rrtconnect", "--runs", "1",
+                                  "--time-limit", "1", "--db", str(db)])
+    _assert_refused_in_one_line(result, f"{query}: seed: Input should be less than or equal to 4294967295")
+    assert not db.exists()
+
+
+def _big_scene(tmp_path: Path, count: int) -> Path:
+    document = json.loads(BLOCKED_PAIR.read_text())
+    document["workspace"] = {"width": 60.0, "height": 60.0}
+    document["objects"] = [{"name": f"o{i + 1}", "x": 1.25 + (i % 23) * 2.5, "y": 1.25 + (i // 23) * 2.5,
+                            "yaw": 0.3 * (i % 7), "length": 0.3, "width": 0.15, "height": 0.1} for i in range(count)]
+    return _write(tmp_path, document, f"big-{count}.json")
+
+
+def test_scene_validate_checks_500_objects_within_2_seconds(runner, tmp_path):
+    path = _big_scene(tmp_path, 500)
+    started = time.perf_counter()
+    result = runner.invoke(main, ["scene", "validate", str(path)])
+    assert result.exit_code == 0, result.output
+    assert "500 objects" in result.output
+    assert time.perf_counter() - started < 2.0
+
+
+def test_scene_validate_refuses_5000_objects_at_once_naming_objects(runner, tmp_path):
+    path = _big_scene(tmp_path, 5000)
+    started = time.perf_counter()
+    result = runner.invoke(main, ["scene", "validate", str(path)])
+    _assert_refused_in_one_line(result, f"{path}: objects: 5000 objects, at most 500 are allowed")
+    assert time.perf_counter() - started < 2.0
