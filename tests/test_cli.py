@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 import time
@@ -365,3 +366,193 @@ def test_scene_validate_refuses_5000_objects_at_once_naming_objects(runner, tmp_
     result = runner.invoke(main, ["scene", "validate", str(path)])
     _assert_refused_in_one_line(result, f"{path}: objects: 5000 objects, at most 500 are allowed")
     assert time.perf_counter() - started < 2.0
+
+
+def _unwritable_outputs(tmp_path: Path) -> dict[str, Path]:
+    """Output paths that cannot be written even by root: a folder, a file inside a
+    regular file, a file in a folder that does not exist."""
+    (tmp_path / "folder.json").mkdir()
+    (tmp_path / "folder.png").mkdir()
+    (tmp_path / "regular").write_text("")
+    return {"is a folder": tmp_path / "folder.json", "is not a folder": tmp_path / "regular" / "out.json",
+            "does not exist": tmp_path / "missing" / "out.json"}
+
+
+@pytest.mark.parametrize("reason", ["is a folder", "is not a folder", "does not exist"])
+def test_plan_refuses_an_output_it_cannot_write_before_planning(runner, scene_file, tmp_path, reason):
+    output = _unwritable_outputs(tmp_path)[reason]
+    before = sorted(tmp_path.rglob("*"))
+    result = runner.invoke(main, ["plan", str(scene_file), "-o", str(output), "--task", "greedy"])
+    assert result.exit_code == 2, result.output
+    assert f"--output {output}" in result.output and reason in result.output
+    assert "plan, makespan" not in result.output
+    assert sorted(tmp_path.rglob("*")) == before
+
+
+def test_plan_refuses_a_figure_it_cannot_write_before_writing_the_plan(runner, scene_file, tmp_path):
+    folder = tmp_path / "figure.png"
+    folder.mkdir()
+    result = runner.invoke(main, ["plan", str(scene_file), "-o", str(tmp_path / "plan.json"), "--task", "greedy",
+                                  "--figure", str(folder)])
+    assert result.exit_code == 2, result.output
+    assert f"--figure {folder}: is a folder" in result.output
+    assert not (tmp_path / "plan.json").exists()
+
+
+def test_plot_and_scene_generate_refuse_an_output_they_cannot_write(runner, scene_file, tmp_path):
+    outputs = _unwritable_outputs(tmp_path)
+    before = sorted(tmp_path.rglob("*"))
+    for reason, output in outputs.items():
+        figure = output.with_suffix(".png")
+        drawn = runner.invoke(main, ["plot", str(scene_file), "-o", str(figure)])
+        assert drawn.exit_code == 2 and f"--output {figure}" in drawn.output and reason in drawn.output, drawn.output
+        generated = runner.invoke(main, ["scene", "generate", "--kind", "clutter", "--robots", "2", "--objects", "3",
+                                         "--seed", "0", "-o", str(output)])
+        assert generated.exit_code == 2 and f"--output {output}" in generated.output, generated.output
+    assert sorted(tmp_path.rglob("*")) == before
+
+
+def _folder_root_cannot_write_in() -> Path | None:
+    """A folder that refuses new files even to root (sysfs), or None if this machine has none."""
+    import tempfile
+
+    for candidate in (Path("/sys"), Path("/proc")):
+        if candidate.is_dir():
+            try:
+                with tempfile.TemporaryFile(dir=candidate):
+                    pass
+            except OSError:
+                return candidate
+    return None
+
+
+def test_plan_refuses_an_output_in_a_folder_that_refuses_new_files(runner, scene_file):
+    folder = _folder_root_cannot_write_in()
+    if folder is None:
+        pytest.skip("no folder here refuses new files to this user")
+    output = folder / "plan.json"
+    result = runner.invoke(main, ["plan", str(scene_file), "-o", str(output), "--task", "greedy"])
+    assert result.exit_code == 2, result.output
+    assert f"--output {output}: cannot write in folder {folder}" in result.output
+
+
+@pytest.mark.parametrize("value", ["1e308", "inf", "nan", "0", "-1", "1000001"])
+@pytest.mark.parametrize("command", ["plan", "compare", "bench"])
+def test_a_time_limit_outside_its_range_is_refused_at_parse_time_naming_it(runner, scene_file, tmp_path, command,
+                                                                            value):
+    arguments = {"plan": ["plan", str(scene_file), "-o", str(tmp_path / "plan.json")],
+                 "compare": ["compare", "--scenes", str(tmp_path / "query.json"), "--planners", "drrt",
+                             "--db", str(tmp_path / "out.db")],
+                 "bench": ["bench", "--scenes", str(scene_file), "--tasks", "greedy", "--db", str(tmp_path / "out.db")]}
+    before = sorted(tmp_path.rglob("*"))
+    result = runner.invoke(main, arguments[command] + ["--time-limit", value])
+    assert result.exit_code == 2, result.output
+    assert "'--time-limit'" in result.output and "(0, 1e+06] seconds" in result.output
+    assert sorted(tmp_path.rglob("*")) == before
+
+
+@pytest.mark.parametrize("arguments,option", [
+    (["scene", "generate", "--kind", "clutter", "--robots", "2", "--objects", "3", "--seed", "-1"], "--seed"),
+    (["scene", "generate", "--kind", "clutter", "--robots", "2", "--objects", "3", "--seed", str(2**70)], "--seed"),
+    (["scene", "generate", "--kind", "clutter", "--robots", "2", "--objects", "3", "--seed", "0",
+      "--size", "nan"], "--size"),
+    (["scene", "generate", "--kind", "clutter", "--robots", "2", "--objects", "3", "--seed", "0",
+      "--exit-width", "-1"], "--exit-width"),
+    (["scene", "generate", "--kind", "clutter", "--robots", "9", "--objects", "3", "--seed", "0"], "--robots"),
+    (["plan", "SCENE", "--seed", "-1"], "--seed"),
+    (["plan", "SCENE", "--seed", str(2**70)], "--seed"),
+    (["compare", "--scenes", "q.json", "--planners", "drrt", "--db", "out.db", "--memory-limit", "inf"],
+     "--memory-limit"),
+    (["compare", "--scenes", "q.json", "--planners", "drrt", "--db", "out.db", "--runs", "0"], "--runs"),
+    (["bench", "--scenes", "SCENE", "--tasks", "greedy", "--db", "out.db", "--jobs", "0"], "--jobs"),
+], ids=["generate-seed-negative", "generate-seed-2^70", "generate-size-nan", "generate-exit-width-negative",
+        "generate-robots-9", "plan-seed-negative", "plan-seed-2^70", "compare-memory-limit-inf", "compare-runs-0",
+        "bench-jobs-0"])
+def test_a_number_option_out_of_range_exits_2_naming_the_option(runner, scene_file, tmp_path, monkeypatch,
+                                                                 arguments, option):
+    monkeypatch.chdir(tmp_path)
+    arguments = [str(scene_file) if a == "SCENE" else a for a in arguments]
+    if arguments[0] in ("plan", "scene"):
+        arguments += ["-o", "out.json"]
+    before = sorted(tmp_path.rglob("*"))
+    result = runner.invoke(main, arguments)
+    assert result.exit_code == 2, result.output
+    assert f"'{option}'" in result.output
+    assert sorted(tmp_path.rglob("*")) == before
+
+
+def test_deterministic_plans_of_the_same_seed_are_byte_identical(scene_file, tmp_path):
+    # Separate processes, as a user would run them twice.
+    paths = [tmp_path / "first.json", tmp_path / "second.json"]
+    for path in paths:
+        subprocess.run([sys.executable, "-m", "mrcr_ompl.cli", "plan", str(scene_file), "-o", str(path), "--task",
+                        "greedy", "--motion", "vg", "--deterministic", "--seed", "0"], check=True, capture_output=True,
+                       env={**os.environ, "PYTHONPATH": str(ROOT)})
+    assert paths[0].read_bytes() == paths[1].read_bytes()
+    assert json.loads(paths[0].read_text())["planning_time"] == 0
+
+
+def test_without_deterministic_the_plan_records_its_planning_time(runner, scene_file, tmp_path):
+    plan = tmp_path / "plan.json"
+    assert runner.invoke(main, ["plan", str(scene_file), "-o", str(plan), "--task", "greedy"]).exit_code == 0
+    assert json.loads(plan.read_text())["planning_time"] > 0
+
+
+def test_a_deterministic_plan_does_not_depend_on_the_loops_own_seconds(runner, scene_file, tmp_path, monkeypatch):
+    from mrcr_ompl.execution import refinement
+
+    arguments = ["plan", str(scene_file), "--task", "greedy", "--motion", "vg", "--deterministic"]
+    assert runner.invoke(main, arguments + ["-o", str(tmp_path / "unhurried.json")]).exit_code == 0
+    # As if every execution took the loop's whole default budget: the clock would stop it at once.
+    monkeypatch.setattr(refinement, "DEFAULT_SECONDS", 0.0)
+    assert runner.invoke(main, arguments + ["-o", str(tmp_path / "hurried.json")]).exit_code == 0
+    assert (tmp_path / "unhurried.json").read_bytes() == (tmp_path / "hurried.json").read_bytes()
+    hurried = runner.invoke(main, ["plan", str(scene_file), "--task", "greedy", "-o", str(tmp_path / "clocked.json")])
+    assert hurried.exit_code == 0
+    clocked = json.loads((tmp_path / "clocked.json").read_text())
+    assert clocked["stats"]["refinement"]["plans_simulated"] == 1
+
+
+def test_a_plan_without_wall_clock_keeps_everything_else():
+    from mrcr_ompl.plan_format import Plan
+
+    plan = Plan(scene_name="s", scene_sha256="0" * 64, task_planner="greedy", motion_planner="drrt", lookahead=True,
+                seed=0, makespan=1.0, planning_time=2.5, assignments={}, events=[], trajectories={},
+                stats={"execution_time": 1.25, "rounds": 3})
+    same = plan.without_wall_clock()
+    assert same.planning_time == 0.0 and same.stats == {"rounds": 3}
+    assert same.to_json() | {"planning_time": 2.5, "stats": plan.stats} == plan.to_json()
+
+
+@pytest.mark.parametrize("task", ["greedy", "dp"])
+def test_a_scene_with_no_objects_gives_an_empty_valid_plan(runner, tmp_path, task):
+    scene_path, plan = tmp_path / "empty.json", tmp_path / "plan.json"
+    make_scene([], name="empty-room").save(scene_path)
+    result = runner.invoke(main, ["plan", str(scene_path), "-o", str(plan), "--task", task])
+    assert result.exit_code == 0, result.output
+    document = json.loads(plan.read_text())
+    assert document["makespan"] == 0 and all(not objects for objects in document["assignments"].values())
+    checked = runner.invoke(main, ["validate", str(plan), "--scene", str(scene_path)])
+    assert checked.exit_code == 0, checked.output
+
+
+def _with_reaches(tmp_path: Path, reaches: list[float]) -> Path:
+    document = make_scene(random_objects(4, seed=3, spacing=0.8), name="short-reach").model_dump(mode="json")
+    for robot, reach in zip(document["robots"], reaches):
+        robot["reach"] = reach
+    return _write(tmp_path, document, "short-reach.json")
+
+
+def test_robots_too_short_to_reach_from_any_grasp_pose_exit_3_naming_the_reach(runner, tmp_path):
+    result = runner.invoke(main, ["plan", str(_with_reaches(tmp_path, [0.02, 0.02])), "-o",
+                                  str(tmp_path / "plan.json"), "--task", "greedy"])
+    assert result.exit_code == 3, result.output
+    assert "reach 0.02 m is shorter" in result.output and not (tmp_path / "plan.json").exists()
+
+
+def test_a_robot_too_short_to_reach_is_left_out_of_the_plan(runner, tmp_path):
+    scene_path, plan = _with_reaches(tmp_path, [0.02, 0.25]), tmp_path / "plan.json"
+    result = runner.invoke(main, ["plan", str(scene_path), "-o", str(plan), "--task", "greedy", "--motion", "vg-rvo"])
+    assert result.exit_code == 0, result.output
+    assert json.loads(plan.read_text())["assignments"]["r1"] == []
+    assert runner.invoke(main, ["validate", str(plan), "--scene", str(scene_path)]).exit_code == 0

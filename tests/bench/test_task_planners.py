@@ -131,3 +131,68 @@ def test_a_run_that_outlives_its_guard_is_stopped_and_recorded_as_an_error() -> 
     [record] = records
     assert record.status == "error" and "wall-clock guard" in record.message
     assert record.executed_makespan is None
+
+
+@pytest.mark.parametrize("make_bad,option,reason", [
+    (lambda folder: (folder / "out.db").mkdir(), "--db", "is a folder"),
+    (lambda folder: (folder / "out.csv").mkdir(), "--csv", "is a folder"),
+    (lambda folder: (folder / "out.db.runs.jsonl").mkdir(), "--db", "journal"),
+], ids=["db-folder", "csv-folder", "journal-folder"])
+def test_an_output_that_cannot_be_written_exits_2_before_any_run(tmp_path: Path, make_bad, option: str,
+                                                                 reason: str) -> None:
+    make_bad(tmp_path)
+    before = sorted(tmp_path.rglob("*"))
+    result = CliRunner().invoke(main, bench_args(tmp_path, tasks="greedy"))
+    assert result.exit_code == 2, result.output
+    assert option in result.output and reason in result.output
+    assert sorted(tmp_path.rglob("*")) == before
+
+
+def test_a_sweep_with_a_crashed_run_writes_its_outputs_and_exits_1_saying_so(tmp_path: Path) -> None:
+    # A journal that already holds every run, one of them crashed: nothing runs,
+    # the outputs are written, and the exit code does not hide the crash.
+    scene = Scene.load(SCENES[0])
+    tasks = bench.make_bench_tasks([scene], ["greedy"], "vg", [True, False], 1, 20.0)
+    journal = bench.bench_journal_path(tmp_path / "out.db")
+    lines = [bench.BenchRecord(scene.name, scene.sha256(), len(scene.objects), len(scene.robots), task.task,
+                               task.motion, task.lookahead, task.seed, task.time_limit,
+                               "error" if task.lookahead else "solved", executed_makespan=10.0, refine=task.refine,
+                               message="RuntimeError: boom" if task.lookahead else "").to_json() for task in tasks]
+    journal.write_text("\n".join(lines) + "\n")
+    result = CliRunner().invoke(main, ["bench", "--scenes", str(SCENES[0]), "--tasks", "greedy", "--time-limit", "20",
+                                       "--db", str(tmp_path / "out.db"), "--csv", str(tmp_path / "out.csv")])
+    assert result.exit_code == 1, result.output
+    assert "1 of 2 runs crashed" in result.output and "seed 0: RuntimeError: boom" in result.output
+    assert (tmp_path / "out.csv").exists()
+    assert sorted(status for (status,) in rows(tmp_path / "out.db", "SELECT status FROM runs")) == ["error", "solved"]
+
+
+def test_two_benches_into_one_database_at_once_run_every_run_once(tmp_path: Path) -> None:
+    import os
+    import subprocess
+    import sys
+
+    command = [sys.executable, "-m", "mrcr_ompl.cli", *bench_args(tmp_path)[:-2], "--jobs", "1"]
+    environment = {**os.environ, "PYTHONPATH": str(ROOT)}
+    sweeps = [subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=environment)
+              for _ in range(2)]
+    outcomes = sorted((sweep.returncode, stderr) for sweep in sweeps for _, stderr in [sweep.communicate(timeout=600)])
+    # The one that came second was refused at once, naming the first.
+    [(first_code, _), (second_code, refusal)] = outcomes
+    assert (first_code, second_code) == (0, 2), outcomes
+    assert "is being written by pid " in refusal and " bench --scenes " in refusal and " since " in refusal
+    journal = bench.read_bench_journal(bench.bench_journal_path(tmp_path / "out.db"))
+    lines = bench.bench_journal_path(tmp_path / "out.db").read_text().splitlines()
+    assert len(lines) == len(journal) == len(SCENES) * len(TASKS) * 2
+    assert not list(tmp_path.glob("*.lock"))
+
+
+def test_a_sweep_into_a_database_another_holds_exits_2_and_runs_nothing(tmp_path: Path) -> None:
+    from mrcr_ompl.bench import runner
+
+    with runner.sweep_lock(tmp_path / "out.db", "mrcr compare --db out.db"):
+        result = CliRunner().invoke(main, bench_args(tmp_path, tasks="greedy"))
+    assert result.exit_code == 2, result.output
+    assert f"--db {tmp_path / 'out.db'}: {tmp_path / 'out.db'} is being written by pid " in result.output
+    assert "(mrcr compare --db out.db) since " in result.output
+    assert list(tmp_path.iterdir()) == []
