@@ -13,7 +13,6 @@ at all.
 from __future__ import annotations
 
 import functools
-import json
 import math
 import os
 import shlex
@@ -42,8 +41,19 @@ def _fail(code: int, message: str) -> NoReturn:
 def _load_scene(path: str) -> Scene:
     try:
         return Scene.load(path)
-    except SceneError as error:
-        _fail(EXIT_BAD_INPUT, f"{path}: {error}")
+    except SceneError as error:  # the message starts with the file
+        _fail(EXIT_BAD_INPUT, str(error))
+
+
+def _load_plan_document(path: str) -> dict[str, Any]:
+    """A plan file's JSON object, for the validator and the plots to check."""
+    from mrcr_ompl.documents import DocumentError
+    from mrcr_ompl.plan_format import read_plan_document
+
+    try:
+        return read_plan_document(path)
+    except DocumentError as error:  # the message starts with the file
+        _fail(EXIT_BAD_INPUT, str(error))
 
 
 def _check_output(path: str, suffixes: tuple[str, ...], option: str) -> Path:
@@ -311,12 +321,7 @@ def validate(plan_path: str, scene_path: str) -> None:
     from mrcr_ompl.validate import validate_plan
 
     scene = _load_scene(scene_path)
-    try:
-        document = json.loads(Path(plan_path).read_text())
-    except OSError as error:
-        _fail(EXIT_BAD_INPUT, f"{plan_path}: cannot be read ({error.strerror})")
-    except json.JSONDecodeError as error:
-        _fail(EXIT_BAD_INPUT, f"{plan_path}: not valid JSON ({error})")
+    document = _load_plan_document(plan_path)
 
     def body() -> None:
         report = validate_plan(document, scene)
@@ -367,12 +372,7 @@ def plot(inputs: tuple[str, ...], scene_path: str | None, kind: str, output: str
         return
 
     scene = _load_scene(scene_path)
-    try:
-        document = json.loads(Path(inputs[0]).read_text())
-    except (OSError, json.JSONDecodeError) as error:
-        _fail(EXIT_BAD_INPUT, f"{inputs[0]}: cannot be read as a plan ({error})")
-    if not isinstance(document, dict):
-        _fail(EXIT_BAD_INPUT, f"{inputs[0]}: not a plan (a JSON object is expected)")
+    document = _load_plan_document(inputs[0])
     _check_plan_to_draw(inputs[0], document, scene_path, scene)
     if snapshot_times is not None:
         _check_snapshot_times(times or "", snapshot_times, inputs[0], document)

@@ -15,38 +15,83 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from mrcr_ompl.documents import describe_validation_error, write_text_atomically
+from mrcr_ompl.documents import (
+    DocumentError,
+    describe_validation_error,
+    join_problems,
+    read_json_document,
+    write_text_atomically,
+)
 
 SCENE_FORMAT = "mrcr-scene/1"
 
 #: Tolerance (in metres) below which two shapes are said to touch rather than overlap.
 GEOMETRY_TOLERANCE = 1e-9
 
+#: The most objects and robots a scene may have; larger files are refused before anything else is checked.
+MAX_OBJECTS = 500
+MAX_ROBOTS = 32
+
+#: The longest robot, object or scene name, in characters.
+MAX_NAME_LENGTH = 64
+
 WallSide = Literal["south", "north", "west", "east"]
 
 
-class SceneError(ValueError):
+class SceneError(DocumentError):
     """A scene file that cannot be accepted; the message names the field and the reason."""
 
 
-def _finite(value: float, what: str = "value") -> float:
-    if not math.isfinite(value):
-        raise ValueError(f"{what} must be finite, got {value}")
-    return value
+def _within(low: float, high: float, unit: str) -> Any:
+    """A validator that keeps a number in [low, high] (the physical bounds of the format)."""
+    def check(value: float) -> float:
+        if not low <= value <= high:
+            raise ValueError(f"must be between {low:g} and {high:g} {unit}, got {value:g}")
+        return value
+    return AfterValidator(check)
 
 
-def _positive(value: float) -> float:
-    _finite(value)
-    if value <= 0.0:
-        raise ValueError(f"must be positive, got {value}")
-    return value
+def _bounds(low: float, high: float) -> Any:
+    # Strict: a JSON string or boolean is refused, never read as a number (an int is fine).
+    return Field(strict=True, json_schema_extra={"minimum": low, "maximum": high})
+
+
+def _printable(name: str) -> str:
+    if not name.isprintable():
+        raise ValueError(f"{name!r} has a control or unprintable character "
+                         f"(names are 1 to {MAX_NAME_LENGTH} printable characters)")
+    return name
+
+
+#: The physical bounds (inclusive) of the format's quantities, with their units.
+LENGTH_RANGE = (0.001, 1000.0)          # m: sides, sizes, radii
+REACH_RANGE = (0.0, 1000.0)             # m
+SPEED_RANGE = (0.001, 100.0)            # m/s
+ACCEL_RANGE = (0.001, 1000.0)           # m/s^2
+JERK_RANGE = (0.001, 100000.0)          # m/s^3
+YAW_RATE_RANGE = (0.001, 100.0)         # rad/s
+DWELL_RANGE = (0.0, 3600.0)             # s: pick and drop times
+
+#: A finite number (coordinates, yaw): any int or float, not a string or boolean.
+Finite = Annotated[float, Field(strict=True)]
+#: A length in metres: sides, sizes, radii.
+Length = Annotated[float, _bounds(*LENGTH_RANGE), _within(*LENGTH_RANGE, "m")]
+#: How far beyond its disc a robot grasps, in metres (0: only what touches it).
+Reach = Annotated[float, _bounds(*REACH_RANGE), _within(*REACH_RANGE, "m")]
+Speed = Annotated[float, _bounds(*SPEED_RANGE), _within(*SPEED_RANGE, "m/s")]
+Acceleration = Annotated[float, _bounds(*ACCEL_RANGE), _within(*ACCEL_RANGE, "m/s^2")]
+Jerk = Annotated[float, _bounds(*JERK_RANGE), _within(*JERK_RANGE, "m/s^3")]
+YawRate = Annotated[float, _bounds(*YAW_RATE_RANGE), _within(*YAW_RATE_RANGE, "rad/s")]
+#: How long a pick or a drop takes, in seconds.
+Dwell = Annotated[float, _bounds(*DWELL_RANGE), _within(*DWELL_RANGE, "s")]
+#: A robot, object or scene name: 1 to 64 printable characters.
+Name = Annotated[str, Field(strict=True, min_length=1, max_length=MAX_NAME_LENGTH), AfterValidator(_printable)]
 
 
 class _Strict(BaseModel):
@@ -56,10 +101,8 @@ class _Strict(BaseModel):
 class Workspace(_Strict):
     """The room: the axis-aligned rectangle [0, width] x [0, height], in metres."""
 
-    width: float
-    height: float
-
-    _check = field_validator("width", "height")(_positive)
+    width: Length
+    height: Length
 
 
 class Exit(_Strict):
@@ -67,21 +110,16 @@ class Exit(_Strict):
     south/north walls, y for west/east walls), ``width`` its opening, in metres."""
 
     side: WallSide
-    center: float
-    width: float
-
-    _check_width = field_validator("width")(_positive)
-    _check_center = field_validator("center")(_finite)
+    center: Finite
+    width: Length
 
 
 class Depot(_Strict):
     """The drop area outside the exit: ``width`` along the wall, ``depth`` away from
     it, centred on the exit (metres)."""
 
-    width: float
-    depth: float
-
-    _check = field_validator("width", "depth")(_positive)
+    width: Length
+    depth: Length
 
 
 class Robot(_Strict):
@@ -92,39 +130,27 @@ class Robot(_Strict):
     robot can grasp (metres).
     """
 
-    name: str = Field(min_length=1)
-    radius: float
-    start: tuple[float, float, float]
-    max_speed: float
-    max_accel: float
-    max_jerk: float = 5.0
-    max_yaw_rate: float = 1.5
-    reach: float = 0.25
-
-    _check = field_validator("radius", "max_speed", "max_accel", "max_jerk", "max_yaw_rate", "reach")(_positive)
-
-    @field_validator("start")
-    @classmethod
-    def _start_finite(cls, value: tuple[float, float, float]) -> tuple[float, float, float]:
-        for coordinate in value:
-            _finite(coordinate, "start coordinates")
-        return value
+    name: Name
+    radius: Length
+    start: tuple[Finite, Finite, Finite]
+    max_speed: Speed
+    max_accel: Acceleration
+    max_jerk: Jerk = 5.0
+    max_yaw_rate: YawRate = 1.5
+    reach: Reach = 0.25
 
 
 class SceneObject(_Strict):
     """A rigid cuboid: centre (x, y), yaw, ``length`` along yaw, ``width`` across,
     ``height`` up, all in metres and radians."""
 
-    name: str = Field(min_length=1)
-    x: float
-    y: float
-    yaw: float = 0.0
-    length: float
-    width: float
-    height: float
-
-    _check_size = field_validator("length", "width", "height")(_positive)
-    _check_pose = field_validator("x", "y", "yaw")(_finite)
+    name: Name
+    x: Finite
+    y: Finite
+    yaw: Finite = 0.0
+    length: Length
+    width: Length
+    height: Length
 
     def corners(self) -> np.ndarray:
         """The four footprint corners, counter-clockwise, as a (4, 2) array in metres."""
@@ -138,30 +164,31 @@ class Scene(_Strict):
     """A complete MRCR instance."""
 
     format: Literal["mrcr-scene/1"]
-    name: str = Field(min_length=1)
+    name: Name
     workspace: Workspace
     exit: Exit
     depot: Depot
-    robots: list[Robot] = Field(min_length=1)
-    objects: list[SceneObject]
-    pick_time: float | None = None
-    drop_time: float | None = None
+    robots: list[Robot] = Field(min_length=1, max_length=MAX_ROBOTS)
+    objects: list[SceneObject] = Field(max_length=MAX_OBJECTS)
+    pick_time: Dwell | None = None
+    drop_time: Dwell | None = None
 
-    @field_validator("pick_time", "drop_time")
+    @model_validator(mode="before")
     @classmethod
-    def _durations(cls, value: float | None) -> float | None:
-        if value is None:
-            return None
-        _finite(value)
-        if value < 0.0:
-            raise ValueError(f"must not be negative, got {value}")
-        return value
+    def _counts(cls, data: Any) -> Any:
+        # Before the items are checked, so that a huge file is refused at once.
+        if isinstance(data, dict):
+            for field, limit in (("robots", MAX_ROBOTS), ("objects", MAX_OBJECTS)):
+                items = data.get(field)
+                if isinstance(items, list) and len(items) > limit:
+                    raise ValueError(f"{field}: {len(items)} {field}, at most {limit} are allowed")
+        return data
 
     @model_validator(mode="after")
     def _geometry(self) -> Scene:
         problems = _geometry_problems(self)
         if problems:
-            raise ValueError("; ".join(problems))
+            raise ValueError(join_problems(problems))
         return self
 
     # -- derived quantities -------------------------------------------------
@@ -223,19 +250,14 @@ class Scene(_Strict):
 
     @classmethod
     def load(cls, path: str | Path) -> Scene:
-        """Read and validate a scene file; raises :class:`SceneError` on any problem."""
-        path = Path(path)
+        """Read and validate a scene file; raises :class:`SceneError` on any problem,
+        its message starting with the file (see
+        :func:`mrcr_ompl.documents.read_json_document` for what the reader refuses)."""
+        document = read_json_document(path, "scene", SceneError)
         try:
-            text = path.read_text()
-        except OSError as error:
-            raise SceneError(f"{path}: cannot be read ({error.strerror})") from None
-        try:
-            # NaN and Infinity parse here and are refused by the models, which
-            # can then name the field they stand in.
-            data = json.loads(text)
-        except json.JSONDecodeError as error:
-            raise SceneError(f"{path}: not valid JSON ({error})") from None
-        return cls.from_dict(data)
+            return cls.from_dict(document)
+        except SceneError as error:
+            raise SceneError(error.reason, path) from None
 
     def save(self, path: str | Path) -> None:
         """Write the scene as indented JSON, atomically (no half-written file)."""
@@ -271,33 +293,74 @@ def depot_rectangle(workspace: Workspace, exit: Exit, depot: Depot) -> tuple[flo
     return workspace.width, low, workspace.width + depot.depth, high
 
 
-def _rectangles_overlap(first: np.ndarray, second: np.ndarray) -> bool:
-    """Separating-axis test for two convex quadrilaterals given by corners;
-    touching (within tolerance) does not count as overlapping."""
-    for polygon in (first, second):
-        edges = np.roll(polygon, -1, axis=0) - polygon
-        normals = np.stack([-edges[:, 1], edges[:, 0]], axis=1)
-        for normal in normals:
-            normal = normal / np.linalg.norm(normal)
-            a, b = first @ normal, second @ normal
-            if a.max() <= b.min() + GEOMETRY_TOLERANCE or b.max() <= a.min() + GEOMETRY_TOLERANCE:
-                return False
-    return True
+def _overlapping_boxes(lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
+    """Index pairs (i, j), i < j, sorted, of axis-aligned boxes that overlap or touch.
+
+    ``lower`` and ``upper`` are (n, 2) corners. A sweep along x: sorted by their
+    lower x, each box meets only the boxes that start before it ends; those that
+    also meet it in y are kept. O(n log n) plus the pairs found.
+    """
+    count = len(lower)
+    if count < 2:
+        return np.empty((0, 2), dtype=np.intp)
+    order = np.argsort(lower[:, 0], kind="stable")
+    starts = lower[order, 0]
+    # Sorted positions after a, up to the first box starting beyond a's end.
+    ends = np.searchsorted(starts, upper[order, 0], side="right")
+    counts = np.maximum(ends - np.arange(1, count + 1), 0)
+    first = np.repeat(np.arange(count), counts)
+    second = first + 1 + np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts)
+    i, j = order[first], order[second]
+    meet = (lower[j, 1] <= upper[i, 1]) & (lower[i, 1] <= upper[j, 1])
+    pairs = np.stack([np.minimum(i, j), np.maximum(i, j)], axis=1)[meet]
+    return pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]
+
+
+def _object_corners(objects: list[SceneObject]) -> tuple[np.ndarray, np.ndarray]:
+    """Every object's footprint corners (n, 4, 2) like :meth:`SceneObject.corners`, and
+    its two unit axes (n, 2, 2): along yaw and across."""
+    x, y, yaw, length, width = (np.array([getattr(o, field) for o in objects], float).reshape(-1)
+                                for field in ("x", "y", "yaw", "length", "width"))
+    along = np.stack([np.cos(yaw), np.sin(yaw)], axis=1)
+    across = np.stack([-along[:, 1], along[:, 0]], axis=1)
+    signs = np.array([[1, 1], [-1, 1], [-1, -1], [1, -1]], float)
+    corners = (np.stack([x, y], axis=1)[:, None, :]
+               + (signs[None, :, 0, None] * (length / 2)[:, None, None]) * along[:, None, :]
+               + (signs[None, :, 1, None] * (width / 2)[:, None, None]) * across[:, None, :])
+    return corners, np.stack([along, across], axis=1)
+
+
+def _rectangles_overlap(corners: np.ndarray, axes: np.ndarray, pairs: np.ndarray) -> np.ndarray:
+    """For each pair (i, j), whether rectangles i and j overlap: the separating-axis
+    test on the four axes of the two (an axis separates them when their projections
+    on it are apart, or touch within :data:`GEOMETRY_TOLERANCE`)."""
+    first, second = corners[pairs[:, 0]], corners[pairs[:, 1]]                          # (p, 4, 2)
+    normals = np.concatenate([axes[pairs[:, 0]], axes[pairs[:, 1]]], axis=1)             # (p, 4, 2)
+    a = np.einsum("pkd,pcd->pkc", normals, first)                                        # (p, 4 axes, 4 corners)
+    b = np.einsum("pkd,pcd->pkc", normals, second)
+    separated = (a.max(axis=2) <= b.min(axis=2) + GEOMETRY_TOLERANCE) | \
+                (b.max(axis=2) <= a.min(axis=2) + GEOMETRY_TOLERANCE)
+    return ~separated.any(axis=1)
 
 
 def _geometry_problems(scene: Scene) -> list[str]:
-    """Every geometric reason to refuse the scene, as 'field: reason' strings."""
+    """Every reason beyond the fields' own to refuse the scene, as 'field: reason'
+    strings: names shared, an exit or depot that does not fit, robots outside the
+    depot or on each other, objects outside the room or on each other.
+
+    O(n log n) in the objects and robots (a sweep finds the candidate pairs)."""
     problems: list[str] = []
     workspace, exit, depot = scene.workspace, scene.exit, scene.depot
 
-    named: tuple[tuple[str, Sequence[Robot | SceneObject]], ...] = (("robots", scene.robots),
-                                                                    ("objects", scene.objects))
-    for kind, items in named:
-        seen: dict[str, int] = {}
-        for index, item in enumerate(items):
-            if item.name in seen:
-                problems.append(f"{kind}[{index}].name: {item.name!r} is also the name of {kind}[{seen[item.name]}]")
-            seen[item.name] = index
+    # One namespace: plans and queries name robots and objects alike.
+    first_use: dict[str, str] = {}
+    items: list[tuple[str, Robot | SceneObject]] = [(f"robots[{i}]", r) for i, r in enumerate(scene.robots)]
+    items += [(f"objects[{i}]", o) for i, o in enumerate(scene.objects)]
+    for where, item in items:
+        if item.name in first_use:
+            problems.append(f"{where}.name: {item.name!r} is also the name of {first_use[item.name]}")
+        else:
+            first_use[item.name] = where
 
     along = wall_length(workspace, exit.side)
     if exit.center - exit.width / 2 < -GEOMETRY_TOLERANCE or exit.center + exit.width / 2 > along + GEOMETRY_TOLERANCE:
@@ -313,7 +376,17 @@ def _geometry_problems(scene: Scene) -> list[str]:
             problems.append(f"depot: {depot.width:g} x {depot.depth:g} cannot hold robot {robot.name} "
                             f"(diameter {diameter:g})")
 
-    xmin, ymin, xmax, ymax = depot_rectangle(workspace, exit, depot)
+    # Coordinates are finite but may be huge: far-away shapes may overflow to inf,
+    # which compares as apart.
+    with np.errstate(over="ignore", invalid="ignore"):
+        problems += _robot_problems(scene)
+        problems += _object_problems(scene)
+    return problems
+
+
+def _robot_problems(scene: Scene) -> list[str]:
+    problems: list[str] = []
+    xmin, ymin, xmax, ymax = depot_rectangle(scene.workspace, scene.exit, scene.depot)
     for index, robot in enumerate(scene.robots):
         x, y, _ = robot.start
         r = robot.radius
@@ -321,25 +394,35 @@ def _geometry_problems(scene: Scene) -> list[str]:
                 or y - r < ymin - GEOMETRY_TOLERANCE or y + r > ymax + GEOMETRY_TOLERANCE:
             problems.append(f"robots[{index}].start: robot {robot.name} at ({x:g}, {y:g}) with radius {r:g} "
                             f"is not inside the depot [{xmin:g}, {xmax:g}] x [{ymin:g}, {ymax:g}]")
-        for other_index in range(index):
-            other = scene.robots[other_index]
-            gap = math.dist(robot.start[:2], other.start[:2]) - r - other.radius
-            if gap < -GEOMETRY_TOLERANCE:
-                problems.append(f"robots[{index}].start: robot {robot.name} overlaps robots[{other_index}] "
-                                f"({other.name}) by {-gap:.3g} m")
+    centres = np.array([robot.start[:2] for robot in scene.robots], float)
+    radii = np.array([robot.radius for robot in scene.robots], float)
+    pairs = _overlapping_boxes(centres - radii[:, None], centres + radii[:, None])
+    gaps = np.hypot(*(centres[pairs[:, 1]] - centres[pairs[:, 0]]).T) - radii[pairs[:, 0]] - radii[pairs[:, 1]]
+    # Listed by the later robot, as "robots[j] overlaps robots[i]" with i < j.
+    overlapping = sorted((int(j), int(i), float(gap)) for (i, j), gap in zip(pairs, gaps)
+                         if gap < -GEOMETRY_TOLERANCE)
+    for index, other_index, gap in overlapping:
+        problems.append(f"robots[{index}].start: robot {scene.robots[index].name} overlaps robots[{other_index}] "
+                        f"({scene.robots[other_index].name}) by {-gap:.3g} m")
+    return problems
 
-    corners = [scene_object.corners() for scene_object in scene.objects]
-    for index, polygon in enumerate(corners):
-        if (polygon[:, 0].min() < -GEOMETRY_TOLERANCE or polygon[:, 0].max() > workspace.width + GEOMETRY_TOLERANCE
-                or polygon[:, 1].min() < -GEOMETRY_TOLERANCE
-                or polygon[:, 1].max() > workspace.height + GEOMETRY_TOLERANCE):
-            problems.append(f"objects[{index}]: {scene.objects[index].name} leaves the workspace "
-                            f"[0, {workspace.width:g}] x [0, {workspace.height:g}]")
-    for index, polygon in enumerate(corners):
-        for other_index in range(index + 1, len(corners)):
-            if _rectangles_overlap(polygon, corners[other_index]):
-                problems.append(f"objects[{index}]: overlaps objects[{other_index}] "
-                                f"({scene.objects[index].name} and {scene.objects[other_index].name})")
+
+def _object_problems(scene: Scene) -> list[str]:
+    problems: list[str] = []
+    if not scene.objects:
+        return problems
+    width, height = scene.workspace.width, scene.workspace.height
+    corners, axes = _object_corners(scene.objects)
+    lower, upper = corners.min(axis=1), corners.max(axis=1)
+    outside = ((lower[:, 0] < -GEOMETRY_TOLERANCE) | (upper[:, 0] > width + GEOMETRY_TOLERANCE)
+               | (lower[:, 1] < -GEOMETRY_TOLERANCE) | (upper[:, 1] > height + GEOMETRY_TOLERANCE))
+    for index in np.flatnonzero(outside):
+        problems.append(f"objects[{index}]: {scene.objects[index].name} leaves the workspace "
+                        f"[0, {width:g}] x [0, {height:g}]")
+    pairs = _overlapping_boxes(lower, upper)
+    for index, other_index in pairs[_rectangles_overlap(corners, axes, pairs)]:
+        problems.append(f"objects[{index}]: overlaps objects[{other_index}] "
+                        f"({scene.objects[index].name} and {scene.objects[other_index].name})")
     return problems
 
 

@@ -35,12 +35,16 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from mrcr_ompl.coupled.collision import CompositeChecker
-from mrcr_ompl.documents import describe_validation_error, write_text_atomically
+from mrcr_ompl.documents import describe_validation_error, read_json_document, write_text_atomically
 from mrcr_ompl.geometry import FreeSpace, ObjectArrays
-from mrcr_ompl.scene import SCENE_FORMAT, Scene, SceneError
+from mrcr_ompl.scene import MAX_OBJECTS, MAX_ROBOTS, SCENE_FORMAT, Name, Scene, SceneError
 from mrcr_ompl.timing import RobotLimits, SynchronizedTrajectory
 
 QUERY_FORMAT = "mrcr-query/1"
+
+#: The largest seed: a 32-bit unsigned integer, which numpy's and OMPL's generators
+#: take as it is (a benchmark adds the run index to it).
+MAX_SEED = 2**32 - 1
 
 
 class QueryError(SceneError):
@@ -67,13 +71,13 @@ class QueryDocument(_Strict):
     """The JSON document of a query file (``mrcr-query/1``)."""
 
     format: Literal["mrcr-query/1"]
-    name: str = Field(min_length=1)
+    name: Name
     scene: Scene
-    present: list[str] | None = None
-    robots: list[QueryRobot] = Field(min_length=1)
+    present: list[str] | None = Field(default=None, max_length=MAX_OBJECTS)
+    robots: list[QueryRobot] = Field(min_length=1, max_length=MAX_ROBOTS)
     # Strict: a JSON boolean or string is refused, not read as 1 or parsed.
     time_limit: float = Field(default=10.0, gt=0.0, strict=True)
-    seed: int = Field(default=0, ge=0, strict=True)
+    seed: int = Field(default=0, ge=0, le=MAX_SEED, strict=True)
 
     @field_validator("time_limit")
     @classmethod
@@ -237,19 +241,14 @@ class MultiRobotQuery:
 
     @classmethod
     def load(cls, path: str | Path) -> MultiRobotQuery:
-        """Read and check a query file; raises :class:`QueryError` naming the field."""
-        path = Path(path)
+        """Read and check a query file; raises :class:`QueryError` naming the file
+        and the field (see :func:`mrcr_ompl.documents.read_json_document` for what
+        the reader refuses)."""
+        document = read_json_document(path, "query", QueryError)
         try:
-            text = path.read_text(encoding="utf-8")
-        except OSError as error:
-            raise QueryError(f"{path}: cannot be read ({error.strerror})") from None
-        except UnicodeDecodeError as error:
-            raise QueryError(f"{path}: not valid JSON (not UTF-8 text: {error.reason} at byte {error.start})") from None
-        try:
-            data = json.loads(text)
-        except json.JSONDecodeError as error:
-            raise QueryError(f"{path}: not valid JSON ({error})") from None
-        return cls.from_dict(data)
+            return cls.from_dict(document)
+        except QueryError as error:
+            raise QueryError(error.reason, path) from None
 
     def to_dict(self) -> dict:
         if self.static_discs_override is not None:
