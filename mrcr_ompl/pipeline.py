@@ -25,6 +25,7 @@ from mrcr_ompl.plan_format import Plan
 from mrcr_ompl.scene import Scene
 from mrcr_ompl.task import Budget, PlanStatus, TaskPlanResult, task_planner
 from mrcr_ompl.task.bounds import ANY_PLAN_BOUNDS, best_lower_bound
+from mrcr_ompl.task.registry import is_anytime
 from mrcr_ompl.task.single import plan_single
 from mrcr_ompl.validate import validate_plan
 
@@ -57,6 +58,10 @@ VALIDATION_RESERVE, VALIDATION_SHARE = 1.0, 0.03
 #: on the cost model, and a simulation of k = 5 robots and 25 objects takes
 #: 10-20 s).
 PLANNER_SHARE = 0.5
+
+#: The same share for a planner that is not anytime (dp, greedy): it finishes or
+#: fails, so it may use most of the limit, leaving room for one execution.
+EXACT_PLANNER_SHARE = 0.8
 
 
 @dataclass(frozen=True)
@@ -107,8 +112,11 @@ def plan_scene(scene: Scene, request: PlanRequest = PlanRequest(),
     refining = request.refine and executor_entry(request.motion).refinable and request.task != "single"
     planner_seconds = request.time_limit
     if request.time_limit is not None and (refining or executor_entry(request.motion).slow):
-        # Executions (the loop's many, or one simulation) take seconds too.
-        planner_seconds = PLANNER_SHARE * request.time_limit
+        # Executions (the loop's many, or one simulation) take seconds too. A
+        # planner that is not anytime usually ends early and leaves the rest to
+        # the loop; cut at half the limit it would fail outright.
+        share = PLANNER_SHARE if is_anytime(request.task) else EXACT_PLANNER_SHARE
+        planner_seconds = share * request.time_limit
     budget = Budget(planner_seconds, progress)
     oracle = CostOracle(scene, model=executor_entry(request.motion).search_model)
     check_feasible(oracle)

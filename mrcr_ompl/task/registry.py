@@ -46,11 +46,17 @@ class TaskPlanner(Protocol):
 
 @dataclass(frozen=True)
 class TaskPlannerEntry:
-    """Where a task planner lives and what it is, in one line for ``--help``."""
+    """Where a task planner lives and what it is, in one line for ``--help``.
+
+    ``anytime`` planners, cut by the time budget once they have found a plan,
+    return their best one (the others finish or fail), so a caller can give them a share of a time
+    limit and keep the rest for other work.
+    """
 
     module: str
     function: str
     summary: str
+    anytime: bool = False
 
     def load(self) -> TaskPlanner:
         """The planner function (imports its module)."""
@@ -68,11 +74,12 @@ TASK_PLANNER_ENTRIES: dict[str, TaskPlannerEntry] = {
     "exhaustive": TaskPlannerEntry("mrcr_ompl.task.exhaustive", "plan_exhaustive",
                                    "brute force, optimal for the model, n <= 9"),
     "cpsat": TaskPlannerEntry("mrcr_ompl.task.cpsat", "plan_cpsat",
-                              "an OR-Tools CP-SAT schedule with a proven lower bound"),
+                              "an OR-Tools CP-SAT schedule with a proven lower bound", anytime=True),
     "mcts": TaskPlannerEntry("mrcr_ompl.task.mcts", "plan_mcts",
-                             "Monte Carlo tree search with greedy rollouts, seeded"),
+                             "Monte Carlo tree search with greedy rollouts, seeded", anytime=True),
     "astar": TaskPlannerEntry("mrcr_ompl.task.astar", "plan_astar",
-                              "A*, optimal for the model, or its best plan and a proven bound at the time limit"),
+                              "A*, optimal for the model, or its best plan and a proven bound at the time limit",
+                              anytime=True),
 }
 
 
@@ -87,6 +94,13 @@ def task_planner(name: str) -> TaskPlanner:
     if entry is None:
         raise ValueError(f"task: unknown task planner {name!r} (available: {', '.join(TASK_PLANNER_ENTRIES)})")
     return entry.load()
+
+
+def is_anytime(name: str) -> bool:
+    """Whether the planner registered as ``name`` returns its best plan when cut
+    by its budget (False for an unknown name)."""
+    entry = TASK_PLANNER_ENTRIES.get(name)
+    return entry is not None and entry.anytime
 
 
 def task_planner_help() -> str:

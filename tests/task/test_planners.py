@@ -178,3 +178,18 @@ def test_pruned_greedy_equals_the_reference_on_the_congested_exit_model():
     pruned = plan_greedy(CostOracle(scene, model="vg-exit"), True)
     assert [(t.robot_index, t.object_index) for t in pruned.trips] == decisions
     assert pruned.predicted_makespan == pytest.approx(makespan)
+
+
+@pytest.mark.parametrize("name", ["greedy", "dp", "mcts", "astar"])
+def test_the_registrys_anytime_flag_says_what_a_planner_does_when_cut(name):
+    from mrcr_ompl.task.registry import is_anytime, task_planner
+
+    oracle = CostOracle(Scene.load(ROOT / "scenes" / "exp1" / "clutter-k2-n13-s0.json"), model="vg-exit")
+    if is_anytime(name):
+        # Cut once it has found a plan, it returns it (the pipeline gives it a share of a limit).
+        result = task_planner(name)(oracle, lookahead=True, budget=Budget(3.0), seed=0)
+        assert result.solved
+    else:
+        # Cut, it fails outright (the pipeline gives it most of a limit).
+        result = task_planner(name)(oracle, lookahead=True, budget=Budget(1e-3), seed=0)
+        assert result.solved or result.status is PlanStatus.TIMEOUT
