@@ -173,6 +173,11 @@ def validate_plan_file(plan_path: str | Path, scene_path: str | Path) -> Validat
     return validate_plan(plan, scene)
 
 
+#: The largest magnitude (s or m) a plan's times and coordinates may hold; far
+#: beyond any real plan, and small enough that no check overflows a double.
+PLAN_NUMBER_LIMIT = 1e9
+
+
 def validate_plan(plan: Any, scene: Scene) -> ValidationReport:
     """Check every rule of the plan format (the rule ids of the module docstring).
 
@@ -303,6 +308,10 @@ def _read_number(container: Mapping[str, Any], key: str, path: str, found: _Viol
     if not _is_number(value) or not math.isfinite(value):
         found.add("format", f"{path} must be a finite number, got {_short(value)}")
         return None
+    if abs(value) > PLAN_NUMBER_LIMIT:
+        found.add("format", f"{path} is {float(value):g}, beyond the +-{PLAN_NUMBER_LIMIT:g} a plan's times and "
+                  "coordinates may hold")
+        return None
     return float(value)
 
 
@@ -327,6 +336,11 @@ def _read_samples(container: Mapping[str, Any], key: str, path: str, found: _Vio
     not_finite = np.flatnonzero(~np.isfinite(samples))
     if not_finite.size:
         found.add("format", f"{path}[{not_finite[0]}] is {samples[not_finite[0]]}, not a finite number")
+        return None
+    too_large = np.flatnonzero(np.abs(samples) > PLAN_NUMBER_LIMIT)
+    if too_large.size:
+        found.add("format", f"{path}[{too_large[0]}] is {samples[too_large[0]]:g}, beyond the "
+                  f"+-{PLAN_NUMBER_LIMIT:g} a plan's times and coordinates may hold")
         return None
     return samples
 

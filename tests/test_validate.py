@@ -643,3 +643,20 @@ def test_large_plan_validates_quickly() -> None:
     elapsed = time.perf_counter() - began
     assert report.rules == {"pick-count", "drop-count"}, report.summary()
     assert elapsed < 3.0
+
+
+@pytest.mark.parametrize("path", [("trajectories", "r1", "x", 3), ("events", 0, "start"), ("makespan",)])
+def test_numbers_too_large_for_any_plan_are_refused_without_overflowing(scene: Scene, valid_plan: Plan,
+                                                                         path: tuple[Any, ...]) -> None:
+    import warnings
+
+    plan = copy.deepcopy(valid_plan)
+    container: Any = plan
+    for key in path[:-1]:
+        container = container[key]
+    container[path[-1]] = 1e308
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no overflow in the checks
+        report = validate_plan(plan, scene)
+    messages = [violation.message for violation in report.violations if violation.rule == "format"]
+    assert messages and "beyond the +-1e+09" in messages[0]
