@@ -145,6 +145,20 @@ def _sweep_lock(db_path: Path, outputs: list[Path]) -> Iterator[None]:
         _fail(EXIT_BAD_INPUT, f"--db {db_path}: {error}; wait for it to end, or give another --db")
 
 
+def _show_cache_warnings() -> None:
+    """Print the oracle cache's warnings (rows it refused and recomputed) on stderr."""
+    import logging
+
+    handler = logging.StreamHandler(sys.stderr)
+    handler.set_name("mrcr-cli")
+    handler.setFormatter(logging.Formatter("mrcr: %(message)s"))
+    cache_logger = logging.getLogger("mrcr_ompl.oracle.cache")
+    for old in [old for old in cache_logger.handlers if old.get_name() == "mrcr-cli"]:
+        cache_logger.removeHandler(old)
+    cache_logger.addHandler(handler)
+    cache_logger.setLevel(logging.WARNING)
+
+
 def _guard(action: Callable[[], None]) -> None:
     """Run a command body, mapping unexpected exceptions to exit code 1."""
     try:
@@ -261,14 +275,21 @@ def main() -> None:
                    "stats, and execution in the loop stopped by its plan count rather than its clock. Holds when "
                    "no stage is cut by --time-limit; not for cpsat or the coupled motion planners, which plan "
                    "on a clock.")
+@click.option("--cache", "cache_path", default=None, metavar="FILE",
+              help="The oracle's SQLite cache of paths and drive timings: read, extended, and shared safely by "
+                   "processes planning the same scene. A damaged row is recomputed, never used.")
 def plan(scene_path: str, output: str, task: str, motion: str, lookahead: bool, seed: int,
-         time_limit: float | None, refine: bool, figure: str | None, deterministic: bool) -> None:
+         time_limit: float | None, refine: bool, figure: str | None, deterministic: bool,
+         cache_path: str | None) -> None:
     """Plan SCENE and write a validated mrcr-plan/1 file."""
+    from mrcr_ompl.oracle.cache import OracleCacheError
     from mrcr_ompl.pipeline import InfeasibleScene, InvalidPlanError, PlanningFailure, PlanRequest, plan_scene
 
     scene = _load_scene(scene_path)
     plan_path = _check_output(output, (".json",), "--output")
     figure_path = _check_output(figure, (".png", ".pdf", ".svg"), "--figure") if figure else None
+    if cache_path is not None:
+        _show_cache_warnings()
 
     def body() -> None:
         # A bar on a terminal, nothing when piped (tqdm's disable=None).
@@ -280,7 +301,9 @@ def plan(scene_path: str, output: str, task: str, motion: str, lookahead: bool, 
             started = time.perf_counter()
             try:
                 result = plan_scene(scene, PlanRequest(task, motion, lookahead, seed, time_limit, refine,
-                                                       deterministic), progress)
+                                                       deterministic, cache_path), progress)
+            except OracleCacheError as error:
+                _fail(EXIT_BAD_INPUT, f"--cache: {error}")
             except InfeasibleScene as error:
                 _fail(EXIT_INFEASIBLE, f"{scene_path}: infeasible: {error}")
             except PlanningFailure as error:

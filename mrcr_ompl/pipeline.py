@@ -12,6 +12,7 @@ an executed plan that fails validation is a bug, reported as such, never returne
 from __future__ import annotations
 
 import logging
+import os
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
@@ -25,7 +26,7 @@ from mrcr_ompl.plan_format import Plan
 from mrcr_ompl.scene import Scene
 from mrcr_ompl.task import Budget, PlanStatus, TaskPlanResult, task_planner
 from mrcr_ompl.task.bounds import ANY_PLAN_BOUNDS, best_lower_bound
-from mrcr_ompl.task.registry import is_anytime
+from mrcr_ompl.task.registry import TaskPlanner, is_anytime
 from mrcr_ompl.task.single import plan_single
 from mrcr_ompl.validate import validate_plan
 
@@ -74,11 +75,17 @@ class PlanRequest:
 
     ``deterministic`` makes the same request give the same plan, byte for byte:
     the plan leaves out what the wall clock measured
-    (:meth:`~mrcr_ompl.plan_format.Plan.without_wall_clock`), and execution in
+    (:meth:`~mrcr_ompl.plan_format.Plan.without_wall_clock`) and, with a
+    ``cache`` file, the cache hits, and execution in
     the loop, without a time limit, stops at its plan count rather than at its
     own default seconds. A stage cut by the time limit, or a planner that plans
     on a clock by design (``cpsat``, the coupled motion planners), still
     depends on how fast the machine was.
+
+    ``cache`` names an SQLite file of the oracle's path and timing answers
+    (:mod:`mrcr_ompl.oracle.cache`), read and extended, and shared safely by
+    processes planning the same scene; opening it raises
+    :class:`~mrcr_ompl.oracle.cache.OracleCacheError` when it cannot be used.
     """
 
     task: str = "dp"
@@ -88,6 +95,7 @@ class PlanRequest:
     time_limit: float | None = None
     refine: bool = True
     deterministic: bool = False
+    cache: str | os.PathLike[str] | None = None
 
 
 def plan_scene(scene: Scene, request: PlanRequest = PlanRequest(),
@@ -118,7 +126,17 @@ def plan_scene(scene: Scene, request: PlanRequest = PlanRequest(),
         share = PLANNER_SHARE if is_anytime(request.task) else EXACT_PLANNER_SHARE
         planner_seconds = share * request.time_limit
     budget = Budget(planner_seconds, progress)
-    oracle = CostOracle(scene, model=executor_entry(request.motion).search_model)
+    oracle = CostOracle(scene, model=executor_entry(request.motion).search_model, cache=request.cache)
+    try:
+        return _plan_with(oracle, scene, request, planner, refining, budget, started, progress)
+    finally:
+        oracle.close()
+
+
+def _plan_with(oracle: CostOracle, scene: Scene, request: PlanRequest, planner: TaskPlanner, refining: bool,
+               budget: Budget, started: float,
+               progress: Callable[[int, int], None] | None) -> Plan:
+    """:func:`plan_scene` once its oracle is open."""
     check_feasible(oracle)
     task_plan = planner(oracle, lookahead=request.lookahead, budget=budget, seed=request.seed)
     if task_plan.status is PlanStatus.INFEASIBLE:
@@ -161,11 +179,20 @@ def plan_scene(scene: Scene, request: PlanRequest = PlanRequest(),
             plan = checked_plan(oracle, refinement.task_plan, refinement.execution, request,
                                 planning_time=planning_time, stats=stats)
             plan.planning_time = time.perf_counter() - started
-            return plan.without_wall_clock() if request.deterministic else plan
+            return _deterministic(plan, request) if request.deterministic else plan
     plan = execute_plan(oracle, task_plan, request, planning_time=planning_time, time_limit=remaining,
                         progress=progress, stats=stats)
     plan.planning_time = time.perf_counter() - started
-    return plan.without_wall_clock() if request.deterministic else plan
+    return _deterministic(plan, request) if request.deterministic else plan
+
+
+def _deterministic(plan: Plan, request: PlanRequest) -> Plan:
+    """The plan without what the wall clock measured and, with a cache file,
+    without the cache hits (they depend on what the file already held)."""
+    plan = plan.without_wall_clock()
+    if request.cache is not None:
+        plan.stats.pop("cache_hits", None)
+    return plan
 
 
 def execute_plan(oracle: CostOracle, task_plan: TaskPlanResult, request: PlanRequest, *,

@@ -556,3 +556,33 @@ def test_a_robot_too_short_to_reach_is_left_out_of_the_plan(runner, tmp_path):
     assert result.exit_code == 0, result.output
     assert json.loads(plan.read_text())["assignments"]["r1"] == []
     assert runner.invoke(main, ["validate", str(plan), "--scene", str(scene_path)]).exit_code == 0
+
+
+def test_plan_with_a_cache_file_gives_the_same_plan_even_after_a_row_is_damaged(runner, scene_file, tmp_path):
+    import sqlite3
+
+    cache = tmp_path / "oracle.sqlite"
+    command = ["plan", str(scene_file), "--task", "greedy", "--deterministic", "--cache", str(cache), "-o"]
+    outputs = [tmp_path / f"plan{i}.json" for i in range(3)]
+    for output in outputs[:2]:
+        result = runner.invoke(main, [*command, str(output)])
+        assert result.exit_code == 0, result.output
+    assert outputs[0].read_bytes() == outputs[1].read_bytes()
+    with sqlite3.connect(cache) as connection:
+        # One changed digit in every stored drive: a new process must not serve them.
+        connection.execute("UPDATE drives SET drive = CAST(replace(CAST(drive AS TEXT), '1', '2') AS BLOB)")
+    result = runner.invoke(main, [*command, str(outputs[2])])
+    assert result.exit_code == 0, result.output
+    assert "failing the digest check" in result.output
+    assert outputs[2].read_bytes() == outputs[0].read_bytes()
+
+
+@pytest.mark.parametrize("make, reason", [(lambda path: path.mkdir(), "is a folder"),
+                                          (lambda path: path.write_bytes(b"\x00not sqlite" * 20), "corrupt")])
+def test_plan_refuses_a_cache_it_cannot_use_naming_the_option(runner, scene_file, tmp_path, make, reason):
+    cache = tmp_path / "oracle.sqlite"
+    make(cache)
+    result = runner.invoke(main, ["plan", str(scene_file), "--task", "greedy", "--cache", str(cache), "-o",
+                                  str(tmp_path / "plan.json")])
+    assert result.exit_code == 2 and "--cache" in result.output and reason in result.output
+    assert not (tmp_path / "plan.json").exists()
