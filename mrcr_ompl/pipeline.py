@@ -165,6 +165,7 @@ def _plan_with(oracle: CostOracle, scene: Scene, request: PlanRequest, planner: 
             stats["single_robot_makespan"] = round(single.predicted_makespan, 6)
     elapsed = time.perf_counter() - started
     remaining = None if request.time_limit is None else max(0.0, request.time_limit - elapsed)
+    refinement = None
     if refining:
         loop_seconds = None
         if request.time_limit is not None:
@@ -173,24 +174,20 @@ def _plan_with(oracle: CostOracle, scene: Scene, request: PlanRequest, planner: 
         refinement = refine(oracle, task_plan, motion_planner=request.motion, lookahead=request.lookahead,
                             seed=request.seed, seconds=loop_seconds, progress=progress,
                             add_greedy=request.task != "greedy", clock=not request.deterministic)
-        if refinement is not None:
-            stats["simulated_makespan"] = round(refinement.executed, 6)
-            stats["refinement"] = refinement.stats()
-            plan = checked_plan(oracle, refinement.task_plan, refinement.execution, request,
-                                planning_time=planning_time, stats=stats)
-            plan.planning_time = time.perf_counter() - started
-            return _deterministic(plan, request) if request.deterministic else plan
-    plan = execute_plan(oracle, task_plan, request, planning_time=planning_time, time_limit=remaining,
-                        progress=progress, stats=stats)
+    if refinement is not None:
+        stats["simulated_makespan"] = round(refinement.executed, 6)
+        stats["refinement"] = refinement.stats()
+        plan = checked_plan(oracle, refinement.task_plan, refinement.execution, request,
+                            planning_time=planning_time, stats=stats)
+    else:
+        plan = execute_plan(oracle, task_plan, request, planning_time=planning_time, time_limit=remaining,
+                            progress=progress, stats=stats)
     plan.planning_time = time.perf_counter() - started
-    return _deterministic(plan, request) if request.deterministic else plan
-
-
-def _deterministic(plan: Plan, request: PlanRequest) -> Plan:
-    """The plan without what the wall clock measured and, with a cache file,
-    without the cache hits (they depend on what the file already held)."""
+    if not request.deterministic:
+        return plan
     plan = plan.without_wall_clock()
     if request.cache is not None:
+        # The hits depend on what the cache file already held.
         plan.stats.pop("cache_hits", None)
     return plan
 

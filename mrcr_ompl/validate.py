@@ -309,8 +309,7 @@ def _read_number(container: Mapping[str, Any], key: str, path: str, found: _Viol
         found.add("format", f"{path} must be a finite number, got {_short(value)}")
         return None
     if abs(value) > PLAN_NUMBER_LIMIT:
-        found.add("format", f"{path} is {float(value):g}, beyond the +-{PLAN_NUMBER_LIMIT:g} a plan's times and "
-                  "coordinates may hold")
+        found.add("format", _beyond_limit(path, float(value)))
         return None
     return float(value)
 
@@ -323,6 +322,10 @@ def _read_string(container: Mapping[str, Any], key: str, path: str, found: _Viol
         found.add("format", f"{path} must be a string, got {_short(value)}")
         return None
     return value
+
+
+def _beyond_limit(path: str, value: float) -> str:
+    return f"{path} is {value:g}, beyond the +-{PLAN_NUMBER_LIMIT:g} a plan's times and coordinates may hold"
 
 
 def _read_samples(container: Mapping[str, Any], key: str, path: str, found: _Violations) -> FloatArray | None:
@@ -339,8 +342,7 @@ def _read_samples(container: Mapping[str, Any], key: str, path: str, found: _Vio
         return None
     too_large = np.flatnonzero(np.abs(samples) > PLAN_NUMBER_LIMIT)
     if too_large.size:
-        found.add("format", f"{path}[{too_large[0]}] is {samples[too_large[0]]:g}, beyond the "
-                  f"+-{PLAN_NUMBER_LIMIT:g} a plan's times and coordinates may hold")
+        found.add("format", _beyond_limit(f"{path}[{too_large[0]}]", float(samples[too_large[0]])))
         return None
     return samples
 

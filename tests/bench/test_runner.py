@@ -252,20 +252,27 @@ def _pid_written_to(path: Path, process: subprocess.Popen, seconds: float = 60.0
     raise AssertionError(f"no process id in {path}")
 
 
+def _assert_ends_with_its_killed_parent(parent: subprocess.Popen[bytes], pid_file: Path,
+                                       settle: float = 0.0) -> None:
+    """The process whose id ``parent``'s child writes to ``pid_file`` is alive,
+    and gone within 5 s of ``parent`` being SIGKILLed."""
+    child = None
+    try:
+        child = _pid_written_to(pid_file, parent)
+        time.sleep(settle)
+        assert not _has_ended(child)
+        parent.send_signal(signal.SIGKILL)
+        parent.wait()
+        assert _wait_until_ended(child, 5.0), f"process {child} outlived its killed parent"
+    finally:
+        parent.kill()
+        parent.wait()
+        _kill_if_running(child)
+
+
 def test_a_worker_ends_when_its_sweep_is_killed(tmp_path: Path) -> None:
     pid_file = tmp_path / "worker.pid"
-    sweep = _start(SWEEP_OF_ONE_LONG_RUN, str(pid_file))
-    worker = None
-    try:
-        worker = _pid_written_to(pid_file, sweep)
-        assert not _has_ended(worker)
-        sweep.send_signal(signal.SIGKILL)
-        sweep.wait()
-        assert _wait_until_ended(worker, 5.0), f"worker {worker} outlived its killed parent"
-    finally:
-        sweep.kill()
-        sweep.wait()
-        _kill_if_running(worker)
+    _assert_ends_with_its_killed_parent(_start(SWEEP_OF_ONE_LONG_RUN, str(pid_file)), pid_file)
 
 
 CHILD_THAT_WATCHES_ITS_PARENT = """
@@ -286,15 +293,4 @@ def test_without_the_kernels_help_a_worker_notices_its_parent_is_gone(tmp_path: 
     # watch_parent alone (the fallback where prctl is not available).
     pid_file = tmp_path / "child.pid"
     parent = _start(PARENT_OF_A_WATCHING_CHILD, CHILD_THAT_WATCHES_ITS_PARENT, str(pid_file))
-    child = None
-    try:
-        child = _pid_written_to(pid_file, parent)
-        time.sleep(0.3)
-        assert not _has_ended(child)
-        parent.send_signal(signal.SIGKILL)
-        parent.wait()
-        assert _wait_until_ended(child, 5.0), f"process {child} outlived its killed parent"
-    finally:
-        parent.kill()
-        parent.wait()
-        _kill_if_running(child)
+    _assert_ends_with_its_killed_parent(parent, pid_file, settle=0.3)

@@ -85,13 +85,11 @@ def simulate(scene: Scene, paths: PathSource, queues: Sequence[Sequence[QueuedTr
     simulated cost model (:mod:`mrcr_ompl.execution.vg_rvo_model`) reads the events.
     A run still going at the wall-clock ``deadline`` (``time.perf_counter``) ends
     as TIMEOUT."""
-    def attempt_with(attempt: VgRvoSettings) -> VgRvoSimulation:
-        simulation = VgRvoSimulation(scene, paths, queues, pick_time=pick_time, drop_time=drop_time,
-                                     lookahead=lookahead, settings=attempt, rng=np.random.default_rng(seed))
-        simulation.deadline = deadline
-        return simulation
-
-    return _simulate_with_retries(attempt_with, settings)
+    return _simulate_with_retries(
+        lambda attempt: VgRvoSimulation(scene, paths, queues, pick_time=pick_time, drop_time=drop_time,
+                                        lookahead=lookahead, settings=attempt, rng=np.random.default_rng(seed),
+                                        deadline=deadline),
+        settings)
 
 
 def simulate_transit(scene: Scene, legs: Mapping[int, np.ndarray], present: int, *, seed: int,

@@ -96,7 +96,7 @@ class VgRvoSimulation:
 
     def __init__(self, scene: Scene, paths: PathSource, queues: Sequence[Sequence[QueuedTrip]], *,
                  pick_time: float, drop_time: float, lookahead: bool, settings: VgRvoSettings,
-                 rng: np.random.Generator) -> None:
+                 rng: np.random.Generator, deadline: float | None = None) -> None:
         if len(queues) != len(scene.robots):
             raise ValueError(f"queues: one per robot of the scene ({len(scene.robots)}), got {len(queues)}")
         self.pick_time = pick_time
@@ -123,7 +123,7 @@ class VgRvoSimulation:
         self.stalls_resolved = 0
         self.choices = [0, 0, 0]
         self.last_activity = 0.0
-        self.deadline: float | None = None
+        self.deadline = deadline
 
     # -- the loop ---------------------------------------------------------------
 

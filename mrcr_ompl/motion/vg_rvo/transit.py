@@ -64,11 +64,11 @@ class TransitSimulation(VgRvoSimulation):
                  rng: np.random.Generator, deadline: float | None = None) -> None:
         # Without objects to take every robot is DONE: a disc standing at its parking spot.
         super().__init__(scene, _NoPaths(), [() for _ in scene.robots], pick_time=scene.pick_duration,
-                         drop_time=scene.drop_duration, lookahead=False, settings=settings, rng=rng)
+                         drop_time=scene.drop_duration, lookahead=False, settings=settings, rng=rng,
+                         deadline=deadline)
         world = self.world
         world.present = present
         world.present_array = np.array([present >> bit & 1 for bit in range(world.n_objects)], bool)
-        self.deadline = deadline
         self.legs = tuple(legs)
         self._waits: set[int] = set()      # robots starting at their parking spot, who obey the waiting rule
         for index, waypoints in legs.items():
