@@ -66,6 +66,30 @@ With ``w(o) = min_r w(r, o)`` (w = q or p) and ``e = min_r e_r``, for k robots:
   roadmap path). So the makespan is at least the least, over every split, of the
   larger robot's sum of floors (:mod:`mrcr_ompl.task.partition_bound`, computed
   exactly); it implies the longest-trip and work-over-k bounds of the same floors.
+* **exit occupancy** (any plan): the centre of a robot of radius r that is
+  closer than d < r to the exit wall's line on the room side (0 < s < d, s the
+  signed distance into the room) keeps r from the wall segments beside the gap
+  and from the gap's ends, so it lies within the gap, at least
+  ``a = sqrt(r^2 - d^2)`` from either end: in a band of depth d and length
+  ``L = width - 2 a``. Two discs there have ``|ds| < d`` and centres at least
+  ``2 r`` apart, so ``|du| >= sqrt(4 r^2 - d^2)`` for every pair, and the band
+  holds at most ``C = floor(L / sqrt(4 r^2 - d^2)) + 1`` robots at once (r the
+  smallest radius). An object whose rectangle lies further than
+  ``r + reach + d`` from the line (for every robot) is picked with the centre at
+  ``s >= d``, and dropped, like every object, with the centre in the depot
+  (``s <= 0``); a robot carries one object at a time and starts in the depot,
+  so each such trip crosses the band inwards and outwards, each time for at
+  least ``d / v_max`` (the centre's s changes no faster than its speed), and
+  one robot's crossings are disjoint in time. With W the crossing time of all
+  such objects, the band is occupied for at least ``W / C`` seconds, all after
+  the first robot can reach it from rest and before the last drop begins:
+  ``makespan >= min_r T0_r(|h_r - gap|) + W / C + drop``, with ``T0`` the least
+  time from rest to cover a distance. The depth d is chosen on a grid in
+  (0, r) for the largest bound. The validator's slack (speed, distances) is
+  allowed for. On the bundled suites the bound is small (10-20 s against trip
+  bounds of 100 s and more): a pick and a drop take seconds, a crossing a
+  third of a second, so the exit binds only with many robots and short
+  dwells.
 * **T/k is not proven** here, so it is not used: serializing a k-robot plan into
   one robot's plan needs (1) that robot's trips to remain valid from its own
   parking spot, where the oracle's worlds hold the *other* robots' parking spots
@@ -90,6 +114,13 @@ from mrcr_ompl.oracle import CostOracle
 from mrcr_ompl.oracle.exit_reservation import stretch_of
 from mrcr_ompl.scene import Scene
 from mrcr_ompl.task.partition_bound import PartitionBound
+from mrcr_ompl.validate import (
+    ACCEL_SLACK_ABSOLUTE,
+    ACCEL_SLACK_FRACTION,
+    GEOMETRIC_TOLERANCE,
+    SPEED_SLACK_ABSOLUTE,
+    SPEED_SLACK_FRACTION,
+)
 
 #: Crossing points sampled along the exit gap.
 GAP_SAMPLES = 400
@@ -97,7 +128,10 @@ GAP_SAMPLES = 400
 #: The bounds that hold for every plan the validator accepts; the others hold in
 #: the oracle's model (see the module docstring).
 ANY_PLAN_BOUNDS = ("longest_trip_any_plan", "work_over_k_any_plan", "kth_plus_next_trip_any_plan",
-                   "pigeonhole_any_plan")
+                   "pigeonhole_any_plan", "exit_occupancy_any_plan")
+
+#: Band depths tried by :func:`exit_occupancy_bound`, as fractions of the smallest radius.
+EXIT_BAND_FRACTIONS = np.linspace(0.02, 0.98, 49)
 
 
 def bang_bang_time(distance: float, max_speed: float, max_accel: float) -> float:
@@ -144,6 +178,65 @@ def leg_bounds(scene: Scene) -> list[LegBounds]:
                              bang_bang_time(float(d), speed, accel), otypes=[float])
         legs.append(LegBounds(timed(parking), timed(depot)))
     return legs
+
+
+def from_rest_time(distance: float, max_speed: float, max_accel: float) -> float:
+    """Least time (s) to cover ``distance`` (m) starting at rest, ending at any speed."""
+    if distance <= 0.0:
+        return 0.0
+    if distance >= max_speed * max_speed / (2 * max_accel):
+        return distance / max_speed + max_speed / (2 * max_accel)
+    return float(np.sqrt(2 * distance / max_accel))
+
+
+def exit_occupancy_bound(scene: Scene) -> float:
+    """Any-plan tier: the exit-occupancy bound (s), 0 when no object needs a robot
+    to enter the room (module docstring, **exit occupancy**).
+
+    The limits are those the validator accepts (its speed, acceleration and
+    distance slack), so the bound holds for every plan it passes.
+    """
+    if not scene.objects or not scene.robots:
+        return 0.0
+    (x0, y0), (x1, y1) = scene.exit_segment()
+    start, end = np.array([x0, y0]), np.array([x1, y1])
+    along = (end - start) / scene.exit.width
+    inward = np.array([-along[1], along[0]])
+    room_centre = np.array([scene.workspace.width / 2, scene.workspace.height / 2])
+    if float((room_centre - start) @ inward) < 0:
+        inward = -inward
+    tolerance = 2 * GEOMETRIC_TOLERANCE
+    # The object's nearest point to the exit wall's line is one of its corners.
+    depth_into_room = np.array([float(((scene_object.corners() - start) @ inward).min())
+                                for scene_object in scene.objects])
+    # Where the pick puts the centre at the least (every robot): s >= margin.
+    margin = np.min([depth_into_room - robot.radius - robot.reach for robot in scene.robots], axis=0) - tolerance
+    fastest = max(robot.max_speed * (1 + SPEED_SLACK_FRACTION) + SPEED_SLACK_ABSOLUTE for robot in scene.robots)
+    first_arrival = min(
+        from_rest_time(_point_segment_distance(np.array(robot.start[:2]), start, end) - tolerance,
+                       robot.max_speed * (1 + SPEED_SLACK_FRACTION) + SPEED_SLACK_ABSOLUTE,
+                       robot.max_accel * (1 + ACCEL_SLACK_FRACTION) + ACCEL_SLACK_ABSOLUTE)
+        for robot in scene.robots)
+    smallest = min(robot.radius for robot in scene.robots) - tolerance
+    best = 0.0
+    for fraction in EXIT_BAND_FRACTIONS:
+        depth = float(fraction) * smallest
+        band_length = scene.exit.width - 2 * math.sqrt(smallest * smallest - depth * depth)
+        crossing_objects = int(np.count_nonzero(margin >= depth))
+        if band_length < 0 or crossing_objects == 0:
+            continue
+        spacing = math.sqrt(4 * smallest * smallest - depth * depth)
+        capacity = math.floor(band_length / spacing) + 1
+        occupied = crossing_objects * 2 * (depth - tolerance) / fastest / capacity
+        best = max(best, first_arrival + occupied + scene.drop_duration)
+    return best
+
+
+def _point_segment_distance(point: np.ndarray, start: np.ndarray, end: np.ndarray) -> float:
+    """Distance (m) from ``point`` to the segment ``start``-``end``."""
+    direction = end - start
+    along = float(np.clip((point - start) @ direction / (direction @ direction), 0.0, 1.0))
+    return float(np.linalg.norm(point - (start + along * direction)))
 
 
 def trip_time_lower_bounds(scene: Scene) -> list[float]:
@@ -248,6 +341,7 @@ def free_space_bounds(scene: Scene) -> dict[str, float]:
         # With no objects every bound is 0 s.
         bounds["pigeonhole" + suffix] = (pigeonhole_bound(trips.min(axis=0), robots) + float(extra.min())
                                          if trips.size else 0.0)
+    bounds["exit_occupancy_any_plan"] = exit_occupancy_bound(scene)
     return bounds
 
 

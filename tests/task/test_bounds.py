@@ -8,8 +8,15 @@ import pytest
 from mrcr_ompl.oracle import CostOracle
 from mrcr_ompl.pipeline import PlanRequest, plan_scene
 from mrcr_ompl.scene import Scene
-from mrcr_ompl.task.bounds import ANY_PLAN_BOUNDS, best_lower_bound, blocking_chain_bound, free_space_bounds
+from mrcr_ompl.task.bounds import (
+    ANY_PLAN_BOUNDS,
+    best_lower_bound,
+    blocking_chain_bound,
+    exit_occupancy_bound,
+    free_space_bounds,
+)
 from mrcr_ompl.task.exhaustive import plan_exhaustive
+from mrcr_ompl.validate import validate_plan
 from tests.helpers import ROOT, make_scene, random_objects
 
 SPECIAL = ROOT / "scenes" / "special"
@@ -50,7 +57,9 @@ def test_blocking_chain_beats_the_trip_bounds_on_the_blocked_pair() -> None:
 
 def test_any_plan_bounds_are_no_stronger_than_model_bounds() -> None:
     bounds = free_space_bounds(make_scene(random_objects(6, seed=9), robots=2))
-    for name in ANY_PLAN_BOUNDS:
+    twins = [name for name in ANY_PLAN_BOUNDS if name.removesuffix("_any_plan") in bounds]
+    assert len(twins) == len(ANY_PLAN_BOUNDS) - 1  # the exit bound has no model twin
+    for name in twins:
         assert 0 < bounds[name] <= bounds[name.removesuffix("_any_plan")] + TOLERANCE
 
 
@@ -111,3 +120,36 @@ def test_pigeonhole_bound_sums_the_smallest_of_the_largest() -> None:
     # k = 3: m = 1 takes the 3rd and 4th largest (7 + 6), m = 2 the 3 smallest of the 7 largest (5 + 4 + 3).
     assert pigeonhole_bound(np.array([9, 8, 7, 6, 5, 4, 3, 2]), 3) == 13.0
     assert pigeonhole_bound(np.array([9, 8, 7]), 3) == 0.0
+
+
+def exit_bound_scene(robots: int, exit_width: float = 1.05):
+    """Twenty objects just inside a narrow exit, 0.2 s picks and drops: many robots
+    with little to do each, so the exit is what limits them."""
+    objects = [{"name": f"o{i + 1}", "x": 1.6 + 0.2 * (i % 10), "y": 1.15 + 0.4 * (i // 10), "yaw": np.pi / 2}
+               for i in range(20)]
+    return make_scene(objects, robots=robots, pick_time=0.2, exit_width=exit_width)
+
+
+def test_exit_occupancy_bound_binds_when_many_robots_share_a_narrow_exit() -> None:
+    bounds = free_space_bounds(exit_bound_scene(robots=6))
+    others = max(bounds[name] for name in ANY_PLAN_BOUNDS if name != "exit_occupancy_any_plan")
+    assert bounds["exit_occupancy_any_plan"] > others + 1.0
+
+
+def test_exit_occupancy_bound_weakens_as_the_exit_holds_more_robots_side_by_side() -> None:
+    narrow = exit_occupancy_bound(exit_bound_scene(robots=6, exit_width=1.05))
+    wide = exit_occupancy_bound(exit_bound_scene(robots=6, exit_width=2.2))
+    # 1.05 m holds one youBot in the band, 2.2 m three: the crossing time is shared.
+    assert wide < 0.6 * narrow
+
+
+def test_exit_occupancy_bound_is_zero_when_every_object_is_reached_through_the_gap() -> None:
+    scene = make_scene([{"name": "o1", "x": 2.5, "y": 0.5}], robots=2)
+    assert exit_occupancy_bound(scene) == 0.0
+
+
+def test_exit_occupancy_bound_is_below_a_validated_plan_where_it_binds() -> None:
+    scene = exit_bound_scene(robots=6)
+    plan = plan_scene(scene, PlanRequest(task="greedy", motion="vg"))
+    assert validate_plan(plan.to_json(), scene).valid
+    assert plan.makespan >= exit_occupancy_bound(scene) - TOLERANCE
