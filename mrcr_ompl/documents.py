@@ -31,6 +31,8 @@ from typing import Any
 
 from pydantic import ValidationError
 
+from mrcr_ompl.errors import BadInput
+
 #: The largest document file a reader accepts, in bytes.
 MAX_DOCUMENT_BYTES = 64 * 1024 * 1024
 
@@ -75,7 +77,7 @@ _BRACKET_STEPS = bytes(1 if code in b"[{" else 255 if code in b"]}" else 0 for c
 _NOT_BRACKETS = bytes(code for code in range(256) if code not in b"[]{}")
 
 
-class DocumentError(ValueError):
+class DocumentError(BadInput):
     """A document that cannot be accepted: the message is one line that starts
     with the file (when there is one), then the field and the reason.
 

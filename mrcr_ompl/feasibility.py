@@ -9,13 +9,12 @@ from __future__ import annotations
 
 from shapely.geometry import box
 
+from mrcr_ompl.errors import InfeasibleScene
 from mrcr_ompl.grasp import REACH_ARRIVAL_SLACK
 from mrcr_ompl.oracle import CostOracle
 from mrcr_ompl.scene import Scene
 
-
-class InfeasibleScene(Exception):
-    """The instance has no solution; the message names the object or robot."""
+__all__ = ["InfeasibleScene", "check_feasible", "removable", "removable_order"]
 
 
 def check_feasible(oracle: CostOracle) -> None:

@@ -12,15 +12,17 @@ an executed plan that fails validation is a bug, reported as such, never returne
 from __future__ import annotations
 
 import logging
+import math
 import os
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
+from mrcr_ompl.errors import BadInput, InfeasibleScene, InvalidPlanError, MrcrError, NoPlanInTime
 from mrcr_ompl.execution import ExecutionResult, ExecutionStatus, assemble_plan, check_scene, executor_entry
 from mrcr_ompl.execution.refinement import refine
-from mrcr_ompl.feasibility import InfeasibleScene, check_feasible
+from mrcr_ompl.feasibility import check_feasible
 from mrcr_ompl.oracle import CostOracle
 from mrcr_ompl.plan_format import Plan
 from mrcr_ompl.scene import Scene
@@ -37,16 +39,8 @@ logger = logging.getLogger(__name__)
 SINGLE_BASELINE_OBJECTS, SINGLE_BASELINE_SHARE = 15, 0.1
 
 
-class PlanningFailure(Exception):
-    """A planner found no plan within its limits (status in ``status``)."""
-
-    def __init__(self, status: PlanStatus, message: str) -> None:
-        super().__init__(message)
-        self.status = status
-
-
-class InvalidPlanError(RuntimeError):
-    """The software produced a plan its own validator refuses: a bug."""
+#: The former name of :class:`~mrcr_ompl.errors.NoPlanInTime`.
+PlanningFailure = NoPlanInTime
 
 
 #: Seconds of a time limit kept back from execution in the loop for making and
@@ -97,22 +91,54 @@ class PlanRequest:
     deterministic: bool = False
     cache: str | os.PathLike[str] | None = None
 
+    def __post_init__(self) -> None:
+        if self.time_limit is not None and (isinstance(self.time_limit, bool) or not math.isfinite(self.time_limit)
+                                            or self.time_limit <= 0):
+            raise BadInput(f"time_limit: must be a finite number of seconds > 0 or None, got {self.time_limit!r}")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise BadInput(f"seed: must be an integer >= 0, got {self.seed!r}")
+
 
 def plan_scene(scene: Scene, request: PlanRequest = PlanRequest(),
                progress: Callable[[int, int], None] | None = None) -> Plan:
     """Plan, execute and validate; returns a valid plan or raises.
 
+    Parameters
+    ----------
+    scene
+        The instance.
+    request
+        The planners and their settings (times in seconds).
+    progress
+        Receives (done, total) reports of the long stages.
+
+    Returns
+    -------
+    Plan
+        A plan :func:`mrcr_ompl.validate.validate_plan` accepts.
+
     Raises
     ------
-    ValueError
-        Unknown planner names or a planner that refuses the instance size.
-    InfeasibleScene
+    mrcr_ompl.errors.BadInput
+        Unknown planner names, a planner that refuses the instance size, or an
+        unusable ``request.cache`` (exit code 2; also a ValueError).
+    mrcr_ompl.errors.InfeasibleScene
         The instance has no solution (exit code 3).
-    PlanningFailure
-        No plan within the time limit (exit code 4) or the planner gave up.
-    InvalidPlanError
+    mrcr_ompl.errors.NoPlanInTime
+        No plan within the time limit, or the planner gave up (exit code 4).
+    mrcr_ompl.errors.InvalidPlanError
         The executed plan failed validation (a bug; exit code 1).
     """
+    try:
+        return _plan_scene(scene, request, progress)
+    except MrcrError:
+        raise
+    except ValueError as error:  # what the planners refuse, as the command line reports it
+        raise BadInput(str(error)) from error
+
+
+def _plan_scene(scene: Scene, request: PlanRequest, progress: Callable[[int, int], None] | None) -> Plan:
+    """:func:`plan_scene` before its exceptions are named."""
     planner = task_planner(request.task)
     check_scene(request.motion, scene)
     started = time.perf_counter()

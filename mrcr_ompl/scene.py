@@ -28,6 +28,7 @@ from mrcr_ompl.documents import (
     read_json_document,
     write_text_atomically,
 )
+from mrcr_ompl.errors import UnknownName
 
 SCENE_FORMAT = "mrcr-scene/1"
 
@@ -217,18 +218,30 @@ class Scene(_Strict):
         return exit_endpoints(self.workspace, self.exit)
 
     def robot_index(self, name: str) -> int:
-        """Index of the robot called ``name``."""
+        """Index of the robot called ``name``.
+
+        Raises
+        ------
+        mrcr_ompl.errors.UnknownName
+            Listing the scene's robots (a KeyError and a ValueError).
+        """
         for index, robot in enumerate(self.robots):
             if robot.name == name:
                 return index
-        raise KeyError(f"no robot named {name!r}")
+        raise UnknownName("robot", name, (robot.name for robot in self.robots))
 
     def object_index(self, name: str) -> int:
-        """Index of the object called ``name``."""
+        """Index of the object called ``name``.
+
+        Raises
+        ------
+        mrcr_ompl.errors.UnknownName
+            Listing the scene's objects (a KeyError and a ValueError).
+        """
         for index, scene_object in enumerate(self.objects):
             if scene_object.name == name:
                 return index
-        raise KeyError(f"no object named {name!r}")
+        raise UnknownName("object", name, (scene_object.name for scene_object in self.objects))
 
     # -- files ----------------------------------------------------------------
 
@@ -258,6 +271,20 @@ class Scene(_Strict):
             return cls.from_dict(document)
         except SceneError as error:
             raise SceneError(error.reason, path) from None
+
+    @classmethod
+    def bundled(cls, name: str) -> Scene:
+        """A scene that ships with the package, by name (``mrcr scene list``
+        lists them), from any working directory.
+
+        Raises
+        ------
+        mrcr_ompl.errors.UnknownName
+            Listing the bundled scenes.
+        """
+        from mrcr_ompl.bundled import scene_path
+
+        return cls.load(scene_path(name))
 
     def save(self, path: str | Path) -> None:
         """Write the scene as indented JSON, atomically (no half-written file)."""

@@ -89,6 +89,7 @@ from typing import Any, get_args
 
 import numpy as np
 
+from mrcr_ompl.errors import BadInput
 from mrcr_ompl.grasp import BasePose, ClosingAxis, TopGrasp
 from mrcr_ompl.motion.roadmap import RoadmapPath
 from mrcr_ompl.timing import TimedPath, read_only_array
@@ -136,9 +137,10 @@ CREATE TABLE IF NOT EXISTS drives (
 """
 
 
-class OracleCacheError(RuntimeError):
+class OracleCacheError(BadInput, RuntimeError):
     """A cache file that cannot be used: corrupt, foreign, locked or unwritable.
-    The message is one line that starts with ``oracle cache <path>:``."""
+    The message is one line that starts with ``oracle cache <path>:`` (bad input,
+    exit code 2)."""
 
 
 class CacheNotWritableError(OracleCacheError):
