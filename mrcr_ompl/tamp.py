@@ -1,7 +1,15 @@
 """Adapters from the cost oracle to the shape task-and-motion-planning frameworks
-expect: a cost (seconds, ``math.inf`` when infeasible), a feasibility test, an
-admissible heuristic, and a callable cost function, all by robot and object name
-on a :class:`~mrcr_ompl.oracle.WorldState`.
+expect, all by robot and object name on a :class:`~mrcr_ompl.oracle.WorldState`:
+
+* a cost (seconds, ``math.inf`` when infeasible): :func:`retrieval_cost`, or the
+  callable :class:`OracleCostFunction`;
+* a feasibility test: :func:`can_retrieve`;
+* optimistic bounds for admissible heuristics: :func:`optimistic_retrieval_cost`
+  per trip in every world, :func:`makespan_lower_bound` for every completion of
+  a world;
+* generators, as PDDLStream-style streams are written: :func:`accessible_objects`
+  (what a robot can take now) and :func:`successors` (every decision
+  :meth:`~mrcr_ompl.oracle.CostOracle.apply` accepts, with the next world).
 
 Example
 -------
@@ -18,9 +26,11 @@ True
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Iterator
 
 import numpy as np
 
+from mrcr_ompl.errors import BadInput
 from mrcr_ompl.oracle import CostOracle, WorldState
 
 
@@ -35,6 +45,73 @@ def can_retrieve(oracle: CostOracle, world: WorldState, robot: str, scene_object
                  lookahead: bool = False) -> bool:
     """Whether the robot can grasp and carry out the object in this world."""
     return oracle.accessible(robot, scene_object, world, lookahead)
+
+
+def accessible_objects(oracle: CostOracle, world: WorldState, robot: str,
+                       lookahead: bool = False) -> Iterator[str]:
+    """The present objects the robot can retrieve from this world, in scene order,
+    one at a time (a stream: each answer costs an oracle query, made only when
+    the next object is asked for)."""
+    taken = {c.lifting for c in world.robots.values() if c.lifting is not None}
+    for scene_object in oracle.scene.objects:
+        if scene_object.name in world.present and scene_object.name not in taken and \
+                oracle.accessible(robot, scene_object.name, world, lookahead):
+            yield scene_object.name
+
+
+def successors(oracle: CostOracle, world: WorldState,
+               lookahead: bool = False) -> Iterator[tuple[str, str, WorldState]]:
+    """Every decision the scheduling model allows from ``world``, as
+    (robot, object, next world) with the next world of
+    :meth:`~mrcr_ompl.oracle.CostOracle.apply`: robots in scene order, then
+    objects in scene order.
+
+    Without lookahead this includes objects that become accessible once an
+    object in flight is lifted (the robot waits for the lift), which
+    :func:`accessible_objects` leaves out.
+    """
+    for robot in oracle.scene.robots:
+        for scene_object in oracle.scene.objects:
+            if scene_object.name not in world.present:
+                continue
+            try:
+                yield robot.name, scene_object.name, oracle.apply(world, robot.name, scene_object.name, lookahead)
+            except BadInput:
+                continue  # this robot cannot retrieve it from this world
+
+
+def makespan_lower_bound(oracle: CostOracle, world: WorldState,
+                         trip_bound: Callable[[str, str], float] | None = None) -> float:
+    """A lower bound (s) on the makespan of every way to finish ``world`` by
+    :meth:`~mrcr_ompl.oracle.CostOracle.apply` decisions: an admissible
+    heuristic for a search over worlds that minimizes the makespan.
+
+    With ``b(r, o)`` :func:`optimistic_retrieval_cost`, ``ready_r`` each robot's
+    ready time and ``start_r = max(ready_r, world.time)``, the bound is the
+    largest of
+
+    * ``world.makespan`` (committed trips only end later if nothing is added);
+    * for each present object, ``min_r start_r + b(r, o)`` (some robot takes it,
+      leaving no earlier than its decision time);
+    * ``(sum_r ready_r + sum_o min_r b(r, o)) / k`` for k robots (each robot makes
+      its trips one after another, and the last one ends by the makespan).
+
+    ``math.inf`` when a present object has no retrieval in any world.
+    ``trip_bound(robot, object)`` replaces :func:`optimistic_retrieval_cost`, e.g.
+    the memoized :meth:`OracleCostFunction.heuristic`.
+    """
+    if trip_bound is None:
+        def trip_bound(robot: str, scene_object: str) -> float:
+            return optimistic_retrieval_cost(oracle, robot, scene_object)
+    robots = [robot.name for robot in oracle.scene.robots]
+    ready = {name: world.robots[name].ready_time if name in world.robots else world.time for name in robots}
+    bound = world.makespan
+    work = sum(ready.values())
+    for scene_object in world.present:
+        trips = {name: trip_bound(name, scene_object) for name in robots}
+        bound = max(bound, min(max(ready[name], world.time) + trips[name] for name in robots))
+        work += min(trips.values())
+    return max(bound, work / len(robots))
 
 
 def rest_to_rest_time(distance: float, max_speed: float, max_accel: float) -> float:
@@ -116,6 +193,14 @@ class OracleCostFunction:
     def feasible(self, world: WorldState, robot: str, scene_object: str) -> bool:
         """Whether the retrieval is possible in this world."""
         return can_retrieve(self.oracle, world, robot, scene_object, self.lookahead)
+
+    def accessible(self, world: WorldState, robot: str) -> Iterator[str]:
+        """The objects the robot can retrieve from this world (:func:`accessible_objects`)."""
+        return accessible_objects(self.oracle, world, robot, self.lookahead)
+
+    def apply(self, world: WorldState, robot: str, scene_object: str) -> WorldState:
+        """The next world (:meth:`~mrcr_ompl.oracle.CostOracle.apply`, with this lookahead)."""
+        return self.oracle.apply(world, robot, scene_object, self.lookahead)
 
     def heuristic(self, robot: str, scene_object: str) -> float:
         """A lower bound (s) on the cost in every world (:func:`optimistic_retrieval_cost`)."""

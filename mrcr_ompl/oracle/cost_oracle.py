@@ -31,6 +31,7 @@ from typing import Any
 
 import numpy as np
 
+from mrcr_ompl.errors import BadInput
 from mrcr_ompl.geometry import LOOKAHEAD_CLEARANCE, ObjectArrays
 from mrcr_ompl.grasp import GripperModel, reach_suffices
 from mrcr_ompl.motion.roadmap import Roadmap, RoadmapPath, RoadmapSettings
@@ -450,7 +451,13 @@ class CostOracle:
                           {r.name: RobotCommitment() for r in self.scene.robots})
 
     def _decode(self, world: WorldState, robot: str) -> tuple[int, int, float, tuple[tuple[int, float], ...]]:
+        """The world as the index-based methods take it, for ``robot``'s next trip:
+        its index, the mask of objects in the world when it may leave (those
+        not taken, and those others will lift later), that time, and the
+        objects in flight with their lift times."""
         robot_index = self.scene.robot_index(robot)
+        for name in world.robots:
+            self.scene.robot_index(name)
         present = 0
         for name in world.present:
             present |= 1 << self.scene.object_index(name)
@@ -461,15 +468,101 @@ class CostOracle:
             for name, other in world.robots.items()
             if name != robot and other.lifting is not None and other.lift_time is not None and other.lift_time > start
         )
+        for object_index, _ in in_flight:
+            present |= 1 << object_index  # an obstacle until it is lifted
         return robot_index, present, start, in_flight
 
+    def _check_candidate(self, world: WorldState, robot: str, scene_object: str) -> None:
+        """Refuse an object that is not waiting in ``world`` (unknown, taken by
+        another robot, or already gone), naming the objects that are."""
+        self.scene.robot_index(robot)
+        self.scene.object_index(scene_object)
+        if scene_object not in world.present:
+            waiting = [o.name for o in self.scene.objects if o.name in world.present]
+            taken = [name for name, c in world.robots.items() if c.lifting == scene_object]
+            why = f"robot {taken[0]} has taken it" if taken else "it is gone"
+            raise BadInput(f"object {scene_object!r} is not present in the world ({why}; present: "
+                           f"{', '.join(waiting) or 'none'})")
+
     def query(self, robot: str, scene_object: str, world: WorldState, lookahead: bool = False) -> Retrieval | None:
-        """The retrieval of ``scene_object`` by ``robot`` from ``world``, or None."""
+        """The retrieval of ``scene_object`` by ``robot`` from ``world``, or None
+        when the object is not accessible.
+
+        Raises
+        ------
+        mrcr_ompl.errors.BadInput
+            An unknown robot or object (the message lists the valid names), or
+            an object that is not present in ``world``.
+        """
+        self._check_candidate(world, robot, scene_object)
         robot_index, present, start, in_flight = self._decode(world, robot)
         object_index = self.scene.object_index(scene_object)
-        if not present >> object_index & 1:
-            raise ValueError(f"object {scene_object!r} is not present in the world")
         return self.retrieval(robot_index, object_index, present, start, in_flight, lookahead)
+
+    def apply(self, world: WorldState, robot: str, scene_object: str, lookahead: bool = False) -> WorldState:
+        """The world after ``robot`` retrieves ``scene_object``; ``world`` is unchanged.
+
+        In the next world the object is gone from ``present``, the robot is
+        committed to the trip (free again at its end, lifting the object at
+        the end of its pick) and ``time`` is when the robot decided to go:
+        ``max(world.time, its ready time)``. This is the scheduling model every
+        task planner searches (:mod:`mrcr_ompl.task.schedule`): decisions never
+        go back in time; without lookahead a robot whose object is blocked by
+        objects in flight waits for their lift; with lookahead it may leave
+        early enough to arrive just after it. The makespan of a finished world
+        (``world.finished``) is ``world.makespan``.
+
+        Parameters
+        ----------
+        world
+            The world the decision is taken in.
+        robot
+            The robot that goes.
+        scene_object
+            The object it retrieves; must be in ``world.present``.
+        lookahead
+            Whether objects other robots are about to lift count as gone from
+            their lift time.
+
+        Returns
+        -------
+        WorldState
+            The next world.
+
+        Raises
+        ------
+        mrcr_ompl.errors.BadInput
+            An unknown robot or object (the message lists the valid names), an
+            object not present, or one the robot cannot retrieve from this
+            world even after every lift in flight.
+        """
+        from mrcr_ompl.task.schedule import plan_retrieval
+
+        self._check_candidate(world, robot, scene_object)
+        robot_index, present, decision_time, in_flight = self._decode(world, robot)
+        object_index = self.scene.object_index(scene_object)
+        flying = sum(1 << flying_index for flying_index, _ in in_flight)
+        others = [c for name, c in world.robots.items() if name != robot]
+        booked = tuple(passage for c in others for passage in c.passages if passage[1] > decision_time)
+        busy = tuple((c.departure, c.ready_time) for c in others
+                     if c.departure is not None and c.ready_time > decision_time)
+        retrieval = plan_retrieval(self, present & ~flying, in_flight, robot_index, object_index, decision_time,
+                                   lookahead, booked, busy)
+        if retrieval is None:
+            accessible = self.accessible_objects(robot, world, lookahead)
+            raise BadInput(f"robot {robot} cannot retrieve object {scene_object!r} from this world"
+                           f"{'' if lookahead else ' (without lookahead)'}, not even after the lifts in flight; "
+                           f"it can retrieve: {', '.join(accessible) or 'none'}")
+        robots = dict(world.robots)
+        robots[robot] = RobotCommitment(retrieval.end, scene_object, retrieval.lift, retrieval.departure,
+                                        retrieval.passages)
+        for name, commitment in robots.items():
+            if commitment.lift_time is not None and commitment.lift_time <= decision_time and (
+                    commitment.lifting is not None):
+                # Lifted already: only when the robot is free again still matters.
+                robots[name] = RobotCommitment(commitment.ready_time, None, None, commitment.departure,
+                                               commitment.passages)
+        return WorldState(world.present - {scene_object}, robots, decision_time)
 
     def accessible(self, robot: str, scene_object: str, world: WorldState, lookahead: bool = False) -> bool:
         """Whether the robot can grasp the object in this world (a free, reachable base
