@@ -184,8 +184,9 @@ def validate_plan(plan: Any, scene: Scene) -> ValidationReport:
     Parameters
     ----------
     plan
-        The parsed plan JSON (normally a dict). Anything malformed is reported as a
-        ``format`` violation naming the field; this function does not raise on it.
+        A :class:`~mrcr_ompl.plan_format.Plan`, or the parsed plan JSON (normally a
+        dict). Anything malformed is reported as a ``format`` violation naming the
+        field; this function does not raise on it.
     scene
         The scene the plan claims to solve.
 
@@ -195,6 +196,9 @@ def validate_plan(plan: Any, scene: Scene) -> ValidationReport:
         All violations found, at most :data:`MAX_VIOLATIONS_PER_RULE` per rule.
     """
     found = _Violations()
+    if not isinstance(plan, Mapping) and callable(getattr(plan, "to_json", None)):
+        # A Plan object: the validator checks the file format, not the class.
+        plan = plan.to_json()
     if not isinstance(plan, Mapping):
         found.add("format", f"a plan must be a JSON object, got {type(plan).__name__}")
         return found.report()
