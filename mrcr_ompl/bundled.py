@@ -13,9 +13,10 @@ True
 'blocked-pair.json'
 
 A scene's name is its file name without ``.json`` (which is also the ``name``
-inside the file); ``folder/name`` (e.g. ``special/blocked-pair``) names the
-same file. Query files (``scenes/queries/``) are motion queries for ``mrcr
-compare``, not scenes: :func:`query_paths` lists them.
+inside the file); ``folder/name`` (e.g. ``special/blocked-pair``, or the
+source tree's path ``scenes/special/blocked-pair.json``) names the same file.
+Query files (``scenes/queries/``) are motion queries for ``mrcr compare``, not
+scenes: :func:`query_paths` lists them.
 """
 
 from __future__ import annotations
@@ -60,7 +61,7 @@ def scene_names() -> list[str]:
 
 def scene_folder(name: str) -> str:
     """The suite a bundled scene belongs to (``exp1``, ``exp2``, ``special``, ...)."""
-    return scene_path(name).parent.relative_to(data_folder("scenes")).as_posix()
+    return scene_folder_of(scene_path(name))
 
 
 def scene_path(name: str) -> Path:
@@ -76,9 +77,15 @@ def scene_path(name: str) -> Path:
     stem = name.removesuffix(".json")
     folder, _, short = stem.rpartition("/")
     path = files.get(short)
-    if path is None or (folder and path.parent.relative_to(data_folder("scenes")).as_posix() != folder):
+    # A folder names the suite; a longer one (scenes/exp1/...) is read by its end.
+    if path is None or (folder and not ("/" + folder).endswith("/" + scene_folder_of(path))):
         raise UnknownName("scene", name, scene_names(), "the bundled")
     return path
+
+
+def scene_folder_of(path: Path) -> str:
+    """The suite folder of a bundled scene file, relative to the scenes' folder."""
+    return path.parent.relative_to(data_folder("scenes")).as_posix()
 
 
 def query_paths() -> list[Path]:

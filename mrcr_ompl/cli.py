@@ -39,6 +39,16 @@ def _fail(code: int, message: str) -> NoReturn:
 
 
 def _load_scene(path: str) -> Scene:
+    """The scene file ``path``, or, when there is no such file, the bundled scene
+    of that name (``mrcr scene list``)."""
+    if not Path(path).exists():
+        from mrcr_ompl.bundled import scene_names, scene_path
+
+        if path.removesuffix(".json").rpartition("/")[2] in scene_names():
+            try:
+                path = str(scene_path(path))
+            except KeyError:
+                pass  # another folder: the reader says the file is missing
     try:
         return Scene.load(path)
     except SceneError as error:  # the message starts with the file
@@ -456,7 +466,37 @@ def _check_snapshot_times(option_value: str, snapshot_times: list[float], plan_p
 
 @main.group("scene")
 def scene_group() -> None:
-    """Generate and validate scene files."""
+    """Generate, validate and fetch scene files."""
+
+
+@scene_group.command("list")
+def scene_list() -> None:
+    """List the scenes that ship with mrcr-ompl: name, suite, robots and objects."""
+    from mrcr_ompl.bundled import scene_folder, scene_names
+
+    for name in scene_names():
+        scene = Scene.bundled(name)
+        click.echo(f"{name}\t{scene_folder(name)}\t{len(scene.robots)} robots\t{len(scene.objects)} objects")
+
+
+@scene_group.command("get")
+@click.argument("name", metavar="NAME")
+@click.option("-o", "--output", required=True, help="Scene file to write (.json).")
+def scene_get(name: str, output: str) -> None:
+    """Write the bundled scene NAME (see mrcr scene list) to a file."""
+    from mrcr_ompl.bundled import scene_path
+    from mrcr_ompl.documents import write_text_atomically
+    from mrcr_ompl.errors import UnknownName
+
+    path = _check_output(output, (".json",), "--output")
+    try:
+        source = scene_path(name)
+    except UnknownName as error:
+        _fail(EXIT_BAD_INPUT, f"NAME: {error}")
+    scene = _load_scene(str(source))
+    # The file as shipped, byte for byte: its sha256 is what plans of it record.
+    _guard(lambda: write_text_atomically(path, source.read_text(encoding="utf-8")))
+    click.echo(f"{path}: {scene.name} ({len(scene.robots)} robots, {len(scene.objects)} objects)")
 
 
 @scene_group.command("validate")

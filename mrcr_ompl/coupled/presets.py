@@ -1,8 +1,10 @@
 """Naming coupled planners: a built-in name, or a preset file that tunes one.
 
 A planner may be named by a built-in name (:func:`mrcr_ompl.coupled.planners.
-coupled_planner_names`) or by the path of a preset file (JSON, e.g. in
-``planners/``)::
+coupled_planner_names`), by the path of a preset file (JSON, e.g. in
+``planners/``), or by the name of a preset that ships with the package
+(``rrtconnect-short-range``, or ``planners/rrtconnect-short-range.json`` from a
+folder that has no such file; :func:`mrcr_ompl.bundled.preset_names`)::
 
     {"planner": "ompl-rrtconnect", "name": "rrtconnect-short-range", "params": {"range": 0.5}}
 
@@ -80,8 +82,9 @@ def resolve_planner(name: str) -> PlannerChoice:
     Parameters
     ----------
     name
-        A name of :func:`~mrcr_ompl.coupled.planners.coupled_planner_names`, or
-        the path of a preset ``.json`` file.
+        A name of :func:`~mrcr_ompl.coupled.planners.coupled_planner_names`,
+        the path of a preset ``.json`` file, or the name of a bundled preset
+        (:func:`mrcr_ompl.bundled.preset_names`; a file of that path wins).
 
     Raises
     ------
@@ -90,6 +93,7 @@ def resolve_planner(name: str) -> PlannerChoice:
     """
     # Workers unpickle a PlannerChoice before they arm their guard: the planning
     # stack is imported only when a name is resolved.
+    from mrcr_ompl.bundled import preset_names, preset_path
     from mrcr_ompl.coupled.planners import coupled_planner_names, validate_params
     from mrcr_ompl.documents import describe_validation_error, read_json_document
 
@@ -97,9 +101,14 @@ def resolve_planner(name: str) -> PlannerChoice:
     if name in builtins:
         return PlannerChoice(name, name)
     path = Path(name)
-    if not (path.suffix.lower() == ".json" or path.exists()):
-        raise PresetError(f"--planners: unknown planner {name!r} (built-in: {', '.join(builtins)}; "
-                          "or the path of a preset .json file)")
+    if not path.exists():
+        try:
+            path = preset_path(name)
+        except KeyError:
+            if path.suffix.lower() != ".json":
+                raise PresetError(f"--planners: unknown planner {name!r} (built-in: {', '.join(builtins)}; "
+                                  f"bundled presets: {', '.join(preset_names())}; or the path of a preset "
+                                  ".json file)") from None
 
     try:
         document = read_json_document(path, "planner preset")
