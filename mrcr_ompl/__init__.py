@@ -31,6 +31,7 @@ _EXPORTS = {
     "SceneError": "mrcr_ompl.scene",
     "PlanRequest": "mrcr_ompl.pipeline",
     "plan_scene": "mrcr_ompl.pipeline",
+    "plan_decisions": "mrcr_ompl.pipeline",
     "Plan": "mrcr_ompl.plan_format",
     "validate_plan": "mrcr_ompl.validate",
     "ValidationReport": "mrcr_ompl.validate",
@@ -65,6 +66,7 @@ __all__ = [
     "ValidationReport",
     "VgRvoModel",
     "WorldState",
+    "plan_decisions",
     "plan_scene",
     "validate_plan",
 ]
@@ -73,7 +75,7 @@ if TYPE_CHECKING:
     from mrcr_ompl.errors import BadInput, InfeasibleScene, InvalidPlanError, MrcrError, NoPlanInTime, UnknownName
     from mrcr_ompl.execution.vg_rvo_model import VgRvoModel
     from mrcr_ompl.oracle import ORACLE_MODELS, CostOracle, RobotCommitment, WorldState
-    from mrcr_ompl.pipeline import PlanRequest, plan_scene
+    from mrcr_ompl.pipeline import PlanRequest, plan_decisions, plan_scene
     from mrcr_ompl.plan_format import Plan
     from mrcr_ompl.scene import Scene, SceneError
     from mrcr_ompl.validate import ValidationReport, validate_plan

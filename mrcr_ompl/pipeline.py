@@ -15,8 +15,8 @@ import logging
 import math
 import os
 import time
-from collections.abc import Callable, Mapping
-from dataclasses import dataclass
+from collections.abc import Callable, Iterable, Mapping
+from dataclasses import dataclass, replace
 from typing import Any
 
 from mrcr_ompl.errors import BadInput, InfeasibleScene, InvalidPlanError, MrcrError, NoPlanInTime
@@ -216,6 +216,72 @@ def _plan_with(oracle: CostOracle, scene: Scene, request: PlanRequest, planner: 
         # The hits depend on what the cache file already held.
         plan.stats.pop("cache_hits", None)
     return plan
+
+
+def plan_decisions(scene: Scene, decisions: Iterable[tuple[str, str]], request: PlanRequest = PlanRequest(), *,
+                   task_planner: str = "external",
+                   progress: Callable[[int, int], None] | None = None) -> Plan:
+    """Execute and validate a task plan made elsewhere, e.g. by a search over
+    :meth:`~mrcr_ompl.oracle.CostOracle.apply`'s worlds: a valid plan or raises.
+
+    Parameters
+    ----------
+    scene
+        The instance.
+    decisions
+        (robot, object) names in the order they were decided, every object
+        once: the ``apply`` calls that led from the initial world to a
+        finished one. They are timed by the same scheduling model and then
+        executed by ``request.motion``, as given (no execution in the loop).
+    request
+        The motion planner, lookahead, seed, time limit (s) and cache;
+        ``request.task`` and ``request.refine`` are not used.
+    task_planner
+        The task planner's name the plan records.
+    progress
+        Receives the executor's (done, total) reports.
+
+    Raises
+    ------
+    mrcr_ompl.errors.BadInput
+        An unknown name, an object decided twice or never, or a decision the
+        robot cannot carry out at that point (the message names it).
+    mrcr_ompl.errors.InfeasibleScene, mrcr_ompl.errors.NoPlanInTime, mrcr_ompl.errors.InvalidPlanError
+        As for :func:`plan_scene`.
+    """
+    from mrcr_ompl.task.schedule import ScheduleState, advance
+
+    try:
+        check_scene(request.motion, scene)
+    except MrcrError:
+        raise
+    except ValueError as error:
+        raise BadInput(str(error)) from error
+    started = time.perf_counter()
+    oracle = CostOracle(scene, model=executor_entry(request.motion).search_model, cache=request.cache)
+    try:
+        state = ScheduleState.initial(len(scene.robots))
+        for number, (robot, scene_object) in enumerate(decisions):
+            robot_index, object_index = scene.robot_index(robot), scene.object_index(scene_object)
+            if state.assigned >> object_index & 1:
+                raise BadInput(f"decisions[{number}]: object {scene_object!r} was decided before")
+            following = advance(oracle, state, robot_index, object_index, request.lookahead)
+            if following is None:
+                raise BadInput(f"decisions[{number}]: robot {robot} cannot retrieve object {scene_object!r} "
+                               f"after the decisions before it{'' if request.lookahead else ' (no lookahead)'}")
+            state = following
+        left = [o.name for index, o in enumerate(scene.objects) if not state.assigned >> index & 1]
+        if left:
+            raise BadInput(f"decisions: no robot takes {', '.join(left)}")
+        task_plan = TaskPlanResult(PlanStatus.SOLVED, state.trips(), state.makespan)
+        named = replace(request, task=task_planner, refine=False)
+        remaining = None if request.time_limit is None else max(0.0, request.time_limit - (time.perf_counter()
+                                                                                          - started))
+        plan = execute_plan(oracle, task_plan, named, planning_time=time.perf_counter() - started,
+                            time_limit=remaining, progress=progress)
+    finally:
+        oracle.close()
+    return plan.without_wall_clock() if request.deterministic else plan
 
 
 def execute_plan(oracle: CostOracle, task_plan: TaskPlanResult, request: PlanRequest, *,
