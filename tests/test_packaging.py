@@ -144,3 +144,15 @@ def test_presets_by_name_from_any_folder(tmp_path, monkeypatch):
     Path("planners/rrtconnect-short-range.json").write_text(
         '{"planner": "ompl-rrtconnect", "name": "mine", "params": {"range": 0.25}}')
     assert resolve_planner("planners/rrtconnect-short-range.json").label == "mine"
+
+
+def test_constraints_pin_every_dependency_and_extra_once():
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    pins = [line for line in (ROOT / "constraints.txt").read_text().splitlines() if line and not line.startswith("#")]
+    names = [re.fullmatch(r"([A-Za-z0-9_.\-]+)==[\w.+\-]+", pin).group(1).lower().replace("_", "-") for pin in pins]
+    assert len(names) == len(set(names)) and "mrcr-ompl" not in names
+    required = list(project["dependencies"]) + [requirement for extra in project["optional-dependencies"].values()
+                                                 for requirement in extra]
+    for requirement in required:
+        name = re.match(r"[A-Za-z0-9_.\-]+", requirement).group(0).lower().replace("_", "-")
+        assert name == "mrcr-ompl" or name in names, f"{requirement} is not pinned in constraints.txt"

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 import re
 
 from tests.helpers import ROOT
@@ -15,14 +14,15 @@ def test_readme_starts_with_exactly_two_commands():
     assert text.index("```bash") < text.index("\n## ")
 
 
-def test_readme_oracle_example_runs(monkeypatch):
+def test_readme_oracle_example_runs_from_any_folder(tmp_path, monkeypatch):
     text = (ROOT / "README.md").read_text()
     example = re.search(r"```python\n(.*?)```", text, re.S).group(1)
-    monkeypatch.chdir(ROOT)
+    monkeypatch.chdir(tmp_path)
     namespace: dict = {}
     exec(compile(example, "README.md", "exec"), namespace)
     assert namespace["oracle"].accessible_objects("r1", namespace["world"]) == ["o1"]
-    assert namespace["times"][-1] > 0 and os.path.exists("scenes/special/blocked-pair.json")
+    assert namespace["times"][-1] > 0 and namespace["world2"].present == {"o2"}
+    assert list(tmp_path.iterdir()) == []
 
 
 def test_readme_tamp_example_runs_and_reuses_its_cache(tmp_path, monkeypatch, capsys):
