@@ -16,17 +16,16 @@ from mrcr_ompl import CostOracle, Scene
 from mrcr_ompl.oracle.cache import OracleCacheError
 from mrcr_ompl.tamp import OracleCostFunction, can_retrieve, optimistic_retrieval_cost, retrieval_cost
 
-SCENE = Path(__file__).resolve().parent.parent / "scenes" / "special" / "blocked-pair.json"
-
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--scene", type=Path, default=SCENE)
+    parser.add_argument("--scene", type=Path, default=None, help="Scene file (default: the bundled blocked-pair).")
     parser.add_argument("--cache", type=Path, default=Path("oracle-cache.db"), help="SQLite cache file")
     arguments = parser.parse_args()
 
     try:
-        oracle = CostOracle(Scene.load(arguments.scene), model="vg", cache=arguments.cache)
+        scene = Scene.load(arguments.scene) if arguments.scene else Scene.bundled("blocked-pair")
+        oracle = CostOracle(scene, model="vg", cache=arguments.cache)
     except OracleCacheError as error:
         print(f"--cache: {error}", file=sys.stderr)
         sys.exit(2)
