@@ -36,6 +36,15 @@ def test_best_first_over_worlds_matches_exhaustive(scene_name, lookahead):
     assert result.world.finished
 
 
+@pytest.mark.parametrize("lookahead", [True, False])
+def test_best_first_matches_exhaustive_with_the_exit_booked(lookahead):
+    # Model vg-exit: apply books the exit and stretches drives as the planners' model does.
+    scene = Scene.bundled("exit-south-k2-n5")
+    result = _example_module().best_first(CostOracle(scene, model="vg-exit"), lookahead)
+    optimum = task_planner("exhaustive")(CostOracle(scene, model="vg-exit"), lookahead=lookahead)
+    assert result.makespan == pytest.approx(optimum.predicted_makespan, abs=1e-9)
+
+
 def test_best_first_example_runs_from_another_folder(tmp_path):
     environment = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
     completed = subprocess.run([sys.executable, str(EXAMPLE)], cwd=tmp_path, env=environment, capture_output=True,

@@ -553,15 +553,9 @@ class CostOracle:
             raise BadInput(f"robot {robot} cannot retrieve object {scene_object!r} from this world"
                            f"{'' if lookahead else ' (without lookahead)'}, not even after the lifts in flight; "
                            f"it can retrieve: {', '.join(accessible) or 'none'}")
-        robots = dict(world.robots)
+        robots = {name: _settled(commitment, decision_time) for name, commitment in world.robots.items()}
         robots[robot] = RobotCommitment(retrieval.end, scene_object, retrieval.lift, retrieval.departure,
                                         retrieval.passages)
-        for name, commitment in robots.items():
-            if commitment.lift_time is not None and commitment.lift_time <= decision_time and (
-                    commitment.lifting is not None):
-                # Lifted already: only when the robot is free again still matters.
-                robots[name] = RobotCommitment(commitment.ready_time, None, None, commitment.departure,
-                                               commitment.passages)
         return WorldState(world.present - {scene_object}, robots, decision_time)
 
     def accessible(self, robot: str, scene_object: str, world: WorldState, lookahead: bool = False) -> bool:
@@ -589,3 +583,15 @@ class CostOracle:
         if retrieval is None:
             return None
         return trip_samples(retrieval, self.pick_time, self.drop_time)
+
+
+def _settled(commitment: RobotCommitment, time: float) -> RobotCommitment:
+    """The commitment as far as decisions from ``time`` (s) on can see it: a lift
+    before then is over, and so are an exit booking and a trip that ended. Equal
+    futures then make equal (and equally hashed) worlds."""
+    lifted = commitment.lift_time is not None and commitment.lift_time <= time
+    over = commitment.ready_time <= time
+    return RobotCommitment(commitment.ready_time,
+                           None if lifted else commitment.lifting, None if lifted else commitment.lift_time,
+                           None if over else commitment.departure,
+                           tuple(passage for passage in commitment.passages if passage[1] > time))
