@@ -15,7 +15,7 @@ Example
 -------
 >>> from mrcr_ompl import Scene
 >>> from mrcr_ompl.oracle import CostOracle
->>> oracle = CostOracle(Scene.load("scenes/special/blocked-pair.json"))
+>>> oracle = CostOracle(Scene.bundled("blocked-pair"))
 >>> world = oracle.initial_world()
 >>> can_retrieve(oracle, world, "r1", "o1")
 True

@@ -105,10 +105,12 @@ class CostOracle:
 
     Examples
     --------
-    >>> oracle = CostOracle(Scene.load("scenes/special/blocked-pair.json"))
+    >>> oracle = CostOracle(Scene.bundled("blocked-pair"), model="vg")
     >>> world = oracle.initial_world()
     >>> oracle.accessible("r1", "o1", world)
     True
+    >>> sorted(oracle.apply(world, "r1", "o1").present)    # the next world
+    ['o2']
     """
 
     def __init__(self, scene: Scene, model: str = "vg", settings: RoadmapSettings = RoadmapSettings(),
