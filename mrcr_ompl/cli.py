@@ -329,7 +329,7 @@ def plan(scene_path: str, output: str, task: str, motion: str, lookahead: bool, 
         if figure_path is not None:
             from mrcr_ompl.plot import plot_plan
 
-            plot_plan(scene, result.to_json(), figure_path)
+            plot_plan(scene, result, figure_path)
             message += f"; figure {figure_path}"
         click.echo(message)
 
@@ -367,8 +367,28 @@ PLOT_KINDS = ("snapshot", "spacetime", "profile", "animation")
 @click.option("-o", "--output", required=True,
               help="Figure file (.png, .pdf or .svg; .gif, or .mp4 with ffmpeg, for --kind animation).")
 @click.option("--at", "times", default=None,
-              help="Snapshot of a plan: comma-separated times in seconds at which to draw the robots.")
-def plot(inputs: tuple[str, ...], scene_path: str | None, kind: str, output: str, times: str | None) -> None:
+              help="Snapshot of a plan: comma-separated times in seconds at which to draw the robots "
+                   "(default: three times while the robots move).")
+@click.option("--style", "style", type=click.Choice(["screen", "paper"]), default="screen", show_default=True,
+              help="screen, or paper: serif fonts and print sizes at column widths.")
+@click.option("--column", type=click.Choice(["single", "double"]), default=None,
+              help="With --style paper: single (3.5 in) or double (7.16 in) column width "
+                   "(default single for a snapshot, double otherwise).")
+@click.option("--heights", default=None, metavar="LOW,HIGH",
+              help="Snapshot: a fixed object-height colour scale in metres, the same for every figure.")
+@click.option("--from", "window_start", type=float, default=None, metavar="SECONDS",
+              help="Profile or spacetime: start of the time window shown (default 0).")
+@click.option("--to", "window_end", type=float, default=None, metavar="SECONDS",
+              help="Profile or spacetime: end of the time window shown (default the makespan).")
+@click.option("--fps", type=float, default=None, help="Animation: frames per second of playback (default 10).")
+@click.option("--speed", type=float, default=None,
+              help="Animation: plan seconds per second of playback (default: fit the plan into 300 frames).")
+@click.option("--dpi", type=float, default=None,
+              help="Resolution in dots per inch: of a PNG (default 170 screen, 300 paper) or of an animation's "
+                   "12.8 x 7.2 in frame (default 100: 1280 x 720 pixels).")
+def plot(inputs: tuple[str, ...], scene_path: str | None, kind: str, output: str, times: str | None, style: str,
+         column: str | None, heights: str | None, window_start: float | None, window_end: float | None,
+         fps: float | None, speed: float | None, dpi: float | None) -> None:
     """Draw a scene, or a plan on its scene."""
     from mrcr_ompl import plot as figures
 
@@ -380,6 +400,7 @@ def plot(inputs: tuple[str, ...], scene_path: str | None, kind: str, output: str
             _fail(EXIT_BAD_INPUT, f"--at {times}: give comma-separated times in seconds")
         if kind != "snapshot" or scene_path is None:
             _fail(EXIT_BAD_INPUT, "--at applies to a plan snapshot (PLAN --scene SCENE --kind snapshot)")
+    options = _figure_options(kind, style, column, heights, window_start, window_end, fps, speed, dpi)
 
     if len(inputs) != 1:
         _fail(EXIT_BAD_INPUT, "give one SCENE, or one PLAN with --scene")
@@ -390,7 +411,11 @@ def plot(inputs: tuple[str, ...], scene_path: str | None, kind: str, output: str
     figure_path = _check_output(output, suffixes, "--output")
     if scene_path is None:
         scene = _load_scene(inputs[0])
-        _guard(lambda: figures.plot_scene(scene, figure_path))
+
+        def draw_scene() -> None:
+            figures.plot_scene(scene, figure_path, **options)
+
+        _guard(draw_scene)
         click.echo(f"{figure_path}: {kind} written")
         return
 
@@ -399,22 +424,94 @@ def plot(inputs: tuple[str, ...], scene_path: str | None, kind: str, output: str
     _check_plan_to_draw(inputs[0], document, scene_path, scene)
     if snapshot_times is not None:
         _check_snapshot_times(times or "", snapshot_times, inputs[0], document)
-    drawers: dict[str, Callable[[Scene, dict[str, Any], Path], object]] = {
+    _check_time_window(window_start, window_end, inputs[0], document)
+    drawers: dict[str, Callable[..., object]] = {
         "snapshot": functools.partial(figures.plot_plan, times=snapshot_times), "spacetime": figures.plot_spacetime,
         "profile": figures.plot_profiles, "animation": figures.animate_plan}
     draw = drawers[kind]
 
     def body() -> None:
         try:
-            result = draw(scene, document, figure_path)
+            result = draw(scene, document, figure_path, **options)
         except ValueError as error:  # e.g. an .mp4 without ffmpeg
             _fail(EXIT_BAD_INPUT, str(error))
         detail = ""
         if isinstance(result, figures.AnimationSummary):
-            detail = f" ({result.frames} frames at {result.fps:g} fps, {result.speedup:g}x real time)"
+            detail = f" ({result.frames} frames at {result.fps:g} fps, {result.speedup:g}x real time"
+            detail += f", {result.size[0]} x {result.size[1]} px)" if result.size != (0, 0) else ")"
         click.echo(f"{figure_path}: {kind} written{detail}")
 
     _guard(body)
+
+
+# Which ``mrcr plot`` options each kind takes, by option name.
+_KIND_OPTIONS = {"--heights": ("snapshot",), "--from": ("profile", "spacetime"), "--to": ("profile", "spacetime"),
+                 "--fps": ("animation",), "--speed": ("animation",)}
+
+
+def _figure_options(kind: str, style: str, column: str | None, heights: str | None, window_start: float | None,
+                    window_end: float | None, fps: float | None, speed: float | None,
+                    dpi: float | None) -> dict[str, Any]:
+    """The figure function's keyword arguments from ``mrcr plot``'s options,
+    checked before any file is read (exit 2 naming the option)."""
+    given = {"--heights": heights, "--from": window_start, "--to": window_end, "--fps": fps, "--speed": speed}
+    for option, value in given.items():
+        if value is not None and kind not in _KIND_OPTIONS[option]:
+            _fail(EXIT_BAD_INPUT, f"{option} applies to --kind {' or '.join(_KIND_OPTIONS[option])}, "
+                                  f"not {kind}")
+    if column is not None and style != "paper":
+        _fail(EXIT_BAD_INPUT, f"--column {column} applies to --style paper (the screen style sizes "
+                              f"figures to the scene)")
+    options: dict[str, Any] = {"style": style}
+    if column is not None and kind != "animation":
+        options["column"] = column
+    elif column is not None:
+        _fail(EXIT_BAD_INPUT, "--column applies to still figures; an animation's size is set by --dpi")
+    if heights is not None:
+        try:
+            low, high = (float(value) for value in heights.split(","))
+        except ValueError:
+            _fail(EXIT_BAD_INPUT, f"--heights {heights}: give LOW,HIGH in metres, e.g. 0.05,0.3")
+        if not (math.isfinite(low) and math.isfinite(high) and 0.0 <= low < high):
+            _fail(EXIT_BAD_INPUT, f"--heights {heights}: need 0 <= LOW < HIGH, finite, in metres")
+        options["heights"] = (low, high)
+    for option, value in (("--from", window_start), ("--to", window_end)):
+        if value is not None and not (math.isfinite(value) and value >= 0.0):
+            _fail(EXIT_BAD_INPUT, f"{option} {value:g}: give a time in seconds, 0 or more")
+    if window_start is not None:
+        options["start"] = window_start
+    if window_end is not None:
+        options["end"] = window_end
+    if fps is not None:
+        if not (math.isfinite(fps) and 0.0 < fps <= 100.0):
+            _fail(EXIT_BAD_INPUT, f"--fps {fps:g}: give a frame rate above 0 and at most 100 frames per second")
+        options["fps"] = fps
+    if speed is not None:
+        if not (math.isfinite(speed) and speed > 0.0):
+            _fail(EXIT_BAD_INPUT, f"--speed {speed:g}: give a positive factor (plan seconds per second)")
+        options["speedup"] = speed
+    if dpi is not None:
+        top = 600.0 if kind == "animation" else 1200.0
+        if not (math.isfinite(dpi) and 10.0 <= dpi <= top):
+            _fail(EXIT_BAD_INPUT, f"--dpi {dpi:g}: give a resolution from 10 to {top:g} dots per inch")
+        options["dpi"] = dpi
+    return options
+
+
+def _check_time_window(window_start: float | None, window_end: float | None, plan_path: str,
+                       document: dict[str, Any]) -> None:
+    """Refuse a ``--from``/``--to`` window outside the plan or empty (exit 2)."""
+    if window_start is None and window_end is None:
+        return
+    makespan = document.get("makespan")
+    if isinstance(makespan, bool) or not isinstance(makespan, (int, float)) or not math.isfinite(makespan):
+        _fail(EXIT_BAD_INPUT, f"{plan_path}: makespan: not a finite number of seconds, so --from/--to cannot be "
+                              f"checked")
+    for option, value in (("--from", window_start), ("--to", window_end)):
+        if value is not None and value > makespan:
+            _fail(EXIT_BAD_INPUT, f"{option} {value:g}: after the plan's end, {makespan:g} s")
+    if window_start is not None and window_end is not None and window_end <= window_start:
+        _fail(EXIT_BAD_INPUT, f"--to {window_end:g}: not after --from {window_start:g}")
 
 
 def _check_plan_to_draw(plan_path: str, document: dict[str, Any], scene_path: str, scene: Scene) -> None:
