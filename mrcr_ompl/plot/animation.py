@@ -209,7 +209,10 @@ class _PlanMovie:
         starts = [ax.transData.transform([(robot.start[0] - robot.radius, robot.start[1] - robot.radius),
                                           (robot.start[0] + robot.radius, robot.start[1] + robot.radius)]).ravel()
                   for robot in self.robots]
-        depot = label_depot(ax, scene, label_size, obstacles=[*obstacles, *starts])
+        # and drive through it: the label goes where the paths pass least.
+        paths = np.concatenate([ax.transData.transform(np.column_stack([x, y])[::4])
+                                for _t, x, y, _ in trajectories.values()] or [np.empty((0, 2))])
+        depot = label_depot(ax, scene, label_size, obstacles=[*obstacles, *starts], points=paths)
         labels = place_labels(ax, object_label_requests(scene, {name: name for name in self.objects}, {},
                                                         label_size), obstacles=obstacles,
                               avoid=[display_box(depot)])

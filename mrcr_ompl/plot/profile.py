@@ -262,7 +262,9 @@ def plot_profiles(scene: Scene, plan: PlanLike, output: str | Path | None = None
             fig.legend(handles=handles, loc="outside lower center", ncols=3, frameon=False)
             freeze_layout(fig)
         else:
-            rows[0].legend(handles=handles, loc="upper left", fontsize=figure_style.legend_size)
+            # Above the caller's first Axes, off the data.
+            rows[0].legend(handles=handles, loc="lower left", bbox_to_anchor=(0.0, 1.02), borderaxespad=0.0,
+                           ncols=3, frameon=False, fontsize=figure_style.legend_size)
         if path is not None and format_name is not None:
             save_figure(fig, path, format_name, dpi or figure_style.raster_dpi)
     return ProfileFigure(peaks, fig)

@@ -341,7 +341,8 @@ def _label_scene(ax: Axes, scene: Scene, present: set[str] | None, label_objects
 
 def plot_scene(scene: Scene, output: str | Path | None = None, *, ax: Axes | None = None,
                style: str | FigureStyle = "screen", column: Column | None = None,
-               heights: Sequence[float] | None = None, dpi: float | None = None) -> Figure:
+               heights: Sequence[float] | None = None, dpi: float | None = None,
+               colorbar: bool | None = None) -> Figure:
     """Draw ``scene`` (see :func:`draw_scene`) with a key to the object heights,
     into ``ax`` or a new figure, and write it to ``output`` if given.
 
@@ -353,7 +354,8 @@ def plot_scene(scene: Scene, output: str | Path | None = None, *, ax: Axes | Non
         The file to write; its suffix picks the format: ``.png``, ``.pdf``
         (TrueType fonts embedded) or ``.svg``. None writes nothing.
     ax : matplotlib.axes.Axes, optional
-        Draw into the caller's Axes (and its figure, for the height key).
+        Draw into the caller's Axes; no other Axes is added unless
+        ``colorbar`` asks for the height key.
     style : str or FigureStyle, optional
         ``"screen"`` (default) or ``"paper"`` (serif, print sizes, column widths).
     column : {"single", "double"}, optional
@@ -362,6 +364,9 @@ def plot_scene(scene: Scene, output: str | Path | None = None, *, ax: Axes | Non
         A fixed height scale (low, high) in metres.
     dpi : float, optional
         PNG resolution in dots per inch (default by style: 170 screen, 300 paper).
+    colorbar : bool, optional
+        Add the object-height key (a colour bar, taking room from ``ax``); by
+        default only in a figure of its own.
 
     Returns
     -------
@@ -385,7 +390,8 @@ def plot_scene(scene: Scene, output: str | Path | None = None, *, ax: Axes | Non
         else:
             fig = ax.get_figure(root=True)  # type: ignore[assignment]  # an Axes in a figure
         marks = _draw_scene_marks(ax, scene, None, scale, figure_style)
-        add_height_colorbar(fig, ax, scene, figure_style, scale)
+        if own_figure if colorbar is None else colorbar:
+            add_height_colorbar(fig, ax, scene, figure_style, scale)
         if figure_style.titles:
             ax.set_title(f"{scene.name}: {len(scene.robots)} robot{'s' * (len(scene.robots) != 1)}, "
                          f"{len(scene.objects)} object{'s' * (len(scene.objects) != 1)}")

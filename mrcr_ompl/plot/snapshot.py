@@ -66,7 +66,7 @@ def check_times(times: Sequence[float] | None) -> list[float] | None:
 def plot_plan(scene: Scene, plan: PlanLike, output: str | Path | None = None, *,
               times: Sequence[float] | None = None, ax: Axes | None = None, style: str | FigureStyle = "screen",
               column: Column | None = None, heights: Sequence[float] | None = None,
-              dpi: float | None = None) -> Figure:
+              dpi: float | None = None, colorbar: bool | None = None) -> Figure:
     """Draw a snapshot of a plan, into ``ax`` or a new figure, and write it to
     ``output`` if given.
 
@@ -98,8 +98,8 @@ def plot_plan(scene: Scene, plan: PlanLike, output: str | Path | None = None, *,
         third of the plan. Times outside a trajectory show the robot at its
         first or last sample.
     ax : matplotlib.axes.Axes, optional
-        Draw into the caller's Axes; the legend and height key go beside it in
-        its figure.
+        Draw into the caller's Axes, with the legend beside it; no other Axes
+        is added unless ``colorbar`` asks for the height key.
     style : str or FigureStyle, optional
         ``"screen"`` (default) or ``"paper"`` (serif, print sizes, column widths).
     column : {"single", "double"}, optional
@@ -108,6 +108,9 @@ def plot_plan(scene: Scene, plan: PlanLike, output: str | Path | None = None, *,
         A fixed height scale (low, high) in metres for the object shading.
     dpi : float, optional
         PNG resolution in dots per inch (default by style).
+    colorbar : bool, optional
+        Add the object-height key (a colour bar, taking room from ``ax``); by
+        default only in a figure of its own.
 
     Returns
     -------
@@ -168,8 +171,12 @@ def plot_plan(scene: Scene, plan: PlanLike, output: str | Path | None = None, *,
         stands = _draw_pick_stands(ax, scene, document, trajectories, colours, line_width)
 
         handles = _legend_handles(scene, trajectories, assignments, colours, bool(discs), stands > 0, line_width)
-        add_height_colorbar(fig, ax, scene, figure_style, scale, location="right")
-        if paper:
+        if own_figure if colorbar is None else colorbar:
+            add_height_colorbar(fig, ax, scene, figure_style, scale, location="right")
+        if not own_figure:
+            ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0,
+                      frameon=False)
+        elif paper:
             fig.legend(handles=handles, loc="outside lower center", ncols=2, frameon=False,
                        handlelength=1.6, columnspacing=1.0)
         else:

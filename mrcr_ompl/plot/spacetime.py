@@ -279,7 +279,9 @@ def plot_spacetime(scene: Scene, plan: PlanLike, output: str | Path | None = Non
                 fig.legend(handles=handles, loc="outside right upper", frameon=False)
             freeze_layout(fig)
         else:
-            path_ax.legend(handles=handles, loc="upper right", fontsize=figure_style.legend_size)
+            # Beside the caller's Axes, off the data.
+            path_ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0,
+                           frameon=False, fontsize=figure_style.legend_size)
             fig.draw_without_rendering()
 
         size = figure_style.annotation_size
