@@ -425,6 +425,8 @@ def plot(inputs: tuple[str, ...], scene_path: str | None, kind: str, output: str
     if snapshot_times is not None:
         _check_snapshot_times(times or "", snapshot_times, inputs[0], document)
     _check_time_window(window_start, window_end, inputs[0], document)
+    if kind == "animation":
+        _check_animation_frames(options, document)
     drawers: dict[str, Callable[..., object]] = {
         "snapshot": functools.partial(figures.plot_plan, times=snapshot_times), "spacetime": figures.plot_spacetime,
         "profile": figures.plot_profiles, "animation": figures.animate_plan}
@@ -496,6 +498,22 @@ def _figure_options(kind: str, style: str, column: str | None, heights: str | No
             _fail(EXIT_BAD_INPUT, f"--dpi {dpi:g}: give a resolution from 10 to {top:g} dots per inch")
         options["dpi"] = dpi
     return options
+
+
+def _check_animation_frames(options: dict[str, Any], document: dict[str, Any]) -> None:
+    """Refuse a ``--speed`` too slow for the plan at ``--fps`` (more than the
+    animation's 300 frames), naming both (exit 2)."""
+    from mrcr_ompl.plot.animation import DEFAULT_MAX_FRAMES
+
+    makespan = document.get("makespan")
+    speed, fps = options.get("speedup"), options.get("fps", 10.0)
+    if speed is None or isinstance(makespan, bool) or not isinstance(makespan, (int, float)):
+        return
+    frames = math.ceil(makespan * fps / speed - 1e-9) + 1
+    if frames > DEFAULT_MAX_FRAMES:
+        _fail(EXIT_BAD_INPUT, f"--speed {speed:g}: at --fps {fps:g} the {makespan:.1f} s plan needs {frames} frames, "
+                              f"more than {DEFAULT_MAX_FRAMES}; raise --speed to at least "
+                              f"{makespan * fps / (DEFAULT_MAX_FRAMES - 1):.2f} or lower --fps")
 
 
 def _check_time_window(window_start: float | None, window_end: float | None, plan_path: str,

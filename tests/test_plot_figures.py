@@ -387,6 +387,18 @@ def test_animation_fps_speed_and_dpi_set_frames_and_size(tmp_path: Path, capsys:
     assert "frame" in capsys.readouterr().err, "no progress bar"
 
 
+def test_animation_of_the_callers_figure_is_written_at_its_size(tmp_path: Path) -> None:
+    scene = make_scene()
+    fig = Figure(figsize=(4.0, 3.0), dpi=72)
+    ax = fig.add_subplot()
+    summary = animate_plan(scene, make_plan(scene), tmp_path / "mine.gif", ax=ax, max_frames=4, dpi=50,
+                           progress=False)
+    assert summary.size == (200, 150) and summary.figure is fig
+    assert fig.dpi == 72, "the caller's dpi is given back"
+    with Image.open(tmp_path / "mine.gif") as gif:
+        assert gif.size == (200, 150) and gif.n_frames == summary.frames
+
+
 def test_animation_default_frame_is_1280_pixels_wide(tmp_path: Path) -> None:
     scene = make_scene()
     summary = animate_plan(scene, make_plan(scene), tmp_path / "plan.gif", max_frames=3, progress=False)
@@ -416,6 +428,7 @@ def test_animation_text_is_readable_and_apart_at_1280_pixels(tmp_path: Path) -> 
     (["--kind", "snapshot", "--fps", "5"], "--fps"),
     (["--kind", "animation", "--speed", "-1"], "--speed"),
     (["--kind", "animation", "--dpi", "5"], "--dpi"),
+    (["--kind", "animation", "--speed", "0.1"], "--speed 0.1: at --fps 10"),
     (["--kind", "profile", "--from", "30", "--to", "20"], "--to"),
     (["--kind", "profile", "--to", "9999"], "--to"),
     (["--kind", "spacetime", "--heights", "0,1"], "--heights"),

@@ -67,6 +67,9 @@ ANIMATION_FORMATS: dict[str, str] = {".gif": "pillow", ".mp4": "ffmpeg"}
 #: 12.8 x 7.2 in frame, 1280 x 720 pixels.
 ANIMATION_DPI = 100
 
+#: Most frames an animation has by default.
+DEFAULT_MAX_FRAMES = 300
+
 #: The frame's size in inches; pixels are this times the dpi.
 FRAME_INCHES = (12.8, 7.2)
 
@@ -383,7 +386,7 @@ class _Mp4Writer:
 
 
 def animate_plan(scene: Scene, plan: PlanLike, output: str | Path | None = None, *, ax: Axes | None = None,
-                 fps: float = 10, speedup: float | None = None, max_frames: int = 300,
+                 fps: float = 10, speedup: float | None = None, max_frames: int = DEFAULT_MAX_FRAMES,
                  dpi: float = ANIMATION_DPI, style: str | FigureStyle = "screen",
                  progress: bool | None = None) -> AnimationSummary:
     """Animate a plan: write a GIF or an MP4 (needs ffmpeg), or animate the
