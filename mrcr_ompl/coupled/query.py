@@ -3,8 +3,9 @@
 A query asks for collision-free motions of k robots of a scene from start to goal
 positions (metres) in a world: the objects still present (the others are gone),
 the walls, the exit gap and the depot; robots of the scene that are not in the
-query stand at their parking spots as static discs (an executor may give other
-static discs instead, :attr:`MultiRobotQuery.static_discs_override`). It carries a time limit (s)
+query stand as static discs at their parking spots, or where ``standing`` puts
+them (a query made from a moment of a plan; an executor may give other static
+discs instead, :attr:`MultiRobotQuery.static_discs_override`). It carries a time limit (s)
 and a seed. Every planner -- OMPL's composite planners, our dRRT* and dRRT, and
 vg-rvo -- returns a :class:`MultiRobotResult`: a status, the geometric composite
 path, synchronized timed trajectories and statistics.
@@ -16,10 +17,12 @@ scene so that a file stands alone::
      "scene": {...an mrcr-scene/1 document...},
      "present": ["o1", "o3"],
      "robots": [{"name": "r1", "start": [2.1, -1.4], "goal": [1.2, 3.0]}, ...],
+     "standing": [{"name": "r3", "at": [3.1, 2.2]}],
      "time_limit": 10.0, "seed": 0}
 
-``present`` is optional (default: every object). Unknown fields are refused, like
-in scene files; errors name the field.
+``present`` is optional (default: every object), and so is ``standing`` (default:
+every robot not in the query at its scene start). Unknown fields are refused,
+like in scene files; errors name the field.
 """
 
 from __future__ import annotations
@@ -67,6 +70,14 @@ class QueryRobot(_Strict):
     goal: tuple[Coordinate, Coordinate]
 
 
+class StandingRobot(_Strict):
+    """A robot of the scene that is not in the query and stands at ``at`` (m),
+    not at its scene start."""
+
+    name: str
+    at: tuple[Coordinate, Coordinate]
+
+
 class QueryDocument(_Strict):
     """The JSON document of a query file (``mrcr-query/1``)."""
 
@@ -75,6 +86,7 @@ class QueryDocument(_Strict):
     scene: Scene
     present: list[str] | None = Field(default=None, max_length=MAX_OBJECTS)
     robots: list[QueryRobot] = Field(min_length=1, max_length=MAX_ROBOTS)
+    standing: list[StandingRobot] | None = Field(default=None, max_length=MAX_ROBOTS)
     # Strict: a JSON boolean or string is refused, not read as 1 or parsed.
     time_limit: float = Field(default=10.0, gt=0.0, strict=True)
     seed: int = Field(default=0, ge=0, le=MAX_SEED, strict=True)
@@ -115,6 +127,9 @@ class MultiRobotQuery:
         Seeds every random choice of a planner.
     name
         For logs and benchmark databases.
+    standing
+        (robot index, x, y in m) of robots not in the query that stand
+        elsewhere than their scene start; the file's ``standing`` field.
     static_discs_override
         Shape (s, 3), or None (the default). Explicit static discs (x, y, radius
         in m) that replace the default ones, the scene's other robots at their
@@ -132,6 +147,7 @@ class MultiRobotQuery:
     seed: int = 0
     name: str = "query"
     static_discs_override: np.ndarray | None = None
+    standing: tuple[tuple[int, float, float], ...] = ()
 
     @property
     def robots(self) -> int:
@@ -149,11 +165,20 @@ class MultiRobotQuery:
     @property
     def static_discs(self) -> np.ndarray:
         """Shape (s, 3): the discs that do not move (x, y, radius in m): by default
-        the scene's other robots, parked at their starts."""
+        the scene's other robots, at their starts or where ``standing`` puts them."""
         if self.static_discs_override is not None:
             return np.asarray(self.static_discs_override, float).reshape(-1, 3)
-        return np.array([[r.start[0], r.start[1], r.radius] for i, r in enumerate(self.scene.robots)
+        return np.array([[*self.static_position(i), r.radius] for i, r in enumerate(self.scene.robots)
                          if i not in self.robot_indices], float).reshape(-1, 3)
+
+    def static_position(self, robot_index: int) -> tuple[float, float]:
+        """Where a robot that is not in the query stands (m): its ``standing``
+        position, else its scene start."""
+        for index, x, y in self.standing:
+            if index == robot_index:
+                return (x, y)
+        start = self.scene.robots[robot_index].start
+        return (float(start[0]), float(start[1]))
 
     def checker(self, clearance: float = 0.0) -> CompositeChecker:
         """An exact composite collision checker for this query's world."""
@@ -184,11 +209,51 @@ class MultiRobotQuery:
                 if present >> objects.index(name) & 1:
                     raise QueryError(f"present[{position}]: object {name!r} is listed twice")
                 present |= 1 << objects.index(name)
+        standing = cls._standing_of(document, names, seen)
         query = cls(scene, tuple(indices), np.array([r.start for r in document.robots], float),
                     np.array([r.goal for r in document.robots], float), present, document.time_limit,
-                    document.seed, document.name)
+                    document.seed, document.name, standing=standing)
+        query._check_standing()
         query._check_ends()
         return query
+
+    @staticmethod
+    def _standing_of(document: QueryDocument, names: list[str],
+                     moving: set[str]) -> tuple[tuple[int, float, float], ...]:
+        standing: list[tuple[int, float, float]] = []
+        for position, robot in enumerate(document.standing or []):
+            where = f"standing[{position}].name"
+            if robot.name not in names:
+                raise QueryError(f"{where}: no robot {robot.name!r} in the scene (robots: {', '.join(names)})")
+            if robot.name in moving:
+                raise QueryError(f"{where}: robot {robot.name!r} is in robots (it moves), so it cannot stand")
+            if any(names[index] == robot.name for index, _, _ in standing):
+                raise QueryError(f"{where}: robot {robot.name!r} appears twice")
+            standing.append((names.index(robot.name), float(robot.at[0]), float(robot.at[1])))
+        return tuple(standing)
+
+    def _check_standing(self) -> None:
+        """Every standing robot's disc lies in the free space, clear of the present
+        objects and of the other static discs."""
+        free_space = FreeSpace(self.scene)
+        distances = ObjectArrays.from_scene(self.scene)
+        static = [(index, *self.static_position(index)) for index in range(len(self.scene.robots))
+                  if index not in self.robot_indices]
+        for position, (index, x, y) in enumerate(self.standing):
+            radius = self.scene.robots[index].radius
+            where = f"standing[{position}].at: the disc of {self.scene.robots[index].name!r} at ({x:.3f}, {y:.3f})"
+            centre = np.array([[x, y]], float)
+            if not free_space.contains_discs(centre, radius, tolerance=0.0)[0]:
+                raise QueryError(f"{where} leaves the free space (room, exit gap and depot, walls included)")
+            gaps = distances.distances(centre)[0]
+            for object_index, scene_object in enumerate(self.scene.objects):
+                if self.present >> object_index & 1 and gaps[object_index] < radius:
+                    raise QueryError(f"{where} overlaps object {scene_object.name!r} (objects[{object_index}])")
+            for other, ox, oy in static:
+                other_radius = self.scene.robots[other].radius
+                if other != index and float(np.hypot(x - ox, y - oy)) < radius + other_radius:
+                    raise QueryError(f"{where} overlaps robot {self.scene.robots[other].name!r} standing at "
+                                     f"({ox:.3f}, {oy:.3f})")
 
     def _check_ends(self) -> None:
         radii = self.radii
@@ -224,9 +289,13 @@ class MultiRobotQuery:
                 if float(np.hypot(centre[0] - x, centre[1] - y)) < radius + static_radius:
                     return f"overlaps the static disc at ({x:.3f}, {y:.3f})"
             return "is not a valid position"
-        parked = [robot for i, robot in enumerate(self.scene.robots) if i not in self.robot_indices]
-        for robot in parked:
-            if float(np.hypot(centre[0] - robot.start[0], centre[1] - robot.start[1])) < radius + robot.radius:
+        for index, robot in enumerate(self.scene.robots):
+            if index in self.robot_indices:
+                continue
+            x, y = self.static_position(index)
+            if float(np.hypot(centre[0] - x, centre[1] - y)) < radius + robot.radius:
+                if any(standing == index for standing, _, _ in self.standing):
+                    return f"overlaps robot {robot.name!r} (not in the query, it stands at ({x:.3f}, {y:.3f}))"
                 return f"overlaps parked robot {robot.name!r} (not in the query, it stays at its start)"
         return "is not a valid position"
 
@@ -263,6 +332,9 @@ class MultiRobotQuery:
                                "start": [round(float(v), 9) for v in self.starts[position]],
                                "goal": [round(float(v), 9) for v in self.goals[position]]}
                               for position, index in enumerate(self.robot_indices)]
+        if self.standing:
+            document["standing"] = [{"name": self.scene.robots[index].name, "at": [round(x, 9), round(y, 9)]}
+                                    for index, x, y in self.standing]
         document["time_limit"] = self.time_limit
         document["seed"] = self.seed
         return document
