@@ -41,17 +41,19 @@ MAX_NESTING_DEPTH = 32
 MAX_LISTED_PROBLEMS = 20
 
 #: Format tag -> the kind of document that carries it.
-DOCUMENT_KINDS = {"mrcr-scene/1": "scene", "mrcr-plan/1": "plan", "mrcr-query/1": "query"}
+DOCUMENT_KINDS = {"mrcr-scene/1": "scene", "mrcr-plan/1": "plan", "mrcr-query/1": "query",
+                  "mrcr-solution/1": "solution"}
 
 #: How each kind of document is passed to ``mrcr``, for a file given in the wrong place.
 _HOW_TO_PASS = {
     "scene": "pass it as SCENE, or as --scene SCENE beside a plan",
     "plan": "pass it as PLAN, with --scene SCENE (mrcr validate, mrcr plot)",
-    "query": "pass it to mrcr compare --scenes",
+    "query": "pass it to mrcr compare --queries, mrcr query validate or mrcr plot",
+    "solution": "pass it to mrcr query validate or mrcr plot",
     "planner preset": "pass it to mrcr compare --planners",
 }
 
-_KIND_ARTICLE = {"scene": "a scene", "plan": "a plan", "query": "a motion query",
+_KIND_ARTICLE = {"scene": "a scene", "plan": "a plan", "query": "a motion query", "solution": "a compare solution",
                  "planner preset": "a planner preset"}
 
 # A JSON string: quotes around anything but quotes and backslashes, or escapes.
@@ -124,7 +126,8 @@ def move_into_place(temporary: Path, path: Path) -> None:
 # -- reading -------------------------------------------------------------------
 
 
-def read_json_document(path: str | Path, kind: str, error: type[DocumentError] = DocumentError) -> dict[str, Any]:
+def read_json_document(path: str | Path, kind: str | None,
+                       error: type[DocumentError] = DocumentError) -> dict[str, Any]:
     """Read one JSON document of ``kind`` from ``path``, refusing anything unsafe.
 
     Parameters
@@ -134,7 +137,8 @@ def read_json_document(path: str | Path, kind: str, error: type[DocumentError] =
     kind
         What the caller expects: ``"scene"``, ``"plan"``, ``"query"`` or
         ``"planner preset"``. A document whose ``format`` tag says it is of
-        another kind is refused with what it is and how to pass it.
+        another kind is refused with what it is and how to pass it. None
+        takes a JSON object of any kind (see :func:`document_kind`).
     error
         The :class:`DocumentError` subclass to raise (e.g. ``SceneError``).
 
@@ -168,7 +172,8 @@ def read_json_document(path: str | Path, kind: str, error: type[DocumentError] =
         document = parse_json_bytes(data)
     except DocumentError as failure:
         raise error(failure.reason, path) from None
-    problem = document_kind_problem(document, kind)
+    problem = (document_kind_problem(document, kind) if kind is not None else
+               None if isinstance(document, dict) else f"expected a JSON object, got {json_type_name(document)}")
     if problem is not None:
         raise error(problem, path)
     assert isinstance(document, dict)  # document_kind_problem refuses anything else
@@ -251,6 +256,12 @@ def document_kind_problem(document: Any, kind: str) -> str | None:
         return None
     what = _KIND_ARTICLE[found] + (f" ({tag})" if found in DOCUMENT_KINDS.values() else "")
     return f"this is {what}, not {_KIND_ARTICLE.get(kind, kind)}; {_HOW_TO_PASS[found]}"
+
+
+def document_kind(document: Mapping[str, Any]) -> str | None:
+    """The kind of a document by its ``format`` tag (:data:`DOCUMENT_KINDS`), or None."""
+    tag = document.get("format")
+    return DOCUMENT_KINDS.get(tag) if isinstance(tag, str) else None
 
 
 def json_type_name(value: Any) -> str:

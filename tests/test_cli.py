@@ -301,7 +301,7 @@ def test_a_file_of_another_kind_says_what_it_is(runner, tmp_path, plan_file):
         (["plan", str(plan_file), "-o", str(tmp_path / "p.json")],
          f"{plan_file}: this is a plan (mrcr-plan/1), not a scene; pass it as PLAN, with --scene SCENE"),
         (["scene", "validate", str(QUERY)],
-         f"{QUERY}: this is a motion query (mrcr-query/1), not a scene; pass it to mrcr compare --scenes"),
+         f"{QUERY}: this is a motion query (mrcr-query/1), not a scene; pass it to mrcr compare --queries"),
         (["validate", str(BLOCKED_PAIR), "--scene", str(BLOCKED_PAIR)],
          f"{BLOCKED_PAIR}: this is a scene (mrcr-scene/1), not a plan; pass it as SCENE"),
         (["plot", str(plan_file), "-o", str(tmp_path / "f.png")], "this is a plan (mrcr-plan/1), not a scene"),

@@ -115,15 +115,19 @@ KINDS = {
     "plan": {"format": "mrcr-plan/1", "scene": {"name": "s", "sha256": "0"}},
     "scene": json.loads(_scene_text()),
     "query": {"format": "mrcr-query/1", "name": "q"},
+    "solution": {"format": "mrcr-solution/1", "planner": "drrt"},
     "planner preset": {"planner": "ompl-rrtconnect", "params": {"range": 0.5}},
 }
 WHAT_AND_HOW = {
     "plan": "a plan (mrcr-plan/1), not {expected}; pass it as PLAN, with --scene SCENE (mrcr validate, mrcr plot)",
     "scene": "a scene (mrcr-scene/1), not {expected}; pass it as SCENE, or as --scene SCENE beside a plan",
-    "query": "a motion query (mrcr-query/1), not {expected}; pass it to mrcr compare --scenes",
+    "query": ("a motion query (mrcr-query/1), not {expected}; pass it to mrcr compare --queries, "
+              "mrcr query validate or mrcr plot"),
+    "solution": "a compare solution (mrcr-solution/1), not {expected}; pass it to mrcr query validate or mrcr plot",
     "planner preset": "a planner preset, not {expected}; pass it to mrcr compare --planners",
 }
-ARTICLES = {"scene": "a scene", "plan": "a plan", "query": "a motion query", "planner preset": "a planner preset"}
+ARTICLES = {"scene": "a scene", "plan": "a plan", "query": "a motion query", "solution": "a compare solution",
+            "planner preset": "a planner preset"}
 
 
 @pytest.mark.parametrize("expected", KINDS)
