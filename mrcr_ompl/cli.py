@@ -145,6 +145,27 @@ def _sweep_lock(db_path: Path, outputs: list[Path]) -> Iterator[None]:
         _fail(EXIT_BAD_INPUT, f"--db {db_path}: {error}; wait for it to end, or give another --db")
 
 
+@contextmanager
+def _run_progress(total: int, label: str) -> Iterator[Callable[[str, str], None]]:
+    """Report finished runs of a sweep: a tqdm bar on a terminal, one plain line
+    per run on stderr otherwise (piped, under nohup), so a log shows progress as
+    it happens. Yields ``report(run, outcome)``."""
+    terminal = sys.stderr.isatty()
+    with tqdm(total=total, desc=label, unit="run", disable=not terminal, leave=False) as bar:
+        done = 0
+
+        def report(run: str, outcome: str) -> None:
+            nonlocal done
+            done += 1
+            if terminal:
+                bar.set_postfix_str(f"{run}: {outcome.split()[0]}")
+                bar.update(1)
+            else:
+                click.echo(f"{label}: {done}/{total} {run}: {outcome}", err=True)
+
+        yield report
+
+
 def _show_cache_warnings() -> None:
     """Print the oracle cache's warnings (rows it refused and recomputed) on stderr."""
     import logging
@@ -505,9 +526,189 @@ def scene_generate(kind: str, robots: int, objects: int, seed: int, exit_side: s
     _guard(body)
 
 
+@main.group("query")
+def query_group() -> None:
+    """Make and check motion queries (mrcr-query/1) and the solutions compare keeps."""
+
+
+def _robot_targets(values: tuple[str, ...], option: str) -> dict[str, Any]:
+    """``ROBOT=x,y``, ``ROBOT=OBJECT`` or ``ROBOT=parking`` options by robot (exit 2 naming the option)."""
+    from mrcr_ompl.coupled.query_make import parse_target
+
+    targets: dict[str, Any] = {}
+    for value in values:
+        robot, equals, target = value.partition("=")
+        if not equals or not robot.strip() or not target.strip():
+            _fail(EXIT_BAD_INPUT, f"{option} {value}: give ROBOT=x,y, ROBOT=OBJECT or ROBOT=parking")
+        if robot.strip() in targets:
+            _fail(EXIT_BAD_INPUT, f"{option} {value}: robot {robot.strip()!r} is given twice")
+        try:
+            targets[robot.strip()] = parse_target(target)
+        except ValueError as error:
+            _fail(EXIT_BAD_INPUT, f"{option} {value}: {error}")
+    return targets
+
+
+def _names(value: str | None) -> list[str] | None:
+    return None if value is None else [name.strip() for name in value.split(",") if name.strip()]
+
+
+def _describe_query(query: Any) -> str:
+    scene = query.scene
+    moves = ", ".join(f"{scene.robots[index].name} ({query.starts[position][0]:.2f}, {query.starts[position][1]:.2f})"
+                      f" -> ({query.goals[position][0]:.2f}, {query.goals[position][1]:.2f})"
+                      for position, index in enumerate(query.robot_indices))
+    present = bin(query.present).count("1")
+    text = f"query {query.name!r} on scene {scene.name!r}: {moves} m; {present} of {len(scene.objects)} objects present"
+    if query.standing:
+        text += "; standing: " + ", ".join(f"{scene.robots[index].name} at ({x:.2f}, {y:.2f})"
+                                           for index, x, y in query.standing)
+    return text + f"; time limit {query.time_limit:g} s, seed {query.seed}"
+
+
+@query_group.command("make")
+@click.argument("scene_argument", metavar="SCENE", required=False, type=click.Path(dir_okay=False))
+@click.option("--from-plan", "plan_path", default=None, type=click.Path(dir_okay=False),
+              help="Take the query from a moment of this plan (with --scene and --at or --leg).")
+@click.option("--scene", "scene_path", default=None, type=click.Path(dir_okay=False), help="The plan's scene.")
+@click.option("--robots", "robot_names", default=None, metavar="NAME[,NAME...]",
+              help="The robots that move (default: those given a --start or --goal).")
+@click.option("--goal", "goal_options", multiple=True, metavar="ROBOT=TARGET",
+              help="A robot's goal: x,y in metres, an object (the grasp pose beside it) or 'parking' (its start "
+                   "in the scene, the default for a robot that starts elsewhere). Repeat per robot.")
+@click.option("--start", "start_options", multiple=True, metavar="ROBOT=TARGET",
+              help="A robot's start, as for --goal (default: parking). A robot starting beside an object carries "
+                   "it: the object is gone, unless --present lists it.")
+@click.option("--present", "present_names", default=None, metavar="NAME[,NAME...]|none",
+              help="The objects in the world (default: every object not carried or --removed).")
+@click.option("--removed", "removed_names", default=None, metavar="NAME[,NAME...]",
+              help="Objects already removed from the world.")
+@click.option("--at", "at_time", type=_Bounded(0.0, 1e9, "seconds", low_closed=True), default=None,
+              help="With --from-plan: the moment of the plan, in seconds.")
+@click.option("--leg", "leg_option", default=None, metavar="ROBOT:N",
+              help="With --from-plan: the moment leg N (from 1) of ROBOT starts, its drive between two events.")
+@click.option("--name", "query_name", default=None, help="The query's name (default: the output file's name).")
+@click.option("--time-limit", type=TIME_LIMIT, default=10.0, show_default=True,
+              help="Seconds a planner may spend on the query.")
+@click.option("--seed", type=click.IntRange(0, 2**32 - 1), default=0, show_default=True,
+              help="The query's seed (run i of a comparison uses seed + i).")
+@click.option("-o", "--output", required=True, help="Query file to write (.json).")
+def query_make(scene_argument: str | None, plan_path: str | None, scene_path: str | None, robot_names: str | None,
+               goal_options: tuple[str, ...], start_options: tuple[str, ...], present_names: str | None,
+               removed_names: str | None, at_time: float | None, leg_option: str | None, query_name: str | None,
+               time_limit: float, seed: int, output: str) -> None:
+    """Write a motion query from SCENE (robots, starts, goals, objects present) or
+    from a moment of a plan (--from-plan PLAN --scene SCENE --at T | --leg ROBOT:N)."""
+    from mrcr_ompl.coupled.query import QueryError
+    from mrcr_ompl.coupled.query_make import clearance_warnings, query_from_plan, query_from_scene
+
+    path = _check_output(output, (".json",), "--output")
+    name = query_name if query_name is not None else path.stem[:64]
+    from_scene_options = {"--robots": robot_names, "--goal": goal_options, "--start": start_options,
+                          "--present": present_names, "--removed": removed_names}
+    if plan_path is None:
+        if scene_argument is None or scene_path is not None:
+            _fail(EXIT_BAD_INPUT, "give SCENE, or --from-plan PLAN with --scene SCENE")
+        for option, value in (("--at", at_time), ("--leg", leg_option)):
+            if value is not None:
+                _fail(EXIT_BAD_INPUT, f"{option} applies to a query from a plan (--from-plan PLAN --scene SCENE)")
+        scene = _load_scene(scene_argument)
+        goals, starts = _robot_targets(goal_options, "--goal"), _robot_targets(start_options, "--start")
+        present = _names(present_names)
+        if present == ["none"]:
+            present = []
+
+        def make() -> Any:
+            return query_from_scene(scene, robots=_names(robot_names), goals=goals, starts=starts, present=present,
+                                    removed=_names(removed_names) or (), name=name, time_limit=time_limit, seed=seed)
+    else:
+        if scene_path is None or scene_argument is not None:
+            _fail(EXIT_BAD_INPUT, "--from-plan PLAN: give its scene as --scene SCENE (and no SCENE argument)")
+        for scene_option, given in from_scene_options.items():
+            if given:
+                _fail(EXIT_BAD_INPUT, f"{scene_option} applies to a query from a scene; a plan says who moves where")
+        if (at_time is None) == (leg_option is None):
+            _fail(EXIT_BAD_INPUT, "--from-plan: give the moment as --at SECONDS or --leg ROBOT:N")
+        leg = None
+        if leg_option is not None:
+            robot, colon, number = leg_option.rpartition(":")
+            if not colon or not robot or not number.strip().isdigit():
+                _fail(EXIT_BAD_INPUT, f"--leg {leg_option}: give ROBOT:N, N a leg number from 1")
+            leg = (robot, int(number))
+        scene = _load_scene(scene_path)
+        document = _load_plan_document(plan_path)
+        _check_plan_to_draw(plan_path, document, scene_path, scene)
+
+        def make() -> Any:
+            return query_from_plan(document, scene, at=at_time, leg=leg, name=name, time_limit=time_limit, seed=seed)
+
+    def body() -> None:
+        try:
+            query = make()
+        except QueryError as error:
+            # The maker names its parameters; here they are options.
+            head = error.reason.split(":", 1)[0]
+            option = {"goals": "--goal", "starts": "--start", "robots": "--robots", "present": "--present",
+                      "removed": "--removed", "at": "--at", "leg": "--leg"}.get(head)
+            _fail(EXIT_BAD_INPUT, option + error.reason[len(head):] if option
+                  else f"{plan_path or scene_argument}: {error}")
+        query.save(path)
+        click.echo(f"{path}: {_describe_query(query)}")
+        for warning in clearance_warnings(query):
+            click.echo(f"mrcr: warning: {path}: {warning}; the sampling planners (drrt, drrt-star, ompl-*) keep "
+                       f"that clearance and will call this query invalid, vg-rvo does not", err=True)
+
+    _guard(body)
+
+
+@query_group.command("validate")
+@click.argument("path", metavar="QUERY|SOLUTION", type=click.Path(dir_okay=False))
+@click.option("--query", "query_path", default=None, type=click.Path(dir_okay=False),
+              help="For a solution: check it against this query file instead of the one it embeds.")
+def query_validate(path: str, query_path: str | None) -> None:
+    """Check a query file, or a solution mrcr compare kept (its timed path checked
+    exactly in its query's world). Exit 0 valid, 2 invalid."""
+    from mrcr_ompl.coupled.query import MultiRobotQuery, QueryError
+    from mrcr_ompl.coupled.solution import QuerySolution
+    from mrcr_ompl.documents import DocumentError, document_kind, read_json_document
+
+    try:
+        kind = document_kind(read_json_document(path, None))
+    except DocumentError as error:
+        _fail(EXIT_BAD_INPUT, str(error))
+    if kind not in ("query", "solution"):
+        _fail(EXIT_BAD_INPUT, f"{path}: format: not a query (mrcr-query/1) or a solution (mrcr-solution/1)")
+    if kind == "query" and query_path is not None:
+        _fail(EXIT_BAD_INPUT, "--query applies to a solution file")
+    try:
+        if kind == "query":
+            query = MultiRobotQuery.load(path)
+            click.echo(f"{path}: valid {_describe_query(query)}")
+            return
+        solution = QuerySolution.load(path)
+        against = MultiRobotQuery.load(query_path) if query_path is not None else None
+    except QueryError as error:
+        _fail(EXIT_BAD_INPUT, str(error))
+
+    def body() -> None:
+        problems = solution.check(against)
+        what = (f"solution of query {solution.query.name!r} by {solution.planner} run {solution.run} (seed "
+                f"{solution.seed}): {len(solution.trajectory.t)} samples, makespan {solution.makespan:.2f} s, "
+                f"cost {solution.path_length:.2f} m")
+        if problems:
+            more = f"\n  ... and {len(problems) - 20} more" if len(problems) > 20 else ""
+            shown = "\n  ".join(problems[:20]) + more
+            _fail(EXIT_BAD_INPUT, f"{path}: invalid {what}:\n  {shown}")
+        click.echo(f"{path}: valid {what}; the motion between samples is collision-free and within the robots' "
+                   f"limits")
+
+    _guard(body)
+
+
 @main.command()
-@click.option("--scenes", "scene_options", multiple=True, required=True, metavar="FILE...",
-              help="Motion query files (mrcr-query/1); several may follow one --scenes.")
+@click.option("--queries", "--scenes", "scene_options", multiple=True, required=True, metavar="FILE...",
+              help="Motion query files (mrcr-query/1; mrcr query make writes them); several may follow one "
+                   "--queries. --scenes is the same option.")
 @click.argument("more_scenes", nargs=-1, type=click.Path(dir_okay=False), metavar="")
 @click.option("--planners", "planner_names", required=True, metavar="NAME[,NAME...]", cls=_RegistryHelpOption,
               help_text=_coupled_planners_help)
@@ -519,22 +720,29 @@ def scene_generate(kind: str, robots: int, objects: int, seed: int, exit_side: s
               help="Runs at a time, each in its own process.")
 @click.option("--memory-limit", type=_Bounded(0.0, 1e9, "MB", low_closed=True), default=4096.0, show_default=True,
               help="Address space a run may add, in MB (0: no limit); a run that exceeds it is a crash.")
-@click.option("--db", "db_output", required=True, help="Planner Arena database to write (.db).")
-@click.option("--csv", "csv_output", default=None, help="Also write one row per run (.csv).")
+@click.option("--db", "db_output", required=True,
+              help="Planner Arena database to write (.db); runs are added to it if it exists.")
+@click.option("--overwrite", is_flag=True,
+              help="Replace the database instead of adding to it: its journal, logs, kept queries and paths go.")
+@click.option("--csv", "csv_output", default=None, help="Also write one row per run of the database (.csv).")
 @click.option("--logs", "logs_output", default=None,
               help="Folder for the OMPL benchmark logs, one per query (default: next to the database, "
                    "OUT.db.logs).")
 def compare(scene_options: tuple[str, ...], more_scenes: tuple[str, ...], planner_names: str, runs: int,
-            time_limit: float | None, jobs: int, memory_limit: float, db_output: str, csv_output: str | None,
-            logs_output: str | None) -> None:
+            time_limit: float | None, jobs: int, memory_limit: float, db_output: str, overwrite: bool,
+            csv_output: str | None, logs_output: str | None) -> None:
     """Run coupled motion planners on motion queries and write a Planner Arena database.
 
     Every (query, planner, run) runs in a fresh process with the same time limit;
     finished runs are kept in OUT.db.runs.jsonl, so the same command run again
-    resumes. Writes one OMPL benchmark log per query, the database made from them
-    by ompl_benchmark_statistics, the CSV if asked, and prints a summary per
-    (k, planner). One sweep at a time writes OUT.db (lock OUT.db.lock). Exits 1,
-    after writing, if any run crashed.
+    resumes, and a sweep into an existing database adds its runs to those there
+    (other queries, other planners, more runs; --overwrite starts afresh). Each
+    solved run's timed path is kept in OUT.db.paths/QUERY/PLANNER-runN.json
+    (mrcr query validate and mrcr plot take it), each query in OUT.db.queries.
+    Writes one OMPL benchmark log per query, the database made from them by
+    ompl_benchmark_statistics, the CSV if asked, and prints a summary per query
+    and per planner. One sweep at a time writes OUT.db (lock OUT.db.lock).
+    Exits 1, after writing, if any run crashed.
     """
     from mrcr_ompl.bench import compare as comparison
     from mrcr_ompl.bench.ompl_log import BenchmarkLogError, build_database, format_benchmark_log
@@ -551,6 +759,10 @@ def compare(scene_options: tuple[str, ...], more_scenes: tuple[str, ...], planne
     if logs_path.exists() and not logs_path.is_dir():
         _fail(EXIT_BAD_INPUT, f"{logs_label}: exists and is not a folder")
     _check_writable_folder(logs_path if logs_path.is_dir() else logs_path.parent, logs_label)
+    queries_path, solutions_path = comparison.queries_folder(db_path), comparison.solutions_folder(db_path)
+    for folder in (queries_path, solutions_path):
+        if folder.exists() and not folder.is_dir():
+            _fail(EXIT_BAD_INPUT, f"--db {db_output}: {folder} exists and is not a folder")
     queries: list[tuple[str, MultiRobotQuery]] = []
     for path in scene_options + more_scenes:
         try:
@@ -579,36 +791,85 @@ def compare(scene_options: tuple[str, ...], more_scenes: tuple[str, ...], planne
         with _sweep_lock(db_path, [logs_path / comparison.log_file_name(q.name) for _, q in queries]):
             run_and_write()
 
-    def run_and_write() -> None:
-        tasks = comparison.make_tasks([q for _, q in queries], choices, runs, time_limit, memory_limit)
-        journal = journal_path(db_path)
-        todo = comparison.pending_comparison_count(tasks, journal)
-        with tqdm(total=todo, desc="compare", unit="run", disable=None, leave=False) as bar:
-            def progress(record: comparison.RunRecord) -> None:
-                bar.set_postfix_str(f"{record.query} {record.planner} #{record.run}: {record.status}")
-                bar.update(1)
+    def start_afresh(journal: Path) -> None:
+        """--overwrite: remove the database and everything beside it that made it."""
+        import shutil
 
-            records = comparison.run_comparison(tasks, jobs, journal, progress)
+        old = {record.query for record in comparison.read_comparison_journal(journal).values()}
+        old |= set(comparison.stored_queries(queries_path)) if queries_path.is_dir() else set()
+        for name in old | {q.name for _, q in queries}:
+            (logs_path / comparison.log_file_name(name)).unlink(missing_ok=True)
+        for folder in (queries_path, solutions_path):
+            shutil.rmtree(folder, ignore_errors=True)
+        journal.unlink(missing_ok=True)
+        db_path.unlink(missing_ok=True)
+
+    def run_and_write() -> None:
+        journal = journal_path(db_path)
+        try:
+            if overwrite:
+                start_afresh(journal)
+            stored = comparison.stored_queries(queries_path)
+        except QueryError as error:
+            _fail(EXIT_BAD_INPUT, f"--db {db_output}: its kept query {error}")
+        tasks = comparison.make_tasks([q for _, q in queries], choices, runs, time_limit, memory_limit)
+        conflicts = comparison.append_conflicts(tasks, stored, [q for _, q in queries],
+                                                comparison.read_comparison_journal(journal))
+        if conflicts:
+            _fail(EXIT_BAD_INPUT, f"--db {db_output}: cannot add these runs: {'; '.join(conflicts)}; give another "
+                                  f"--db, or --overwrite to replace it")
+        queries_path.mkdir(exist_ok=True)
+        for _, query in queries:
+            if query.name not in stored:
+                query.save(queries_path / f"{comparison.log_file_name(query.name)[:-4]}.json")
+                stored[query.name] = query
+        todo = comparison.pending_comparison_count(tasks, journal)
+        with _run_progress(todo, "compare") as report:
+            def progress(record: comparison.RunRecord) -> None:
+                detail = f"in {record.planning_time:.2f} s"
+                if record.solved and record.path_length is not None:
+                    detail += f", cost {record.path_length:.2f} m"
+                elif record.message:
+                    detail += f": {' '.join(record.message.split())[:120]}"
+                report(f"{record.query} {record.planner} run {record.run} (seed {record.seed})",
+                       f"{record.status} {detail}")
+
+            comparison.run_comparison(tasks, jobs, journal, progress, solutions=solutions_path)
+        records = list(comparison.read_comparison_journal(journal).values())
+        experiments, missing = comparison.database_experiments(records, stored, choices)
+        for name in missing:
+            click.echo(f"mrcr: {journal}: runs of query {name!r} are left out of the database: the query is not "
+                       f"kept in {queries_path} (run it again with its query file)", err=True)
         logs_path.mkdir(exist_ok=True)
         log_paths = []
-        for _, query in queries:
-            mine = [r for r in records if r.query == query.name]
-            limit = float(time_limit if time_limit is not None else query.time_limit)
-            experiment = comparison.experiment_log(query, choices, mine, runs, limit, memory_limit)
-            log_path = logs_path / comparison.log_file_name(query.name)
-            write_text_atomically(log_path, format_benchmark_log(experiment))
+        for experiment in experiments:
+            log = comparison.experiment_log(experiment.query, experiment.choices, experiment.records,
+                                            experiment.runs, experiment.time_limit, memory_limit)
+            log_path = logs_path / comparison.log_file_name(experiment.query.name)
+            write_text_atomically(log_path, format_benchmark_log(log))
             log_paths.append(log_path)
+        kept = [r for experiment in experiments for r in experiment.records]
         try:
             build_database(log_paths, db_path)
         except BenchmarkLogError as error:
             _fail(EXIT_INTERNAL, f"internal error (a bug): {error}")
         if csv_path is not None:
-            write_text_atomically(csv_path, comparison.csv_text(records))
-        click.echo(comparison.summary_table(comparison.summarize(records)))
-        written = f"{db_path} ({len(records)} runs, {todo} new; logs in {logs_path}"
+            write_text_atomically(csv_path, comparison.csv_text(kept))
+        moving = {e.query.name: [e.query.scene.robots[i].name for i in e.query.robot_indices] for e in experiments}
+        click.echo(comparison.query_summary_table(kept, moving))
+        click.echo()
+        if len({r.robots for r in kept}) > 1:
+            click.echo(comparison.summary_table(comparison.summarize(kept), note=False))
+            click.echo()
+        click.echo(comparison.planner_summary_table(kept))
+        solved = sum(r.solved for r in kept)
+        runs_text = f"{len(kept)} run{'s' * (len(kept) != 1)} of {len(experiments)} quer" + (
+            "y" if len(experiments) == 1 else "ies")
+        written = (f"{db_path} ({runs_text}, {todo} new; logs in {logs_path}; {solved} solved "
+                   f"path{'s' * (solved != 1)} in {solutions_path}")
         click.echo(written + (f"; {csv_path})" if csv_path else ")"))
         _fail_if_runs_crashed([f"{r.query} {r.planner} run {r.run} (seed {r.seed}): {r.message}"
-                               for r in records if r.status == comparison.STATUS_CRASH], len(records),
+                               for r in kept if r.status == comparison.STATUS_CRASH], len(kept),
                               comparison.STATUS_CRASH, journal)
 
     _guard(body)

@@ -118,7 +118,9 @@ class RunRecord:
     Times in seconds, lengths in metres; ``None`` where there is no value (no
     solution). ``cost_progress`` holds (seconds, sum of path lengths) pairs.
     ``wall_time`` is the worker's elapsed time, ``started_at`` a Unix time,
-    ``memory`` the worker's peak resident memory in MB.
+    ``memory`` the worker's peak resident memory in MB. ``params`` are the
+    planner's parameters (from its preset), so that a database appended to
+    later can still describe every planner it holds.
     """
 
     query: str
@@ -142,10 +144,16 @@ class RunRecord:
     started_at: float = 0.0
     host: str = ""
     digest: str = ""
+    params: dict[str, Any] = field(default_factory=dict)
 
     @property
     def key(self) -> RunKey:
         return run_key(self.query, self.planner, self.run, self.seed, self.time_limit, self.digest)
+
+    @property
+    def choice(self) -> PlannerChoice:
+        """The planner the run used (without its preset file's path)."""
+        return PlannerChoice(self.planner, self.builtin, dict(self.params))
 
     @property
     def solved(self) -> bool:
@@ -168,7 +176,8 @@ def _finite(value: float | None) -> float | None:
 def _crash(task: RunTask, message: str, started_at: float, wall_time: float) -> RunRecord:
     return RunRecord(task.query_name, task.robots, task.choice.label, task.choice.planner, task.run, task.seed,
                      task.time_limit, STATUS_CRASH, message, planning_time=wall_time, wall_time=wall_time,
-                     started_at=started_at, host=socket.gethostname(), digest=task.digest)
+                     started_at=started_at, host=socket.gethostname(), digest=task.digest,
+                     params=dict(task.choice.params))
 
 
 def execute_run(task: RunTask) -> dict:
@@ -182,7 +191,10 @@ def execute_run(task: RunTask) -> dict:
     Returns
     -------
     dict
-        The run's :class:`RunRecord` as a dict (it pickles back to the parent).
+        The run's :class:`RunRecord` as a dict (it pickles back to the parent),
+        with, for a solved run, its timed path under ``"solution"``
+        (``{"t": [...], "xy": [...]}``, seconds and metres), which
+        :func:`parse_result` takes off again.
     """
     started_at, started = time.time(), time.perf_counter()
     with worker_guard(task.guard_seconds, task.memory_limit):
@@ -210,8 +222,17 @@ def execute_run(task: RunTask) -> dict:
             cost_progress=[(float(t), float(c)) for t, c in stats.cost_progress
                            if math.isfinite(t) and math.isfinite(c)],
             memory=peak_memory_mb(), wall_time=time.perf_counter() - started, started_at=started_at,
-            host=socket.gethostname(), digest=task.digest)
-        return asdict(record)
+            host=socket.gethostname(), digest=task.digest, params=dict(task.choice.params))
+        outcome = asdict(record)
+        if result.solved and result.trajectory is not None:
+            outcome["solution"] = {"t": [float(v) for v in result.trajectory.t],
+                                   "xy": [[[float(v) for v in point] for point in row] for row in result.trajectory.xy]}
+        return outcome
+
+
+def parse_result(data: dict) -> RunRecord:
+    """The record of a worker's result, without the timed path it may carry."""
+    return RunRecord.from_dict({key: value for key, value in data.items() if key != "solution"})
 
 
 def make_tasks(queries: Sequence[MultiRobotQuery], choices: Sequence[PlannerChoice], runs: int,
@@ -233,12 +254,14 @@ def make_tasks(queries: Sequence[MultiRobotQuery], choices: Sequence[PlannerChoi
     return tasks
 
 
-def run_tasks(tasks: Sequence[RunTask], jobs: int, on_record: Callable[[RunRecord], None]) -> None:
+def run_tasks(tasks: Sequence[RunTask], jobs: int, on_record: Callable[[RunRecord], None],
+              parse: Callable[[dict], RunRecord] = parse_result) -> None:
     """Run comparison ``tasks`` in fresh processes
     (:func:`~mrcr_ompl.bench.runner.run_in_fresh_processes`), at most ``jobs`` at a
     time, handing each record to ``on_record``; a run whose worker dies is
-    recorded as a crash."""
-    run_in_fresh_processes(tasks, jobs, execute_run, RunRecord.from_dict, _crash, on_record)
+    recorded as a crash. ``parse`` makes a record of a worker's result (in this
+    process, before ``on_record``)."""
+    run_in_fresh_processes(tasks, jobs, execute_run, parse, _crash, on_record)
 
 
 def read_comparison_journal(path: Path) -> dict[RunKey, RunRecord]:
@@ -247,10 +270,50 @@ def read_comparison_journal(path: Path) -> dict[RunKey, RunRecord]:
 
 
 def run_comparison(tasks: Sequence[RunTask], jobs: int, journal: Path,
-                   progress: Callable[[RunRecord], None] | None = None) -> list[RunRecord]:
+                   progress: Callable[[RunRecord], None] | None = None,
+                   solutions: Path | None = None) -> list[RunRecord]:
     """Run the tasks the journal does not hold yet, appending each result to it,
-    and return the records of all ``tasks`` in task order."""
-    return run_journaled(tasks, jobs, journal, read_comparison_journal, run_tasks, progress)
+    and return the records of all ``tasks`` in task order.
+
+    With ``solutions`` (a folder), every solved run's timed path is written there
+    (:func:`~mrcr_ompl.coupled.solution.solution_file`, ``mrcr-solution/1``)
+    before its record goes into the journal, so a solved run in the journal has
+    its path on disk."""
+    if solutions is None:
+        return run_journaled(tasks, jobs, journal, read_comparison_journal, run_tasks, progress)
+    folder = solutions
+
+    def run_keeping_paths(todo: Sequence[RunTask], jobs: int, on_record: Callable[[RunRecord], None]) -> None:
+        by_key = {task.key: task for task in todo}
+
+        def parse(data: dict) -> RunRecord:
+            record = parse_result(data)
+            if data.get("solution") is not None and record.solved:
+                keep_solution(folder, by_key[record.key], record, data["solution"])
+            return record
+
+        run_tasks(todo, jobs, on_record, parse)
+
+    return run_journaled(tasks, jobs, journal, read_comparison_journal, run_keeping_paths, progress)
+
+
+def keep_solution(folder: Path, task: RunTask, record: RunRecord, samples: Mapping[str, Any]) -> Path:
+    """Write a solved run's timed path (``{"t", "xy"}`` in s and m) as an
+    ``mrcr-solution/1`` file under ``folder`` and return its path."""
+    import numpy as np
+
+    from mrcr_ompl.coupled.query import MultiRobotQuery
+    from mrcr_ompl.coupled.solution import QuerySolution, solution_file
+    from mrcr_ompl.timing import SynchronizedTrajectory
+
+    query = replace(MultiRobotQuery.from_dict(task.query_document), seed=task.seed, time_limit=task.time_limit)
+    trajectory = SynchronizedTrajectory(np.asarray(samples["t"], float), np.asarray(samples["xy"], float))
+    solution = QuerySolution(query, record.planner, record.builtin, record.run, record.seed, record.planning_time,
+                             record.path_length or 0.0, record.makespan or trajectory.duration, trajectory)
+    path = solution_file(folder, record.query, record.planner, record.run)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    solution.save(path)
+    return path
 
 
 def pending_comparison_count(tasks: Sequence[RunTask], journal: Path) -> int:
@@ -419,14 +482,53 @@ def summarize(records: Sequence[RunRecord]) -> list[SummaryRow]:
     return rows
 
 
-def summary_table(rows: Sequence[SummaryRow]) -> str:
-    """The summary as an aligned text table, with a note on what the cells are."""
-    header = ("k", "planner", "runs", "success", "t_first (s)", "cost (m)", "makespan (s)")
+def summary_table(rows: Sequence[SummaryRow], note: bool = True) -> str:
+    """The summary per (number of moving robots, planner) as an aligned text
+    table, with a note on what the cells are (unless ``note`` is False)."""
+    header = ("moving robots", "planner", "runs", "success", "t_first (s)", "cost (m)", "makespan (s)")
     cells = [(str(r.robots), r.planner, str(r.runs), f"{100 * r.success_rate:.0f}%",
               tables.number_cell(r.time_to_first, 2), tables.number_cell(r.cost, 2), tables.number_cell(r.makespan, 2))
              for r in rows]
-    return (tables.aligned_table(header, cells, name_column=1)
-            + "\n(medians over solved runs; cost = sum of path lengths at the end of the run)")
+    return tables.aligned_table(header, cells, name_column=1) + (SUMMARY_NOTE if note else "")
+
+
+SUMMARY_NOTE = "\n(medians over solved runs; cost = sum of path lengths at the end of the run)"
+
+
+def _medians(group: Sequence[RunRecord]) -> list[str]:
+    solved = [r for r in group if r.solved]
+    return [str(len(group)), f"{100 * len(solved) / len(group):.0f}%",
+            tables.number_cell(tables.median_or_none(r.time_to_first for r in solved), 2),
+            tables.number_cell(tables.median_or_none(r.path_length for r in solved), 2),
+            tables.number_cell(tables.median_or_none(r.makespan for r in solved), 2)]
+
+
+def query_summary_table(records: Sequence[RunRecord], moving_robots: Mapping[str, Sequence[str]]) -> str:
+    """One row per (query, planner), in first-seen order: the query's moving
+    robots by name (``moving_robots``: query name -> robot names; the count
+    where a query is not in it), runs, success rate and medians over the solved
+    runs."""
+    groups: dict[tuple[str, str], list[RunRecord]] = {}
+    for record in records:
+        groups.setdefault((record.query, record.planner), []).append(record)
+    header = ("query", "moving robots", "planner", "runs", "success", "t_first (s)", "cost (m)", "makespan (s)")
+    cells = []
+    for (query, planner), group in groups.items():
+        names = moving_robots.get(query)
+        moving = ", ".join(names) if names else f"{group[0].robots} robots"
+        cells.append((query, moving, planner, *_medians(group)))
+    return tables.aligned_table(header, cells, name_column=(0, 1, 2))
+
+
+def planner_summary_table(records: Sequence[RunRecord]) -> str:
+    """One row per planner over every query, in first-seen order, with a note
+    on what the cells are."""
+    groups: dict[str, list[RunRecord]] = {}
+    for record in records:
+        groups.setdefault(record.planner, []).append(record)
+    header = ("planner", "queries", "runs", "success", "t_first (s)", "cost (m)", "makespan (s)")
+    cells = [(planner, str(len({r.query for r in group})), *_medians(group)) for planner, group in groups.items()]
+    return tables.aligned_table(header, cells, name_column=0) + SUMMARY_NOTE
 
 
 def log_file_name(query_name: str) -> str:
@@ -434,3 +536,116 @@ def log_file_name(query_name: str) -> str:
     '-', '_' and '.' replaced."""
     safe = "".join(c if c.isalnum() or c in "-_." else "_" for c in query_name)
     return f"{safe or 'query'}.log"
+
+
+# ----------------------------------------------------------------------------- a database that runs add up in
+
+
+def queries_folder(database: Path) -> Path:
+    """Where a comparison keeps the queries its database holds (``OUT.db.queries``),
+    one ``mrcr-query/1`` file per query, so that a later sweep into the same
+    database can describe runs of queries it was not given."""
+    return database.with_name(database.name + ".queries")
+
+
+def solutions_folder(database: Path) -> Path:
+    """Where a comparison keeps its solved runs' timed paths (``OUT.db.paths``)."""
+    return database.with_name(database.name + ".paths")
+
+
+def _query_content(query: MultiRobotQuery) -> dict[str, Any]:
+    """What makes two queries of one name the same experiment: all but the time limit."""
+    return {key: value for key, value in query.to_dict().items() if key != "time_limit"}
+
+
+def stored_queries(folder: Path) -> dict[str, MultiRobotQuery]:
+    """The queries a database's query folder holds, by name (none if it is missing).
+
+    Raises
+    ------
+    QueryError
+        A file in it that is not a valid query, naming the file.
+    """
+    from mrcr_ompl.coupled.query import MultiRobotQuery
+
+    if not folder.is_dir():
+        return {}
+    queries = {}
+    for path in sorted(folder.glob("*.json")):
+        query = MultiRobotQuery.load(path)
+        queries[query.name] = query
+    return queries
+
+
+def append_conflicts(tasks: Sequence[RunTask], stored: Mapping[str, MultiRobotQuery],
+                     queries: Sequence[MultiRobotQuery], recorded: Mapping[RunKey, RunRecord]) -> list[str]:
+    """Why the runs of ``tasks`` cannot be added to a database that already holds
+    ``stored`` queries and the ``recorded`` runs; empty when they can.
+
+    A database is a set of experiments, one per query, each with one time limit
+    and planners of fixed parameters, as in OMPL's benchmark logs. Adding runs of
+    a new query, of a new planner or more runs is fine; a query whose name is
+    taken by another query, a time limit other than the one its runs have, or a
+    planner name that ran with other parameters would mix incomparable runs.
+    """
+    problems = []
+    for query in queries:
+        old = stored.get(query.name)
+        if old is not None and _query_content(old) != _query_content(query):
+            problems.append(f"query {query.name!r} is in the database as another query (other robots, world, "
+                            f"starts, goals or seed)")
+    seen: set[tuple[str, ...]] = set()
+    for task in tasks:
+        for record in recorded.values():
+            if record.query != task.query_name:
+                continue
+            if record.time_limit != task.time_limit and ("limit", task.query_name) not in seen:
+                seen.add(("limit", task.query_name))
+                problems.append(f"query {task.query_name!r} has runs of {record.time_limit:g} s in the database, "
+                                f"not {task.time_limit:g} s")
+            if (record.planner == task.choice.label and record.digest != task.digest
+                    and (record.builtin, dict(record.params)) != (task.choice.planner, dict(task.choice.params))
+                    and ("planner", task.choice.label) not in seen):
+                seen.add(("planner", task.choice.label))
+                problems.append(f"planner {task.choice.label!r} ran with other parameters in the database "
+                                f"({record.builtin} {json.dumps(record.params, sort_keys=True)})")
+    return problems
+
+
+@dataclass(frozen=True)
+class Experiment:
+    """One query's experiment in a database: its planners and all their runs;
+    ``time_limit`` in seconds, ``runs`` the most runs of any of its planners."""
+
+    query: MultiRobotQuery
+    choices: tuple[PlannerChoice, ...]
+    records: tuple[RunRecord, ...]
+    time_limit: float
+    runs: int
+
+
+def database_experiments(records: Sequence[RunRecord], queries: Mapping[str, MultiRobotQuery],
+                         choices: Sequence[PlannerChoice]) -> tuple[list[Experiment], list[str]]:
+    """The experiments of a database from every run its journal holds.
+
+    Queries come in the order their first run was recorded, planners likewise;
+    a planner of ``choices`` (this sweep's) keeps its preset, the others are
+    described by their records. Runs of a query that is not in ``queries`` are
+    left out; the second value names those queries.
+    """
+    by_label = {choice.label: choice for choice in choices}
+    grouped: dict[str, list[RunRecord]] = {}
+    for record in records:
+        grouped.setdefault(record.query, []).append(record)
+    experiments, missing = [], []
+    for name, mine in grouped.items():
+        if name not in queries:
+            missing.append(name)
+            continue
+        planners: dict[str, PlannerChoice] = {}
+        for record in mine:
+            planners.setdefault(record.planner, by_label.get(record.planner, record.choice))
+        runs = max(sum(r.planner == label for r in mine) for label in planners)
+        experiments.append(Experiment(queries[name], tuple(planners.values()), tuple(mine), mine[0].time_limit,
+                                      runs))
+    return experiments, missing

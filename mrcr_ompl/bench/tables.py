@@ -27,7 +27,7 @@ def number_cell(value: float | None, digits: int) -> str:
     return MISSING if value is None else f"{value:.{digits}f}"
 
 
-def aligned_table(header: Sequence[str], rows: Iterable[Sequence[str]], name_column: int) -> str:
+def aligned_table(header: Sequence[str], rows: Iterable[Sequence[str]], name_column: int | Sequence[int]) -> str:
     """An aligned text table: the header, a rule of dashes, then one line per row.
 
     Parameters
@@ -37,8 +37,8 @@ def aligned_table(header: Sequence[str], rows: Iterable[Sequence[str]], name_col
     rows
         The cells of each row, as text, one per column.
     name_column
-        The index of the one column aligned left (the names); the others,
-        numbers, are aligned right.
+        The index of the column aligned left (the names), or the indices of
+        several; the others, numbers, are aligned right.
 
     Returns
     -------
@@ -47,7 +47,8 @@ def aligned_table(header: Sequence[str], rows: Iterable[Sequence[str]], name_col
     """
     lines = [tuple(header)] + [tuple(row) for row in rows]
     widths = [max(len(line[i]) for line in lines) for i in range(len(header))]
-    text = ["  ".join(value.ljust(widths[i]) if i == name_column else value.rjust(widths[i])
+    left = {name_column} if isinstance(name_column, int) else set(name_column)
+    text = ["  ".join(value.ljust(widths[i]) if i in left else value.rjust(widths[i])
                       for i, value in enumerate(line)).rstrip() for line in lines]
     text.insert(1, "-" * len(text[0]))
     return "\n".join(text)

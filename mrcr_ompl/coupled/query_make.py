@@ -33,7 +33,8 @@ import numpy as np
 from mrcr_ompl.coupled.query import QUERY_FORMAT, MultiRobotQuery, QueryError
 from mrcr_ompl.scene import Scene
 
-__all__ = ["PARKING", "PlanLeg", "Target", "parse_target", "plan_legs", "query_from_plan", "query_from_scene"]
+__all__ = ["PARKING", "PlanLeg", "Target", "clearance_warnings", "parse_target", "plan_legs", "query_from_plan",
+           "query_from_scene"]
 
 #: The target that names a robot's parking spot, its start pose in the scene.
 PARKING = "parking"
@@ -335,3 +336,35 @@ def query_from_plan(plan: Any, scene: Scene, *, at: float | None = None, leg: tu
     if standing:
         query_document["standing"] = standing
     return MultiRobotQuery.from_dict(query_document)
+
+
+def clearance_warnings(query: MultiRobotQuery, clearance: float | None = None) -> list[str]:
+    """Starts and goals that are valid but closer than ``clearance`` (m; default
+    the coupled planners' planning clearance) to an obstacle or to each other.
+
+    Such a query is a fair query, but the sampling planners, which keep that
+    clearance, refuse its start or goal as invalid (a plan's pick poses often
+    stand that close to their objects); vg-rvo does not.
+    """
+    if clearance is None:
+        from mrcr_ompl.coupled.planners import PLANNING_CLEARANCE
+
+        clearance = PLANNING_CLEARANCE
+    from mrcr_ompl.coupled.collision import CompositeChecker
+
+    warnings = []
+    radii = query.radii
+    for which, states in (("start", query.starts), ("goal", query.goals)):
+        if query.checker(clearance).states_valid(states[None])[0]:
+            continue
+        alone_ok = True
+        for position, index in enumerate(query.robot_indices):
+            alone = CompositeChecker(query.scene, radii[position:position + 1], query.present, query.static_discs,
+                                     clearance)
+            if not alone.states_valid(states[position:position + 1][None])[0]:
+                alone_ok = False
+                warnings.append(f"robots[{position}].{which}: {query.scene.robots[index].name} stands closer than "
+                                f"{clearance:g} m to a wall, an object or a standing robot")
+        if alone_ok:
+            warnings.append(f"robots: two {which}s are closer than {2 * clearance:g} m to each other")
+    return warnings

@@ -68,8 +68,8 @@ def comparison(tmp_path_factory) -> dict:
     db, table_csv = folder / "out.db", folder / "out.csv"
     result = CliRunner().invoke(main, compare_args(queries, db, extra=("--csv", str(table_csv))))
     assert result.exit_code == 0, result.output
-    return {"folder": folder, "queries": queries, "db": db, "csv": table_csv, "output": result.output,
-            "dump": dump(db)}
+    return {"folder": folder, "queries": queries, "db": db, "csv": table_csv, "output": result.stdout,
+            "progress": result.stderr, "dump": dump(db)}
 
 
 def test_database_has_the_planner_arena_schema_and_every_run(comparison):
@@ -139,11 +139,30 @@ def test_csv_has_one_row_per_run(comparison):
     assert np.allclose(db_lengths, csv_lengths)
 
 
-def test_summary_table_has_a_row_per_k_and_planner(comparison):
+def test_summary_has_a_row_per_query_and_planner_naming_the_moving_robots(comparison):
     lines = comparison["output"].splitlines()
-    assert lines[0].split()[:4] == ["k", "planner", "runs", "success"]
-    rows = [line.split() for line in lines[2:] if line[:1].isdigit()]
-    assert sorted((r[0], r[1], r[2]) for r in rows) == sorted((k, p, "2") for k in "23" for p in PLANNERS)
+    assert lines[0].split()[:5] == ["query", "moving", "robots", "planner", "runs"]
+    rows = lines[2:6]
+    for planner in PLANNERS:
+        assert sum(line.startswith("park-to-room-k2  r1, r2      ") and f" {planner} " in line for line in rows) == 1
+        assert sum(line.startswith("park-to-room-k3  r1, r2, r3  ") and f" {planner} " in line for line in rows) == 1
+
+
+def test_summary_has_a_row_per_planner_and_per_number_of_moving_robots(comparison):
+    text = comparison["output"]
+    per_planner = text[text.index("\nplanner ") + 1:].splitlines()
+    assert per_planner[0].split()[:3] == ["planner", "queries", "runs"]
+    assert sorted(line.split()[:3] for line in per_planner[2:4]) == sorted([p, "2", "4"] for p in PLANNERS)
+    per_k = text[text.index("\nmoving robots ") + 1:].splitlines()
+    assert sorted((r.split()[0], r.split()[1]) for r in per_k[2:6]) == sorted((k, p) for k in "23" for p in PLANNERS)
+
+
+def test_piped_output_has_one_plain_line_per_finished_run(comparison):
+    lines = comparison["progress"].splitlines()
+    runs = [line for line in lines if line.startswith("compare: ")]
+    assert len(runs) == 8
+    assert [line.split()[1] for line in runs] == [f"{i}/8" for i in range(1, 9)]
+    assert all(" (seed " in line and ("solved in " in line or "timeout in " in line) for line in runs)
 
 
 def test_rerunning_the_same_command_runs_nothing_and_gives_the_same_database(comparison):
@@ -152,7 +171,7 @@ def test_rerunning_the_same_command_runs_nothing_and_gives_the_same_database(com
     result = CliRunner().invoke(main, compare_args(comparison["queries"], comparison["db"],
                                                    extra=("--csv", str(comparison["csv"]))))
     assert result.exit_code == 0, result.output
-    assert "8 runs, 0 new" in result.output
+    assert "8 runs of 2 queries, 0 new" in result.output
     assert journal.read_text().splitlines() == lines_before
     assert dump(comparison["db"]) == comparison["dump"]
 
@@ -162,8 +181,11 @@ def test_more_runs_reuse_the_journal_and_run_only_the_missing_ones(comparison, t
     shutil.copy(comparison["db"].with_name("out.db.runs.jsonl"), db.with_name("more.db.runs.jsonl"))
     result = CliRunner().invoke(main, compare_args(comparison["queries"], db, planners="ompl-rrtconnect", runs=3))
     assert result.exit_code == 0, result.output
-    assert "6 runs, 2 new" in result.output
-    assert sorted(seed for (seed,) in table(db, "SELECT seed FROM runs")) == [7, 7, 8, 8, 9, 9]
+    # The database holds every run of the journal: drrt-star's too, though not asked for this time.
+    assert "10 runs of 2 queries, 2 new" in result.output
+    seeds = table(db, "SELECT p.name, r.seed FROM runs r JOIN plannerConfigs p ON r.plannerid = p.id")
+    assert sorted(seed for name, seed in seeds if name == "geometric_ompl-rrtconnect") == [7, 7, 8, 8, 9, 9]
+    assert sorted(seed for name, seed in seeds if name == "geometric_drrt-star") == [7, 7, 8, 8]
 
 
 @pytest.mark.parametrize("planners,named", [("ompl-rrtconnect,nope", "'nope'"),
