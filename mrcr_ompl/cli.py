@@ -380,7 +380,7 @@ PLOT_KINDS = ("snapshot", "spacetime", "profile", "animation")
 
 
 @main.command()
-@click.argument("inputs", nargs=-1, required=True, metavar="(SCENE | PLAN --scene SCENE)")
+@click.argument("inputs", nargs=-1, required=True, metavar="(SCENE | PLAN --scene SCENE | QUERY | SOLUTION)")
 @click.option("--scene", "scene_path", default=None, help="The scene of a plan file.")
 @click.option("--kind", type=click.Choice(PLOT_KINDS), default="snapshot", show_default=True,
               help="Figure kind: snapshot (of a scene or a plan); spacetime (exit use over time), profile "
@@ -390,7 +390,7 @@ PLOT_KINDS = ("snapshot", "spacetime", "profile", "animation")
 @click.option("--at", "times", default=None,
               help="Snapshot of a plan: comma-separated times in seconds at which to draw the robots.")
 def plot(inputs: tuple[str, ...], scene_path: str | None, kind: str, output: str, times: str | None) -> None:
-    """Draw a scene, or a plan on its scene."""
+    """Draw a scene, a plan on its scene, a motion query, or a solution mrcr compare kept."""
     from mrcr_ompl import plot as figures
 
     snapshot_times = None
@@ -404,6 +404,8 @@ def plot(inputs: tuple[str, ...], scene_path: str | None, kind: str, output: str
 
     if len(inputs) != 1:
         _fail(EXIT_BAD_INPUT, "give one SCENE, or one PLAN with --scene")
+    if scene_path is None and _plot_query_or_solution(inputs[0], kind, output):
+        return
     if scene_path is None and kind != "snapshot":
         _fail(EXIT_BAD_INPUT, f"--kind {kind} draws a plan: give PLAN --scene SCENE "
                               f"(a scene alone has only --kind snapshot)")
@@ -436,6 +438,40 @@ def plot(inputs: tuple[str, ...], scene_path: str | None, kind: str, output: str
         click.echo(f"{figure_path}: {kind} written{detail}")
 
     _guard(body)
+
+
+def _plot_query_or_solution(path: str, kind: str, output: str) -> bool:
+    """Draw a motion query or a kept compare solution, if ``path`` is one; False
+    for any other file (the scene reader then says what it is)."""
+    from mrcr_ompl.coupled.query import MultiRobotQuery, QueryError
+    from mrcr_ompl.coupled.solution import QuerySolution
+    from mrcr_ompl.documents import DocumentError, document_kind, read_json_document
+
+    try:
+        found = document_kind(read_json_document(path, None))
+    except DocumentError:
+        return False
+    if found not in ("query", "solution"):
+        return False
+    if kind != "snapshot":
+        _fail(EXIT_BAD_INPUT, f"--kind {kind} draws a plan; a {found} has only --kind snapshot")
+    figure_path = _check_output(output, (".png", ".pdf", ".svg"), "--output")
+    try:
+        document = MultiRobotQuery.load(path) if found == "query" else QuerySolution.load(path)
+    except QueryError as error:
+        _fail(EXIT_BAD_INPUT, str(error))
+
+    def body() -> None:
+        from mrcr_ompl.coupled import query_figure
+
+        if isinstance(document, QuerySolution):
+            query_figure.plot_solution(document, figure_path)
+        else:
+            query_figure.plot_query(document, figure_path)
+        click.echo(f"{figure_path}: {found} figure written")
+
+    _guard(body)
+    return True
 
 
 def _check_plan_to_draw(plan_path: str, document: dict[str, Any], scene_path: str, scene: Scene) -> None:
