@@ -50,3 +50,18 @@ def test_readme_pipeline_example_plans_and_saves_a_valid_plan(tmp_path, monkeypa
     exec(compile(example, "README.md", "exec"), {})
     report = validate_plan_file(tmp_path / "plan.json", ROOT / "scenes" / "special" / "blocked-pair.json")
     assert report.valid, report.summary()
+
+
+def test_readme_motion_query_example_solves_and_saves_a_query(tmp_path, monkeypatch, capsys):
+    from mrcr_ompl.coupled.query import MultiRobotQuery
+
+    text = (ROOT / "README.md").read_text()
+    section = text[text.index("### Motion queries, from Python"):]
+    example = re.search(r"```python\n(.*?)```", section, re.S).group(1)
+    example = example.replace('"scenes/special/', f'"{ROOT}/scenes/special/')
+    monkeypatch.chdir(tmp_path)
+    exec(compile(example, "README.md", "exec"), {})
+    status, makespan, unit = capsys.readouterr().out.split()
+    assert status == "solved" and float(makespan) > 0 and unit == "s"
+    saved = MultiRobotQuery.load(tmp_path / "at-5s.json")
+    assert saved.name == "at-5s" and saved.robots >= 1
