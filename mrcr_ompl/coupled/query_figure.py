@@ -109,6 +109,8 @@ def _legend(ax: Axes, query: MultiRobotQuery, moments: list[float] | None = None
         times = ", ".join(f"{moment:.1f}" for moment in moments)
         handles.append(Line2D([], [], marker="o", linestyle="none", markersize=9, markerfacecolor="#f4f4f4",
                               markeredgecolor="#a0a0a0", label=f"at t = {times} s"))
+    if len(_present_names(query)) < len(query.scene.objects):
+        handles.append(Patch(fill=False, edgecolor="#a0a0a0", linestyle=":", label="object removed"))
     standing = {index for index, _, _ in query.standing}
     parked = len(query.scene.robots) - query.robots - len(standing)
     for count, hatch, label in ((parked, None, "parked"), (len(standing), "///", "standing still")):
