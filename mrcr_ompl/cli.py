@@ -857,7 +857,7 @@ def compare(scene_options: tuple[str, ...], more_scenes: tuple[str, ...], planne
         queries_path.mkdir(exist_ok=True)
         for _, query in queries:
             if query.name not in stored:
-                query.save(queries_path / f"{comparison.log_file_name(query.name)[:-4]}.json")
+                query.save(comparison.query_file(queries_path, query.name))
                 stored[query.name] = query
         todo = comparison.pending_comparison_count(tasks, journal)
         with _run_progress(todo, "compare") as report:
@@ -969,10 +969,13 @@ def bench(scene_options: tuple[str, ...], more_scenes: tuple[str, ...], task_nam
                                                 refines)
         journal = benchmark.bench_journal_path(db_path)
         todo = benchmark.pending_bench_count(runs_to_do, journal)
-        with tqdm(total=todo, desc="bench", unit="run", disable=None, leave=False) as bar:
+        with _run_progress(todo, "bench") as report:
             def progress(record: benchmark.BenchRecord) -> None:
-                bar.set_postfix_str(f"{record.scene} {record.task} seed {record.seed}: {record.status}")
-                bar.update(1)
+                outcome = record.status
+                if record.executed_makespan is not None:
+                    outcome += f", makespan {record.executed_makespan:.2f} s"
+                report(f"{record.scene} {record.task} {'lookahead' if record.lookahead else 'no lookahead'} "
+                       f"seed {record.seed}", f"{outcome} in {record.wall_time:.1f} s")
 
             records = benchmark.run_bench(runs_to_do, jobs, journal, progress)
         benchmark.write_database(db_path, benchmark.scene_rows(scenes), records)

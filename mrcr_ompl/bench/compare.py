@@ -548,6 +548,12 @@ def queries_folder(database: Path) -> Path:
     return database.with_name(database.name + ".queries")
 
 
+def query_file(folder: Path, query_name: str) -> Path:
+    """Where a database's query folder keeps the query of that name (``NAME.json``,
+    the name made safe for a file as for its log)."""
+    return folder / (log_file_name(query_name).removesuffix(".log") + ".json")
+
+
 def solutions_folder(database: Path) -> Path:
     """Where a comparison keeps its solved runs' timed paths (``OUT.db.paths``)."""
     return database.with_name(database.name + ".paths")
@@ -594,16 +600,17 @@ def append_conflicts(tasks: Sequence[RunTask], stored: Mapping[str, MultiRobotQu
         if old is not None and _query_content(old) != _query_content(query):
             problems.append(f"query {query.name!r} is in the database as another query (other robots, world, "
                             f"starts, goals or seed)")
+    by_query: dict[str, list[RunRecord]] = {}
+    for record in recorded.values():
+        by_query.setdefault(record.query, []).append(record)
     seen: set[tuple[str, ...]] = set()
     for task in tasks:
-        for record in recorded.values():
-            if record.query != task.query_name:
-                continue
+        for record in by_query.get(task.query_name, []):
             if record.time_limit != task.time_limit and ("limit", task.query_name) not in seen:
                 seen.add(("limit", task.query_name))
                 problems.append(f"query {task.query_name!r} has runs of {record.time_limit:g} s in the database, "
                                 f"not {task.time_limit:g} s")
-            if (record.planner == task.choice.label and record.digest != task.digest
+            if (record.planner == task.choice.label
                     and (record.builtin, dict(record.params)) != (task.choice.planner, dict(task.choice.params))
                     and ("planner", task.choice.label) not in seen):
                 seen.add(("planner", task.choice.label))

@@ -148,3 +148,21 @@ def test_a_second_compare_into_the_same_database_while_one_runs_is_refused_namin
     assert first.returncode == 0, errors
     assert "1 run of 1 query, 1 new" in out
     assert len(_runs(db)) == 1
+
+
+def test_a_planner_name_that_ran_with_other_parameters_is_a_conflict(tmp_path):
+    from mrcr_ompl.bench import compare
+    from mrcr_ompl.coupled.presets import PlannerChoice
+
+    query = MultiRobotQuery.load(write_query(tmp_path, 2))
+    fast = PlannerChoice("rrtconnect-fast", "ompl-rrtconnect", {"range": 1.0})
+    slow = PlannerChoice("rrtconnect-fast", "ompl-rrtconnect", {"range": 0.2})
+    [done] = compare.make_tasks([query], [fast], 1, 1.0)
+    record = compare.RunRecord(done.query_name, 2, fast.label, fast.planner, 0, done.seed, 1.0, "solved",
+                               digest=done.digest, params=dict(fast.params))
+    stored = {query.name: query}
+    more = compare.make_tasks([query], [fast], 3, 1.0)
+    assert compare.append_conflicts(more, stored, [query], {record.key: record}) == []
+    other = compare.make_tasks([query], [slow], 1, 1.0)
+    assert compare.append_conflicts(other, stored, [query], {record.key: record}) == [
+        "planner 'rrtconnect-fast' ran with other parameters in the database (ompl-rrtconnect {\"range\": 1.0})"]
