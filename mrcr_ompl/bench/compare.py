@@ -17,7 +17,16 @@ the same name is run again, not taken from the journal. From the journal the
 command writes one OMPL benchmark log per query (:func:`experiment_log`, in the
 format of :mod:`mrcr_ompl.bench.ompl_log`), the Planner Arena database made from
 the logs by ``ompl_benchmark_statistics``, an optional CSV with a row per run
-(:func:`csv_text`) and a summary table per (k, planner) (:func:`summary_table`).
+(:func:`csv_text`) and summary tables per (query, planner), per (k, planner) and
+per planner (:func:`query_summary_table`, :func:`summary_table`,
+:func:`planner_summary_table`).
+
+A database is made from every run its journal holds, so sweeps into it add up:
+the queries it holds are kept beside it (:func:`queries_folder`), runs that
+would not be comparable are refused (:func:`append_conflicts`), and
+:func:`database_experiments` gathers each query's runs of every planner. Each
+solved run's timed path is kept too (:func:`solutions_folder`,
+:func:`keep_solution`, ``mrcr-solution/1``).
 
 Planners are named as :mod:`mrcr_ompl.coupled.presets` describes: by a built-in
 name, or by a preset file whose parameters become part of the setup digest and
