@@ -603,7 +603,7 @@ def _describe_query(query: Any) -> str:
 
 
 @query_group.command("make")
-@click.argument("scene_argument", metavar="SCENE", required=False, type=click.Path(dir_okay=False))
+@click.argument("scene_argument", metavar="[SCENE]", required=False, type=click.Path(dir_okay=False))
 @click.option("--from-plan", "plan_path", default=None, type=click.Path(dir_okay=False),
               help="Take the query from a moment of this plan (with --scene and --at or --leg).")
 @click.option("--scene", "scene_path", default=None, type=click.Path(dir_okay=False), help="The plan's scene.")

@@ -1,5 +1,5 @@
 """Fuzzing the readers through the command line: whatever the bytes of a scene,
-plan or query file, ``mrcr`` answers with exit 0 or 2 and a message, never a
+plan, query or compare solution file, ``mrcr`` answers with exit 0 or 2 and a message, never a
 traceback or exit 1, and quickly.
 
 Inputs are random bytes, random JSON-like documents and mutations of valid
@@ -193,8 +193,22 @@ def _check_query(workdir: Path, data: bytes) -> None:
     assert not (workdir / "out.db").exists()
 
 
+def _check_solution(workdir: Path, data: bytes) -> None:
+    path = workdir / "solution.json"
+    path.write_bytes(data)
+    _run(["query", "validate", str(path)])
+
+
 SCENE_DOCUMENT = json.loads(SCENE.read_text())
 QUERY_DOCUMENT = json.loads(QUERY.read_text())
+#: A compare solution of the bundled query, well formed (straight from starts to
+#: goals in 10 s, so its check may fail, with exit 2).
+SOLUTION_DOCUMENT = {
+    "format": "mrcr-solution/1", "query": QUERY_DOCUMENT, "planner": "drrt", "builtin": "drrt", "run": 0,
+    "seed": 0, "planning_time": 0.5, "path_length": 4.0, "makespan": 10.0,
+    "trajectory": {"t": [0.0, 10.0], "robots": {
+        robot["name"]: {"x": [robot["start"][0], robot["goal"][0]], "y": [robot["start"][1], robot["goal"][1]]}
+        for robot in QUERY_DOCUMENT["robots"]}}}
 
 
 @QUICK
@@ -207,6 +221,12 @@ def test_scene_validate_answers_every_input_with_exit_0_or_2(workdir, data):
 @given(data=any_input(QUERY_DOCUMENT))
 def test_the_query_reader_answers_every_input_with_exit_2(workdir, data):
     _check_query(workdir, data)
+
+
+@QUICK
+@given(data=any_input(SOLUTION_DOCUMENT))
+def test_query_validate_answers_every_solution_input_with_exit_0_or_2(workdir, data):
+    _check_solution(workdir, data)
 
 
 @QUICK
@@ -234,3 +254,10 @@ def test_the_query_reader_answers_every_input_long(workdir, data):
 @given(data=st.data())
 def test_validate_answers_every_plan_input_long(workdir, plan_document, data):
     _check_plan(workdir, data.draw(any_input(plan_document)))
+
+
+@pytest.mark.slow
+@LONG
+@given(data=any_input(SOLUTION_DOCUMENT))
+def test_query_validate_answers_every_solution_input_long(workdir, data):
+    _check_solution(workdir, data)
