@@ -898,7 +898,9 @@ def compare(scene_options: tuple[str, ...], more_scenes: tuple[str, ...], planne
             click.echo(comparison.summary_table(comparison.summarize(kept), note=False))
             click.echo()
         click.echo(comparison.planner_summary_table(kept))
-        solved = sum(r.solved for r in kept)
+        from mrcr_ompl.coupled.solution import solution_file
+
+        solved = sum(solution_file(solutions_path, r.query, r.planner, r.run).exists() for r in kept if r.solved)
         runs_text = f"{len(kept)} run{'s' * (len(kept) != 1)} of {len(experiments)} quer" + (
             "y" if len(experiments) == 1 else "ies")
         written = (f"{db_path} ({runs_text}, {todo} new; logs in {logs_path}; {solved} solved "

@@ -409,6 +409,8 @@ def experiment_log(query: MultiRobotQuery, choices: Sequence[PlannerChoice], rec
         (sx, sy), (gx, gy) = query.starts[position], query.goals[position]
         setup.append(f"robot {name}: start ({sx:.3f}, {sy:.3f}) m -> goal ({gx:.3f}, {gy:.3f}) m, radius "
                      f"{query.radii[position]:.3f} m")
+    for index, x, y in query.standing:
+        setup.append(f"robot {scene.robots[index].name}: not moving, standing at ({x:.3f}, {y:.3f}) m")
     setup.append(f"time limit {time_limit:g} s per run (stopped at {guard_seconds(time_limit):g} s), seeds "
                  f"{query.seed}..{query.seed + runs - 1} (query seed + run index), clearance "
                  f"{PLANNING_CLEARANCE:g} m, one process per run")
