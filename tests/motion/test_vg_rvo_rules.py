@@ -9,10 +9,10 @@ import shapely
 from shapely.ops import substring
 
 from mrcr_ompl.motion.vg_rvo.departures import departure_clear
-from mrcr_ompl.motion.vg_rvo.guidance import preferred_velocity, start_leg
+from mrcr_ompl.motion.vg_rvo.guidance import preferred_velocity, sees_its_path, start_leg
 from mrcr_ompl.motion.vg_rvo.safety import commit_in_order
 from mrcr_ompl.motion.vg_rvo.settings import KEEPER_PATH_LOOKAHEAD, SPOT_CLEARANCE, YIELD_SPEED_FRACTION, VgRvoSettings
-from mrcr_ompl.motion.vg_rvo.stalls import free_spot, priority
+from mrcr_ompl.motion.vg_rvo.stalls import free_spot, priority, resolve_stall
 from mrcr_ompl.motion.vg_rvo.state import Phase, Robot, World, Yield
 from mrcr_ompl.scene import Scene
 from tests.helpers import make_scene
@@ -157,3 +157,46 @@ def test_robots_driving_at_each_other_commit_only_motions_that_can_still_stop_ap
     if gap == 1.35:
         # Both keeping their speed would not leave room to stop: the second committed gives way.
         assert south.last_choice == 0 and north.last_choice > 0
+
+
+@pytest.fixture
+def barrier() -> Scene:
+    # A row of objects across the room from x = 1.5 to 3.5 at y = 3.
+    return make_scene([{"name": f"o{i + 1}", "x": 1.65 + 0.3 * i, "y": 3.0} for i in range(7)], robots=3)
+
+
+def _pocketed(world: World) -> Robot:
+    """Robot 0 on a leg that ends south of the barrier, swept around its east end
+    into the pocket north of it: its trail is the way it came."""
+    robot = _drive(world, 0, [(2.0, 1.0), (2.0, 2.0)], Phase.OUTBOUND)
+    corners = [(2.0, 2.0), (4.1, 2.0), (4.1, 3.6), (2.0, 3.6)]
+    robot.trail = [np.array(point) for a, b in zip(corners, corners[1:])
+                   for point in np.linspace(a, b, int(np.hypot(b[0] - a[0], b[1] - a[1]) / 0.1), endpoint=False)]
+    robot.position = np.array(corners[-1], float)
+    return robot
+
+
+def test_a_lost_robot_drives_back_along_its_trail_until_it_sees_its_path(barrier):
+    world = _world(barrier)
+    robot = _pocketed(world)
+    assert not sees_its_path(world, robot)
+    # Not lost, it aims straight at its waypoint, through the barrier.
+    assert preferred_velocity(world, robot, 0.0, DT)[1] < 0.0
+    # Lost, it heads back the way it came: east, round the barrier's end.
+    robot.lost = True
+    velocity = preferred_velocity(world, robot, 0.0, DT)
+    assert velocity[0] > 0.5 * robot.max_speed and robot.lost
+    # Back where it sees its waypoint, it follows its path again.
+    robot.position = np.array([4.1, 2.3])
+    velocity = preferred_velocity(world, robot, 0.0, DT)
+    assert not robot.lost and velocity[0] < 0.0
+
+
+def test_a_stalled_robot_is_lost_only_when_it_sees_none_of_its_path_far_from_its_goal(barrier):
+    world = _world(barrier)
+    robot = _pocketed(world)
+    resolve_stall(world, robot, 10.0, VgRvoSettings().stall_seconds, np.random.default_rng(0))
+    assert robot.lost
+    seeing = _drive(world, 1, [(4.5, 1.0), (4.5, 4.0)], Phase.OUTBOUND)
+    resolve_stall(world, seeing, 10.0, VgRvoSettings().stall_seconds, np.random.default_rng(0))
+    assert not seeing.lost

@@ -11,6 +11,13 @@ waypoint heads for the furthest visible point of its path *ahead* (sampled every
 ``CARROT_SPACING``), never back to a waypoint behind it: turning back made a
 robot whose leg ends just past a corner oscillate for a minute in crowds.
 
+A robot that stalls seeing no point of its path at all (ORCA swept it around
+a robot standing on its leg into a pocket between objects and walls, where it
+would press against an object for ever) is *lost*: it drives back along its
+own *trail*, the positions it passed on this leg, which were free when it
+passed them (objects are only ever removed), to the oldest trail point in
+sight, until a waypoint comes into view again.
+
 A robot that relies on lookahead *holds*: it drives no further than the last
 waypoint before its path comes closer than the lookahead clearance to an object
 it awaits (another robot is on its way to lift it), until that object is lifted.
@@ -37,6 +44,9 @@ from mrcr_ompl.motion.vg_rvo.settings import (
     CORNER_SWING,
     OBJECT_BUFFER,
     STALL_PROGRESS,
+    TRAIL_POINTS,
+    TRAIL_SPACING,
+    WALL_BUFFER,
     YIELD_DISTANCE,
     YIELD_SPEED_FRACTION,
 )
@@ -87,6 +97,8 @@ def start_leg(world: World, robot: Robot, waypoints: np.ndarray, phase: Phase, n
     robot.progress_time = now
     robot.yielding = robot.detour = robot.push = None
     robot.resolutions = 0
+    robot.trail = [robot.position.copy()]
+    robot.lost = False
     update_hold(world, robot)
 
 
@@ -127,6 +139,7 @@ def preferred_velocity(world: World, robot: Robot, now: float, dt: float) -> np.
     accel = robot.max_accel
     waypoints = robot.waypoints
     last = len(waypoints) - 1
+    _record_trail(robot)
     if robot.yielding is not None:
         if now < robot.yielding.until:
             return _yield_velocity(robot, robot.yielding, dt)
@@ -156,6 +169,13 @@ def preferred_velocity(world: World, robot: Robot, now: float, dt: float) -> np.
             robot.aim = carrot[0]
         elif visible.any():
             robot.aim = int(candidates[int(np.argmax(visible))])
+        if carrot is not None or visible.any():
+            robot.lost = False
+        elif robot.lost:
+            back = _trail_velocity(world, robot, dt)
+            if back is not None:
+                return back
+            robot.lost = False
     robot.aim = min(robot.aim, ceiling)
     # Standing on the aimed waypoint: aim at the next one.
     while robot.aim < ceiling and np.linalg.norm(waypoints[robot.aim] - robot.position) < 1e-9:
@@ -187,6 +207,40 @@ def preferred_velocity(world: World, robot: Robot, now: float, dt: float) -> np.
         if norm > robot.max_speed:
             velocity *= robot.max_speed / norm
     return velocity
+
+
+def sees_its_path(world: World, robot: Robot) -> bool:
+    """Whether the robot sees any waypoint of its leg (the usual margins)."""
+    return bool(len(robot.waypoints)) and bool(world.visible(robot, robot.waypoints).any())
+
+
+def _record_trail(robot: Robot) -> None:
+    """Keep the robot's position every :data:`TRAIL_SPACING` metres of its leg."""
+    if not robot.trail or np.linalg.norm(robot.position - robot.trail[-1]) >= TRAIL_SPACING:
+        robot.trail.append(robot.position.copy())
+        if len(robot.trail) > TRAIL_POINTS:
+            del robot.trail[0]
+
+
+def _trail_velocity(world: World, robot: Robot, dt: float) -> np.ndarray | None:
+    """Seeing none of its path: towards the oldest point of its trail in sight
+    (the trail from there on is dropped once it is reached); None when no trail
+    point is in sight."""
+    while True:
+        if not robot.trail:
+            return None
+        points = np.array(robot.trail)
+        visible = world.visible(robot, points, OBJECT_BUFFER, WALL_BUFFER, escape=True)
+        if not visible.any():
+            return None
+        oldest = int(np.argmax(visible))
+        offset = points[oldest] - robot.position
+        distance = float(np.linalg.norm(offset))
+        if distance >= STALL_PROGRESS:
+            break
+        del robot.trail[oldest:]
+    speed = min(robot.max_speed, stopping_speed(distance, robot.max_accel, dt))
+    return offset / distance * speed
 
 
 def _yield_velocity(robot: Robot, yielding: Yield, dt: float) -> np.ndarray:

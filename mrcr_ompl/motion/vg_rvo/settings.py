@@ -64,6 +64,14 @@ DEPARTURE_CLEARANCE = 0.3
 DEPARTURE_EARLY = 0.5
 #: Spacing (m) of the points along the path a robot pushed off it may head for.
 CARROT_SPACING = 0.1
+#: Spacing (m) of the positions a robot keeps of its own drive on a leg, and how
+#: many it keeps (the trail it drives back along when it sees none of its path).
+TRAIL_SPACING = 0.1
+TRAIL_POINTS = 400
+#: Path length (m) still to drive below which a stalled robot that sees none of
+#: its path is about to arrive (pressed against an object beside its goal) and
+#: is not sent back along its trail.
+LOST_MIN_REMAINING = 1.0
 #: Simulated seconds without any pick, drop, departure or arrival before STUCK.
 QUIET_SECONDS = 180.0
 

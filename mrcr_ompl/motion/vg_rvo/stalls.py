@@ -7,7 +7,8 @@ carrying an object, then the lower index); the first keeps going, the others
 yield: each drives to the nearest free spot off the keeper's next metres of
 path (or, with none, backs off along its own path), waits there and then
 rejoins its path (driving back to where it left it if it sees none of it). When
-the same stall comes back the roles rotate. A robot stalled with nobody to
+the same stall comes back the roles rotate. A stalled robot that sees none of
+its path drives back along its trail until it does (guidance). A robot stalled with nobody to
 yield gets a random sideways push from the seeded generator. Repeated
 resolutions without progress end the run as ``STUCK`` naming the robots; so does
 a long time without any pick, drop, departure or arrival; the simulated time is
@@ -29,9 +30,10 @@ from collections.abc import Callable
 import numpy as np
 
 from mrcr_ompl.geometry import LOOKAHEAD_CLEARANCE, point_segment_distance
-from mrcr_ompl.motion.vg_rvo.guidance import holding, polyline_prefix
+from mrcr_ompl.motion.vg_rvo.guidance import holding, polyline_prefix, sees_its_path
 from mrcr_ompl.motion.vg_rvo.settings import (
     KEEPER_PATH_LOOKAHEAD,
+    LOST_MIN_REMAINING,
     MAX_RESOLUTIONS,
     NEIGHBOURHOOD,
     PERTURBATION_FRACTION,
@@ -104,6 +106,9 @@ def resolve_stall(world: World, robot: Robot, now: float, stall_seconds: float, 
                        and np.linalg.norm(other.position - robot.position)
                        < robot.radius + other.radius + NEIGHBOURHOOD]
     robot.resolutions += 1
+    # Seeing none of its path, and not about to arrive, it drives back along its
+    # trail (guidance).
+    robot.lost = robot.remaining() > LOST_MIN_REMAINING and not sees_its_path(world, robot)
     if robot.resolutions > MAX_RESOLUTIONS:
         names = ", ".join(sorted(member.name for member in group))
         raise RunFailure(VgRvoStatus.STUCK, f"t={now:.1f} s: {robot.name} stays stalled after "

@@ -135,6 +135,8 @@ class Robot:
     resolutions: int = 0                 # stall resolutions since the last goal reached
     assigned: list[int] = field(default_factory=list)
     last_choice: int = 0                 # which motion the safety layer committed last step (0, 1, 2)
+    trail: list[np.ndarray] = field(default_factory=list)  # its own drive on this leg, every TRAIL_SPACING
+    lost: bool = False                   # sees none of its path: driving back along its trail
     leg: np.ndarray | None = None        # query mode: the leg's waypoints until the robot leaves
     arrived_at: float = math.inf         # query mode: when it reached its goal (s)
 
@@ -240,25 +242,41 @@ class World:
         """The other robots that stand still (parked, picking, dropping or done)."""
         return [other for other in self.robots if other is not robot and not other.moving]
 
-    def visible(self, robot: Robot, targets: np.ndarray) -> np.ndarray:
+    def visible(self, robot: Robot, targets: np.ndarray, margin: float = VISIBILITY_MARGIN,
+                wall_margin: float = WALL_VISIBILITY_MARGIN, escape: bool = False) -> np.ndarray:
         """Whether the straight drive from the robot to each target (t, 2) clears the
-        present objects and standing robots by VISIBILITY_MARGIN and the walls by
-        WALL_VISIBILITY_MARGIN (swept-disc test, exact)."""
-        starts = np.repeat(robot.position[None, :], len(targets), axis=0)
+        present objects and standing robots by ``margin`` and the walls by
+        ``wall_margin`` (m; swept-disc test, exact). With ``escape``, a robot
+        already closer than that to something may still drive anywhere that does
+        not bring it closer than it is."""
+        position = robot.position[None, :]
+        starts = np.repeat(position, len(targets), axis=0)
         clear = np.ones(len(targets), bool)
-        needed = robot.radius + WALL_VISIBILITY_MARGIN
-        near = self.walls_near(np.vstack([robot.position[None, :], targets]), needed)
+        needed = robot.radius + wall_margin
+        near = self.walls_near(np.vstack([position, targets]), needed)
         if len(near):
             walls = segment_segment_distance(starts[:, None, :], targets[:, None, :], near[None, :, 0],
                                              near[None, :, 1])
-            clear &= walls.min(axis=1) >= needed
-        indices = self.nearby_objects(np.vstack([robot.position[None, :], targets]), robot.radius + 0.1)
+            floor = np.full(len(near), needed)
+            if escape:
+                here = segment_segment_distance(position[:, None, :], position[:, None, :], near[None, :, 0],
+                                                near[None, :, 1])[0]
+                floor = np.minimum(floor, here - 1e-9)
+            clear &= (walls >= floor[None, :]).all(axis=1)
+        indices = self.nearby_objects(np.vstack([position, targets]), robot.radius + 0.1)
         if indices.size:
             distances = segment_rectangle_distances(starts, targets, self.objects, indices)
-            clear &= distances.min(axis=1) >= robot.radius + VISIBILITY_MARGIN
+            floor = np.full(len(indices), robot.radius + margin)
+            if escape:
+                here = segment_rectangle_distances(position, position, self.objects, indices)[0]
+                floor = np.minimum(floor, here - 1e-9)
+            clear &= (distances >= floor[None, :]).all(axis=1)
         for other in self.standing(robot):
             gap = point_segment_distance(other.position[None, :], starts, targets)
-            clear &= gap >= robot.radius + other.radius + VISIBILITY_MARGIN
+            needed_gap = robot.radius + other.radius + margin
+            if escape:
+                needed_gap = min(needed_gap, float(np.linalg.norm(other.position - robot.position)) - 1e-9)
+            clear &= gap >= needed_gap
         return clear
 
     def nearby_objects(self, points: np.ndarray, inflation: float) -> np.ndarray:
