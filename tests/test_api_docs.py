@@ -67,10 +67,6 @@ def test_every_export_has_a_numpy_style_docstring_where_it_takes_arguments():
 
 
 def test_figure_block_draws_into_the_callers_axes(tmp_path, monkeypatch):
-    from mrcr_ompl import plot
-
-    if "ax" not in inspect.signature(plot.plot_plan).parameters:
-        pytest.skip("mrcr_ompl.plot.plot_plan does not take ax= yet")
     _run(BLOCKS, tmp_path, monkeypatch)
     assert (tmp_path / "my-figure.png").stat().st_size > 0
 
