@@ -26,6 +26,7 @@ the planner's common properties in the logs.
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import os
@@ -39,13 +40,13 @@ from typing import TYPE_CHECKING, Any
 
 from mrcr_ompl.bench import ompl_log as log
 from mrcr_ompl.bench import tables
+from mrcr_ompl.bench.executors import LOCAL, Executor, run_fresh
 from mrcr_ompl.bench.ompl_log import LoggedExperiment, LoggedPlanner
 from mrcr_ompl.bench.runner import (
     guard_seconds,
     peak_memory_mb,
     pending_count,
     read_journal,
-    run_in_fresh_processes,
     run_journaled,
     worker_guard,
 )
@@ -233,12 +234,13 @@ def make_tasks(queries: Sequence[MultiRobotQuery], choices: Sequence[PlannerChoi
     return tasks
 
 
-def run_tasks(tasks: Sequence[RunTask], jobs: int, on_record: Callable[[RunRecord], None]) -> None:
-    """Run comparison ``tasks`` in fresh processes
-    (:func:`~mrcr_ompl.bench.runner.run_in_fresh_processes`), at most ``jobs`` at a
-    time, handing each record to ``on_record``; a run whose worker dies is
-    recorded as a crash."""
-    run_in_fresh_processes(tasks, jobs, execute_run, RunRecord.from_dict, _crash, on_record)
+def run_tasks(tasks: Sequence[RunTask], jobs: int, on_record: Callable[[RunRecord], None],
+              executor: Executor = LOCAL) -> None:
+    """Run comparison ``tasks`` in fresh processes through ``executor``
+    (:func:`~mrcr_ompl.bench.executors.run_fresh`), at most ``jobs`` at a time,
+    handing each record to ``on_record``; a run whose worker dies is recorded as
+    a crash."""
+    run_fresh(tasks, jobs, execute_run, RunRecord.from_dict, _crash, on_record, executor)
 
 
 def read_comparison_journal(path: Path) -> dict[RunKey, RunRecord]:
@@ -247,10 +249,12 @@ def read_comparison_journal(path: Path) -> dict[RunKey, RunRecord]:
 
 
 def run_comparison(tasks: Sequence[RunTask], jobs: int, journal: Path,
-                   progress: Callable[[RunRecord], None] | None = None) -> list[RunRecord]:
-    """Run the tasks the journal does not hold yet, appending each result to it,
-    and return the records of all ``tasks`` in task order."""
-    return run_journaled(tasks, jobs, journal, read_comparison_journal, run_tasks, progress)
+                   progress: Callable[[RunRecord], None] | None = None,
+                   executor: Executor = LOCAL) -> list[RunRecord]:
+    """Run the tasks the journal does not hold yet through ``executor``, appending
+    each result to it, and return the records of all ``tasks`` in task order."""
+    return run_journaled(tasks, jobs, journal, read_comparison_journal,
+                         functools.partial(run_tasks, executor=executor), progress)
 
 
 def pending_comparison_count(tasks: Sequence[RunTask], journal: Path) -> int:

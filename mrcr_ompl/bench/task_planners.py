@@ -18,6 +18,7 @@ tables: ``scenes`` (one row per scene) and ``runs`` (one row per run, columns
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 import sqlite3
@@ -29,12 +30,12 @@ from pathlib import Path
 from typing import Any
 
 from mrcr_ompl.bench import tables
+from mrcr_ompl.bench.executors import LOCAL, Executor, run_fresh
 from mrcr_ompl.bench.runner import (
     guard_seconds,
     journal_path,
     pending_count,
     read_journal,
-    run_in_fresh_processes,
     run_journaled,
     worker_guard,
 )
@@ -259,14 +260,15 @@ def make_bench_tasks(scenes: Sequence[Scene], tasks: Sequence[str], motion: str,
     return bench_tasks
 
 
-def run_bench_tasks(tasks: Sequence[BenchTask], jobs: int, on_record: Callable[[BenchRecord], None]) -> None:
-    """Run ``tasks`` in fresh spawned processes, at most ``jobs`` at a time
-    (:func:`~mrcr_ompl.bench.runner.run_in_fresh_processes`), handing each
+def run_bench_tasks(tasks: Sequence[BenchTask], jobs: int, on_record: Callable[[BenchRecord], None],
+                    executor: Executor = LOCAL) -> None:
+    """Run ``tasks`` in fresh processes, at most ``jobs`` at a time, through
+    ``executor`` (:func:`~mrcr_ompl.bench.executors.run_fresh`), handing each
     record to ``on_record``; a run whose worker dies is recorded as an error."""
     def failure(task: BenchTask, message: str, started_at: float, elapsed: float) -> BenchRecord:
         return _record(task, STATUS_ERROR, message, elapsed)
 
-    run_in_fresh_processes(tasks, jobs, execute_bench_run, lambda result: BenchRecord(**result), failure, on_record)
+    run_fresh(tasks, jobs, execute_bench_run, lambda result: BenchRecord(**result), failure, on_record, executor)
 
 
 # ----------------------------------------------------------------------------- journal
@@ -283,10 +285,11 @@ def pending_bench_count(tasks: Sequence[BenchTask], journal: Path) -> int:
 
 
 def run_bench(tasks: Sequence[BenchTask], jobs: int, journal: Path,
-              progress: Callable[[BenchRecord], None] | None = None) -> list[BenchRecord]:
-    """Run the tasks the journal does not hold yet, appending each result to it,
-    and return the records of all ``tasks`` in task order."""
-    return run_journaled(tasks, jobs, journal, read_bench_journal, run_bench_tasks, progress)
+              progress: Callable[[BenchRecord], None] | None = None, executor: Executor = LOCAL) -> list[BenchRecord]:
+    """Run the tasks the journal does not hold yet through ``executor``, appending
+    each result to it, and return the records of all ``tasks`` in task order."""
+    return run_journaled(tasks, jobs, journal, read_bench_journal,
+                         functools.partial(run_bench_tasks, executor=executor), progress)
 
 
 # ----------------------------------------------------------------------------- outputs
