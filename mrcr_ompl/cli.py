@@ -505,6 +505,44 @@ def scene_generate(kind: str, robots: int, objects: int, seed: int, exit_side: s
     _guard(body)
 
 
+def _executor_options(command: Callable[..., Any]) -> Callable[..., Any]:
+    """The options that say where a sweep's runs go: --executor and --scheduler."""
+    command = click.option("--scheduler", default=None, metavar="ADDRESS",
+                           help="With --executor dask: the address of a running Dask scheduler "
+                                "(tcp://host:8786); without it a local cluster of --jobs workers is started.")(command)
+    return click.option("--executor", "executor_kind", type=click.Choice(["local", "dask"]), default="local",
+                        show_default=True,
+                        help="Where the runs go: local processes, or a Dask cluster (each run still in a fresh "
+                             "process; needs the dask extra).")(command)
+
+
+def _executor(kind: str, scheduler: str | None) -> Any:
+    """The sweep's :class:`~mrcr_ompl.bench.executors.Executor`, checked before any work (exit 2)."""
+    from mrcr_ompl.bench.executors import Executor, ExecutorError, check_available
+
+    if scheduler is not None and kind != "dask":
+        _fail(EXIT_BAD_INPUT, f"--scheduler {scheduler}: only with --executor dask")
+    if scheduler is not None and not scheduler.strip():
+        _fail(EXIT_BAD_INPUT, "--scheduler: give the scheduler's address, e.g. tcp://host:8786")
+    executor = Executor(cast(Any, kind), scheduler)
+    try:
+        check_available(executor)
+    except ExecutorError as error:
+        _fail(EXIT_BAD_INPUT, f"--executor {kind}: {error}")
+    return executor
+
+
+def _run_sweep(run: Callable[[], list[Any]]) -> list[Any]:
+    """Run a sweep's runs; an executor that cannot go on (a Dask scheduler that
+    does not answer or was lost) is exit 2 with its reason."""
+    from mrcr_ompl.bench.executors import ExecutorError
+
+    try:
+        return run()
+    except ExecutorError as error:
+        _fail(EXIT_BAD_INPUT, f"--executor: {error}")
+
+
 @main.command()
 @click.option("--scenes", "scene_options", multiple=True, required=True, metavar="FILE...",
               help="Motion query files (mrcr-query/1); several may follow one --scenes.")
@@ -524,9 +562,10 @@ def scene_generate(kind: str, robots: int, objects: int, seed: int, exit_side: s
 @click.option("--logs", "logs_output", default=None,
               help="Folder for the OMPL benchmark logs, one per query (default: next to the database, "
                    "OUT.db.logs).")
+@_executor_options
 def compare(scene_options: tuple[str, ...], more_scenes: tuple[str, ...], planner_names: str, runs: int,
             time_limit: float | None, jobs: int, memory_limit: float, db_output: str, csv_output: str | None,
-            logs_output: str | None) -> None:
+            logs_output: str | None, executor_kind: str, scheduler: str | None) -> None:
     """Run coupled motion planners on motion queries and write a Planner Arena database.
 
     Every (query, planner, run) runs in a fresh process with the same time limit;
@@ -543,6 +582,7 @@ def compare(scene_options: tuple[str, ...], more_scenes: tuple[str, ...], planne
     from mrcr_ompl.coupled.query import MultiRobotQuery, QueryError
     from mrcr_ompl.documents import write_text_atomically
 
+    executor = _executor(executor_kind, scheduler)
     db_path = _check_output(db_output, (".db", ".sqlite", ".sqlite3"), "--db")
     csv_path = _check_output(csv_output, (".csv",), "--csv") if csv_output else None
     _check_journal(db_path, journal_path(db_path))
@@ -588,7 +628,7 @@ def compare(scene_options: tuple[str, ...], more_scenes: tuple[str, ...], planne
                 bar.set_postfix_str(f"{record.query} {record.planner} #{record.run}: {record.status}")
                 bar.update(1)
 
-            records = comparison.run_comparison(tasks, jobs, journal, progress)
+            records = _run_sweep(lambda: comparison.run_comparison(tasks, jobs, journal, progress, executor))
         logs_path.mkdir(exist_ok=True)
         log_paths = []
         for _, query in queries:
@@ -636,9 +676,10 @@ def compare(scene_options: tuple[str, ...], more_scenes: tuple[str, ...], planne
               help="Runs at a time, each in its own process.")
 @click.option("--db", "db_output", required=True, help="SQLite database to write (.db).")
 @click.option("--csv", "csv_output", default=None, help="Also write one row per run (.csv).")
+@_executor_options
 def bench(scene_options: tuple[str, ...], more_scenes: tuple[str, ...], task_names: str, motion: str,
           lookahead_mode: str, refine_mode: str, runs: int, time_limit: float, jobs: int, db_output: str,
-          csv_output: str | None) -> None:
+          csv_output: str | None, executor_kind: str, scheduler: str | None) -> None:
     """Benchmark task planners on scenes and write a SQLite database of the runs.
 
     Every (scene, task planner, lookahead, run) runs mrcr plan's pipeline in a
@@ -651,6 +692,7 @@ def bench(scene_options: tuple[str, ...], more_scenes: tuple[str, ...], task_nam
     from mrcr_ompl.bench import task_planners as benchmark
     from mrcr_ompl.documents import write_text_atomically
 
+    executor = _executor(executor_kind, scheduler)
     db_path = _check_output(db_output, (".db", ".sqlite", ".sqlite3"), "--db")
     csv_path = _check_output(csv_output, (".csv",), "--csv") if csv_output else None
     _check_journal(db_path, benchmark.bench_journal_path(db_path))
@@ -677,7 +719,7 @@ def bench(scene_options: tuple[str, ...], more_scenes: tuple[str, ...], task_nam
                 bar.set_postfix_str(f"{record.scene} {record.task} seed {record.seed}: {record.status}")
                 bar.update(1)
 
-            records = benchmark.run_bench(runs_to_do, jobs, journal, progress)
+            records = _run_sweep(lambda: benchmark.run_bench(runs_to_do, jobs, journal, progress, executor))
         benchmark.write_database(db_path, benchmark.scene_rows(scenes), records)
         if csv_path is not None:
             write_text_atomically(csv_path, benchmark.csv_text(records))
@@ -687,6 +729,60 @@ def bench(scene_options: tuple[str, ...], more_scenes: tuple[str, ...], task_nam
         _fail_if_runs_crashed([f"{r.scene} {r.task} seed {r.seed}: {r.message}"
                                for r in records if r.status == benchmark.STATUS_ERROR], len(records),
                               benchmark.STATUS_ERROR, journal)
+
+    _guard(body)
+
+
+@main.command()
+@click.argument("db_path", metavar="DB", type=click.Path(dir_okay=False))
+@click.option("-o", "--output", required=True, help="Report to write: .html (images embedded) or .pdf.")
+def report(db_path: str, output: str) -> None:
+    """Write the figures of a Planner Arena database (from mrcr compare) as one HTML
+    page or PDF: success rate against time, time to first solution, final cost and
+    cost over time, per query set and per k (robots moving)."""
+    from mrcr_ompl.bench.report import ReportError, write_report
+
+    report_path = _check_output(output, (".html", ".htm", ".pdf"), "--output")
+
+    def body() -> None:
+        started = time.perf_counter()
+        try:
+            data = write_report(db_path, report_path)
+        except ReportError as error:
+            _fail(EXIT_BAD_INPUT, str(error))
+        click.echo(f"{report_path}: {len(data.runs)} runs of {len(data.planners)} planners on {data.experiments} "
+                   f"queries, {len(data.query_sets())} query sets, in {time.perf_counter() - started:.1f} s")
+
+    _guard(body)
+
+
+@main.command()
+@click.argument("db_path", metavar="DB", type=click.Path(dir_okay=False))
+@click.option("--port", type=click.IntRange(1, 65535), default=8888, show_default=True,
+              help="Port on 127.0.0.1 to serve the page on.")
+def arena(db_path: str, port: int) -> None:
+    """Serve OMPL's Planner Arena on http://127.0.0.1:PORT with DB loaded, until
+    Ctrl-C (needs the arena extra)."""
+    from mrcr_ompl.bench.arena import DEFAULT_HOST, ArenaError, check_available, check_database, check_port_free, serve
+
+    database = Path(db_path)
+    try:
+        check_available()
+        check_database(database)
+    except ArenaError as error:
+        _fail(EXIT_BAD_INPUT, str(error))
+    try:
+        check_port_free(port)
+    except ArenaError as error:
+        _fail(EXIT_BAD_INPUT, f"--port {port}: {error}")
+
+    def body() -> None:
+        click.echo(f"Planner Arena: http://{DEFAULT_HOST}:{port} ({database}); Ctrl-C stops it", err=True)
+        try:
+            serve(database, port)
+        except ArenaError as error:
+            _fail(EXIT_BAD_INPUT, str(error))
+        click.echo("Planner Arena stopped", err=True)
 
     _guard(body)
 
