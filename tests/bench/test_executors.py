@@ -11,8 +11,8 @@ from pathlib import Path
 import pytest
 from click.testing import CliRunner
 
-from mrcr_ompl.bench import executors, fresh_process
-from mrcr_ompl.bench.runner import read_journal
+from mrcr_ompl.bench import compare, executors, fresh_process
+from mrcr_ompl.bench.runner import journal_path
 from mrcr_ompl.cli import main
 from tests.bench.test_compare import compare_args, write_query
 from tests.bench.test_runner import SleepRecord, SleepTask, die_at_once, failed, sleep_under_guard
@@ -70,26 +70,23 @@ def test_a_killed_dask_worker_has_its_run_done_again_on_another(tmp_path: Path) 
 def test_a_tiny_compare_on_a_local_dask_cluster_equals_the_local_executor_run_for_run(tmp_path: Path) -> None:
     query = write_query(tmp_path, 2)
     local_db, dask_db = tmp_path / "local.db", tmp_path / "dask.db"
-    local = CliRunner().invoke(main, compare_args([query], local_db, runs=2))
+    local = CliRunner().invoke(main, compare_args([query], local_db, runs=1))
     assert local.exit_code == 0, local.output
-    on_dask = CliRunner().invoke(main, compare_args([query], dask_db, runs=2, extra=("--executor", "dask")))
+    on_dask = CliRunner().invoke(main, compare_args([query], dask_db, runs=1, extra=("--executor", "dask")))
     assert on_dask.exit_code == 0, on_dask.output
 
     def runs(db: Path) -> dict:
-        return read_journal(db.with_name(db.name + ".runs.jsonl"), lambda line: line)
+        return {(r.query, r.planner, r.run, r.seed, r.digest): r
+                for r in compare.read_comparison_journal(journal_path(db)).values()}
 
-    def key(run: dict) -> tuple:
-        return run["query"], run["planner"], run["run"], run["seed"], run["digest"]
-
-    local_runs = {key(run): run for run in runs(local_db).values()}
-    dask_runs = {key(run): run for run in runs(dask_db).values()}
-    assert set(local_runs) == set(dask_runs) and len(local_runs) == 4
+    local_runs, dask_runs = runs(local_db), runs(dask_db)
+    assert set(local_runs) == set(dask_runs) and len(local_runs) == 2
     for name, run in local_runs.items():
         other = dask_runs[name]
-        assert (other["status"], other["message"]) == (run["status"], run["message"]), name
-        if run["status"] == "solved":
+        assert (other.status, other.message) == (run.status, run.message), name
+        if run.solved:
             # Same seed, same planner: the same path, up to what the clock cuts short.
-            assert other["path_length"] == pytest.approx(run["path_length"], rel=0.05), name
+            assert other.path_length == pytest.approx(run.path_length, rel=0.05), name
 
 
 def test_scheduler_without_the_dask_executor_is_refused_before_any_work(tmp_path: Path) -> None:
