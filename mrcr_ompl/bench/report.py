@@ -554,7 +554,7 @@ def _summary_page(data: ArenaData) -> list[Figure]:
     from matplotlib.figure import Figure
 
     rows = _summary_rows(data)
-    per_page = 40
+    per_page = 32
     pages = []
     for start in range(0, max(len(rows), 1), per_page):
         chunk = rows[start:start + per_page]
