@@ -114,3 +114,20 @@ def unused_tcp_port() -> int:
     with socket.socket() as probe:
         probe.bind(("127.0.0.1", 0))
         return probe.getsockname()[1]
+
+
+def test_a_tiny_bench_on_a_local_dask_cluster_equals_the_local_executor(tmp_path: Path) -> None:
+    from mrcr_ompl.bench import task_planners
+    from tests.helpers import ROOT
+
+    scene = ROOT / "scenes" / "special" / "blocked-pair.json"
+    outcomes = {}
+    for executor in ("local", "dask"):
+        db = tmp_path / f"{executor}.db"
+        result = CliRunner().invoke(main, ["bench", "--scenes", str(scene), "--tasks", "greedy,dp", "--motion", "vg",
+                                           "--no-lookahead", "--time-limit", "20", "--jobs", "2", "--db", str(db),
+                                           "--executor", executor])
+        assert result.exit_code == 0, result.output
+        records = task_planners.read_bench_journal(task_planners.bench_journal_path(db)).values()
+        outcomes[executor] = {record.key: (record.status, record.executed_makespan) for record in records}
+    assert outcomes["dask"] == outcomes["local"] and len(outcomes["local"]) == 2
