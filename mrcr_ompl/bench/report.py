@@ -52,6 +52,7 @@ import numpy as np
 from mrcr_ompl.documents import move_into_place
 
 if TYPE_CHECKING:  # annotations only: matplotlib is imported when a figure is drawn
+    from matplotlib.artist import Artist
     from matplotlib.figure import Figure
 
 #: Suffixes :func:`write_report` accepts, by format.
@@ -464,6 +465,7 @@ def figure(data: ArenaData, query_set: str, kind: str, colours: dict[str, str] |
     if kind == "first" and _wants_log_scale(data, query_set):
         axes[0].set_yscale("log")
     shown = [planner for planner in data.planners if any(data.group(query_set, k, planner) for k in ks)]
+    handles: list[Artist]
     if kind in ("success", "progress"):
         handles = [Line2D([], [], color=colours[planner], linewidth=1.8) for planner in shown]
     else:
