@@ -131,3 +131,32 @@ def test_a_tiny_bench_on_a_local_dask_cluster_equals_the_local_executor(tmp_path
         records = task_planners.read_bench_journal(task_planners.bench_journal_path(db)).values()
         outcomes[executor] = {record.key: (record.status, record.executed_makespan) for record in records}
     assert outcomes["dask"] == outcomes["local"] and len(outcomes["local"]) == 2
+
+
+def test_a_dask_sweep_killed_with_sigkill_resumes_from_its_journal(tmp_path: Path) -> None:
+    import subprocess
+    import sys
+
+    from tests.helpers import ROOT
+
+    queries = [write_query(tmp_path, 2), write_query(tmp_path, 3)]
+    db = tmp_path / "out.db"
+    journal = journal_path(db)
+    arguments = compare_args(queries, db, planners="ompl-rrtconnect", extra=("--executor", "dask"))
+    client = subprocess.Popen([sys.executable, "-m", "mrcr_ompl.cli", *arguments], cwd=ROOT,
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 60.0
+        while time.monotonic() < deadline and client.poll() is None:
+            if journal.exists() and journal.read_text().count("\n") >= 1:
+                break
+            time.sleep(0.1)
+        client.kill()
+    finally:
+        client.wait()
+    kept = len(compare.read_comparison_journal(journal))
+    assert 1 <= kept < 4
+    result = CliRunner().invoke(main, arguments)
+    assert result.exit_code == 0, result.output
+    assert f"(4 runs, {4 - kept} new" in result.output
+    assert len(compare.read_comparison_journal(journal)) == 4
