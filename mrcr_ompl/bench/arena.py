@@ -44,6 +44,9 @@ def check_port_free(port: int, host: str = DEFAULT_HOST) -> None:
     """Raise :class:`ArenaError` if ``host:port`` cannot be listened on now (another
     server holds it, or it needs privileges this process lacks)."""
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as probe:
+        # As uvicorn binds: connections of a server that just stopped (TIME_WAIT)
+        # do not hold the port, a listening socket does.
+        probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         try:
             probe.bind((host, port))
         except OSError as error:

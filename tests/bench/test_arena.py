@@ -77,8 +77,10 @@ def test_planner_arena_serves_its_page_on_localhost_and_stops_on_ctrl_c(served) 
     server.send_signal(signal.SIGINT)
     assert server.wait(timeout=20.0) == 0
     assert fetch(served["url"]) is None
-    with socket.socket() as probe:
-        probe.bind(("127.0.0.1", served["port"]))  # the port is free again
+    with socket.socket() as probe:  # the port is free again, for a server as uvicorn binds one
+        probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        probe.bind(("127.0.0.1", served["port"]))
+        probe.listen()
 
 
 def test_the_page_in_headless_chromium_lists_our_planners(served, tmp_path: Path) -> None:
