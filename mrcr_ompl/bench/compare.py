@@ -35,6 +35,7 @@ the planner's common properties in the logs.
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import os
@@ -48,13 +49,13 @@ from typing import TYPE_CHECKING, Any
 
 from mrcr_ompl.bench import ompl_log as log
 from mrcr_ompl.bench import tables
+from mrcr_ompl.bench.executors import LOCAL, Executor, run_fresh
 from mrcr_ompl.bench.ompl_log import LoggedExperiment, LoggedPlanner
 from mrcr_ompl.bench.runner import (
     guard_seconds,
     peak_memory_mb,
     pending_count,
     read_journal,
-    run_in_fresh_processes,
     run_journaled,
     worker_guard,
 )
@@ -264,13 +265,13 @@ def make_tasks(queries: Sequence[MultiRobotQuery], choices: Sequence[PlannerChoi
 
 
 def run_tasks(tasks: Sequence[RunTask], jobs: int, on_record: Callable[[RunRecord], None],
-              parse: Callable[[dict], RunRecord] = parse_result) -> None:
-    """Run comparison ``tasks`` in fresh processes
-    (:func:`~mrcr_ompl.bench.runner.run_in_fresh_processes`), at most ``jobs`` at a
-    time, handing each record to ``on_record``; a run whose worker dies is
-    recorded as a crash. ``parse`` makes a record of a worker's result (in this
-    process, before ``on_record``)."""
-    run_in_fresh_processes(tasks, jobs, execute_run, parse, _crash, on_record)
+              parse: Callable[[dict], RunRecord] = parse_result, executor: Executor = LOCAL) -> None:
+    """Run comparison ``tasks`` in fresh processes through ``executor``
+    (:func:`~mrcr_ompl.bench.executors.run_fresh`), at most ``jobs`` at a time,
+    handing each record to ``on_record``; a run whose worker dies is recorded as
+    a crash. ``parse`` makes a record of a worker's result (in this process,
+    before ``on_record``)."""
+    run_fresh(tasks, jobs, execute_run, parse, _crash, on_record, executor)
 
 
 def read_comparison_journal(path: Path) -> dict[RunKey, RunRecord]:
@@ -280,16 +281,17 @@ def read_comparison_journal(path: Path) -> dict[RunKey, RunRecord]:
 
 def run_comparison(tasks: Sequence[RunTask], jobs: int, journal: Path,
                    progress: Callable[[RunRecord], None] | None = None,
-                   solutions: Path | None = None) -> list[RunRecord]:
-    """Run the tasks the journal does not hold yet, appending each result to it,
-    and return the records of all ``tasks`` in task order.
+                   solutions: Path | None = None, executor: Executor = LOCAL) -> list[RunRecord]:
+    """Run the tasks the journal does not hold yet through ``executor``, appending
+    each result to it, and return the records of all ``tasks`` in task order.
 
     With ``solutions`` (a folder), every solved run's timed path is written there
     (:func:`~mrcr_ompl.coupled.solution.solution_file`, ``mrcr-solution/1``)
     before its record goes into the journal, so a solved run in the journal has
     its path on disk."""
     if solutions is None:
-        return run_journaled(tasks, jobs, journal, read_comparison_journal, run_tasks, progress)
+        return run_journaled(tasks, jobs, journal, read_comparison_journal,
+                             functools.partial(run_tasks, executor=executor), progress)
     folder = solutions
 
     def run_keeping_paths(todo: Sequence[RunTask], jobs: int, on_record: Callable[[RunRecord], None]) -> None:
@@ -301,7 +303,7 @@ def run_comparison(tasks: Sequence[RunTask], jobs: int, journal: Path,
                 keep_solution(folder, by_key[record.key], record, data["solution"])
             return record
 
-        run_tasks(todo, jobs, on_record, parse)
+        run_tasks(todo, jobs, on_record, parse, executor)
 
     return run_journaled(tasks, jobs, journal, read_comparison_journal, run_keeping_paths, progress)
 
