@@ -158,5 +158,5 @@ def test_a_dask_sweep_killed_with_sigkill_resumes_from_its_journal(tmp_path: Pat
     assert 1 <= kept < 4
     result = CliRunner().invoke(main, arguments)
     assert result.exit_code == 0, result.output
-    assert f"(4 runs, {4 - kept} new" in result.output
+    assert f"(4 runs of 2 queries, {4 - kept} new" in result.output
     assert len(compare.read_comparison_journal(journal)) == 4
