@@ -109,9 +109,9 @@ from functools import cache
 
 import numpy as np
 
-from mrcr_ompl.geometry import ObjectArrays
+from mrcr_ompl.geometry import ObjectArrays, point_segment_distance
 from mrcr_ompl.oracle import CostOracle
-from mrcr_ompl.oracle.exit_reservation import stretch_of
+from mrcr_ompl.oracle.exit_reservation import ExitReservation, stretch_of
 from mrcr_ompl.scene import Scene
 from mrcr_ompl.task.partition_bound import PartitionBound
 from mrcr_ompl.validate import (
@@ -198,25 +198,19 @@ def exit_occupancy_bound(scene: Scene) -> float:
     """
     if not scene.objects or not scene.robots:
         return 0.0
-    (x0, y0), (x1, y1) = scene.exit_segment()
-    start, end = np.array([x0, y0]), np.array([x1, y1])
-    along = (end - start) / scene.exit.width
-    inward = np.array([-along[1], along[0]])
-    room_centre = np.array([scene.workspace.width / 2, scene.workspace.height / 2])
-    if float((room_centre - start) @ inward) < 0:
-        inward = -inward
+    start, end = (np.array(point, float) for point in scene.exit_segment())
+    inward = ExitReservation.from_scene(scene).inward
     tolerance = 2 * GEOMETRIC_TOLERANCE
     # The object's nearest point to the exit wall's line is one of its corners.
     depth_into_room = np.array([float(((scene_object.corners() - start) @ inward).min())
                                 for scene_object in scene.objects])
     # Where the pick puts the centre at the least (every robot): s >= margin.
     margin = np.min([depth_into_room - robot.radius - robot.reach for robot in scene.robots], axis=0) - tolerance
-    fastest = max(robot.max_speed * (1 + SPEED_SLACK_FRACTION) + SPEED_SLACK_ABSOLUTE for robot in scene.robots)
+    speeds = [robot.max_speed * (1 + SPEED_SLACK_FRACTION) + SPEED_SLACK_ABSOLUTE for robot in scene.robots]
     first_arrival = min(
-        from_rest_time(_point_segment_distance(np.array(robot.start[:2]), start, end) - tolerance,
-                       robot.max_speed * (1 + SPEED_SLACK_FRACTION) + SPEED_SLACK_ABSOLUTE,
-                       robot.max_accel * (1 + ACCEL_SLACK_FRACTION) + ACCEL_SLACK_ABSOLUTE)
-        for robot in scene.robots)
+        from_rest_time(float(point_segment_distance(np.array(robot.start[:2], float), start, end)) - tolerance,
+                       speed, robot.max_accel * (1 + ACCEL_SLACK_FRACTION) + ACCEL_SLACK_ABSOLUTE)
+        for robot, speed in zip(scene.robots, speeds))
     smallest = min(robot.radius for robot in scene.robots) - tolerance
     best = 0.0
     for fraction in EXIT_BAND_FRACTIONS:
@@ -227,16 +221,9 @@ def exit_occupancy_bound(scene: Scene) -> float:
             continue
         spacing = math.sqrt(4 * smallest * smallest - depth * depth)
         capacity = math.floor(band_length / spacing) + 1
-        occupied = crossing_objects * 2 * (depth - tolerance) / fastest / capacity
+        occupied = crossing_objects * 2 * (depth - tolerance) / max(speeds) / capacity
         best = max(best, first_arrival + occupied + scene.drop_duration)
     return best
-
-
-def _point_segment_distance(point: np.ndarray, start: np.ndarray, end: np.ndarray) -> float:
-    """Distance (m) from ``point`` to the segment ``start``-``end``."""
-    direction = end - start
-    along = float(np.clip((point - start) @ direction / (direction @ direction), 0.0, 1.0))
-    return float(np.linalg.norm(point - (start + along * direction)))
 
 
 def trip_time_lower_bounds(scene: Scene) -> list[float]:
