@@ -257,20 +257,20 @@ class World:
         if len(near):
             walls = segment_segment_distance(starts[:, None, :], targets[:, None, :], near[None, :, 0],
                                              near[None, :, 1])
-            floor = np.full(len(near), needed)
             if escape:
                 here = segment_segment_distance(position[:, None, :], position[:, None, :], near[None, :, 0],
                                                 near[None, :, 1])[0]
-                floor = np.minimum(floor, here - 1e-9)
-            clear &= (walls >= floor[None, :]).all(axis=1)
+                clear &= (walls >= np.minimum(needed, here - 1e-9)[None, :]).all(axis=1)
+            else:
+                clear &= walls.min(axis=1) >= needed
         indices = self.nearby_objects(np.vstack([position, targets]), robot.radius + 0.1)
         if indices.size:
             distances = segment_rectangle_distances(starts, targets, self.objects, indices)
-            floor = np.full(len(indices), robot.radius + margin)
             if escape:
                 here = segment_rectangle_distances(position, position, self.objects, indices)[0]
-                floor = np.minimum(floor, here - 1e-9)
-            clear &= (distances >= floor[None, :]).all(axis=1)
+                clear &= (distances >= np.minimum(robot.radius + margin, here - 1e-9)[None, :]).all(axis=1)
+            else:
+                clear &= distances.min(axis=1) >= robot.radius + margin
         for other in self.standing(robot):
             gap = point_segment_distance(other.position[None, :], starts, targets)
             needed_gap = robot.radius + other.radius + margin
