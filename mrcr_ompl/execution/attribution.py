@@ -38,11 +38,17 @@ import numpy as np
 
 from mrcr_ompl.motion.vg_rvo.simulation import MODE_HOLDING, MODE_YIELDING, VgRvoSimulation
 from mrcr_ompl.oracle import Retrieval
-from mrcr_ompl.oracle.exit_reservation import ZONE_DEPTH, ExitReservation
+from mrcr_ompl.oracle.exit_reservation import ExitReservation
 from mrcr_ompl.scene import Scene
 
 #: Region codes of a position.
 _ROOM, _EXIT, _DEPOT = 0, 1, 2
+
+#: Beyond its radius, how close to the exit wall a robot's position counts as in
+#: the exit region of the breakdown (m). Fixed here, apart from the booking zone
+#: of the model (:data:`~mrcr_ompl.oracle.exit_reservation.ZONE_DEPTH`), so that
+#: breakdowns stay comparable when the model changes.
+EXIT_REGION_DEPTH = 0.1
 
 
 @dataclass(frozen=True)
@@ -73,7 +79,7 @@ def _regions(scene: Scene, exit_zone: ExitReservation, points: np.ndarray, radiu
     relative = points - exit_zone.origin
     depth = np.abs(relative @ exit_zone.inward)
     lateral = np.abs(relative @ exit_zone.along)
-    in_exit = (depth <= radius + ZONE_DEPTH) & (lateral <= exit_zone.half_width + radius)
+    in_exit = (depth <= radius + EXIT_REGION_DEPTH) & (lateral <= exit_zone.half_width + radius)
     xmin, ymin, xmax, ymax = scene.depot_bounds()
     in_depot = ((points[:, 0] >= xmin) & (points[:, 0] <= xmax) & (points[:, 1] >= ymin) & (points[:, 1] <= ymax))
     return np.where(in_exit, _EXIT, np.where(in_depot, _DEPOT, _ROOM))

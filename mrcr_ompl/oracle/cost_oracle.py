@@ -39,6 +39,7 @@ from mrcr_ompl.oracle.cache import OracleCache
 from mrcr_ompl.oracle.exit_reservation import (
     CONGESTION_GROWTH,
     CONGESTION_PER_ROBOT,
+    ZONE_DEPTH,
     ExitReservation,
     Window,
     congestion_stretch,
@@ -102,6 +103,10 @@ class CostOracle:
     congestion_growth
         Model ``vg-exit``'s growth of the slow-down with the number of robots
         (:func:`~mrcr_ompl.oracle.exit_reservation.stretch_of`).
+    exit_zone_depth
+        Model ``vg-exit``'s depth (m) beyond a robot's radius of the zone around
+        the exit gap that a passage books
+        (:data:`~mrcr_ompl.oracle.exit_reservation.ZONE_DEPTH`).
 
     Examples
     --------
@@ -116,7 +121,7 @@ class CostOracle:
     def __init__(self, scene: Scene, model: str = "vg", settings: RoadmapSettings = RoadmapSettings(),
                  congestion_per_robot: float = CONGESTION_PER_ROBOT,
                  cache: str | os.PathLike[str] | None = None, *, motion: str | None = None,
-                 congestion_growth: float = CONGESTION_GROWTH) -> None:
+                 congestion_growth: float = CONGESTION_GROWTH, exit_zone_depth: float = ZONE_DEPTH) -> None:
         if motion is not None:
             warnings.warn("CostOracle(motion=...) is now CostOracle(model=...): it names a cost model, not a "
                           "motion planner", DeprecationWarning, stacklevel=2)
@@ -127,6 +132,9 @@ class CostOracle:
             raise ValueError(f"congestion_per_robot: must be a finite number >= 0, got {congestion_per_robot!r}")
         if not (np.isfinite(congestion_growth) and congestion_growth >= 0.0):
             raise ValueError(f"congestion_growth: must be a finite number >= 0, got {congestion_growth!r}")
+        if not (np.isfinite(exit_zone_depth) and exit_zone_depth >= 0.0):
+            raise ValueError(f"exit_zone_depth: must be a finite number >= 0, got {exit_zone_depth!r}")
+        self.exit_zone_depth = float(exit_zone_depth)
         self.congestion_per_robot = float(congestion_per_robot)
         self.congestion_growth = float(congestion_growth)
         self.scene = scene
@@ -145,7 +153,8 @@ class CostOracle:
         self._witnesses: dict[tuple[int, int], list[tuple[int, RoadmapPath | None]]] = {}
         self._drives: dict[tuple[int, tuple[int, ...]], TimedPath] = {}
         self._reach_times: dict[tuple[int, tuple[int, ...], int], float] = {}
-        self.exit_model = ExitReservation.from_scene(scene) if model == "vg-exit" else None
+        self.exit_model = (ExitReservation.from_scene(scene, self.exit_zone_depth) if model == "vg-exit"
+                            else None)
         self._passages: dict[tuple[int, tuple[int, ...]], Window | None] = {}
         robots = len(scene.robots)
         self._parking_bits = [sum(1 << (self.n_objects + other) for other in range(robots) if other != robot)
@@ -161,7 +170,7 @@ class CostOracle:
 
         return {"scene": self.scene.model_dump(mode="json"), "model": self.model, "settings": self.settings,
                 "gripper": GripperModel(), "limits": self._limits, "congestion_per_robot": self.congestion_per_robot,
-                "congestion_growth": self.congestion_growth,
+                "congestion_growth": self.congestion_growth, "exit_zone_depth": self.exit_zone_depth,
                 "oracle_version": ORACLE_VERSION, "package_version": __version__}
 
     def flush(self) -> None:
@@ -430,20 +439,17 @@ class CostOracle:
     def passage_windows(self, robot_index: int, path: RoadmapPath, stretch: float = 1.0) -> list[Window]:
         """The trip's exit passages relative to its departure (s): in on the drive
         out, and the mirror image on the drive back, with the drive times
-        multiplied by the congestion ``stretch`` (model ``vg-exit``)."""
+        multiplied by the congestion ``stretch``; one passage through the pick
+        when the grasp pose is in the exit zone (model ``vg-exit``,
+        :meth:`~mrcr_ompl.oracle.exit_reservation.ExitReservation.trip_windows`)."""
         if self.exit_model is None:
             raise ValueError(f"passage_windows: model {self.model!r} has no exit reservation; only 'vg-exit' has")
         key = (robot_index, path.nodes)
         if key not in self._passages:
             self._passages[key] = self.exit_model.passage(self.drive(robot_index, path),
                                                           self.scene.robots[robot_index].radius)
-        window = self._passages[key]
-        if window is None:
-            return []
-        duration = self.drive(robot_index, path).duration * stretch
-        first, last = window[0] * stretch, window[1] * stretch
-        back = duration + self.pick_time
-        return [(first, last), (back + duration - last, back + duration - first)]
+        return self.exit_model.trip_windows(self._passages[key], self.drive(robot_index, path).duration,
+                                            self.pick_time, stretch)
 
     # -- the public, name-based API --------------------------------------------------
 

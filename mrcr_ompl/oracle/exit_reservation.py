@@ -3,11 +3,12 @@
 Simulating every candidate trip with the other robots is far too slow inside a
 subset DP, yet the exit is where robots meet: every trip passes it twice, and a
 1 m gap lets one robot through at a time. This model gives each trip two
-*passages* -- the intervals during which the robot's disc is in the exit zone on
-the way in and on the way out -- and lets a trip leave only when neither passage
-overlaps more passages already booked by other robots than the exit can take side
-by side (its capacity). The search then believes in delays that do happen,
-instead of assuming robots pass through each other.
+*passages* -- the intervals during which the robot's disc is in the exit zone
+(:data:`ZONE_DEPTH`) on the way in and on the way out, or one through its pick
+when it picks inside the zone -- and lets a trip leave only when no passage
+overlaps more passages already booked by other robots than the exit can take
+side by side (its capacity). The search then believes in delays that do
+happen, instead of assuming robots pass through each other.
 
 Robots also slow each other down away from the exit: in the depot lane in front
 of the parking spots and in the room, ORCA makes them swerve, yield and wait
@@ -38,8 +39,18 @@ import numpy as np
 from mrcr_ompl.scene import Scene
 from mrcr_ompl.timing import TimedPath
 
-#: Beyond its radius, how close to the exit wall a robot counts as in the exit (m).
-ZONE_DEPTH = 0.1
+#: Beyond its radius, how close to the exit wall a robot counts as in the exit
+#: (m): the gap and the approach on either side, where a robot going the other
+#: way cannot sidestep it and ORCA (2 s horizon) makes one of the two stop or
+#: back off; a robot that picks there blocks the exit through its pick
+#: (:meth:`ExitReservation.trip_windows`). Measured with
+#: tools/calibrate_congestion.py (``--zone-depth``) against 0.1 m (the disc in
+#: the gap only) on generated scenes disjoint from those the benchmarks judge
+#: on: on 96 scenes (k = 2..5, n = 12, 15, 25, seeds 3000-3011) the executed
+#: makespans summed 1.4 % more and the median error at k = 5 went from -10.4 %
+#: to -3.8 %; on 48 more (n = 15, seeds 3011-3016) they summed 1.1 % less and
+#: the median error at k = 3..5 went from +13..+16 % to +7..+9 %.
+ZONE_DEPTH = 0.5
 
 #: Gap (m) the capacity rule keeps between two robots passing side by side.
 SIDE_BY_SIDE_CLEARANCE = 0.1
@@ -85,23 +96,26 @@ def congestion_stretch(window: Window, busy: tuple[Window, ...], pending: int, o
 
 @dataclass(frozen=True)
 class ExitReservation:
-    """The exit of a scene as a resource with ``capacity`` robots at a time."""
+    """The exit of a scene as a resource with ``capacity`` robots at a time; a
+    robot is in it while its disc is within ``zone_depth`` (m) of the exit gap."""
 
     origin: np.ndarray
     along: np.ndarray
     inward: np.ndarray
     half_width: float
     capacity: int
+    zone_depth: float = ZONE_DEPTH
 
     @classmethod
-    def from_scene(cls, scene: Scene) -> ExitReservation:
+    def from_scene(cls, scene: Scene, zone_depth: float = ZONE_DEPTH) -> ExitReservation:
         (x0, y0), (x1, y1) = scene.exit_segment()
         along = np.array([x1 - x0, y1 - y0]) / scene.exit.width
         inward = {"south": (0.0, 1.0), "north": (0.0, -1.0), "west": (1.0, 0.0), "east": (-1.0, 0.0)}[scene.exit.side]
         widest = max(robot.radius for robot in scene.robots)
         capacity = max(1, math.floor((scene.exit.width + SIDE_BY_SIDE_CLEARANCE)
                                      / (2 * widest + SIDE_BY_SIDE_CLEARANCE)))
-        return cls(np.array([(x0 + x1) / 2, (y0 + y1) / 2]), along, np.array(inward), scene.exit.width / 2, capacity)
+        return cls(np.array([(x0 + x1) / 2, (y0 + y1) / 2]), along, np.array(inward), scene.exit.width / 2, capacity,
+                   float(zone_depth))
 
     def passage(self, drive: TimedPath, radius: float) -> Window | None:
         """When the drive (from the depot into the room) is in the exit zone:
@@ -109,10 +123,29 @@ class ExitReservation:
         relative = drive.xy - self.origin
         depth = np.abs(relative @ self.inward)
         lateral = np.abs(relative @ self.along)
-        inside = np.flatnonzero((depth <= radius + ZONE_DEPTH) & (lateral <= self.half_width + radius))
+        inside = np.flatnonzero((depth <= radius + self.zone_depth) & (lateral <= self.half_width + radius))
         if inside.size == 0:
             return None
         return float(drive.t[inside[0]]), float(drive.t[inside[-1]])
+
+    @staticmethod
+    def trip_windows(window: Window | None, drive_duration: float, pick_time: float,
+                     stretch: float = 1.0) -> list[Window]:
+        """A trip's exit passages relative to its departure (s), from the
+        :meth:`passage` ``window`` of its drive out (``drive_duration`` s, depot
+        to grasp pose): in on the drive out and the mirror image on the drive
+        back, after the pick (``pick_time``, s), with the drive times multiplied
+        by ``stretch``. A grasp pose inside the exit zone (the window lasts to
+        the end of the drive) makes one passage of the two: the robot stands in
+        the exit while it picks, and a robot passing there meets it head-on."""
+        if window is None:
+            return []
+        duration = drive_duration * stretch
+        first, last = window[0] * stretch, window[1] * stretch
+        back = duration + pick_time
+        if window[1] >= drive_duration - 1e-9:
+            return [(first, back + duration - first)]
+        return [(first, last), (back + duration - last, back + duration - first)]
 
     def earliest_departure(self, departure: float, windows: list[Window], booked: tuple[Window, ...]) -> float:
         """The earliest departure at or after ``departure`` (s) at which every one of

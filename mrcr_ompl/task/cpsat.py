@@ -161,9 +161,8 @@ def trip_options(oracle: CostOracle, lookahead: bool, budget: Budget,
                 oracle.drive(robot_index, path), oracle.scene.robots[robot_index].radius)
             if window is not None:
                 # In on the drive out, and its mirror image on the drive back.
-                back = drive + oracle.pick_time
                 passages = tuple((_ms(first), max(_ms(first) + 1, _ms(last))) for first, last in
-                                 ((window[0], window[1]), (back + drive - window[1], back + drive - window[0])))
+                                 ExitReservation.trip_windows(window, drive, oracle.pick_time))
             options.append(TripOption(robot_index, object_index, path, blockers,
                                       _ms(oracle.trip_duration(robot_index, path)),
                                       _ms(drive + oracle.pick_time), reach, passages))

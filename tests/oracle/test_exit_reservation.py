@@ -94,3 +94,35 @@ def test_congestion_constant_must_be_non_negative(value):
     scene = Scene.load(SCENES / "exp1" / "clutter-k2-n7-s1.json")
     with pytest.raises(ValueError, match="congestion_per_robot"):
         CostOracle(scene, model="vg-exit", congestion_per_robot=value)
+
+
+@pytest.mark.parametrize("value", [-0.1, float("nan"), float("inf")])
+def test_exit_zone_depth_must_be_finite_and_non_negative(value):
+    scene = Scene.load(SCENES / "exp1" / "clutter-k2-n7-s1.json")
+    with pytest.raises(ValueError, match="exit_zone_depth"):
+        CostOracle(scene, model="vg-exit", exit_zone_depth=value)
+
+
+def test_a_deeper_exit_zone_books_a_longer_passage_around_the_shallow_one():
+    scene = Scene.load(SCENES / "exp1" / "clutter-k2-n7-s1.json")
+    shallow = CostOracle(scene, model="vg-exit", exit_zone_depth=0.1)
+    deep = CostOracle(scene, model="vg-exit", exit_zone_depth=0.5)
+    assert deep.exit_model.zone_depth == 0.5
+    path = shallow.path(0, 0, shallow.all_objects)
+    assert path is not None
+    (shallow_in, shallow_out), (deep_in, deep_out) = shallow.passage_windows(0, path), deep.passage_windows(0, path)
+    # In on the way out of the depot, then back: each deep passage contains the shallow one.
+    assert deep_in[0] < shallow_in[0] < shallow_in[1] < deep_in[1]
+    assert deep_out[0] < shallow_out[0] < shallow_out[1] < deep_out[1]
+    # The namespace of a persistent cache tells the two models apart.
+    assert shallow.cache_namespace() != deep.cache_namespace()
+
+
+def test_a_grasp_pose_in_the_exit_books_one_passage_through_the_pick():
+    # Drive out of 10 s, pick of 3 s: in the zone from 4 s to 6 s on the way out...
+    assert ExitReservation.trip_windows((4.0, 6.0), 10.0, 3.0) == [(4.0, 6.0), (17.0, 19.0)]
+    # ... or from 8 s to the grasp pose, where it stands while it picks and until it leaves the zone again.
+    assert ExitReservation.trip_windows((8.0, 10.0), 10.0, 3.0) == [(8.0, 15.0)]
+    # Stretched drives, the pick unstretched.
+    assert ExitReservation.trip_windows((8.0, 10.0), 10.0, 3.0, 1.5) == [(12.0, 21.0)]
+    assert ExitReservation.trip_windows(None, 10.0, 3.0) == []
