@@ -76,10 +76,7 @@ CAUSES = ("departure", "exit", "depot_lane", "room", "yielding", "lift_wait", "m
 
 def _regions(scene: Scene, exit_zone: ExitReservation, points: np.ndarray, radius: float) -> np.ndarray:
     """Region code of every point (n, 2): exit zone, depot, or room."""
-    relative = points - exit_zone.origin
-    depth = np.abs(relative @ exit_zone.inward)
-    lateral = np.abs(relative @ exit_zone.along)
-    in_exit = (depth <= radius + EXIT_REGION_DEPTH) & (lateral <= exit_zone.half_width + radius)
+    in_exit = exit_zone.contains(points, radius)
     xmin, ymin, xmax, ymax = scene.depot_bounds()
     in_depot = ((points[:, 0] >= xmin) & (points[:, 0] <= xmax) & (points[:, 1] >= ymin) & (points[:, 1] <= ymax))
     return np.where(in_exit, _EXIT, np.where(in_depot, _DEPOT, _ROOM))
@@ -111,7 +108,7 @@ def attribute_trips(scene: Scene, trips: Sequence[Retrieval], simulation: VgRvoS
     pick_time, drop_time
         Seconds of one pick and one drop.
     """
-    exit_zone = ExitReservation.from_scene(scene)
+    exit_zone = ExitReservation.from_scene(scene, EXIT_REGION_DEPTH)
     dt = simulation.dt
     positions = np.stack(simulation.history)
     modes = np.stack(simulation.modes) if simulation.modes else np.zeros((0, len(scene.robots)), np.int8)

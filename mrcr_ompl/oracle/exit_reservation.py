@@ -117,13 +117,18 @@ class ExitReservation:
         return cls(np.array([(x0 + x1) / 2, (y0 + y1) / 2]), along, np.array(inward), scene.exit.width / 2, capacity,
                    float(zone_depth))
 
+    def contains(self, points: np.ndarray, radius: float) -> np.ndarray:
+        """Whether a disc of ``radius`` (m) centred at each of ``points`` (n, 2) is
+        in the exit zone: within ``zone_depth`` of the gap's line, beside it."""
+        relative = points - self.origin
+        depth = np.abs(relative @ self.inward)
+        lateral = np.abs(relative @ self.along)
+        return (depth <= radius + self.zone_depth) & (lateral <= self.half_width + radius)
+
     def passage(self, drive: TimedPath, radius: float) -> Window | None:
         """When the drive (from the depot into the room) is in the exit zone:
         (first, last) seconds after its start, or None if it never is."""
-        relative = drive.xy - self.origin
-        depth = np.abs(relative @ self.inward)
-        lateral = np.abs(relative @ self.along)
-        inside = np.flatnonzero((depth <= radius + self.zone_depth) & (lateral <= self.half_width + radius))
+        inside = np.flatnonzero(self.contains(drive.xy, radius))
         if inside.size == 0:
             return None
         return float(drive.t[inside[0]]), float(drive.t[inside[-1]])

@@ -156,13 +156,11 @@ def trip_options(oracle: CostOracle, lookahead: bool, budget: Budget,
             drive = oracle.drive(robot_index, path).duration
             reach = {blocker: (_ms(oracle.time_to_reach(robot_index, path, blocker)) if lookahead else 0)
                      for blocker in _bits(blockers)}
-            passages: tuple[tuple[int, int], ...] = ()
             window = None if exit_model is None else exit_model.passage(
                 oracle.drive(robot_index, path), oracle.scene.robots[robot_index].radius)
-            if window is not None:
-                # In on the drive out, and its mirror image on the drive back.
-                passages = tuple((_ms(first), max(_ms(first) + 1, _ms(last))) for first, last in
-                                 ExitReservation.trip_windows(window, drive, oracle.pick_time))
+            # In on the drive out and back, or once through a pick inside the exit zone.
+            passages = tuple((_ms(first), max(_ms(first) + 1, _ms(last))) for first, last in
+                             ExitReservation.trip_windows(window, drive, oracle.pick_time))
             options.append(TripOption(robot_index, object_index, path, blockers,
                                       _ms(oracle.trip_duration(robot_index, path)),
                                       _ms(drive + oracle.pick_time), reach, passages))
