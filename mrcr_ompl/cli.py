@@ -309,9 +309,12 @@ def main() -> None:
 @click.option("--cache", "cache_path", default=None, metavar="FILE",
               help="The oracle's SQLite cache of paths and drive timings: read, extended, and shared safely by "
                    "processes planning the same scene. A damaged row is recomputed, never used.")
+@click.option("--workers", type=click.IntRange(min=1), default=None,
+              help="Processes execution in the loop executes plans in [default: the cores available, at most "
+                   "4]. More judge more plans within --time-limit; without a limit the plan is the same.")
 def plan(scene_path: str, output: str, task: str, motion: str, lookahead: bool, seed: int,
          time_limit: float | None, refine: bool, figure: str | None, deterministic: bool,
-         cache_path: str | None) -> None:
+         cache_path: str | None, workers: int | None) -> None:
     """Plan SCENE and write a validated mrcr-plan/1 file."""
     from mrcr_ompl.oracle.cache import OracleCacheError
     from mrcr_ompl.pipeline import InfeasibleScene, InvalidPlanError, PlanningFailure, PlanRequest, plan_scene
@@ -332,7 +335,7 @@ def plan(scene_path: str, output: str, task: str, motion: str, lookahead: bool, 
             started = time.perf_counter()
             try:
                 result = plan_scene(scene, PlanRequest(task, motion, lookahead, seed, time_limit, refine,
-                                                       deterministic, cache_path), progress)
+                                                       deterministic, cache_path, workers), progress)
             except OracleCacheError as error:
                 _fail(EXIT_BAD_INPUT, f"--cache: {error}")
             except InfeasibleScene as error:
@@ -1129,12 +1132,15 @@ def compare(scene_options: tuple[str, ...], more_scenes: tuple[str, ...], planne
               help=f"Seconds per run, at most {MAX_TIME_LIMIT:g}.")
 @click.option("--jobs", type=click.IntRange(min=1), default=1, show_default=True,
               help="Runs at a time, each in its own process.")
+@click.option("--workers", type=click.IntRange(min=1), default=None,
+              help="Processes each run's execution in the loop uses (mrcr plan --workers) [default: the cores "
+                   "available over --jobs, at least 1; 1 with --executor dask].")
 @click.option("--db", "db_output", required=True, help="SQLite database to write (.db).")
 @click.option("--csv", "csv_output", default=None, help="Also write one row per run (.csv).")
 @_executor_options
 def bench(scene_options: tuple[str, ...], more_scenes: tuple[str, ...], task_names: str, motion: str,
-          lookahead_mode: str, refine_mode: str, runs: int, time_limit: float, jobs: int, db_output: str,
-          csv_output: str | None, executor_kind: str, scheduler: str | None) -> None:
+          lookahead_mode: str, refine_mode: str, runs: int, time_limit: float, jobs: int, workers: int | None,
+          db_output: str, csv_output: str | None, executor_kind: str, scheduler: str | None) -> None:
     """Benchmark task planners on scenes and write a SQLite database of the runs.
 
     Every (scene, task planner, lookahead, run) runs mrcr plan's pipeline in a
@@ -1165,8 +1171,10 @@ def bench(scene_options: tuple[str, ...], more_scenes: tuple[str, ...], task_nam
             run_and_write()
 
     def run_and_write() -> None:
+        loop_workers = workers if workers is not None else (
+            1 if executor_kind == "dask" else benchmark.loop_workers(jobs))
         runs_to_do = benchmark.make_bench_tasks(list(scenes.values()), tasks, motion, lookaheads, runs, time_limit,
-                                                refines)
+                                                refines, loop_workers)
         journal = benchmark.bench_journal_path(db_path)
         todo = benchmark.pending_bench_count(runs_to_do, journal)
         with _run_progress(todo, "bench") as report:

@@ -21,7 +21,7 @@ from typing import Any
 
 from mrcr_ompl.errors import BadInput, InfeasibleScene, InvalidPlanError, MrcrError, NoPlanInTime
 from mrcr_ompl.execution import ExecutionResult, ExecutionStatus, assemble_plan, check_scene, executor_entry
-from mrcr_ompl.execution.refinement import refine
+from mrcr_ompl.execution.refinement import default_workers, refine
 from mrcr_ompl.feasibility import check_feasible
 from mrcr_ompl.oracle import CostOracle
 from mrcr_ompl.plan_format import Plan
@@ -80,6 +80,11 @@ class PlanRequest:
     (:mod:`mrcr_ompl.oracle.cache`), read and extended, and shared safely by
     processes planning the same scene; opening it raises
     :class:`~mrcr_ompl.oracle.cache.OracleCacheError` when it cannot be used.
+
+    ``workers`` is how many processes execution in the loop executes plans in
+    (:mod:`mrcr_ompl.execution.refinement`; None: the cores this process may
+    use, at most four). More judge more plans within a time limit; without one
+    the plan is the same for any number.
     """
 
     task: str = "dp"
@@ -90,6 +95,7 @@ class PlanRequest:
     refine: bool = True
     deterministic: bool = False
     cache: str | os.PathLike[str] | None = None
+    workers: int | None = None
 
     def __post_init__(self) -> None:
         if self.time_limit is not None and (isinstance(self.time_limit, bool) or not math.isfinite(self.time_limit)
@@ -97,6 +103,9 @@ class PlanRequest:
             raise BadInput(f"time_limit: must be a finite number of seconds > 0 or None, got {self.time_limit!r}")
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
             raise BadInput(f"seed: must be an integer >= 0, got {self.seed!r}")
+        if self.workers is not None and (isinstance(self.workers, bool) or not isinstance(self.workers, int)
+                                         or self.workers < 1):
+            raise BadInput(f"workers: must be an integer >= 1 or None, got {self.workers!r}")
 
 
 def plan_scene(scene: Scene, request: PlanRequest = PlanRequest(),
@@ -199,7 +208,8 @@ def _plan_with(oracle: CostOracle, scene: Scene, request: PlanRequest, planner: 
                                - VALIDATION_SHARE * request.time_limit)
         refinement = refine(oracle, task_plan, motion_planner=request.motion, lookahead=request.lookahead,
                             seed=request.seed, seconds=loop_seconds, progress=progress,
-                            add_greedy=request.task != "greedy", clock=not request.deterministic)
+                            add_greedy=request.task != "greedy", clock=not request.deterministic,
+                            workers=default_workers() if request.workers is None else request.workers)
     if refinement is not None:
         stats["simulated_makespan"] = round(refinement.executed, 6)
         stats["refinement"] = refinement.stats()

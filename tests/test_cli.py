@@ -451,6 +451,18 @@ def test_a_time_limit_outside_its_range_is_refused_at_parse_time_naming_it(runne
     assert sorted(tmp_path.rglob("*")) == before
 
 
+@pytest.mark.parametrize("value", ["0", "-2", "1.5", "many"])
+@pytest.mark.parametrize("command", ["plan", "bench"])
+def test_a_worker_count_below_one_is_refused_at_parse_time_naming_it(runner, scene_file, tmp_path, command, value):
+    arguments = {"plan": ["plan", str(scene_file), "-o", str(tmp_path / "plan.json")],
+                 "bench": ["bench", "--scenes", str(scene_file), "--tasks", "greedy", "--db", str(tmp_path / "out.db")]}
+    before = sorted(tmp_path.rglob("*"))
+    result = runner.invoke(main, arguments[command] + ["--workers", value])
+    assert result.exit_code == 2, result.output
+    assert "'--workers'" in result.output
+    assert sorted(tmp_path.rglob("*")) == before
+
+
 @pytest.mark.parametrize("arguments,option", [
     (["scene", "generate", "--kind", "clutter", "--robots", "2", "--objects", "3", "--seed", "-1"], "--seed"),
     (["scene", "generate", "--kind", "clutter", "--robots", "2", "--objects", "3", "--seed", str(2**70)], "--seed"),

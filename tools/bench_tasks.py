@@ -203,6 +203,8 @@ def main() -> None:
     parser.add_argument("--refine", choices=["on", "off", "both"], default="on",
                         help="execution in the loop (mrcr plan --refine); both: side by side")
     parser.add_argument("--jobs", type=int, default=2)
+    parser.add_argument("--workers", type=int, default=None,
+                        help="processes each run's execution loop uses (default: the cores over --jobs)")
     parser.add_argument("--db", default=None, help="the runs database (default out/bench-tasks-MOTION.db); "
                         "its journal makes a repeated command resume")
     parser.add_argument("--figure", default=None, help="write the ratio figure (.pdf/.png)")
@@ -231,8 +233,12 @@ def main() -> None:
                  for path in sorted((ROOT / "scenes" / "exp1").glob(f"{kind}-k2-n{n}-s*.json"))[:seeds]]
     scenes = {str(path.relative_to(ROOT) if path.is_relative_to(ROOT) else path): Scene.load(path) for path in files}
     refines = {"on": (True,), "off": (False,), "both": (True, False)}[arguments.refine]
+    workers = arguments.workers if arguments.workers is not None else bench.loop_workers(arguments.jobs)
+    if workers < 1:
+        parser.error(f"--workers: must be >= 1, got {workers}")
     runs = [run for task in tasks for run in bench.make_bench_tasks(list(scenes.values()), [task], arguments.motion,
-                                                                    lookaheads, 1, limits[task], refines)]
+                                                                    lookaheads, 1, limits[task], refines,
+                                                                    workers)]
     db_path = Path(arguments.db or ROOT / "out" / f"bench-tasks-{arguments.motion}.db")
     db_path.parent.mkdir(parents=True, exist_ok=True)
     journal = bench.bench_journal_path(db_path)

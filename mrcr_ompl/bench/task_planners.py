@@ -106,6 +106,8 @@ class BenchTask:
     seed: int
     time_limit: float
     refine: bool = True
+    #: Processes the run's execution in the loop may use (``PlanRequest.workers``).
+    workers: int = 1
 
     @property
     def guard_seconds(self) -> float:
@@ -161,6 +163,9 @@ class BenchRecord:
     yielding: float | None = None
     lift_wait: float | None = None
     model_allowance: float | None = None
+    #: Processes the loop executed plans in; None in a journal line that predates
+    #: the field (one).
+    workers: int | None = None
 
     @property
     def key(self) -> BenchKey:
@@ -186,7 +191,7 @@ def _record(task: BenchTask, status: str, message: str = "", wall_time: float = 
             **values: Any) -> BenchRecord:
     return BenchRecord(task.scene_name, task.scene_sha256, task.n_objects, task.k_robots, task.task, task.motion,
                        task.lookahead, task.seed, task.time_limit, status, wall_time=wall_time, refine=task.refine,
-                       message=" ".join(message.split()), **values)
+                       message=" ".join(message.split()), workers=task.workers, **values)
 
 
 def _number(value: Any) -> float | None:
@@ -210,7 +215,8 @@ def execute_bench_run(task: BenchTask) -> dict:
     with worker_guard(task.guard_seconds):
         from mrcr_ompl.pipeline import InfeasibleScene, InvalidPlanError, PlanningFailure, PlanRequest, plan_scene
 
-        request = PlanRequest(task.task, task.motion, task.lookahead, task.seed, task.time_limit, task.refine)
+        request = PlanRequest(task.task, task.motion, task.lookahead, task.seed, task.time_limit, task.refine,
+                              workers=task.workers)
         try:
             plan = plan_scene(Scene.from_dict(task.scene_document), request)
         except InfeasibleScene as error:
@@ -243,9 +249,11 @@ def execute_bench_run(task: BenchTask) -> dict:
 
 
 def make_bench_tasks(scenes: Sequence[Scene], tasks: Sequence[str], motion: str, lookaheads: Sequence[bool],
-                     runs: int, time_limit: float, refines: Sequence[bool] = (True,)) -> list[BenchTask]:
+                     runs: int, time_limit: float, refines: Sequence[bool] = (True,),
+                     workers: int = 1) -> list[BenchTask]:
     """Every (scene, task planner, lookahead, refine, run index) of a benchmark,
-    in that order; run i has seed i."""
+    in that order; run i has seed i. Each run's loop executes in ``workers``
+    processes (:func:`loop_workers`)."""
     bench_tasks = []
     for scene in scenes:
         document = scene.model_dump(mode="json")
@@ -256,8 +264,18 @@ def make_bench_tasks(scenes: Sequence[Scene], tasks: Sequence[str], motion: str,
                     for seed in range(runs):
                         bench_tasks.append(BenchTask(document, scene.name, sha, len(scene.objects),
                                                      len(scene.robots), task, motion, lookahead, seed,
-                                                     float(time_limit), refine))
+                                                     float(time_limit), refine, workers))
     return bench_tasks
+
+
+def loop_workers(jobs: int, cores: int | None = None) -> int:
+    """Processes for each run's execution loop when ``jobs`` runs share this
+    machine's ``cores`` (default: those this process may use, as
+    :func:`~mrcr_ompl.execution.refinement.default_workers` counts them): the
+    cores over the jobs, at least one, so that the runs do not oversubscribe."""
+    from mrcr_ompl.execution.refinement import default_workers
+
+    return max(1, (default_workers() if cores is None else cores) // max(1, jobs))
 
 
 def run_bench_tasks(tasks: Sequence[BenchTask], jobs: int, on_record: Callable[[BenchRecord], None],
@@ -297,7 +315,7 @@ def run_bench(tasks: Sequence[BenchTask], jobs: int, journal: Path,
 
 _SQL_TYPES = {"scene": "TEXT", "scene_sha256": "TEXT", "n_objects": "INTEGER", "k_robots": "INTEGER",
               "task": "TEXT", "motion": "TEXT", "lookahead": "INTEGER", "seed": "INTEGER", "status": "TEXT",
-              "refine": "INTEGER", "plans_simulated": "INTEGER",
+              "refine": "INTEGER", "plans_simulated": "INTEGER", "workers": "INTEGER",
               "message": "TEXT"}
 
 

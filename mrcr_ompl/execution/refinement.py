@@ -27,6 +27,17 @@ judges plans by the executor itself, within a time budget:
    search probed), so the budget goes to other basins rather than unused.
    Everything stops at the budget. Without a time limit there is one search.
 
+**Workers.** An execution takes seconds (about 4 s for two robots and 15
+objects under vg-rvo) and uses one core. With ``workers`` > 1 the loop runs,
+beside the plan it executes, the plans it would execute next if that one does
+not change its course (the next plans of the pool, the next neighbours in
+predicted order) in forked worker processes, and keeps their results until it
+asks for them. Its choices are those of one worker, in the same order: it only
+reaches them sooner, so that within a time limit it judges more plans, and
+without one (:data:`DEFAULT_MAX_PLANS`, counted over the plans it asked for)
+it returns the same plan with any number of workers. A result it never asks
+for (the neighbour after one that improved) is the price.
+
 The executors are deterministic for a given seed, so the execution the loop
 measured for the chosen plan is the plan's execution: it is returned, not run
 again. What a plan reports as predicted stays the cost model's value for the
@@ -37,9 +48,13 @@ from __future__ import annotations
 
 import logging
 import math
+import multiprocessing
+import os
 import time
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
+from multiprocessing.pool import Pool
+from types import TracebackType
 
 from mrcr_ompl.execution.registry import executor_entry
 from mrcr_ompl.execution.result import ExecutionResult
@@ -63,7 +78,27 @@ POOL_FIRST = 3
 #: stops it).
 DEFAULT_SECONDS, DEFAULT_MAX_PLANS = 20.0, 60
 
+#: At most this many worker processes by default (:func:`default_workers`):
+#: beyond it, most of what the workers execute ahead goes unused.
+MAX_DEFAULT_WORKERS = 4
+
 Sequences = tuple[tuple[int, ...], ...]
+Executed = tuple[float, TaskPlanResult, ExecutionResult]
+
+
+def default_workers() -> int:
+    """The cores this process may run on, at most :data:`MAX_DEFAULT_WORKERS`."""
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        cores = os.cpu_count() or 1
+    return max(1, min(cores, MAX_DEFAULT_WORKERS))
+
+
+def can_fork_workers() -> bool:
+    """Whether this process can start forked worker processes (POSIX, and not
+    itself a daemonic :mod:`multiprocessing` worker)."""
+    return "fork" in multiprocessing.get_all_start_methods() and not multiprocessing.current_process().daemon
 
 
 @dataclass(frozen=True)
@@ -85,6 +120,11 @@ class Refinement:
         Distinct plans in the pool.
     improvements
         Local-search steps that executed faster.
+    workers
+        Processes the plans were executed in.
+    simulations
+        Executions run, including those the workers ran ahead that the loop
+        never asked for (at least ``executions``).
     """
 
     task_plan: TaskPlanResult
@@ -93,6 +133,8 @@ class Refinement:
     executions: int
     pool_size: int
     improvements: int
+    workers: int = 1
+    simulations: int = 0
 
     @property
     def executed(self) -> float:
@@ -102,13 +144,15 @@ class Refinement:
     def stats(self) -> dict[str, float | int | None]:
         """The loop's entries for a plan's ``stats.refinement``: the simulated
         makespan (s) of the planner's own plan and of the chosen one, the
-        improvement (s), the plans simulated, the pool's size and the local
-        search's improving steps."""
+        improvement (s), the plans simulated (judged by the loop), the pool's
+        size, the local search's improving steps, the worker processes and the
+        simulations they ran (judged or not)."""
         initial = round(self.initial_executed, 6) if math.isfinite(self.initial_executed) else None
         return {"initial_simulated_makespan": initial, "simulated_makespan": round(self.executed, 6),
                 "improvement": None if initial is None else round(self.initial_executed - self.executed, 6),
                 "plans_simulated": self.executions, "pool": self.pool_size,
-                "local_improvements": self.improvements}
+                "local_improvements": self.improvements, "workers": self.workers,
+                "simulations": max(self.simulations, self.executions)}
 
 
 def _sequences(trips: Sequence[Retrieval], robots: int) -> Sequences:
@@ -152,9 +196,104 @@ def neighbours(sequences: Sequences) -> Iterator[Sequences]:
             yield from fresh(reordered)
 
 
+# -- executing plans, ahead in worker processes --------------------------------------
+
+#: In a worker process: the executor and what it executes with (installed by
+#: :func:`_install_worker` when the worker is forked).
+_WORKER: tuple[Callable[..., ExecutionResult], CostOracle, str, bool, int] | None = None
+
+
+def _install_worker(oracle: CostOracle, motion_planner: str, lookahead: bool, seed: int) -> None:
+    """Initialise a forked worker: it executes with the parent's oracle, read from
+    the memory it shares until written, never with the parent's on-disk cache."""
+    global _WORKER
+    oracle.forget_disk_cache()
+    _WORKER = (executor_entry(motion_planner).load(), oracle, motion_planner, lookahead, seed)
+
+
+def _execute_in_worker(plan: TaskPlanResult) -> tuple[ExecutionResult, float]:
+    """Execute one plan in a worker: the result and the seconds it took."""
+    assert _WORKER is not None, "the worker was not installed"
+    executor, oracle, motion_planner, lookahead, seed = _WORKER
+    begun = time.perf_counter()
+    result = executor(oracle, plan, motion_planner=motion_planner, lookahead=lookahead, seed=seed,
+                      time_limit=None, progress=None)
+    return result, time.perf_counter() - begun
+
+
+class _Executions:
+    """The plans the loop executed, by their sequences, and the executor that
+    executes more: in this process, or with ``workers`` > 1 the plan asked for
+    together with the next plans the loop named, in forked workers (see the
+    module docstring). Use it as a context manager, which ends the workers."""
+
+    def __init__(self, oracle: CostOracle, motion_planner: str, lookahead: bool, seed: int, workers: int) -> None:
+        self.oracle, self.motion_planner, self.lookahead, self.seed = oracle, motion_planner, lookahead, seed
+        self.robots = len(oracle.scene.robots)
+        self.executed: dict[Sequences, Executed] = {}
+        self.ahead: dict[Sequences, Executed] = {}
+        self.durations: list[float] = []
+        self.simulations = 0
+        self.workers = workers if workers > 1 and can_fork_workers() else 1
+        self._pool: Pool | None = None
+        if self.workers > 1:
+            context = multiprocessing.get_context("fork")
+            self._pool = context.Pool(self.workers, initializer=_install_worker,
+                                      initargs=(oracle, motion_planner, lookahead, seed))
+
+    def __enter__(self) -> _Executions:
+        return self
+
+    def __exit__(self, kind: type[BaseException] | None, error: BaseException | None,
+                 trace: TracebackType | None) -> None:
+        if self._pool is not None:
+            self._pool.terminate()
+            self._pool.join()
+            self._pool = None
+
+    def key(self, plan: TaskPlanResult) -> Sequences:
+        return _sequences(plan.trips, self.robots)
+
+    def value(self, key: Sequences) -> float:
+        """Executed makespan (s) of an executed plan (``inf`` if it failed)."""
+        return self.executed[key][0]
+
+    def execute(self, plan: TaskPlanResult, then: Sequence[TaskPlanResult] = ()) -> float:
+        """Executed makespan (s) of ``plan`` (``inf`` if it fails), executing it if
+        it was not yet; the workers left execute the first of ``then`` not yet
+        executed, at the same time, for later calls."""
+        key = self.key(plan)
+        if key in self.executed:
+            return self.value(key)
+        if key in self.ahead:
+            self.executed[key] = self.ahead.pop(key)
+            return self.value(key)
+        batch, keys = [plan], [key]
+        for following in then:
+            if len(batch) >= self.workers:
+                break
+            following_key = self.key(following)
+            if following_key not in self.executed and following_key not in self.ahead and following_key not in keys:
+                batch.append(following)
+                keys.append(following_key)
+        begun = time.perf_counter()
+        if self._pool is None or len(batch) == 1:
+            executor = executor_entry(self.motion_planner).load()
+            results = [executor(self.oracle, plan, motion_planner=self.motion_planner, lookahead=self.lookahead,
+                                seed=self.seed, time_limit=None, progress=None)]
+        else:
+            results = [result for result, _seconds in self._pool.map(_execute_in_worker, batch)]
+        self.durations.append(time.perf_counter() - begun)
+        self.simulations += len(batch)
+        for index, (batch_plan, batch_key, result) in enumerate(zip(batch, keys, results)):
+            entry = (result.makespan if result.solved else math.inf, batch_plan, result)
+            (self.executed if index == 0 else self.ahead)[batch_key] = entry
+        return self.value(key)
+
+
 def refine(oracle: CostOracle, task_plan: TaskPlanResult, *, motion_planner: str, lookahead: bool, seed: int,
            seconds: float | None, progress: Callable[[int, int], None] | None = None,
-           add_greedy: bool = True, clock: bool = True) -> Refinement | None:
+           add_greedy: bool = True, clock: bool = True, workers: int = 1) -> Refinement | None:
     """Choose, among the planner's plans and their neighbours, the one that executes fastest.
 
     Parameters
@@ -180,6 +319,9 @@ def refine(oracle: CostOracle, task_plan: TaskPlanResult, *, motion_planner: str
         False: without ``seconds``, only :data:`DEFAULT_MAX_PLANS` stops the loop,
         not :data:`DEFAULT_SECONDS`, so that it executes the same plans on any
         machine (``mrcr plan --deterministic``).
+    workers
+        Processes to execute plans in (see the module docstring); 1, or where
+        processes cannot be forked: this one alone.
 
     Returns
     -------
@@ -187,31 +329,30 @@ def refine(oracle: CostOracle, task_plan: TaskPlanResult, *, motion_planner: str
         None when no plan of the pool executes (the caller reports the planner's
         own plan's failure).
     """
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise ValueError(f"workers: must be an integer >= 1, got {workers!r}")
     started = time.perf_counter()
     if seconds is None:
         deadline = started + DEFAULT_SECONDS if clock else math.inf
     else:
         deadline = started + max(0.0, seconds)
     robots = len(oracle.scene.robots)
-    executor = executor_entry(motion_planner).load()
-    executed: dict[Sequences, tuple[float, TaskPlanResult, ExecutionResult]] = {}
-    durations: list[float] = []
+    with _Executions(oracle, motion_planner, lookahead, seed, workers) as executions:
+        return _refine(executions, task_plan, robots, seconds, deadline, progress, add_greedy, lookahead)
+
+
+def _refine(executions: _Executions, task_plan: TaskPlanResult, robots: int, seconds: float | None,
+            deadline: float, progress: Callable[[int, int], None] | None, add_greedy: bool,
+            lookahead: bool) -> Refinement | None:
+    """:func:`refine` once its executions are set up."""
+    oracle = executions.oracle
+    executed = executions.executed
 
     def affordable() -> bool:
         """Whether one more execution, as long as the longest so far, ends by the deadline."""
         if seconds is None and len(executed) >= DEFAULT_MAX_PLANS:
             return False
-        return time.perf_counter() + max(durations, default=0.0) <= deadline
-
-    def execute(plan: TaskPlanResult) -> float:
-        key = _sequences(plan.trips, robots)
-        if key not in executed:
-            begun = time.perf_counter()
-            result = executor(oracle, plan, motion_planner=motion_planner, lookahead=lookahead, seed=seed,
-                              time_limit=None, progress=None)
-            durations.append(time.perf_counter() - begun)
-            executed[key] = (result.makespan if result.solved else math.inf, plan, result)
-        return executed[key][0]
+        return time.perf_counter() + max(executions.durations, default=0.0) <= deadline
 
     # The planner's plan, then greedy's, then the planner's other plans best first.
     pool = [task_plan.trips]
@@ -225,12 +366,14 @@ def refine(oracle: CostOracle, task_plan: TaskPlanResult, *, motion_planner: str
         distinct.setdefault(_sequences(trips, robots), trips)
     waiting = list(distinct.values())
 
+    def pool_plan(trips: list[Retrieval]) -> TaskPlanResult:
+        return TaskPlanResult(task_plan.status, list(trips), max(trip.end for trip in trips), task_plan.message,
+                              lower_bound=task_plan.lower_bound)
+
     def execute_next_of_pool() -> None:
         trips = waiting.pop(0)
-        first = not executed
-        plan = task_plan if first else TaskPlanResult(task_plan.status, list(trips), max(trip.end for trip in trips),
-                                                      task_plan.message, lower_bound=task_plan.lower_bound)
-        execute(plan)
+        plan = task_plan if not executed else pool_plan(trips)
+        executions.execute(plan, [pool_plan(following) for following in waiting[:executions.workers - 1]])
 
     execute_next_of_pool()
     initial = next(iter(executed.values()))[0]
@@ -253,24 +396,23 @@ def refine(oracle: CostOracle, task_plan: TaskPlanResult, *, motion_planner: str
             break
         if searched and seconds is None:
             break
-        current = min(starts, key=lambda key: executed[key][0])
-        improvements += _descend(current, executed, searched, execute, affordable, oracle, task_plan, lookahead,
-                                 progress)
+        current = min(starts, key=executions.value)
+        improvements += _descend(current, executions, searched, affordable, task_plan, lookahead, progress)
     solved = {key: entry for key, entry in executed.items() if math.isfinite(entry[0])}
     if not solved:
         return None
     best_key = min(solved, key=lambda key: solved[key][0])
     _, plan, execution = executed[best_key]
-    return Refinement(plan, execution, initial, len(executed), len(distinct), improvements)
+    return Refinement(plan, execution, initial, len(executed), len(distinct), improvements, executions.workers,
+                      executions.simulations)
 
 
-def _descend(current: Sequences, executed: dict[Sequences, tuple[float, TaskPlanResult, ExecutionResult]],
-             searched: set[Sequences], execute: Callable[[TaskPlanResult], float], affordable: Callable[[], bool],
-             oracle: CostOracle, task_plan: TaskPlanResult, lookahead: bool,
-             progress: Callable[[int, int], None] | None) -> int:
+def _descend(current: Sequences, executions: _Executions, searched: set[Sequences], affordable: Callable[[], bool],
+             task_plan: TaskPlanResult, lookahead: bool, progress: Callable[[int, int], None] | None) -> int:
     """First-improvement local search from ``current`` on executed makespan (the
     module docstring); adds every plan it passes through to ``searched`` and
     returns its improving steps."""
+    oracle, executed = executions.oracle, executions.executed
     improvements = 0
     searched.add(current)
     while affordable():
@@ -285,16 +427,17 @@ def _descend(current: Sequences, executed: dict[Sequences, tuple[float, TaskPlan
             if state is not None:
                 ranked.append((state.makespan, neighbour, state))
         ranked.sort(key=lambda item: item[0])
-        for probe, (predicted, neighbour, state) in enumerate(ranked[:PROBES_PER_ROUND]):
+        probes = [TaskPlanResult(task_plan.status, state.trips(), state.makespan, task_plan.message,
+                                 lower_bound=task_plan.lower_bound) for _, _, state in ranked[:PROBES_PER_ROUND]]
+        for probe, (predicted, neighbour, _state) in enumerate(ranked[:PROBES_PER_ROUND]):
             if not affordable():
                 break
-            plan = TaskPlanResult(task_plan.status, state.trips(), state.makespan, task_plan.message,
-                                  lower_bound=task_plan.lower_bound)
-            value = execute(plan)
+            value = executions.execute(probes[probe], probes[probe + 1:])
             if progress is not None:
                 progress(len(executed), len(executed) + len(ranked) - probe - 1)
-            if value < executed[current][0] - 1e-9:
-                logger.debug("refine: %.3f s -> %.3f s (predicted %.3f s)", executed[current][0], value, predicted)
+            if value < executions.value(current) - 1e-9:
+                logger.debug("refine: %.3f s -> %.3f s (predicted %.3f s)", executions.value(current), value,
+                             predicted)
                 current = neighbour
                 searched.add(current)
                 improvements += 1

@@ -184,6 +184,13 @@ class CostOracle:
             self._disk.close()
             self._disk = None
 
+    def forget_disk_cache(self) -> None:
+        """Stop reading and extending the on-disk cache, without flushing it: for a
+        short-lived process forked from the one that opened it (a worker of the
+        execution loop), which leaves the file and the queued rows to the parent
+        (the cache never uses an inherited connection). Answers stay in memory."""
+        self._disk = None
+
     def __enter__(self) -> CostOracle:
         return self
 

@@ -196,3 +196,11 @@ def test_a_sweep_into_a_database_another_holds_exits_2_and_runs_nothing(tmp_path
     assert f"--db {tmp_path / 'out.db'}: {tmp_path / 'out.db'} is being written by pid " in result.output
     assert "(mrcr compare --db out.db) since " in result.output
     assert list(tmp_path.iterdir()) == []
+
+
+def test_runs_share_the_cores_and_record_the_loop_workers(benchmarked: tuple[Path, str]) -> None:
+    folder, _ = benchmarked
+    # --jobs 2 on any machine: each run's loop gets the cores over the jobs, at least one.
+    expected = bench.loop_workers(2)
+    assert {row[0] for row in rows(folder / "out.db", "SELECT workers FROM runs")} == {expected}
+    assert [bench.loop_workers(jobs, cores=4) for jobs in (1, 2, 3, 4, 8)] == [4, 2, 1, 1, 1]

@@ -4,11 +4,13 @@ planner's own, it validates, and the loop keeps to its time."""
 from __future__ import annotations
 
 import itertools
+import sqlite3
 import time
 
 import pytest
 
-from mrcr_ompl.execution.refinement import neighbours, refine
+from mrcr_ompl.errors import BadInput
+from mrcr_ompl.execution.refinement import can_fork_workers, neighbours, refine
 from mrcr_ompl.oracle import CostOracle
 from mrcr_ompl.pipeline import PlanRequest, plan_scene
 from mrcr_ompl.scene import Scene
@@ -112,6 +114,49 @@ def test_budget_left_after_a_search_goes_to_restarts():
     # The first search is the same; the restarts can only add plans and find faster ones.
     assert budgeted.executions > once.executions
     assert budgeted.executed <= once.executed + 1e-9
+
+
+@pytest.mark.skipif(not can_fork_workers(), reason="worker processes are forked")
+def test_workers_reach_the_plan_one_worker_reaches():
+    small = make_scene(random_objects(4, seed=5, spacing=0.8), name="refine-workers")
+    oracle = CostOracle(small, model="vg-exit")
+    task_plan = plan_greedy(oracle, True)
+    runs = [refine(oracle, task_plan, motion_planner="vg-rvo", lookahead=True, seed=0, seconds=None, clock=False,
+                   add_greedy=False, workers=workers) for workers in (1, 2)]
+    alone, shared = runs
+    assert alone is not None and shared is not None
+    assert (alone.workers, shared.workers) == (1, 2)
+    # The same plans judged, in the same order: the same choice and count; the
+    # workers ran some plans ahead that the loop then never asked for.
+    assert assignment_key(shared.task_plan.trips, 2) == assignment_key(alone.task_plan.trips, 2)
+    assert shared.executed == alone.executed and shared.executions == alone.executions
+    assert shared.improvements == alone.improvements
+    assert alone.simulations == alone.executions and shared.simulations >= shared.executions
+    assert shared.execution.events == alone.execution.events
+    assert shared.stats()["workers"] == 2
+
+
+def test_a_bad_worker_count_is_refused_by_name(scene):
+    oracle = CostOracle(scene, model="vg-exit")
+    task_plan = plan_greedy(oracle, True)
+    for bad in (0, -1, 1.5, True):
+        with pytest.raises(ValueError, match="workers"):
+            refine(oracle, task_plan, motion_planner="vg-rvo", lookahead=True, seed=0, seconds=1.0, workers=bad)
+        with pytest.raises(BadInput, match="workers"):
+            PlanRequest("greedy", "vg-rvo", workers=bad)
+
+
+def test_workers_leave_the_oracle_cache_to_the_planning_process(scene, tmp_path):
+    cache = tmp_path / "oracle.sqlite"
+    first = plan_scene(scene, PlanRequest("greedy", "vg-rvo", time_limit=10.0, cache=cache, workers=2))
+    assert first.stats["refinement"]["workers"] == 2
+    with sqlite3.connect(cache) as connection:
+        drives = connection.execute("SELECT COUNT(*) FROM drives").fetchone()[0]
+        assert connection.execute("PRAGMA integrity_check").fetchone()[0] == "ok"
+    # The planning process wrote what it computed; the workers wrote nothing over it.
+    assert drives > 0
+    again = plan_scene(scene, PlanRequest("greedy", "vg-rvo", time_limit=10.0, cache=cache, workers=2))
+    assert validate_plan(first.to_json(), scene).valid and validate_plan(again.to_json(), scene).valid
 
 
 def test_without_the_loop_an_anytime_planner_leaves_time_for_the_simulation():
