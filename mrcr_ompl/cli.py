@@ -310,8 +310,9 @@ def main() -> None:
               help="The oracle's SQLite cache of paths and drive timings: read, extended, and shared safely by "
                    "processes planning the same scene. A damaged row is recomputed, never used.")
 @click.option("--workers", type=click.IntRange(min=1), default=None,
-              help="Processes execution in the loop executes plans in [default: the cores available, at most "
-                   "4]. More judge more plans within --time-limit; without a limit the plan is the same.")
+              help="Processes execution in the loop executes plans in [default: $MRCR_WORKERS, else the cores "
+                   "available, at most 4]. More judge more plans within --time-limit; without a limit the plan "
+                   "is the same.")
 def plan(scene_path: str, output: str, task: str, motion: str, lookahead: bool, seed: int,
          time_limit: float | None, refine: bool, figure: str | None, deterministic: bool,
          cache_path: str | None, workers: int | None) -> None:

@@ -82,9 +82,10 @@ class PlanRequest:
     :class:`~mrcr_ompl.oracle.cache.OracleCacheError` when it cannot be used.
 
     ``workers`` is how many processes execution in the loop executes plans in
-    (:mod:`mrcr_ompl.execution.refinement`; None: the cores this process may
-    use, at most four). More judge more plans within a time limit; without one
-    the plan is the same for any number.
+    (:mod:`mrcr_ompl.execution.refinement`; None: the environment variable
+    ``MRCR_WORKERS``, else the cores this process may use, at most four).
+    More judge more plans within a time limit; without one the plan is the
+    same for any number.
     """
 
     task: str = "dp"

@@ -2,10 +2,16 @@
 
 from __future__ import annotations
 
+import os
+
 import pytest
 
 from mrcr_ompl.scene import Scene
 from tests.helpers import make_scene, random_objects
+
+# The suite runs its tests side by side on every core already: one process per
+# loop by default (the tests of the workers ask for more by name).
+os.environ.setdefault("MRCR_WORKERS", "1")
 
 
 @pytest.fixture(scope="session")

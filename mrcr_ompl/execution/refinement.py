@@ -82,12 +82,33 @@ DEFAULT_SECONDS, DEFAULT_MAX_PLANS = 20.0, 60
 #: beyond it, most of what the workers execute ahead goes unused.
 MAX_DEFAULT_WORKERS = 4
 
+#: The environment variable that sets the default worker count (as
+#: ``OMP_NUM_THREADS`` does for OpenMP): for a process that runs several plans at
+#: once, e.g. a test suite spread over the cores.
+WORKERS_VARIABLE = "MRCR_WORKERS"
+
 Sequences = tuple[tuple[int, ...], ...]
 Executed = tuple[float, TaskPlanResult, ExecutionResult]
 
 
 def default_workers() -> int:
-    """The cores this process may run on, at most :data:`MAX_DEFAULT_WORKERS`."""
+    """The worker count :data:`WORKERS_VARIABLE` names, or else the cores this
+    process may run on, at most :data:`MAX_DEFAULT_WORKERS`.
+
+    Raises
+    ------
+    ValueError
+        The variable is set but not an integer >= 1 (the message names it).
+    """
+    named = os.environ.get(WORKERS_VARIABLE)
+    if named is not None:
+        try:
+            count = int(named)
+        except ValueError:
+            count = 0
+        if count < 1:
+            raise ValueError(f"{WORKERS_VARIABLE}: must be an integer >= 1, got {named!r}")
+        return count
     try:
         cores = len(os.sched_getaffinity(0))
     except AttributeError:  # not on Linux
@@ -211,14 +232,12 @@ def _install_worker(oracle: CostOracle, motion_planner: str, lookahead: bool, se
     _WORKER = (executor_entry(motion_planner).load(), oracle, motion_planner, lookahead, seed)
 
 
-def _execute_in_worker(plan: TaskPlanResult) -> tuple[ExecutionResult, float]:
-    """Execute one plan in a worker: the result and the seconds it took."""
+def _execute_in_worker(plan: TaskPlanResult) -> ExecutionResult:
+    """Execute one plan in a worker."""
     assert _WORKER is not None, "the worker was not installed"
     executor, oracle, motion_planner, lookahead, seed = _WORKER
-    begun = time.perf_counter()
-    result = executor(oracle, plan, motion_planner=motion_planner, lookahead=lookahead, seed=seed,
-                      time_limit=None, progress=None)
-    return result, time.perf_counter() - begun
+    return executor(oracle, plan, motion_planner=motion_planner, lookahead=lookahead, seed=seed,
+                    time_limit=None, progress=None)
 
 
 class _Executions:
@@ -229,6 +248,7 @@ class _Executions:
 
     def __init__(self, oracle: CostOracle, motion_planner: str, lookahead: bool, seed: int, workers: int) -> None:
         self.oracle, self.motion_planner, self.lookahead, self.seed = oracle, motion_planner, lookahead, seed
+        self.executor = executor_entry(motion_planner).load()
         self.robots = len(oracle.scene.robots)
         self.executed: dict[Sequences, Executed] = {}
         self.ahead: dict[Sequences, Executed] = {}
@@ -278,11 +298,10 @@ class _Executions:
                 keys.append(following_key)
         begun = time.perf_counter()
         if self._pool is None or len(batch) == 1:
-            executor = executor_entry(self.motion_planner).load()
-            results = [executor(self.oracle, plan, motion_planner=self.motion_planner, lookahead=self.lookahead,
-                                seed=self.seed, time_limit=None, progress=None)]
+            results = [self.executor(self.oracle, plan, motion_planner=self.motion_planner,
+                                     lookahead=self.lookahead, seed=self.seed, time_limit=None, progress=None)]
         else:
-            results = [result for result, _seconds in self._pool.map(_execute_in_worker, batch)]
+            results = self._pool.map(_execute_in_worker, batch)
         self.durations.append(time.perf_counter() - begun)
         self.simulations += len(batch)
         for index, (batch_plan, batch_key, result) in enumerate(zip(batch, keys, results)):

@@ -10,7 +10,7 @@ import time
 import pytest
 
 from mrcr_ompl.errors import BadInput
-from mrcr_ompl.execution.refinement import can_fork_workers, neighbours, refine
+from mrcr_ompl.execution.refinement import can_fork_workers, default_workers, neighbours, refine
 from mrcr_ompl.oracle import CostOracle
 from mrcr_ompl.pipeline import PlanRequest, plan_scene
 from mrcr_ompl.scene import Scene
@@ -92,7 +92,7 @@ def test_refining_never_executes_slower_than_the_planners_own_plan(scene, task):
 def test_the_loop_keeps_to_the_time_limit():
     scene = Scene.load(ROOT / "scenes" / "exp1" / "clutter-k2-n9-s0.json")
     started = time.perf_counter()
-    plan = plan_scene(scene, PlanRequest("greedy", "vg-rvo", time_limit=8.0))
+    plan = plan_scene(scene, PlanRequest("greedy", "vg-rvo", time_limit=8.0, workers=2))
     assert time.perf_counter() - started <= 8.0 + 1.0
     assert plan.stats["refinement"]["plans_simulated"] >= 1
 
@@ -107,8 +107,12 @@ def test_budget_left_after_a_search_goes_to_restarts():
     small = make_scene(random_objects(4, seed=5, spacing=0.8), name="refine-restarts")
     oracle = CostOracle(small, model="vg-exit")
     task_plan = plan_greedy(oracle, True)
-    once = refine(oracle, task_plan, motion_planner="vg-rvo", lookahead=True, seed=0, seconds=None, add_greedy=False)
-    budgeted = refine(oracle, task_plan, motion_planner="vg-rvo", lookahead=True, seed=0, seconds=12.0,
+    started = time.perf_counter()
+    once = refine(oracle, task_plan, motion_planner="vg-rvo", lookahead=True, seed=0, seconds=None,
+                  add_greedy=False, clock=False)
+    # Time for the first search (however busy the machine) and as much again.
+    seconds = max(5.0, 2.5 * (time.perf_counter() - started))
+    budgeted = refine(oracle, task_plan, motion_planner="vg-rvo", lookahead=True, seed=0, seconds=seconds,
                       add_greedy=False)
     assert once is not None and budgeted is not None
     # The first search is the same; the restarts can only add plans and find faster ones.
@@ -134,6 +138,17 @@ def test_workers_reach_the_plan_one_worker_reaches():
     assert alone.simulations == alone.executions and shared.simulations >= shared.executions
     assert shared.execution.events == alone.execution.events
     assert shared.stats()["workers"] == 2
+
+
+def test_a_bad_worker_count_in_the_environment_is_refused_by_name(monkeypatch):
+    monkeypatch.setenv("MRCR_WORKERS", "3")
+    assert default_workers() == 3
+    for bad in ("0", "two", ""):
+        monkeypatch.setenv("MRCR_WORKERS", bad)
+        with pytest.raises(ValueError, match="MRCR_WORKERS"):
+            default_workers()
+    monkeypatch.delenv("MRCR_WORKERS")
+    assert 1 <= default_workers() <= 4
 
 
 def test_a_bad_worker_count_is_refused_by_name(scene):
