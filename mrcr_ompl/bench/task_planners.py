@@ -163,8 +163,10 @@ class BenchRecord:
     yielding: float | None = None
     lift_wait: float | None = None
     model_allowance: float | None = None
-    #: Processes the loop executed plans in; None in a journal line that predates
-    #: the field (one).
+    #: Processes the loop executed plans in (the run's ``stats.refinement.workers``;
+    #: the count asked for when the run failed; not part of the key, so a journal
+    #: resumed with another count mixes both); None without the loop, and in a
+    #: journal line that predates the field (one).
     workers: int | None = None
 
     @property
@@ -189,9 +191,10 @@ RUN_COLUMNS = tuple(f.name for f in fields(BenchRecord))
 
 def _record(task: BenchTask, status: str, message: str = "", wall_time: float = 0.0,
             **values: Any) -> BenchRecord:
+    values.setdefault("workers", task.workers if task.refine else None)
     return BenchRecord(task.scene_name, task.scene_sha256, task.n_objects, task.k_robots, task.task, task.motion,
                        task.lookahead, task.seed, task.time_limit, status, wall_time=wall_time, refine=task.refine,
-                       message=" ".join(message.split()), workers=task.workers, **values)
+                       message=" ".join(message.split()), **values)
 
 
 def _number(value: Any) -> float | None:
@@ -243,7 +246,7 @@ def execute_bench_run(task: BenchTask) -> dict:
                          planning_time=float(plan.planning_time),
                          simulated_makespan=_number(refinement.get("simulated_makespan")),
                          initial_simulated_makespan=_number(refinement.get("initial_simulated_makespan")),
-                         plans_simulated=refinement.get("plans_simulated"),
+                         plans_simulated=refinement.get("plans_simulated"), workers=refinement.get("workers"),
                          **{cause: _number(breakdown.get(cause)) for cause in TIME_CAUSES})
         return asdict(record)
 
