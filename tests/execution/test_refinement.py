@@ -110,8 +110,8 @@ def test_budget_left_after_a_search_goes_to_restarts():
     started = time.perf_counter()
     once = refine(oracle, task_plan, motion_planner="vg-rvo", lookahead=True, seed=0, seconds=None,
                   add_greedy=False, clock=False)
-    # Time for the first search (however busy the machine) and as much again.
-    seconds = max(5.0, 2.5 * (time.perf_counter() - started))
+    # Time for the first search (however busy the machine) and more than half as much again.
+    seconds = max(4.0, 1.6 * (time.perf_counter() - started))
     budgeted = refine(oracle, task_plan, motion_planner="vg-rvo", lookahead=True, seed=0, seconds=seconds,
                       add_greedy=False)
     assert once is not None and budgeted is not None
@@ -163,14 +163,14 @@ def test_a_bad_worker_count_is_refused_by_name(scene):
 
 def test_workers_leave_the_oracle_cache_to_the_planning_process(scene, tmp_path):
     cache = tmp_path / "oracle.sqlite"
-    first = plan_scene(scene, PlanRequest("greedy", "vg-rvo", time_limit=10.0, cache=cache, workers=2))
+    first = plan_scene(scene, PlanRequest("greedy", "vg-rvo", time_limit=6.0, cache=cache, workers=2))
     assert first.stats["refinement"]["workers"] == 2
     with sqlite3.connect(cache) as connection:
         drives = connection.execute("SELECT COUNT(*) FROM drives").fetchone()[0]
         assert connection.execute("PRAGMA integrity_check").fetchone()[0] == "ok"
     # The planning process wrote what it computed; the workers wrote nothing over it.
     assert drives > 0
-    again = plan_scene(scene, PlanRequest("greedy", "vg-rvo", time_limit=10.0, cache=cache, workers=2))
+    again = plan_scene(scene, PlanRequest("greedy", "vg-rvo", time_limit=6.0, cache=cache, workers=2))
     assert validate_plan(first.to_json(), scene).valid and validate_plan(again.to_json(), scene).valid
 
 
