@@ -154,8 +154,8 @@ class Refinement:
     executions: int
     pool_size: int
     improvements: int
-    workers: int = 1
-    simulations: int = 0
+    workers: int
+    simulations: int
 
     @property
     def executed(self) -> float:
@@ -173,7 +173,7 @@ class Refinement:
                 "improvement": None if initial is None else round(self.initial_executed - self.executed, 6),
                 "plans_simulated": self.executions, "pool": self.pool_size,
                 "local_improvements": self.improvements, "workers": self.workers,
-                "simulations": max(self.simulations, self.executions)}
+                "simulations": self.simulations}
 
 
 def _sequences(trips: Sequence[Retrieval], robots: int) -> Sequences:
@@ -219,25 +219,34 @@ def neighbours(sequences: Sequences) -> Iterator[Sequences]:
 
 # -- executing plans, ahead in worker processes --------------------------------------
 
-#: In a worker process: the executor and what it executes with (installed by
-#: :func:`_install_worker` when the worker is forked).
-_WORKER: tuple[Callable[..., ExecutionResult], CostOracle, str, bool, int] | None = None
+#: What a plan is executed with: the executor, the oracle, the motion planner's
+#: name, lookahead and the seed.
+Setup = tuple[Callable[..., ExecutionResult], CostOracle, str, bool, int]
+
+#: In a worker process: its :data:`Setup` (installed by :func:`_install_worker`
+#: when the worker is forked).
+_WORKER: Setup | None = None
 
 
-def _install_worker(oracle: CostOracle, motion_planner: str, lookahead: bool, seed: int) -> None:
+def _execute(setup: Setup, plan: TaskPlanResult) -> ExecutionResult:
+    """Execute one plan, without a time limit."""
+    executor, oracle, motion_planner, lookahead, seed = setup
+    return executor(oracle, plan, motion_planner=motion_planner, lookahead=lookahead, seed=seed,
+                    time_limit=None, progress=None)
+
+
+def _install_worker(setup: Setup) -> None:
     """Initialise a forked worker: it executes with the parent's oracle, read from
     the memory it shares until written, never with the parent's on-disk cache."""
     global _WORKER
-    oracle.forget_disk_cache()
-    _WORKER = (executor_entry(motion_planner).load(), oracle, motion_planner, lookahead, seed)
+    setup[1].forget_disk_cache()
+    _WORKER = setup
 
 
 def _execute_in_worker(plan: TaskPlanResult) -> ExecutionResult:
     """Execute one plan in a worker."""
     assert _WORKER is not None, "the worker was not installed"
-    executor, oracle, motion_planner, lookahead, seed = _WORKER
-    return executor(oracle, plan, motion_planner=motion_planner, lookahead=lookahead, seed=seed,
-                    time_limit=None, progress=None)
+    return _execute(_WORKER, plan)
 
 
 class _Executions:
@@ -247,8 +256,8 @@ class _Executions:
     module docstring). Use it as a context manager, which ends the workers."""
 
     def __init__(self, oracle: CostOracle, motion_planner: str, lookahead: bool, seed: int, workers: int) -> None:
-        self.oracle, self.motion_planner, self.lookahead, self.seed = oracle, motion_planner, lookahead, seed
-        self.executor = executor_entry(motion_planner).load()
+        self.oracle, self.lookahead = oracle, lookahead
+        self.setup: Setup = (executor_entry(motion_planner).load(), oracle, motion_planner, lookahead, seed)
         self.robots = len(oracle.scene.robots)
         self.executed: dict[Sequences, Executed] = {}
         self.ahead: dict[Sequences, Executed] = {}
@@ -258,8 +267,7 @@ class _Executions:
         self._pool: Pool | None = None
         if self.workers > 1:
             context = multiprocessing.get_context("fork")
-            self._pool = context.Pool(self.workers, initializer=_install_worker,
-                                      initargs=(oracle, motion_planner, lookahead, seed))
+            self._pool = context.Pool(self.workers, initializer=_install_worker, initargs=(self.setup,))
 
     def __enter__(self) -> _Executions:
         return self
@@ -298,8 +306,7 @@ class _Executions:
                 keys.append(following_key)
         begun = time.perf_counter()
         if self._pool is None or len(batch) == 1:
-            results = [self.executor(self.oracle, plan, motion_planner=self.motion_planner,
-                                     lookahead=self.lookahead, seed=self.seed, time_limit=None, progress=None)]
+            results = [_execute(self.setup, plan)]
         else:
             results = self._pool.map(_execute_in_worker, batch)
         self.durations.append(time.perf_counter() - begun)
@@ -355,17 +362,14 @@ def refine(oracle: CostOracle, task_plan: TaskPlanResult, *, motion_planner: str
         deadline = started + DEFAULT_SECONDS if clock else math.inf
     else:
         deadline = started + max(0.0, seconds)
-    robots = len(oracle.scene.robots)
     with _Executions(oracle, motion_planner, lookahead, seed, workers) as executions:
-        return _refine(executions, task_plan, robots, seconds, deadline, progress, add_greedy, lookahead)
+        return _refine(executions, task_plan, seconds, deadline, progress, add_greedy)
 
 
-def _refine(executions: _Executions, task_plan: TaskPlanResult, robots: int, seconds: float | None,
-            deadline: float, progress: Callable[[int, int], None] | None, add_greedy: bool,
-            lookahead: bool) -> Refinement | None:
+def _refine(executions: _Executions, task_plan: TaskPlanResult, seconds: float | None, deadline: float,
+            progress: Callable[[int, int], None] | None, add_greedy: bool) -> Refinement | None:
     """:func:`refine` once its executions are set up."""
-    oracle = executions.oracle
-    executed = executions.executed
+    oracle, lookahead, executed = executions.oracle, executions.lookahead, executions.executed
 
     def affordable() -> bool:
         """Whether one more execution, as long as the longest so far, ends by the deadline."""
@@ -382,7 +386,7 @@ def _refine(executions: _Executions, task_plan: TaskPlanResult, robots: int, sec
     pool.extend(task_plan.candidates)
     distinct: dict[Sequences, list[Retrieval]] = {}
     for trips in pool:
-        distinct.setdefault(_sequences(trips, robots), trips)
+        distinct.setdefault(_sequences(trips, executions.robots), trips)
     waiting = list(distinct.values())
 
     def pool_plan(trips: list[Retrieval]) -> TaskPlanResult:
@@ -416,7 +420,7 @@ def _refine(executions: _Executions, task_plan: TaskPlanResult, robots: int, sec
         if searched and seconds is None:
             break
         current = min(starts, key=executions.value)
-        improvements += _descend(current, executions, searched, affordable, task_plan, lookahead, progress)
+        improvements += _descend(current, executions, searched, affordable, task_plan, progress)
     solved = {key: entry for key, entry in executed.items() if math.isfinite(entry[0])}
     if not solved:
         return None
@@ -427,11 +431,11 @@ def _refine(executions: _Executions, task_plan: TaskPlanResult, robots: int, sec
 
 
 def _descend(current: Sequences, executions: _Executions, searched: set[Sequences], affordable: Callable[[], bool],
-             task_plan: TaskPlanResult, lookahead: bool, progress: Callable[[int, int], None] | None) -> int:
+             task_plan: TaskPlanResult, progress: Callable[[int, int], None] | None) -> int:
     """First-improvement local search from ``current`` on executed makespan (the
     module docstring); adds every plan it passes through to ``searched`` and
     returns its improving steps."""
-    oracle, executed = executions.oracle, executions.executed
+    oracle, lookahead, executed = executions.oracle, executions.lookahead, executions.executed
     improvements = 0
     searched.add(current)
     while affordable():
