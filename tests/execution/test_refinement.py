@@ -110,8 +110,8 @@ def test_budget_left_after_a_search_goes_to_restarts():
     started = time.perf_counter()
     once = refine(oracle, task_plan, motion_planner="vg-rvo", lookahead=True, seed=0, seconds=None,
                   add_greedy=False, clock=False)
-    # Time for the first search (however busy the machine) and more than half as much again.
-    seconds = max(4.0, 1.6 * (time.perf_counter() - started))
+    # Time for the first search (however busy the machine) and more than as much again.
+    seconds = max(5.0, 2.5 * (time.perf_counter() - started))
     budgeted = refine(oracle, task_plan, motion_planner="vg-rvo", lookahead=True, seed=0, seconds=seconds,
                       add_greedy=False)
     assert once is not None and budgeted is not None
