@@ -92,7 +92,7 @@ def test_refining_never_executes_slower_than_the_planners_own_plan(scene, task):
 def test_the_loop_keeps_to_the_time_limit():
     scene = Scene.load(ROOT / "scenes" / "exp1" / "clutter-k2-n9-s0.json")
     started = time.perf_counter()
-    plan = plan_scene(scene, PlanRequest("greedy", "vg-rvo", time_limit=8.0, workers=2))
+    plan = plan_scene(scene, PlanRequest("greedy", "vg-rvo", time_limit=8.0))
     assert time.perf_counter() - started <= 8.0 + 1.0
     assert plan.stats["refinement"]["plans_simulated"] >= 1
 
