@@ -25,7 +25,10 @@ judges plans by the executor itself, within a time budget:
    executed plan of the pool no search has passed through (executing more of
    the pool when there is none; once the pool is done, from the best plan a
    search probed), so the budget goes to other basins rather than unused.
-   Everything stops at the budget. Without a time limit there is one search.
+   Everything stops at the budget: the loop starts no execution it expects to
+   end past it (from the longest so far), and an execution still running at
+   the deadline is cut there and not counted (only the planner's own plan is
+   always executed whole). Without a time limit there is one search.
 
 **Workers.** An execution takes seconds (about 4 s for two robots and 15
 objects under vg-rvo) and uses one core. With ``workers`` > 1 the loop runs,
@@ -57,7 +60,7 @@ from multiprocessing.pool import Pool
 from types import TracebackType
 
 from mrcr_ompl.execution.registry import executor_entry
-from mrcr_ompl.execution.result import ExecutionResult
+from mrcr_ompl.execution.result import ExecutionResult, ExecutionStatus
 from mrcr_ompl.oracle import CostOracle, Retrieval
 from mrcr_ompl.task.greedy import plan_greedy
 from mrcr_ompl.task.result import TaskPlanResult, assignment_key
@@ -228,11 +231,12 @@ Setup = tuple[Callable[..., ExecutionResult], CostOracle, str, bool, int]
 _WORKER: Setup | None = None
 
 
-def _execute(setup: Setup, plan: TaskPlanResult) -> ExecutionResult:
-    """Execute one plan, without a time limit."""
+def _execute(setup: Setup, plan: TaskPlanResult, time_limit: float | None) -> ExecutionResult:
+    """Execute one plan within ``time_limit`` wall-clock seconds (None: no limit;
+    past it the result is TIMEOUT)."""
     executor, oracle, motion_planner, lookahead, seed = setup
     return executor(oracle, plan, motion_planner=motion_planner, lookahead=lookahead, seed=seed,
-                    time_limit=None, progress=None)
+                    time_limit=time_limit, progress=None)
 
 
 def _install_worker(setup: Setup) -> None:
@@ -243,26 +247,31 @@ def _install_worker(setup: Setup) -> None:
     _WORKER = setup
 
 
-def _execute_in_worker(plan: TaskPlanResult) -> ExecutionResult:
-    """Execute one plan in a worker."""
+def _execute_in_worker(plan: TaskPlanResult, time_limit: float | None) -> ExecutionResult:
+    """Execute one plan in a worker, as :func:`_execute`."""
     assert _WORKER is not None, "the worker was not installed"
-    return _execute(_WORKER, plan)
+    return _execute(_WORKER, plan, time_limit)
 
 
 class _Executions:
     """The plans the loop executed, by their sequences, and the executor that
     executes more: in this process, or with ``workers`` > 1 the plan asked for
     together with the next plans the loop named, in forked workers (see the
-    module docstring). Use it as a context manager, which ends the workers."""
+    module docstring). Every execution ends by ``deadline`` (a
+    :func:`time.perf_counter` instant): one that would run past it is cut, and
+    once one the loop asked for is cut, :attr:`cut` is set and the loop stops.
+    Use it as a context manager, which ends the workers."""
 
-    def __init__(self, oracle: CostOracle, motion_planner: str, lookahead: bool, seed: int, workers: int) -> None:
-        self.oracle, self.lookahead = oracle, lookahead
+    def __init__(self, oracle: CostOracle, motion_planner: str, lookahead: bool, seed: int, workers: int,
+                 deadline: float) -> None:
+        self.oracle, self.lookahead, self.deadline = oracle, lookahead, deadline
         self.setup: Setup = (executor_entry(motion_planner).load(), oracle, motion_planner, lookahead, seed)
         self.robots = len(oracle.scene.robots)
         self.executed: dict[Sequences, Executed] = {}
         self.ahead: dict[Sequences, Executed] = {}
         self.durations: list[float] = []
         self.simulations = 0
+        self.cut = False
         self.workers = workers if workers > 1 and can_fork_workers() else 1
         self._pool: Pool | None = None
         if self.workers > 1:
@@ -286,10 +295,13 @@ class _Executions:
         """Executed makespan (s) of an executed plan (``inf`` if it failed)."""
         return self.executed[key][0]
 
-    def execute(self, plan: TaskPlanResult, then: Sequence[TaskPlanResult] = ()) -> float:
+    def execute(self, plan: TaskPlanResult, then: Sequence[TaskPlanResult] = (), *,
+                bounded: bool = True) -> float | None:
         """Executed makespan (s) of ``plan`` (``inf`` if it fails), executing it if
         it was not yet; the workers left execute the first of ``then`` not yet
-        executed, at the same time, for later calls."""
+        executed, at the same time, for later calls. None when the deadline cut
+        ``plan`` (or ``bounded`` is False: no deadline for it, for the
+        planner's own plan)."""
         key = self.key(plan)
         if key in self.executed:
             return self.value(key)
@@ -305,15 +317,22 @@ class _Executions:
                 batch.append(following)
                 keys.append(following_key)
         begun = time.perf_counter()
+        limit = self.deadline - begun if math.isfinite(self.deadline) else None
+        limits = [limit if bounded or index > 0 else None for index in range(len(batch))]
         if self._pool is None or len(batch) == 1:
-            results = [_execute(self.setup, plan)]
+            results = [_execute(self.setup, plan, limits[0])]
         else:
-            results = self._pool.map(_execute_in_worker, batch)
+            results = self._pool.starmap(_execute_in_worker, zip(batch, limits))
         self.durations.append(time.perf_counter() - begun)
         self.simulations += len(batch)
         for index, (batch_plan, batch_key, result) in enumerate(zip(batch, keys, results)):
+            if result.status is ExecutionStatus.TIMEOUT and limits[index] is not None:
+                continue
             entry = (result.makespan if result.solved else math.inf, batch_plan, result)
             (self.executed if index == 0 else self.ahead)[batch_key] = entry
+        if key not in self.executed:
+            self.cut = True
+            return None
         return self.value(key)
 
 
@@ -362,7 +381,7 @@ def refine(oracle: CostOracle, task_plan: TaskPlanResult, *, motion_planner: str
         deadline = started + DEFAULT_SECONDS if clock else math.inf
     else:
         deadline = started + max(0.0, seconds)
-    with _Executions(oracle, motion_planner, lookahead, seed, workers) as executions:
+    with _Executions(oracle, motion_planner, lookahead, seed, workers, deadline) as executions:
         return _refine(executions, task_plan, seconds, deadline, progress, add_greedy)
 
 
@@ -372,8 +391,9 @@ def _refine(executions: _Executions, task_plan: TaskPlanResult, seconds: float |
     oracle, lookahead, executed = executions.oracle, executions.lookahead, executions.executed
 
     def affordable() -> bool:
-        """Whether one more execution, as long as the longest so far, ends by the deadline."""
-        if seconds is None and len(executed) >= DEFAULT_MAX_PLANS:
+        """Whether one more execution, as long as the longest so far, ends by the
+        deadline (an execution that would not is cut there)."""
+        if executions.cut or (seconds is None and len(executed) >= DEFAULT_MAX_PLANS):
             return False
         return time.perf_counter() + max(executions.durations, default=0.0) <= deadline
 
@@ -396,7 +416,8 @@ def _refine(executions: _Executions, task_plan: TaskPlanResult, seconds: float |
     def execute_next_of_pool() -> None:
         trips = waiting.pop(0)
         plan = task_plan if not executed else pool_plan(trips)
-        executions.execute(plan, [pool_plan(following) for following in waiting[:executions.workers - 1]])
+        executions.execute(plan, [pool_plan(following) for following in waiting[:executions.workers - 1]],
+                           bounded=plan is not task_plan)
 
     execute_next_of_pool()
     initial = next(iter(executed.values()))[0]
@@ -456,6 +477,8 @@ def _descend(current: Sequences, executions: _Executions, searched: set[Sequence
             if not affordable():
                 break
             value = executions.execute(probes[probe], probes[probe + 1:])
+            if value is None:
+                break
             if progress is not None:
                 progress(len(executed), len(executed) + len(ranked) - probe - 1)
             if value < executions.value(current) - 1e-9:

@@ -10,7 +10,7 @@ import time
 import pytest
 
 from mrcr_ompl.errors import BadInput
-from mrcr_ompl.execution.refinement import can_fork_workers, default_workers, neighbours, refine
+from mrcr_ompl.execution.refinement import _Executions, can_fork_workers, default_workers, neighbours, refine
 from mrcr_ompl.oracle import CostOracle
 from mrcr_ompl.pipeline import PlanRequest, plan_scene
 from mrcr_ompl.scene import Scene
@@ -89,12 +89,31 @@ def test_refining_never_executes_slower_than_the_planners_own_plan(scene, task):
     assert refined.stats["predicted_makespan"] > 0 and refined.stats["predicted_makespan"] != refined.makespan
 
 
-def test_the_loop_keeps_to_the_time_limit():
+@pytest.mark.parametrize("workers", [1, pytest.param(2, marks=pytest.mark.skipif(
+    not can_fork_workers(), reason="worker processes are forked"))])
+def test_the_loop_keeps_to_the_time_limit(workers):
     scene = Scene.load(ROOT / "scenes" / "exp1" / "clutter-k2-n9-s0.json")
     started = time.perf_counter()
-    plan = plan_scene(scene, PlanRequest("greedy", "vg-rvo", time_limit=8.0))
+    plan = plan_scene(scene, PlanRequest("greedy", "vg-rvo", time_limit=8.0, workers=workers))
     assert time.perf_counter() - started <= 8.0 + 1.0
     assert plan.stats["refinement"]["plans_simulated"] >= 1
+    assert plan.stats["refinement"]["workers"] == workers
+
+
+@pytest.mark.parametrize("workers", [1, pytest.param(2, marks=pytest.mark.skipif(
+    not can_fork_workers(), reason="worker processes are forked"))])
+def test_an_execution_still_running_at_the_deadline_is_cut_and_not_counted(scene, workers):
+    oracle = CostOracle(scene, model="vg-exit")
+    task_plan = plan_greedy(oracle, True)
+    other = plan_dp(oracle, True)
+    with _Executions(oracle, "vg-rvo", True, 0, workers, deadline=time.perf_counter() + 0.05) as executions:
+        started = time.perf_counter()
+        assert executions.execute(task_plan, [other]) is None
+        assert time.perf_counter() - started < 1.0
+        assert executions.cut and not executions.executed and not executions.ahead
+        # The planner's own plan is executed whole, past the deadline.
+        assert executions.execute(task_plan, bounded=False) is not None
+        assert list(executions.executed) == [executions.key(task_plan)]
 
 
 def test_the_single_robot_baseline_is_not_refined_into_a_plan_of_several_robots(scene):
