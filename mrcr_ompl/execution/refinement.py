@@ -338,7 +338,8 @@ class _Executions:
 
 def refine(oracle: CostOracle, task_plan: TaskPlanResult, *, motion_planner: str, lookahead: bool, seed: int,
            seconds: float | None, progress: Callable[[int, int], None] | None = None,
-           add_greedy: bool = True, clock: bool = True, workers: int = 1) -> Refinement | None:
+           add_greedy: bool = True, clock: bool = True, workers: int = 1,
+           plans: int | None = None) -> Refinement | None:
     """Choose, among the planner's plans and their neighbours, the one that executes fastest.
 
     Parameters
@@ -367,6 +368,11 @@ def refine(oracle: CostOracle, task_plan: TaskPlanResult, *, motion_planner: str
     workers
         Processes to execute plans in (see the module docstring); 1, or where
         processes cannot be forked: this one alone.
+    plans
+        Stop once this many distinct plans are executed (None: at
+        :data:`DEFAULT_MAX_PLANS` without ``seconds``, only at the budget with
+        it). With ``seconds`` too large to end the loop, the loop, restarts
+        included, executes the same plans on any machine.
 
     Returns
     -------
@@ -376,24 +382,28 @@ def refine(oracle: CostOracle, task_plan: TaskPlanResult, *, motion_planner: str
     """
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise ValueError(f"workers: must be an integer >= 1, got {workers!r}")
+    if plans is not None and (isinstance(plans, bool) or not isinstance(plans, int) or plans < 1):
+        raise ValueError(f"plans: must be an integer >= 1 or None, got {plans!r}")
+    if plans is None and seconds is None:
+        plans = DEFAULT_MAX_PLANS
     started = time.perf_counter()
     if seconds is None:
         deadline = started + DEFAULT_SECONDS if clock else math.inf
     else:
         deadline = started + max(0.0, seconds)
     with _Executions(oracle, motion_planner, lookahead, seed, workers, deadline) as executions:
-        return _refine(executions, task_plan, seconds, deadline, progress, add_greedy)
+        return _refine(executions, task_plan, seconds, deadline, progress, add_greedy, plans)
 
 
 def _refine(executions: _Executions, task_plan: TaskPlanResult, seconds: float | None, deadline: float,
-            progress: Callable[[int, int], None] | None, add_greedy: bool) -> Refinement | None:
+            progress: Callable[[int, int], None] | None, add_greedy: bool, plans: int | None) -> Refinement | None:
     """:func:`refine` once its executions are set up."""
     oracle, lookahead, executed = executions.oracle, executions.lookahead, executions.executed
 
     def affordable() -> bool:
         """Whether one more execution, as long as the longest so far, ends by the
         deadline (an execution that would not is cut there)."""
-        if executions.cut or (seconds is None and len(executed) >= DEFAULT_MAX_PLANS):
+        if executions.cut or (plans is not None and len(executed) >= plans):
             return False
         return time.perf_counter() + max(executions.durations, default=0.0) <= deadline
 

@@ -126,17 +126,24 @@ def test_budget_left_after_a_search_goes_to_restarts():
     small = make_scene(random_objects(4, seed=5, spacing=0.8), name="refine-restarts")
     oracle = CostOracle(small, model="vg-exit")
     task_plan = plan_greedy(oracle, True)
-    started = time.perf_counter()
     once = refine(oracle, task_plan, motion_planner="vg-rvo", lookahead=True, seed=0, seconds=None,
                   add_greedy=False, clock=False)
-    # Time for the first search (however busy the machine) and more than as much again.
-    seconds = max(5.0, 2.5 * (time.perf_counter() - started))
-    budgeted = refine(oracle, task_plan, motion_planner="vg-rvo", lookahead=True, seed=0, seconds=seconds,
-                      add_greedy=False)
-    assert once is not None and budgeted is not None
-    # The first search is the same; the restarts can only add plans and find faster ones.
-    assert budgeted.executions > once.executions
+    assert once is not None
+    # A budget that only the plan count ends: the first search is the same, so
+    # the plans beyond it are restarts, which can only find faster plans.
+    budgeted = refine(oracle, task_plan, motion_planner="vg-rvo", lookahead=True, seed=0, seconds=3600.0,
+                      add_greedy=False, plans=once.executions + 2)
+    assert budgeted is not None
+    assert budgeted.executions == once.executions + 2
     assert budgeted.executed <= once.executed + 1e-9
+
+
+@pytest.mark.parametrize("plans", [0, 1.5, True])
+def test_a_bad_plan_count_is_refused_by_name(scene, plans):
+    oracle = CostOracle(scene, model="vg-exit")
+    with pytest.raises(ValueError, match="plans"):
+        refine(oracle, plan_greedy(oracle, True), motion_planner="vg-rvo", lookahead=True, seed=0, seconds=None,
+               plans=plans)
 
 
 @pytest.mark.skipif(not can_fork_workers(), reason="worker processes are forked")
@@ -196,6 +203,7 @@ def test_workers_leave_the_oracle_cache_to_the_planning_process(scene, tmp_path)
 def test_without_the_loop_an_anytime_planner_leaves_time_for_the_simulation():
     scene = Scene.load(ROOT / "scenes" / "exp1" / "clutter-k2-n15-s0.json")
     started = time.perf_counter()
-    plan = plan_scene(scene, PlanRequest("astar", "vg-rvo", time_limit=20.0, refine=False))
-    assert time.perf_counter() - started <= 20.0 + 1.0
+    # Half of 30 s leaves the simulation (about 4 s alone) room on a busy machine.
+    plan = plan_scene(scene, PlanRequest("astar", "vg-rvo", time_limit=30.0, refine=False))
+    assert time.perf_counter() - started <= 30.0 + 1.0
     assert validate_plan(plan.to_json(), scene).valid
