@@ -54,6 +54,15 @@ VALIDATION_RESERVE, VALIDATION_SHARE = 1.0, 0.03
 #: 10-20 s).
 PLANNER_SHARE = 0.5
 
+#: With execution in the loop, the relative gap to the optimum of the cost model
+#: at which a planner that proves bounds (astar) leaves the rest of its share to
+#: the loop (:attr:`~mrcr_ompl.task.result.Budget.enough_gap`): the model
+#: predicts executed makespans only to within a few per cent (median absolute
+#: errors of 1-9 % per planner at k = 2 without the loop, docs/benchmarks.md),
+#: so a proof closer than that cannot tell which plan executes best; the loop
+#: can.
+LOOP_ENOUGH_GAP = 0.02
+
 #: The same share for a planner that is not anytime (dp, greedy): it finishes or
 #: fails, so it may use most of the limit, leaving room for one execution.
 EXACT_PLANNER_SHARE = 0.8
@@ -161,7 +170,7 @@ def _plan_scene(scene: Scene, request: PlanRequest, progress: Callable[[int, int
         # the loop; cut at half the limit it would fail outright.
         share = PLANNER_SHARE if is_anytime(request.task) else EXACT_PLANNER_SHARE
         planner_seconds = share * request.time_limit
-    budget = Budget(planner_seconds, progress)
+    budget = Budget(planner_seconds, progress, enough_gap=LOOP_ENOUGH_GAP if refining else None)
     oracle = CostOracle(scene, model=executor_entry(request.motion).search_model, cache=request.cache)
     try:
         return _plan_with(oracle, scene, request, planner, refining, budget, started, progress)

@@ -25,10 +25,11 @@ judges plans by the executor itself, within a time budget:
    executed plan of the pool no search has passed through (executing more of
    the pool when there is none; once the pool is done, from the best plan a
    search probed), so the budget goes to other basins rather than unused.
-   Everything stops at the budget: the loop starts no execution it expects to
-   end past it (from the longest so far), and an execution still running at
-   the deadline is cut there and not counted (only the planner's own plan is
-   always executed whole). Without a time limit there is one search.
+   Everything stops at the budget: the loop starts an execution while one as
+   short as the shortest so far would end by the deadline (the time left is
+   otherwise unused), and an execution still running at the deadline is cut
+   there and not counted (only the planner's own plan is always executed
+   whole). Without a time limit there is one search.
 
 **Workers.** An execution takes seconds (about 4 s for two robots and 15
 objects under vg-rvo) and uses one core. With ``workers`` > 1 the loop runs,
@@ -323,10 +324,13 @@ class _Executions:
             results = [_execute(self.setup, plan, limits[0])]
         else:
             results = self._pool.starmap(_execute_in_worker, zip(batch, limits))
-        self.durations.append(time.perf_counter() - begun)
+        ended = time.perf_counter()
+        self.durations.append(ended - begun)
         self.simulations += len(batch)
         for index, (batch_plan, batch_key, result) in enumerate(zip(batch, keys, results)):
-            if result.status is ExecutionStatus.TIMEOUT and limits[index] is not None:
+            # A TIMEOUT before the deadline is the simulation's own bound on
+            # simulated time: a failed plan, not a cut one.
+            if result.status is ExecutionStatus.TIMEOUT and limits[index] is not None and ended >= self.deadline:
                 continue
             entry = (result.makespan if result.solved else math.inf, batch_plan, result)
             (self.executed if index == 0 else self.ahead)[batch_key] = entry
@@ -401,8 +405,8 @@ def _refine(executions: _Executions, task_plan: TaskPlanResult, seconds: float |
     oracle, lookahead, executed = executions.oracle, executions.lookahead, executions.executed
 
     def affordable() -> bool:
-        """Whether one more execution, as long as the longest so far, ends by the
-        deadline (an execution that would not is cut there)."""
+        """Whether one more execution, as short as the shortest so far, would end
+        by the deadline (one that runs past it is cut there)."""
         if executions.cut or (plans is not None and len(executed) >= plans):
             return False
         return time.perf_counter() + max(executions.durations, default=0.0) <= deadline

@@ -91,6 +91,7 @@ closed set (:data:`TEARDOWN_SECONDS_PER_ENTRY`) still fits in the limit.
 
 from __future__ import annotations
 
+import collections
 import gc
 import heapq
 import itertools
@@ -129,6 +130,58 @@ DP_SHARE = 0.4
 #: returns (measured: 855k entries took 3.0 s on a busy 2-core machine); the
 #: search stops early enough for that to fit in the time limit.
 TEARDOWN_SECONDS_PER_ENTRY = 4e-6
+
+
+#: With :attr:`~mrcr_ompl.task.result.Budget.enough_gap` set, the search
+#: measures how fast its proven gap closed over the last window of this share of
+#: its time limit, and stops when at that rate it would not reach the enough gap
+#: before the limit.
+CLOSING_WINDOW_SHARE = 0.1
+
+
+class _GapWatch:
+    """Whether a search with :attr:`~mrcr_ompl.task.result.Budget.enough_gap`
+    should stop: its plan is proven within that gap, or the gap has closed too
+    slowly over the last :data:`CLOSING_WINDOW_SHARE` of the limit to get there
+    in the time left (a better incumbent, its own or dp's, shows as a fast
+    close and keeps it going)."""
+
+    def __init__(self, budget: Budget) -> None:
+        self.budget = budget
+        self.history: collections.deque[tuple[float, float]] = collections.deque()
+
+    def measured(self) -> bool:
+        """Whether the closing rate has been measured over a whole window (always
+        without an enough gap): until then dp waits, since the search may be
+        about to stop."""
+        if self.budget.enough_gap is None or self.budget.seconds is None:
+            return True
+        return bool(self.history) and (time.monotonic() - self.history[0][0]
+                                       >= CLOSING_WINDOW_SHARE * self.budget.seconds)
+
+    def reason(self, incumbent: float, lower: float) -> str | None:
+        enough = self.budget.enough_gap
+        if enough is None or math.isinf(incumbent) or lower <= 0.0:
+            return None
+        gap = incumbent / lower - 1.0
+        if gap <= enough + EPSILON:
+            return f"proven within {100 * gap:.2f} % of the optimum (enough: {100 * enough:g} %)"
+        remaining, seconds = self.budget.remaining(), self.budget.seconds
+        if remaining is None or seconds is None:
+            return None
+        now = time.monotonic()
+        window = CLOSING_WINDOW_SHARE * seconds
+        self.history.append((now, gap))
+        while len(self.history) > 1 and now - self.history[1][0] >= window:
+            self.history.popleft()
+        began, gap_then = self.history[0]
+        if now - began < window:
+            return None
+        rate = (gap_then - gap) / (now - began)
+        if rate <= 0.0 or (gap - enough) / rate > remaining:
+            return (f"the proven gap ({100 * gap:.1f} %) closed at {100 * rate:.2f} % per second, too slowly "
+                    f"to reach {100 * enough:g} % in the {remaining:.1f} s left")
+        return None
 
 
 def _dp_due(budget: Budget, started: float) -> bool:
@@ -260,7 +313,11 @@ def plan_astar(oracle: CostOracle, lookahead: bool = True, budget: Budget | None
         incumbent's trips (at least as good as greedy's and, past 30 % of the
         limit, dp's; TIMEOUT when no plan was found) and, in
         ``message``, the proven lower bound on the optimum (``min f`` on the open
-        list); INFEASIBLE when no schedule removes every object.
+        list); INFEASIBLE when no schedule removes every object. With
+        ``budget.enough_gap`` set, the search may also stop early with
+        TIMEOUT_WITH_SOLUTION, saying why in ``message``: its plan is proven
+        within that gap, or the gap closes too slowly to get there in the time
+        left (:data:`CLOSING_WINDOW_SHARE`).
     """
     # The search allocates millions of small acyclic objects, which reference
     # counting frees; the cyclic collector's passes over them cost a quarter of
@@ -318,6 +375,7 @@ def _search(oracle: CostOracle, lookahead: bool, budget: Budget | None) -> TaskP
     timed = 0
     violations = 0
     dp_tried = False
+    watch = _GapWatch(budget)
 
     while open_list:
         f, negative_depth, _, state, edge = open_list[0]
@@ -363,7 +421,11 @@ def _search(oracle: CostOracle, lookahead: bool, budget: Budget | None) -> TaskP
         expanded += 1
         if expanded % REPORT_EVERY == 0:
             budget.report(expanded, expanded + len(open_list))
-            if not dp_tried and _dp_due(budget, started):
+            stop = watch.reason(incumbent, min(f, incumbent))
+            if stop is not None:
+                return _timeout(incumbent, incumbent_trips, min(f, incumbent), expanded, timed, violations, pool,
+                                stopped=stop)
+            if not dp_tried and _dp_due(budget, started) and watch.measured():
                 # A hard instance: dp's plan (often better than greedy's) is what a
                 # timeout would return, and a lower incumbent stops the search sooner.
                 assert budget.seconds is not None  # _dp_due holds only under a time limit
@@ -398,11 +460,14 @@ def _search(oracle: CostOracle, lookahead: bool, budget: Budget | None) -> TaskP
 
 
 def _timeout(incumbent: float, trips: list, lower: float, expanded: int, timed: int, violations: int,
-             pool: CandidatePool) -> TaskPlanResult:
+             pool: CandidatePool, stopped: str | None = None) -> TaskPlanResult:
+    """The result of a search cut by its time limit, or ``stopped`` early for
+    the reason given (:class:`_GapWatch`)."""
     if math.isinf(incumbent):
         message = f"astar ran out of time before finding a plan; optimum >= {lower:.3f} s (proven lower bound)"
     else:
-        message = (f"astar ran out of time: best plan {incumbent:.3f} s, optimality not proven; "
+        cause = "ran out of time" if stopped is None else f"stopped early, {stopped}"
+        message = (f"astar {cause}: best plan {incumbent:.3f} s, optimality not proven; "
                    f"optimum >= {lower:.3f} s (proven lower bound, gap {incumbent - lower:.3f} s)")
     message += f"; {timed} trips timed"
     if violations:

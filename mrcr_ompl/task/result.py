@@ -53,12 +53,23 @@ class Budget:
     Planners call :meth:`expired` in their loops and :meth:`report` with how much
     of their work is done; ``progress`` (e.g. a tqdm bar's update) receives
     (done, total) and is optional, so library runs stay silent.
+
+    ``enough_gap`` (a ratio, e.g. 0.02) tells a planner that proves bounds (A*)
+    that a plan proven within that relative gap of the optimum (incumbent over
+    proven lower bound, less one) is worth no more of the budget, nor is a
+    search that will not reach that gap in the budget left: set when the plan
+    is then judged by execution, which the cost model predicts only to within
+    a few per cent. None: search to the proof or the limit.
     """
 
     def __init__(self, seconds: float | None = None,
-                 progress: Callable[[int, int], None] | None = None) -> None:
+                 progress: Callable[[int, int], None] | None = None, *,
+                 enough_gap: float | None = None) -> None:
+        if enough_gap is not None and not enough_gap >= 0.0:
+            raise ValueError(f"enough_gap: must be a ratio >= 0 or None, got {enough_gap!r}")
         self.seconds = seconds
         self.progress = progress
+        self.enough_gap = enough_gap
         self._end = None if seconds is None else time.monotonic() + seconds
 
     def expired(self) -> bool:

@@ -149,3 +149,43 @@ def test_astar_names_the_objects_no_robot_can_reach_even_in_an_empty_room() -> N
     result = plan_astar(CostOracle(scene), True)
     assert result.status is PlanStatus.INFEASIBLE
     assert "o1" in result.message
+
+
+def _proven_lower_bound(message: str) -> float:
+    return float(message.split("optimum >= ")[1].split(" s")[0])
+
+
+def test_astar_with_an_enough_gap_stops_once_its_plan_is_proven_within_it() -> None:
+    # Scattered n = 11 takes a minute to prove; a 50 % gap is proven at once.
+    oracle = CostOracle(Scene.load("scenes/exp1/scattered-k2-n11-s0.json"))
+    result = plan_astar(oracle, True, Budget(None, enough_gap=0.5))
+    assert result.status is PlanStatus.TIMEOUT_WITH_SOLUTION and "proven within" in result.message
+    lower = _proven_lower_bound(result.message)
+    assert lower <= result.predicted_makespan <= 1.5 * lower + 1e-6
+    replayed = _replay(oracle, result.trips, True)
+    assert replayed.makespan == pytest.approx(result.predicted_makespan, abs=1e-9)
+
+
+def test_astar_with_an_enough_gap_gives_up_a_proof_it_cannot_reach_in_time() -> None:
+    # Three robots: the water-filling bound leaves a gap that closes far too
+    # slowly to reach 0 % in 20 s, which the search sees within a tenth of it.
+    scene = make_scene(random_objects(12, 3, spacing=0.42), robots=3)
+    started = time.monotonic()
+    result = plan_astar(CostOracle(scene), True, Budget(20.0, enough_gap=0.0))
+    assert time.monotonic() - started < 20.0
+    assert result.status is PlanStatus.TIMEOUT_WITH_SOLUTION and "too slowly" in result.message
+    assert result.predicted_makespan >= _proven_lower_bound(result.message)
+
+
+def test_an_enough_gap_of_zero_without_a_time_limit_still_proves_the_optimum() -> None:
+    scene = make_scene(random_objects(6, 2, spacing=0.42), robots=2)
+    result = plan_astar(CostOracle(scene), True, Budget(None, enough_gap=0.0))
+    assert result.status is PlanStatus.SOLVED
+    assert result.predicted_makespan == pytest.approx(plan_exhaustive(CostOracle(scene), True).predicted_makespan,
+                                                      abs=1e-6)
+
+
+@pytest.mark.parametrize("gap", [-0.1, float("nan")])
+def test_a_bad_enough_gap_is_refused_by_name(gap: float) -> None:
+    with pytest.raises(ValueError, match="enough_gap"):
+        Budget(1.0, enough_gap=gap)
