@@ -409,7 +409,7 @@ def _refine(executions: _Executions, task_plan: TaskPlanResult, seconds: float |
         by the deadline (one that runs past it is cut there)."""
         if executions.cut or (plans is not None and len(executed) >= plans):
             return False
-        return time.perf_counter() + max(executions.durations, default=0.0) <= deadline
+        return time.perf_counter() + min(executions.durations, default=0.0) <= deadline
 
     # The planner's plan, then greedy's, then the planner's other plans best first.
     pool = [task_plan.trips]
