@@ -301,8 +301,8 @@ class _Executions:
         """Executed makespan (s) of ``plan`` (``inf`` if it fails), executing it if
         it was not yet; the workers left execute the first of ``then`` not yet
         executed, at the same time, for later calls. None when the deadline cut
-        ``plan`` (or ``bounded`` is False: no deadline for it, for the
-        planner's own plan)."""
+        ``plan``; with ``bounded`` False (the planner's own plan) ``plan`` has
+        no deadline."""
         key = self.key(plan)
         if key in self.executed:
             return self.value(key)
