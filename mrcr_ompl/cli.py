@@ -358,7 +358,8 @@ def plan(scene_path: str, output: str, task: str, motion: str, lookahead: bool, 
             message += (f"; execution in the loop improved the planner's own plan by {refinement['improvement']:.2f} s "
                         f"({refinement['plans_simulated']} plans simulated)")
         if result.stats.get("task_status") == "timeout-with-solution":
-            message += f"; the time limit cut the search, this is the best plan found ({result.stats['task_message']})"
+            message += (f"; the search stopped without proving this plan its best (the time limit, or astar's "
+                        f"early stop for the loop: {result.stats['task_message']})")
             if deterministic:
                 message += "; so another run may find another plan, --deterministic notwithstanding"
         if figure_path is not None:

@@ -179,7 +179,7 @@ def test_an_anytime_planner_cut_by_the_time_limit_writes_its_best_plan(tmp_path)
     result = CliRunner().invoke(main, ["plan", str(scene_path), "-o", str(output), "--task", "astar",
                                        "--time-limit", "8"])
     assert result.exit_code == 0, result.output
-    assert "the time limit cut the search" in result.output
+    assert "the search stopped without proving this plan its best" in result.output
     plan = json.loads(output.read_text())
     assert plan["stats"]["task_status"] == "timeout-with-solution"
     assert "optimality not proven" in plan["stats"]["task_message"]

@@ -17,8 +17,9 @@ kind, n, planner and lookahead, the medians over seeds of
 then the lookahead gain (executed makespan without / with lookahead, per scene)
 and, with ``--figure``, a figure in the style of the paper's (ratio against n,
 one line per planner). A run that fails or times out without a plan is counted
-in the ``failed`` column; one cut by its time limit with a plan is counted in
-``cut``.
+in the ``failed`` column; one whose planner stopped with a plan it had not
+proven its best (its time limit, or astar's early stop before the loop) is
+counted in ``cut``.
 
 Usage::
 
