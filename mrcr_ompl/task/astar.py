@@ -150,11 +150,11 @@ class _GapWatch:
         self.budget = budget
         self.history: collections.deque[tuple[float, float]] = collections.deque()
 
-    def measured(self) -> bool:
+    def measured(self, incumbent: float) -> bool:
         """Whether the closing rate has been measured over a whole window (always
-        without an enough gap): until then dp waits, since the search may be
-        about to stop."""
-        if self.budget.enough_gap is None or self.budget.seconds is None:
+        without an enough gap, or without an incumbent to measure it by): until
+        then dp waits, since the search may be about to stop."""
+        if self.budget.enough_gap is None or self.budget.seconds is None or math.isinf(incumbent):
             return True
         return bool(self.history) and (time.monotonic() - self.history[0][0]
                                        >= CLOSING_WINDOW_SHARE * self.budget.seconds)
@@ -425,7 +425,7 @@ def _search(oracle: CostOracle, lookahead: bool, budget: Budget | None) -> TaskP
             if stop is not None:
                 return _timeout(incumbent, incumbent_trips, min(f, incumbent), expanded, timed, violations, pool,
                                 stopped=stop)
-            if not dp_tried and _dp_due(budget, started) and watch.measured():
+            if not dp_tried and _dp_due(budget, started) and watch.measured(incumbent):
                 # A hard instance: dp's plan (often better than greedy's) is what a
                 # timeout would return, and a lower incumbent stops the search sooner.
                 assert budget.seconds is not None  # _dp_due holds only under a time limit
