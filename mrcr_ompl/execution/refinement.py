@@ -384,10 +384,9 @@ def refine(oracle: CostOracle, task_plan: TaskPlanResult, *, motion_planner: str
         None when no plan of the pool executes (the caller reports the planner's
         own plan's failure).
     """
-    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
-        raise ValueError(f"workers: must be an integer >= 1, got {workers!r}")
-    if plans is not None and (isinstance(plans, bool) or not isinstance(plans, int) or plans < 1):
-        raise ValueError(f"plans: must be an integer >= 1 or None, got {plans!r}")
+    _require_count("workers", workers)
+    if plans is not None:
+        _require_count("plans", plans, " or None")
     if plans is None and seconds is None:
         plans = DEFAULT_MAX_PLANS
     started = time.perf_counter()
@@ -396,12 +395,18 @@ def refine(oracle: CostOracle, task_plan: TaskPlanResult, *, motion_planner: str
     else:
         deadline = started + max(0.0, seconds)
     with _Executions(oracle, motion_planner, lookahead, seed, workers, deadline) as executions:
-        return _refine(executions, task_plan, seconds, deadline, progress, add_greedy, plans)
+        return _refine(executions, task_plan, seconds, progress, add_greedy, plans)
 
 
-def _refine(executions: _Executions, task_plan: TaskPlanResult, seconds: float | None, deadline: float,
+def _require_count(name: str, value: object, alternative: str = "") -> None:
+    """Refuse, by name, a ``value`` that is not an integer >= 1."""
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        raise ValueError(f"{name}: must be an integer >= 1{alternative}, got {value!r}")
+
+
+def _refine(executions: _Executions, task_plan: TaskPlanResult, seconds: float | None,
             progress: Callable[[int, int], None] | None, add_greedy: bool, plans: int | None) -> Refinement | None:
-    """:func:`refine` once its executions are set up."""
+    """:func:`refine` once its executions are set up (their deadline is the loop's)."""
     oracle, lookahead, executed = executions.oracle, executions.lookahead, executions.executed
 
     def affordable() -> bool:
@@ -409,7 +414,7 @@ def _refine(executions: _Executions, task_plan: TaskPlanResult, seconds: float |
         by the deadline (one that runs past it is cut there)."""
         if executions.cut or (plans is not None and len(executed) >= plans):
             return False
-        return time.perf_counter() + min(executions.durations, default=0.0) <= deadline
+        return time.perf_counter() + min(executions.durations, default=0.0) <= executions.deadline
 
     # The planner's plan, then greedy's, then the planner's other plans best first.
     pool = [task_plan.trips]

@@ -421,10 +421,10 @@ def _search(oracle: CostOracle, lookahead: bool, budget: Budget | None) -> TaskP
         expanded += 1
         if expanded % REPORT_EVERY == 0:
             budget.report(expanded, expanded + len(open_list))
-            stop = watch.reason(incumbent, min(f, incumbent))
+            lower = min(f, incumbent)
+            stop = watch.reason(incumbent, lower)
             if stop is not None:
-                return _timeout(incumbent, incumbent_trips, min(f, incumbent), expanded, timed, violations, pool,
-                                stopped=stop)
+                return _timeout(incumbent, incumbent_trips, lower, expanded, timed, violations, pool, stopped=stop)
             if not dp_tried and _dp_due(budget, started) and watch.measured(incumbent):
                 # A hard instance: dp's plan (often better than greedy's) is what a
                 # timeout would return, and a lower incumbent stops the search sooner.
