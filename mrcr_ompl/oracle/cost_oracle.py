@@ -44,6 +44,7 @@ from mrcr_ompl.oracle.exit_reservation import (
     Window,
     congestion_stretch,
 )
+from mrcr_ompl.oracle.meetings import Meetings, TripUnderWay, earliest_clear
 from mrcr_ompl.oracle.retrieval import Retrieval, trip_samples
 from mrcr_ompl.oracle.world import RobotCommitment, WorldState
 from mrcr_ompl.scene import Scene
@@ -52,7 +53,7 @@ from mrcr_ompl.timing import MotionLimits, TimedPath, time_parameterize
 logger = logging.getLogger(__name__)
 
 #: Bumped whenever an answer of the oracle could change for the same inputs.
-ORACLE_VERSION = 4
+ORACLE_VERSION = 5
 
 #: The oracle's cost models: ``vg`` ignores the other robots; ``vg-exit`` also
 #: books the exit and stretches drives by congestion
@@ -121,7 +122,8 @@ class CostOracle:
     def __init__(self, scene: Scene, model: str = "vg", settings: RoadmapSettings = RoadmapSettings(),
                  congestion_per_robot: float = CONGESTION_PER_ROBOT,
                  cache: str | os.PathLike[str] | None = None, *, motion: str | None = None,
-                 congestion_growth: float = CONGESTION_GROWTH, exit_zone_depth: float = ZONE_DEPTH) -> None:
+                 congestion_growth: float = CONGESTION_GROWTH, exit_zone_depth: float = ZONE_DEPTH,
+                 room_meetings: bool = True) -> None:
         if motion is not None:
             warnings.warn("CostOracle(motion=...) is now CostOracle(model=...): it names a cost model, not a "
                           "motion planner", DeprecationWarning, stacklevel=2)
@@ -156,6 +158,7 @@ class CostOracle:
         self.exit_model = (ExitReservation.from_scene(scene, self.exit_zone_depth) if model == "vg-exit"
                             else None)
         self._passages: dict[tuple[int, tuple[int, ...]], Window | None] = {}
+        self.meetings = Meetings(scene, self.pick_time) if self.exit_model is not None and room_meetings else None
         robots = len(scene.robots)
         self._parking_bits = [sum(1 << (self.n_objects + other) for other in range(robots) if other != robot)
                               for robot in range(robots)]
@@ -352,7 +355,8 @@ class CostOracle:
 
     def retrieval(self, robot_index: int, object_index: int, present_objects: int, start_time: float,
                   in_flight: tuple[tuple[int, float], ...] = (), lookahead: bool = False,
-                  booked: tuple[Window, ...] = (), busy: tuple[Window, ...] | None = None) -> Retrieval | None:
+                  booked: tuple[Window, ...] = (), busy: tuple[Window, ...] | None = None,
+                  under_way: tuple[TripUnderWay, ...] = ()) -> Retrieval | None:
         """The earliest-ending trip for the object, leaving no earlier than ``start_time``.
 
         Parameters
@@ -372,6 +376,10 @@ class CostOracle:
             are not over at ``start_time``, inside a schedule: model ``vg-exit``
             then stretches the drives by congestion (None: the trip is timed
             without congestion, as by the name-based API).
+        under_way
+            The other robots' trips not over at ``start_time``: model
+            ``vg-exit`` keeps the departure clear of meetings with them in the
+            room (:mod:`mrcr_ompl.oracle.meetings`).
 
         Returns
         -------
@@ -391,7 +399,7 @@ class CostOracle:
                     waited.append(flying_index)
                     departure = max(departure, lift - self.time_to_reach(robot_index, path, flying_index))
             candidate = self._make_retrieval(robot_index, object_index, path, departure, tuple(waited), booked,
-                                             busy, pending)
+                                             busy, pending, under_way)
             if best is None or candidate.end < best.end - 1e-9:
                 best = candidate
         return best
@@ -426,7 +434,8 @@ class CostOracle:
 
     def _make_retrieval(self, robot_index: int, object_index: int, path: RoadmapPath, departure: float,
                         waited_for: tuple[int, ...], booked: tuple[Window, ...] = (),
-                        busy: tuple[Window, ...] | None = None, pending: int = 0) -> Retrieval:
+                        busy: tuple[Window, ...] | None = None, pending: int = 0,
+                        under_way: tuple[TripUnderWay, ...] = ()) -> Retrieval:
         drive = self.drive(robot_index, path)
         passages: tuple[Window, ...] = ()
         stretch = 1.0
@@ -437,11 +446,40 @@ class CostOracle:
                                              self.congestion_per_robot, self.congestion_growth)
             windows = self.passage_windows(robot_index, path, stretch)
             departure = self.exit_model.earliest_departure(departure, windows, booked)
+            if self.meetings is not None and under_way:
+                departure = self._clear_of_meetings(robot_index, path, drive, stretch, departure, windows, booked,
+                                                    under_way)
             passages = tuple((departure + start, departure + end) for start, end in windows)
         drive_time = drive.duration * stretch
         lift = departure + drive_time + self.pick_time
         end = lift + drive_time + self.drop_time
         return Retrieval(robot_index, object_index, departure, lift, end, path, drive, waited_for, passages, stretch)
+
+    def _clear_of_meetings(self, robot_index: int, path: RoadmapPath, drive: TimedPath, stretch: float,
+                           departure: float, windows: list[Window], booked: tuple[Window, ...],
+                           under_way: tuple[TripUnderWay, ...]) -> float:
+        """The earliest departure at or after ``departure`` (s) that meets none of the
+        trips ``under_way`` and still fits the exit bookings."""
+        assert self.meetings is not None and self.exit_model is not None
+        mine = (robot_index, path.nodes, self.meetings.shape(robot_index, path.nodes, drive), stretch)
+        forbidden = []
+        for other in under_way:
+            other_drive = self._drives.get((other.robot_index, other.nodes))
+            if other_drive is None:  # not a trip this oracle timed
+                continue
+            theirs = (other.robot_index, other.nodes,
+                      self.meetings.shape(other.robot_index, other.nodes, other_drive), other.stretch)
+            intervals = self.meetings.forbidden(mine, theirs)
+            if intervals:
+                forbidden.append((other.departure, intervals))
+        if not forbidden:
+            return departure
+        while True:
+            cleared = earliest_clear(departure, forbidden)
+            fitted = self.exit_model.earliest_departure(cleared, windows, booked)
+            if fitted <= cleared:
+                return cleared
+            departure = fitted
 
     def passage_windows(self, robot_index: int, path: RoadmapPath, stretch: float = 1.0) -> list[Window]:
         """The trip's exit passages relative to its departure (s): in on the drive
@@ -561,8 +599,11 @@ class CostOracle:
         booked = tuple(passage for c in others for passage in c.passages if passage[1] > decision_time)
         busy = tuple((c.departure, c.ready_time) for c in others
                      if c.departure is not None and c.ready_time > decision_time)
+        under_way = tuple(TripUnderWay(self.scene.robot_index(name), c.route, c.departure, c.stretch)
+                          for name, c in world.robots.items()
+                          if name != robot and c.route and c.departure is not None and c.ready_time > decision_time)
         retrieval = plan_retrieval(self, present & ~flying, in_flight, robot_index, object_index, decision_time,
-                                   lookahead, booked, busy)
+                                   lookahead, booked, busy, under_way)
         if retrieval is None:
             accessible = self.accessible_objects(robot, world, lookahead)
             raise BadInput(f"robot {robot} cannot retrieve object {scene_object!r} from this world"
@@ -570,7 +611,7 @@ class CostOracle:
                            f"it can retrieve: {', '.join(accessible) or 'none'}")
         robots = {name: _settled(commitment, decision_time) for name, commitment in world.robots.items()}
         robots[robot] = RobotCommitment(retrieval.end, scene_object, retrieval.lift, retrieval.departure,
-                                        retrieval.passages)
+                                        retrieval.passages, retrieval.path.nodes, retrieval.stretch)
         return WorldState(world.present - {scene_object}, robots, decision_time)
 
     def accessible(self, robot: str, scene_object: str, world: WorldState, lookahead: bool = False) -> bool:
@@ -609,4 +650,5 @@ def _settled(commitment: RobotCommitment, time: float) -> RobotCommitment:
     return RobotCommitment(commitment.ready_time,
                            None if lifted else commitment.lifting, None if lifted else commitment.lift_time,
                            None if over else commitment.departure,
-                           tuple(passage for passage in commitment.passages if passage[1] > time))
+                           tuple(passage for passage in commitment.passages if passage[1] > time),
+                           () if over else commitment.route, 1.0 if over else commitment.stretch)

@@ -20,8 +20,10 @@ class RobotCommitment:
     """What a robot is doing in a world state: free from ``ready_time`` (s) on, and
     possibly on its way to lift ``lifting`` at ``lift_time`` (s).
 
-    ``departure`` (s) and ``passages`` (absolute exit intervals, s) describe the
-    robot's latest trip for the ``vg-exit`` cost model, which books the exit
+    ``departure`` (s), ``passages`` (absolute exit intervals, s), ``route``
+    (the roadmap nodes of its path) and ``stretch`` (its drives' congestion
+    factor) describe the robot's latest trip for the ``vg-exit`` cost model,
+    which books the exit and keeps trips from meeting in the room
     (:meth:`~mrcr_ompl.oracle.CostOracle.apply` fills them in; other models
     ignore them).
     """
@@ -31,6 +33,8 @@ class RobotCommitment:
     lift_time: float | None = None
     departure: float | None = None
     passages: tuple[Passage, ...] = ()
+    route: tuple[int, ...] = ()
+    stretch: float = 1.0
 
 
 @dataclass(frozen=True)

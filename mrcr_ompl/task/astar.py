@@ -72,7 +72,9 @@ Duplicates
 Two states with the same assigned set, the same ``e_r`` per robot, the same
 makespan so far and the same objects in flight (object, lift time, with lift
 after the decision time; with model ``vg-exit`` also the other robots' exit
-bookings and busy intervals) have the same completions with the same makespans,
+bookings and busy intervals, with the paths and stretches of those trips, from
+which the room meetings of :mod:`mrcr_ompl.oracle.meetings` keep new trips
+apart) have the same completions with the same makespans,
 so only the first one reached is kept (times rounded to 1e-7 s). No dominance
 pruning: an earlier ready time is not always better in this model (a robot
 without lookahead that decides earlier may take a longer path instead of
@@ -285,7 +287,8 @@ def _duplicate_key(state: ScheduleState) -> tuple:
                     if trip is not None and trip.lift > now)
     bookings = sorted((round(start, KEY_DECIMALS), round(end, KEY_DECIMALS)) for trip in state.last_trip
                       if trip is not None for start, end in trip.passages if end > now)
-    busy = sorted((round(trip.departure, KEY_DECIMALS), round(trip.end, KEY_DECIMALS)) for trip in state.last_trip
+    busy = sorted((round(trip.departure, KEY_DECIMALS), round(trip.end, KEY_DECIMALS), trip.robot_index,
+                   trip.path.nodes, round(trip.stretch, KEY_DECIMALS)) for trip in state.last_trip
                   if trip is not None and trip.end > now and trip.passages)
     return (state.assigned, tuple(round(time, KEY_DECIMALS) for time in _earliest(state)),
             round(state.makespan, KEY_DECIMALS), tuple(flying), tuple(bookings), tuple(busy))

@@ -46,12 +46,13 @@ def plan_dp(oracle: CostOracle, lookahead: bool = True, budget: Budget | None = 
                 in_flight = state.in_flight(decision_time, robot_index)
                 booked = state.booked(decision_time, robot_index)
                 others = state.busy(decision_time, robot_index)
+                under_way = state.under_way(decision_time, robot_index)
                 for object_index in range(oracle.n_objects):
                     if not unassigned >> object_index & 1:
                         continue
                     expanded += 1
                     retrieval = plan_retrieval(oracle, unassigned, in_flight, robot_index, object_index,
-                                               decision_time, lookahead, booked, others)
+                                               decision_time, lookahead, booked, others, under_way)
                     if retrieval is None:
                         continue
                     # Rank before building the state: most extensions lose.

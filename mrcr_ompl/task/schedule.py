@@ -24,7 +24,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from mrcr_ompl.oracle import CostOracle, Retrieval
+from mrcr_ompl.oracle import CostOracle, Retrieval, TripUnderWay
 
 
 @dataclass(frozen=True)
@@ -72,6 +72,12 @@ class ScheduleState:
         return tuple((trip.departure, trip.end) for index, trip in enumerate(self.last_trip)
                      if trip is not None and index != robot_index and trip.end > time)
 
+    def under_way(self, time: float, robot_index: int) -> tuple[TripUnderWay, ...]:
+        """Other robots' last trips not over at ``time`` (s), for the meetings rule."""
+        return tuple(TripUnderWay(index, trip.path.nodes, trip.departure, trip.stretch)
+                     for index, trip in enumerate(self.last_trip)
+                     if trip is not None and index != robot_index and trip.end > time)
+
     def in_flight(self, time: float, robot_index: int) -> tuple[tuple[int, float], ...]:
         """Objects other robots lift after ``time``: (object index, lift time)."""
         return tuple((trip.object_index, trip.lift) for index, trip in enumerate(self.last_trip)
@@ -95,22 +101,24 @@ def _worlds_while_waiting(unassigned: int, in_flight: tuple[tuple[int, float], .
 def plan_retrieval(oracle: CostOracle, unassigned: int, in_flight: tuple[tuple[int, float], ...],
                    robot_index: int, object_index: int, decision_time: float, lookahead: bool,
                    booked: tuple[tuple[float, float], ...] = (),
-                   busy: tuple[tuple[float, float], ...] = ()) -> Retrieval | None:
+                   busy: tuple[tuple[float, float], ...] = (),
+                   under_way: tuple[TripUnderWay, ...] = ()) -> Retrieval | None:
     """The trip a robot makes for an object from a decision at ``decision_time``.
 
     ``unassigned`` is the mask of objects no robot has taken yet; ``in_flight`` the
     objects taken but still in the world. Without lookahead, a robot whose object
     is inaccessible waits for the next lift and tries again. Returns None when the
     object stays inaccessible after every lift in flight. ``booked`` are the exit
-    passages of other robots and ``busy`` their trips (for the oracle's
-    ``vg-exit`` model).
+    passages of other robots, ``busy`` their trips and ``under_way`` the same
+    trips with their paths (for the oracle's ``vg-exit`` model).
     """
     if lookahead:
         present = _worlds_while_waiting(unassigned, in_flight, decision_time)[0][0]
         return oracle.retrieval(robot_index, object_index, present, decision_time, in_flight, lookahead=True,
-                                booked=booked, busy=busy)
+                                booked=booked, busy=busy, under_way=under_way)
     for present, start in _worlds_while_waiting(unassigned, in_flight, decision_time):
-        retrieval = oracle.retrieval(robot_index, object_index, present, start, booked=booked, busy=busy)
+        retrieval = oracle.retrieval(robot_index, object_index, present, start, booked=booked, busy=busy,
+                                     under_way=under_way)
         if retrieval is not None:
             return retrieval
     return None
@@ -138,7 +146,8 @@ def advance(oracle: CostOracle, state: ScheduleState, robot_index: int, object_i
     in_flight = state.in_flight(decision_time, robot_index)
     unassigned = oracle.all_objects & ~state.assigned
     retrieval = plan_retrieval(oracle, unassigned, in_flight, robot_index, object_index, decision_time, lookahead,
-                               state.booked(decision_time, robot_index), state.busy(decision_time, robot_index))
+                               state.booked(decision_time, robot_index), state.busy(decision_time, robot_index),
+                               state.under_way(decision_time, robot_index))
     if retrieval is None:
         return None
     return successor(state, retrieval, decision_time)

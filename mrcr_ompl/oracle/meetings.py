@@ -1,0 +1,255 @@
+"""Meetings in the room: trips that must not overlap in time where they would.
+
+The exit is not the only place where robots get in each other's way. Two
+trips whose paths run against each other in a passage too narrow for two
+robots side by side, or one that drives past the pick pose of another while
+that robot stands there picking, meet: under vg-rvo one of the robots stops,
+the stall rule sends it back and both lose seconds, often ten or more (measured
+on held-out k = 2 scenes: the plans the near-optimal planners preferred
+executed 5-11 % slower than predicted, nearly all of it in such meetings, none
+of which the congestion stretch foresees). The ``vg-exit`` model therefore
+books a trip's departure not only clear of the exit passages of the others but
+also clear of meetings with the other robots' trips under way, as the executor
+following the booked timetable will then carry it out.
+
+A trip is timed as the model times it (:meth:`CostOracle.drive`, stretched by
+its congestion factor): the drive out, the pick standing at the grasp pose, the
+drive back along the same path. Of two trips, a pair of samples *meets* when
+
+* both robots move, their centres come within their radii plus
+  :data:`MEETING_CLEARANCE`, their directions are more opposed than
+  :data:`MEETING_HEAD_ON` (head-on, not one following the other), and one of
+  the two points is *narrow*: no two robots fit there side by side across the
+  path, the clearance between them (clear of walls and objects, inside the room
+  or the depot), so that one cannot pass the other; or
+* one robot stands (picking) and the other drives towards it with its centre
+  within their radii at a narrow point (it cannot swerve round);
+
+and the two are there at times closer than :data:`MEETING_MARGIN`. Narrow is
+judged in the world with every object present (a later, emptier world has
+wider passages: the rule is cautious there). Each meeting pair forbids an open
+interval of departure offsets between the two trips; a new trip leaves at the
+earliest time at or after its decision that no booked trip forbids.
+
+It is a model: the executor's ORCA resolves every encounter it can; this only
+keeps the timetable from sending robots into the ones it resolves worst.
+
+Units: metres, seconds.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from mrcr_ompl.geometry import ObjectArrays, point_segment_distance, wall_segments
+from mrcr_ompl.scene import Scene
+from mrcr_ompl.timing import TimedPath
+
+#: Clearance (m) beyond two radii below which two robots moving head-on meet.
+MEETING_CLEARANCE = 0.1
+#: Directions whose dot product is below minus this count as head-on.
+MEETING_HEAD_ON = 0.5
+#: Two robots at a meeting point less than this many seconds apart meet.
+MEETING_MARGIN = 0.5
+#: Spacing (m) of the samples taken along a drive.
+MEETING_SPACING = 0.1
+#: Side-by-side placements tried per point by the narrowness test.
+PASSING_SHIFTS = 5
+
+Interval = tuple[float, float]
+
+
+@dataclass(frozen=True)
+class TripUnderWay:
+    """Another robot's trip that a new one must not meet: the robot, the roadmap
+    nodes of its path, its departure (s) and its drives' congestion stretch."""
+
+    robot_index: int
+    nodes: tuple[int, ...]
+    departure: float
+    stretch: float = 1.0
+
+
+@dataclass(frozen=True)
+class DriveShape:
+    """The drive out of a trip as samples :data:`MEETING_SPACING` apart: points
+    (s, 2), seconds after departure (s,) before any stretch, unit directions
+    (s, 2), whether each point is narrow (s,), and the drive's duration (s)."""
+
+    points: np.ndarray
+    times: np.ndarray
+    directions: np.ndarray
+    narrow: np.ndarray
+    duration: float
+
+
+class Meetings:
+    """Which departure offsets between two trips make them meet (module docstring),
+    cached per pair of drives.
+
+    Parameters
+    ----------
+    scene
+        The instance: its walls and objects decide where passages are narrow.
+    pick_time
+        Seconds a pick takes (the robot stands at its grasp pose meanwhile).
+    """
+
+    def __init__(self, scene: Scene, pick_time: float) -> None:
+        self.pick_time = pick_time
+        self._radii = [robot.radius for robot in scene.robots]
+        self._widest = max(self._radii, default=0.0)
+        self._walls = np.array(wall_segments(scene), float).reshape(-1, 2, 2)
+        self._objects = ObjectArrays.from_scene(scene)
+        self._room = (scene.workspace.width, scene.workspace.height)
+        self._depot = scene.depot_bounds()
+        self._shapes: dict[tuple[int, tuple[int, ...]], DriveShape] = {}
+        self._pairs: dict[tuple[int, tuple[int, ...], int, tuple[int, ...]], np.ndarray] = {}
+        self._forbidden: dict[tuple[int, tuple[int, ...], float, int, tuple[int, ...], float], list[Interval]] = {}
+
+    def shape(self, robot_index: int, nodes: tuple[int, ...], drive: TimedPath) -> DriveShape:
+        """The samples of a drive (cached by robot and roadmap nodes)."""
+        key = (robot_index, nodes)
+        found = self._shapes.get(key)
+        if found is not None:
+            return found
+        xy, t = np.asarray(drive.xy, float), np.asarray(drive.t, float)
+        steps = np.linalg.norm(np.diff(xy, axis=0), axis=1)
+        arc = np.concatenate([[0.0], np.cumsum(steps)])
+        keep = [0]
+        for index in range(1, len(arc)):
+            if arc[index] - arc[keep[-1]] >= MEETING_SPACING or index == len(arc) - 1:
+                keep.append(index)
+        points, times = xy[keep], t[keep]
+        if len(points) > 1:
+            legs = np.diff(points, axis=0)
+            norms = np.maximum(np.linalg.norm(legs, axis=1, keepdims=True), 1e-12)
+            directions = np.vstack([legs / norms, legs[-1:] / norms[-1:]])
+        else:
+            directions = np.zeros((len(points), 2))
+        found = DriveShape(points, times, directions, self._narrow(points, directions), float(drive.duration))
+        self._shapes[key] = found
+        return found
+
+    def _narrow(self, points: np.ndarray, directions: np.ndarray) -> np.ndarray:
+        """Whether two robots cannot pass each other at each point: no two discs of
+        the widest radius, side by side across the direction with
+        :data:`MEETING_CLEARANCE` between them and one of them at most its
+        spacing off the point, fit in the free space (module docstring)."""
+        across = np.column_stack([-directions[:, 1], directions[:, 0]])
+        spacing = 2 * self._widest + MEETING_CLEARANCE
+        passable = np.zeros(len(points), bool)
+        for shift in np.linspace(-spacing, 0.0, PASSING_SHIFTS):
+            first = points + shift * across
+            passable |= self._fits(first) & self._fits(first + spacing * across)
+        return ~passable
+
+    def _fits(self, centres: np.ndarray) -> np.ndarray:
+        """Whether a disc of the widest radius at each centre (c, 2) lies in the
+        room or the depot and clear of every wall and object."""
+        x, y = centres[:, 0], centres[:, 1]
+        width, height = self._room
+        xmin, ymin, xmax, ymax = self._depot
+        inside = (((x >= 0) & (x <= width) & (y >= 0) & (y <= height))
+                  | ((x >= xmin) & (x <= xmax) & (y >= ymin) & (y <= ymax)))
+        clear = inside
+        if len(self._walls):
+            clear &= point_segment_distance(centres[:, None, :], self._walls[None, :, 0],
+                                            self._walls[None, :, 1]).min(axis=1) >= self._widest
+        if len(self._objects.centres):
+            clear &= self._objects.distances(centres).min(axis=1) >= self._widest
+        return clear
+
+    def _meeting_pairs(self, first: tuple[int, tuple[int, ...], DriveShape],
+                       second: tuple[int, tuple[int, ...], DriveShape]) -> np.ndarray:
+        """The sample pairs of two trips that meet if simultaneous, as rows
+        (i, leg_i, j, leg_j) with legs 0 out, 1 standing at the grasp pose, 2
+        back (i, j index the drive samples; the grasp pose is the last)."""
+        key = (first[0], first[1], second[0], second[1])
+        found = self._pairs.get(key)
+        if found is not None:
+            return found
+        a, b = first[2], second[2]
+        radii = self._radii[first[0]] + self._radii[second[0]]
+        offset = a.points[:, None, :] - b.points[None, :, :]
+        distance = np.sqrt(offset[..., 0] ** 2 + offset[..., 1] ** 2)
+        narrow = a.narrow[:, None] | b.narrow[None, :]
+        alignment = a.directions @ b.directions.T
+        close = (distance < radii + MEETING_CLEARANCE) & narrow
+        rows = []
+        # Moving both: out-out and back-back are head-on when the directions
+        # oppose; out-back and back-out when they agree (a leg back reverses).
+        for leg_a, leg_b, sign in ((0, 0, 1.0), (2, 2, 1.0), (0, 2, -1.0), (2, 0, -1.0)):
+            i, j = np.nonzero(close & (sign * alignment < -MEETING_HEAD_ON))
+            rows.append(np.column_stack([i, np.full(len(i), leg_a), j, np.full(len(j), leg_b)]))
+        # One standing at its grasp pose, the other driving towards it, out or back.
+        last_a, last_b = len(a.points) - 1, len(b.points) - 1
+        towards_a = ((a.points[last_a] - b.points) * b.directions).sum(axis=1)
+        near_a = (distance[last_a] < radii) & b.narrow
+        towards_b = ((b.points[last_b] - a.points) * a.directions).sum(axis=1)
+        near_b = (distance[:, last_b] < radii) & a.narrow
+        for leg, sign in ((0, 1.0), (2, -1.0)):
+            passing = np.flatnonzero(near_a & (sign * towards_a > 0))
+            rows.append(np.column_stack([np.full(len(passing), last_a), np.ones(len(passing), int), passing,
+                                         np.full(len(passing), leg)]))
+            passing = np.flatnonzero(near_b & (sign * towards_b > 0))
+            rows.append(np.column_stack([passing, np.full(len(passing), leg), np.full(len(passing), last_b),
+                                         np.ones(len(passing), int)]))
+        found = np.vstack(rows).astype(int) if rows else np.zeros((0, 4), int)
+        self._pairs[key] = found
+        return found
+
+    def _intervals(self, shape: DriveShape, samples: np.ndarray, legs: np.ndarray,
+                   stretch: float) -> tuple[np.ndarray, np.ndarray]:
+        """(start, end) seconds after departure at which the trip is at the given
+        samples on the given legs, its drives stretched by ``stretch``."""
+        out = shape.times[samples] * stretch
+        there = shape.duration * stretch
+        back = there + self.pick_time + (shape.duration - shape.times[samples]) * stretch
+        start = np.where(legs == 0, out, np.where(legs == 1, there, back))
+        end = np.where(legs == 1, there + self.pick_time, start)
+        return start, end
+
+    def forbidden(self, first: tuple[int, tuple[int, ...], DriveShape, float],
+                  second: tuple[int, tuple[int, ...], DriveShape, float]) -> list[Interval]:
+        """Open intervals of ``departure(first) - departure(second)`` (s) at which the
+        two trips meet; each trip given as (robot, roadmap nodes, shape, stretch).
+        Cached: within a schedule the stretches take few values."""
+        key = (first[0], first[1], first[3], second[0], second[1], second[3])
+        found = self._forbidden.get(key)
+        if found is not None:
+            return found
+        pairs = self._meeting_pairs(first[:3], second[:3])
+        found = []
+        if len(pairs):
+            a_start, a_end = self._intervals(first[2], pairs[:, 0], pairs[:, 1], first[3])
+            b_start, b_end = self._intervals(second[2], pairs[:, 2], pairs[:, 3], second[3])
+            # Together when d_a + a_start - m < d_b + b_end and d_b + b_start - m < d_a + a_end.
+            low = b_start - a_end - MEETING_MARGIN
+            high = b_end - a_start + MEETING_MARGIN
+            order = np.argsort(low, kind="stable")
+            low, high = low[order], high[order]
+            reach = np.maximum.accumulate(high)
+            opens = np.flatnonzero(np.concatenate([[True], low[1:] > reach[:-1]]))
+            closes = np.append(opens[1:] - 1, len(low) - 1)
+            found = [(float(lo), float(hi)) for lo, hi in zip(low[opens], reach[closes])]
+        self._forbidden[key] = found
+        return found
+
+
+def earliest_clear(departure: float, forbidden: list[tuple[float, list[Interval]]]) -> float:
+    """The earliest time at or after ``departure`` (s) that lies in no forbidden
+    interval: each entry is (the other trip's departure, offsets it forbids)."""
+    moved = True
+    while moved:
+        moved = False
+        for other_departure, intervals in forbidden:
+            offset = departure - other_departure
+            for low, high in intervals:
+                if low < offset < high:
+                    departure = other_departure + high + 1e-6
+                    offset = departure - other_departure
+                    moved = True
+    return departure

@@ -1,0 +1,131 @@
+"""The room meetings of the vg-exit model: which departure offsets two trips may not take."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+
+from mrcr_ompl.oracle import CostOracle
+from mrcr_ompl.oracle.meetings import MEETING_MARGIN, Meetings, earliest_clear
+from mrcr_ompl.scene import Scene
+from mrcr_ompl.task.dp import plan_dp
+from mrcr_ompl.task.greedy import plan_greedy
+from mrcr_ompl.timing import TimedPath
+from tests.helpers import ROOT, make_scene
+
+
+def _straight(start: tuple[float, float], end: tuple[float, float], speed: float = 0.8) -> TimedPath:
+    """A drive along a straight line at constant speed, sampled every 0.05 s."""
+    length = float(np.hypot(end[0] - start[0], end[1] - start[1]))
+    duration = length / speed
+    t = np.linspace(0.0, duration, int(np.ceil(duration / 0.05)) + 1)
+    xy = np.array(start) + (t / duration)[:, None] * (np.array(end) - np.array(start))
+    return TimedPath(t, xy, duration, "ruckig")
+
+
+def _trip(meetings: Meetings, robot: int, nodes: tuple[int, ...], drive: TimedPath):
+    return (robot, nodes, meetings.shape(robot, nodes, drive), 1.0)
+
+
+def _contains(intervals: list[tuple[float, float]], offset: float) -> bool:
+    return any(low < offset < high for low, high in intervals)
+
+
+@pytest.fixture
+def corridor() -> Scene:
+    # Two long thin boxes leave a corridor 1.0 m wide along y = 2.5, too narrow
+    # for two robots of radius 0.35 side by side.
+    return make_scene([{"name": "north", "x": 2.5, "y": 3.05, "length": 3.0, "width": 0.1},
+                       {"name": "south", "x": 2.5, "y": 1.95, "length": 3.0, "width": 0.1}])
+
+
+def test_trips_head_on_in_a_narrow_corridor_may_not_overlap_there(corridor):
+    meetings = Meetings(corridor, pick_time=2.0)
+    east = _trip(meetings, 0, (1,), _straight((1.0, 2.5), (4.0, 2.5)))
+    west = _trip(meetings, 1, (2,), _straight((4.0, 2.52), (1.0, 2.52)))
+    forbidden = meetings.forbidden(east, west)
+    # Leaving together they meet in the middle; leaving after the other's trip is back, never.
+    assert _contains(forbidden, 0.0)
+    whole_trip = 2 * 3.0 / 0.8 + 2.0
+    assert not _contains(forbidden, whole_trip + MEETING_MARGIN + 0.1)
+    assert not _contains(forbidden, -(whole_trip + MEETING_MARGIN + 0.1))
+
+
+def test_trips_head_on_in_the_open_or_one_behind_the_other_do_not_meet(corridor):
+    meetings = Meetings(make_scene([{"name": "o1", "x": 0.5, "y": 4.5}]), pick_time=2.0)
+    east = _trip(meetings, 0, (1,), _straight((1.0, 2.5), (4.0, 2.5)))
+    west = _trip(meetings, 1, (2,), _straight((4.0, 2.52), (1.0, 2.52)))
+    assert meetings.forbidden(east, west) == []
+    # In the corridor, a robot following another a second behind does not meet it
+    # on the way out (they drive the same way) ...
+    narrow = Meetings(corridor, pick_time=2.0)
+    ahead = _trip(narrow, 0, (1,), _straight((1.0, 2.5), (4.0, 2.5)))
+    behind = _trip(narrow, 1, (2,), _straight((1.0, 2.52), (3.0, 2.52)))
+    forbidden = narrow.forbidden(behind, ahead)
+    assert not _contains(forbidden, 1.0)
+    # ... but it would meet it coming back if it left once the first stood picking.
+    assert _contains(forbidden, 3.0 / 0.8 + 1.0)
+
+
+def test_a_robot_may_not_pass_through_another_standing_at_its_pick_in_a_corridor(corridor):
+    meetings = Meetings(corridor, pick_time=2.0)
+    # The first robot picks in the middle of the corridor; the second drives through it.
+    picker = _trip(meetings, 0, (1,), _straight((1.0, 2.5), (2.5, 2.5)))
+    through = _trip(meetings, 1, (2,), _straight((1.0, 2.52), (4.0, 2.52)))
+    # Both reach the middle 1.875 s after leaving; the picker stands there 2 s. Leaving
+    # a second after it, the other robot would drive into it.
+    assert _contains(meetings.forbidden(through, picker), 1.0)
+    assert not _contains(meetings.forbidden(through, picker), 2 * 1.5 / 0.8 + 2.0 + MEETING_MARGIN + 0.1)
+
+
+def test_earliest_clear_leaves_every_forbidden_interval():
+    forbidden = [(10.0, [(-1.0, 2.0), (5.0, 6.0)]), (20.0, [(-3.0, -1.0)])]
+    assert earliest_clear(0.0, forbidden) == 0.0
+    assert earliest_clear(9.5, forbidden) == pytest.approx(12.0, abs=1e-5)
+    # Out of the first robot's interval into the second's and out again.
+    assert earliest_clear(17.5, [(10.0, [(7.0, 9.5)]), (20.0, [(-1.0, 1.0)])]) == pytest.approx(21.0, abs=1e-5)
+
+
+@pytest.mark.parametrize("planner", [plan_greedy, plan_dp])
+@pytest.mark.parametrize("name", ["exp1/clutter-k2-n9-s0", "exp2/scattered-wide-k3-n10-s0"])
+def test_planned_trips_of_different_robots_never_meet(planner, name):
+    scene = Scene.load(ROOT / "scenes" / f"{name}.json")
+    oracle = CostOracle(scene, model="vg-exit")
+    result = planner(oracle, True)
+    assert result.solved
+    meetings = oracle.meetings
+    checked = 0
+    for first, second in itertools.permutations(result.trips, 2):
+        if first.robot_index == second.robot_index:
+            continue
+        # Only the trip decided later was kept clear of the earlier one under way.
+        if not (second.departure <= first.departure < second.end):
+            continue
+        shapes = [(trip.robot_index, trip.path.nodes, meetings.shape(trip.robot_index, trip.path.nodes, trip.drive),
+                   trip.stretch) for trip in (first, second)]
+        assert not _contains(meetings.forbidden(*shapes), first.departure - second.departure)
+        checked += 1
+    assert checked > 0
+
+
+def test_room_meetings_can_be_switched_off_and_only_vg_exit_has_them():
+    scene = Scene.load(ROOT / "scenes" / "exp1" / "clutter-k2-n9-s0.json")
+    assert CostOracle(scene, model="vg-exit").meetings is not None
+    assert CostOracle(scene, model="vg-exit", room_meetings=False).meetings is None
+    assert CostOracle(scene, model="vg").meetings is None
+
+
+def test_the_name_api_keeps_a_new_trip_clear_of_the_one_under_way():
+    scene = Scene.load(ROOT / "scenes" / "exp1" / "clutter-k2-n9-s0.json")
+    oracle = CostOracle(scene, model="vg-exit")
+    plan = plan_greedy(oracle, True)
+    world = oracle.initial_world()
+    for trip in plan.trips:
+        robot = scene.robots[trip.robot_index].name
+        world = oracle.apply(world, robot, scene.objects[trip.object_index].name, lookahead=True)
+        commitment = world.robots[robot]
+        # The world records the trip's route, so that the next decision sees it.
+        assert commitment.route == trip.path.nodes and commitment.departure == pytest.approx(trip.departure)
+    assert world.makespan == pytest.approx(plan.predicted_makespan)
