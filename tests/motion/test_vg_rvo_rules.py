@@ -8,7 +8,7 @@ import pytest
 import shapely
 from shapely.ops import substring
 
-from mrcr_ompl.motion.vg_rvo.departures import departure_clear
+from mrcr_ompl.motion.vg_rvo.departures import ExitPassages, departure_clear
 from mrcr_ompl.motion.vg_rvo.guidance import preferred_velocity, sees_its_path, start_leg
 from mrcr_ompl.motion.vg_rvo.safety import commit_in_order
 from mrcr_ompl.motion.vg_rvo.settings import KEEPER_PATH_LOOKAHEAD, SPOT_CLEARANCE, YIELD_SPEED_FRACTION, VgRvoSettings
@@ -114,6 +114,45 @@ def test_a_robot_waits_at_the_depot_while_one_that_just_left_is_beside_it(room):
     assert not departure_clear(world, leaving, path)
     just_left.position = leaving.position + np.array([0.0, 1.5])
     assert departure_clear(world, leaving, path)
+
+
+def test_a_robot_waits_at_the_depot_while_one_coming_home_would_meet_it_in_the_exit(room):
+    world = _world(room)
+    leaving = world.robots[0]
+    path = np.array([leaving.position, (2.5, -0.2), (2.5, 3.0)])
+    passages = ExitPassages(room)
+    assert passages.capacity == 1
+    # 1.5 m into the room: past the first metres of the path, so the waiting
+    # rule lets it go, but it reaches the gap as the leaving robot does.
+    _drive(world, 1, [(2.5, 1.5), (2.5, -0.3), (2.5, -1.4)], Phase.RETURNING)
+    assert departure_clear(world, leaving, path)
+    assert not passages.clear(world, leaving, path, 0.0, room.pick_duration)
+    # From the back of the room it comes through long after the leaving robot.
+    home_bound = _drive(world, 1, [(2.5, 4.5), (2.5, -0.3), (2.5, -1.4)], Phase.RETURNING)
+    assert passages.clear(world, leaving, path, 0.0, room.pick_duration)
+    home_bound.phase = Phase.DONE
+    assert passages.clear(world, leaving, path, 0.0, room.pick_duration)
+
+
+def test_the_exit_rule_waits_for_a_pick_near_the_exit_but_never_for_a_robot_that_awaits(room):
+    world = _world(room)
+    leaving = world.robots[0]
+    path = np.array([leaving.position, (2.5, -0.2), (2.5, 3.0)])
+    passages = ExitPassages(room)
+    pick_time = 0.5
+    picker = _drive(world, 1, [(2.5, -1.4), (2.5, 0.2), (2.5, 1.2)], Phase.OUTBOUND)
+    picker.position, picker.aim = np.array([2.5, 1.2]), 2
+    picker.phase, picker.event_end = Phase.PICKING, 0.5    # back through the gap in about 2 s
+    assert not passages.clear(world, leaving, path, 0.0, pick_time)
+    picker.event_end = 30.0
+    assert passages.clear(world, leaving, path, 0.0, pick_time)
+    # Driving out to a pick next to the exit: its return would meet the leaving robot ...
+    picker.phase = Phase.OUTBOUND
+    picker.position = np.array([2.5, 1.1])
+    assert not passages.clear(world, leaving, path, 0.0, pick_time)
+    # ... unless it awaits an object, which the leaving robot may be the one to lift.
+    picker.awaited = 1 << 0
+    assert passages.clear(world, leaving, path, 0.0, pick_time)
 
 
 def test_priority_puts_an_awaited_robot_first_then_a_carrying_one_then_the_lower_index(room):

@@ -21,12 +21,25 @@ waits until the departure its task plan booked (its exit bookings included).
 Either way robots wait where they are off every other robot's way, at their
 parking spots, and a robot whose previous trip ran late leaves when it is back.
 
+**The exit rule.** The gap lets one robot through at a time (as many as fit
+side by side), and two robots meeting head-on in it stop until the stall rule
+sends one back. The booked departures keep passages apart only while every
+trip runs on time; a trip that runs late comes back through the exit when the
+next departure the search booked is already on its way in. So a robot also
+waits at its parking spot while its passage into the room, estimated from rest
+at full speed, would come within :data:`EXIT_PASSAGE_MARGIN` of the next
+passage back of as many robots as the gap holds: those carrying an object home,
+those picking, and those driving out that await no object (their pick and
+return need nothing from the robot that waits, so waiting for them never
+deadlocks). A robot carrying an object home thus always has the gap first.
+
 Units: metres, seconds.
 """
 
 from __future__ import annotations
 
 import logging
+import math
 from typing import Protocol
 
 import numpy as np
@@ -34,8 +47,18 @@ import numpy as np
 from mrcr_ompl.geometry import LOOKAHEAD_CLEARANCE, point_segment_distance
 from mrcr_ompl.motion.roadmap import RoadmapPath
 from mrcr_ompl.motion.vg_rvo.guidance import hold_index, polyline_prefix, start_leg
-from mrcr_ompl.motion.vg_rvo.settings import DEPARTURE_CLEARANCE, DEPARTURE_EARLY, DEPARTURE_LOOKAHEAD, OBJECT_BUFFER
+from mrcr_ompl.motion.vg_rvo.settings import (
+    DEPARTURE_CLEARANCE,
+    DEPARTURE_EARLY,
+    DEPARTURE_LOOKAHEAD,
+    EXIT_PASSAGE_DEPTH,
+    EXIT_PASSAGE_MARGIN,
+    EXIT_PASSAGE_SPACING,
+    EXIT_SIDE_CLEARANCE,
+    OBJECT_BUFFER,
+)
 from mrcr_ompl.motion.vg_rvo.state import Phase, Robot, World
+from mrcr_ompl.scene import Scene
 
 logger = logging.getLogger(__name__)
 
@@ -111,6 +134,94 @@ def departure_clear(world: World, robot: Robot, waypoints: np.ndarray) -> bool:
     return True
 
 
+def time_from_rest(distance: float, max_speed: float, max_accel: float) -> float:
+    """Least time (s) to cover ``distance`` (m) from rest, at any final speed."""
+    if distance <= 0.0:
+        return 0.0
+    if distance >= max_speed * max_speed / (2 * max_accel):
+        return distance / max_speed + max_speed / (2 * max_accel)
+    return math.sqrt(2 * distance / max_accel)
+
+
+class ExitPassages:
+    """Where along a path a robot passes the exit, and when robots would meet
+    there (the exit rule of the module docstring).
+
+    A disc is in the exit while its centre is within its radius plus
+    :data:`EXIT_PASSAGE_DEPTH` of the gap's line and within its radius of the
+    gap's span along it. ``capacity`` robots fit through the gap side by side.
+    """
+
+    def __init__(self, scene: Scene) -> None:
+        (x0, y0), (x1, y1) = scene.exit_segment()
+        self.origin = np.array([(x0 + x1) / 2, (y0 + y1) / 2])
+        self.along = np.array([x1 - x0, y1 - y0]) / scene.exit.width
+        self.across = np.array([-self.along[1], self.along[0]])
+        self.half_width = scene.exit.width / 2
+        widest = max((robot.radius for robot in scene.robots), default=0.0)
+        self.capacity = max(1, math.floor((scene.exit.width + EXIT_SIDE_CLEARANCE)
+                                          / (2 * widest + EXIT_SIDE_CLEARANCE)))
+
+    def along_path(self, polyline: np.ndarray, radius: float) -> tuple[float, float] | None:
+        """The stretch of ``polyline`` (p, 2) in the exit for a disc of ``radius``:
+        (first, last) arc lengths (m) from its start, or None if it never is."""
+        lengths = np.linalg.norm(np.diff(polyline, axis=0), axis=1)
+        cumulative = np.concatenate([[0.0], np.cumsum(lengths)])
+        total = float(cumulative[-1])
+        arc = np.append(np.arange(0.0, total, EXIT_PASSAGE_SPACING), total)
+        points = np.column_stack([np.interp(arc, cumulative, polyline[:, 0]),
+                                  np.interp(arc, cumulative, polyline[:, 1])])
+        relative = points - self.origin
+        inside = np.flatnonzero((np.abs(relative @ self.across) <= radius + EXIT_PASSAGE_DEPTH)
+                                & (np.abs(relative @ self.along) <= self.half_width + radius))
+        if inside.size == 0:
+            return None
+        return float(arc[inside[0]]), float(arc[inside[-1]])
+
+    def next_passage_home(self, other: Robot, now: float, pick_time: float) -> tuple[float, float] | None:
+        """When ``other`` is next in the exit on its way back to the depot, at the
+        earliest: (first, last) seconds from ``now``; None when it is not on a
+        trip, or drives out awaiting an object (see the module docstring)."""
+        speed, accel = other.max_speed, other.max_accel
+        if other.phase is Phase.RETURNING:
+            remaining = np.vstack([other.position[None, :], other.waypoints[other.aim:]])
+            stretch = self.along_path(remaining, other.radius)
+            return None if stretch is None else (stretch[0] / speed, stretch[1] / speed)
+        if other.phase is Phase.PICKING:
+            start = max(0.0, other.event_end - now)
+        elif other.phase is Phase.OUTBOUND and not other.awaited:
+            start = other.remaining() / speed + pick_time
+        else:
+            return None
+        back = other.waypoints[::-1].copy()
+        if other.phase is Phase.PICKING:
+            back[0] = other.position
+        stretch = self.along_path(back, other.radius)
+        if stretch is None:
+            return None
+        return (start + time_from_rest(stretch[0], speed, accel), start + time_from_rest(stretch[1], speed, accel))
+
+    def clear(self, world: World, robot: Robot, waypoints: np.ndarray, now: float, pick_time: float) -> bool:
+        """Whether the parked ``robot`` may leave along ``waypoints`` under the exit
+        rule: its passage in keeps :data:`EXIT_PASSAGE_MARGIN` from the next
+        passage home of all but fewer than ``capacity`` other robots."""
+        polyline = np.vstack([robot.position[None, :], waypoints[1:]])
+        stretch = self.along_path(polyline, robot.radius)
+        if stretch is None:
+            return True
+        enter = time_from_rest(stretch[0], robot.max_speed, robot.max_accel)
+        leave = time_from_rest(stretch[1], robot.max_speed, robot.max_accel)
+        meeting = 0
+        for other in world.robots:
+            if other is robot:
+                continue
+            passage = self.next_passage_home(other, now, pick_time)
+            if passage is not None and enter < passage[1] + EXIT_PASSAGE_MARGIN \
+                    and passage[0] < leave + EXIT_PASSAGE_MARGIN:
+                meeting += 1
+        return meeting < self.capacity
+
+
 class Departures:
     """Sends parked robots off to their next objects (see the module docstring).
 
@@ -125,11 +236,17 @@ class Departures:
     lookahead
         Whether a robot may leave for an object that becomes accessible once the
         objects other robots are on their way to lift are gone.
+    schedule
+        How departures follow the booked schedule (``free``, ``order`` or
+        ``timetable``; module docstring).
+    exit_rule
+        Whether the exit rule (module docstring) holds departures back.
     """
 
     def __init__(self, world: World, paths: PathSource, pick_time: float, lookahead: bool,
-                 schedule: str = "free") -> None:
+                 schedule: str = "free", exit_rule: bool = False) -> None:
         self.world = world
+        self.exit_passages = ExitPassages(world.scene) if exit_rule else None
         self.paths = paths
         self.pick_time = pick_time
         self.lookahead = lookahead
@@ -191,6 +308,9 @@ class Departures:
                                        self.pick_time):
             return False
         if not departure_clear(world, robot, np.asarray(path.waypoints, float)):
+            return False
+        if self.exit_passages is not None and not self.exit_passages.clear(
+                world, robot, np.asarray(path.waypoints, float), now, self.pick_time):
             return False
         robot.queue.pop(0)
         if queued.rank in self._pending:

@@ -62,6 +62,18 @@ DEPARTURE_CLEARANCE = 0.3
 #: Seconds before the expected lift of an awaited object at which a lookahead robot
 #: may leave (its estimate of the lift is optimistic, its travel time too).
 DEPARTURE_EARLY = 0.5
+#: The exit rule of departures: a robot's disc is in the exit while within
+#: EXIT_PASSAGE_DEPTH (m) of the gap's line, beside the gap: there a robot
+#: going the other way cannot sidestep it. Two passages in opposite directions
+#: conflict when they come closer in time than EXIT_PASSAGE_MARGIN (s), which
+#: covers the ramp from rest and the slowing near the walls that the estimates
+#: at full speed leave out. Side by side, robots keep EXIT_SIDE_CLEARANCE (m).
+EXIT_PASSAGE_DEPTH = 0.1
+EXIT_PASSAGE_MARGIN = 0.5
+EXIT_SIDE_CLEARANCE = 0.1
+#: Spacing (m) of the points along a path at which the exit rule looks for its
+#: passage.
+EXIT_PASSAGE_SPACING = 0.02
 #: Spacing (m) of the points along the path a robot pushed off it may head for.
 CARROT_SPACING = 0.1
 #: Spacing (m) of the positions a robot keeps of its own drive on a leg, and how
@@ -121,6 +133,12 @@ class VgRvoSettings:
         left; ``"timetable"`` (the default), also no earlier than its booked
         departure, so the exit bookings the search made keep robots apart there
         and execution follows the schedule the search judged.
+    exit_rule
+        Whether a parked robot also waits while it would meet, in the exit, a
+        robot coming back through it (the exit rule of
+        :mod:`~mrcr_ompl.motion.vg_rvo.departures`): a trip that ran late then
+        holds the next departure back at its parking spot instead of meeting it
+        head-on in the gap.
     """
 
     time_step: float = 0.05
@@ -133,6 +151,7 @@ class VgRvoSettings:
     max_seconds: float = 3600.0
     retry_obstacle_horizons: tuple[float, ...] = (2.0, 0.5)
     schedule: str = "timetable"
+    exit_rule: bool = True
 
     def __post_init__(self) -> None:
         if not 0.0 < self.time_step <= MAX_SAMPLE_INTERVAL + 1e-12:

@@ -112,7 +112,8 @@ class VgRvoSimulation:
                 # A robot the task plan gives nothing (e.g. the others under `single`) is done at once.
                 robots[-1].phase = Phase.DONE
         self.world = World(scene, robots)
-        self.departures = Departures(self.world, paths, pick_time, lookahead, settings.schedule)
+        self.departures = Departures(self.world, paths, pick_time, lookahead, settings.schedule,
+                                     settings.exit_rule)
         self.orca = OrcaLayer(self.world, settings)
         self.lift_times: dict[int, float] = {}
         self.events: list[Event] = []
