@@ -203,8 +203,8 @@ class ExitPassages:
 
     def clear(self, world: World, robot: Robot, waypoints: np.ndarray, now: float, pick_time: float) -> bool:
         """Whether the parked ``robot`` may leave along ``waypoints`` under the exit
-        rule: its passage in keeps :data:`EXIT_PASSAGE_MARGIN` from the next
-        passage home of all but fewer than ``capacity`` other robots."""
+        rule: its passage in comes within :data:`EXIT_PASSAGE_MARGIN` of the next
+        passage home of fewer than ``capacity`` other robots."""
         polyline = np.vstack([robot.position[None, :], waypoints[1:]])
         stretch = self.along_path(polyline, robot.radius)
         if stretch is None:
