@@ -114,6 +114,7 @@ from mrcr_ompl.oracle import CostOracle
 from mrcr_ompl.oracle.exit_reservation import ExitReservation, stretch_of
 from mrcr_ompl.scene import Scene
 from mrcr_ompl.task.partition_bound import PartitionBound
+from mrcr_ompl.timing import from_rest_time
 from mrcr_ompl.validate import (
     ACCEL_SLACK_ABSOLUTE,
     ACCEL_SLACK_FRACTION,
@@ -178,15 +179,6 @@ def leg_bounds(scene: Scene) -> list[LegBounds]:
                              bang_bang_time(float(d), speed, accel), otypes=[float])
         legs.append(LegBounds(timed(parking), timed(depot)))
     return legs
-
-
-def from_rest_time(distance: float, max_speed: float, max_accel: float) -> float:
-    """Least time (s) to cover ``distance`` (m) starting at rest, ending at any speed."""
-    if distance <= 0.0:
-        return 0.0
-    if distance >= max_speed * max_speed / (2 * max_accel):
-        return distance / max_speed + max_speed / (2 * max_accel)
-    return float(np.sqrt(2 * distance / max_accel))
 
 
 def exit_occupancy_bound(scene: Scene) -> float:

@@ -7,7 +7,8 @@
   :class:`SynchronizedTrajectory`, :func:`check_timing`);
 - :mod:`~mrcr_ompl.timing.rest_to_rest`, :mod:`~mrcr_ompl.timing.toppra_path`
   and :mod:`~mrcr_ompl.timing.sampling`: what both share (ruckig on straight
-  stretches, TOPP-RA on curved ones, uniform sampling).
+  stretches, TOPP-RA on curved ones, uniform sampling), and the least time
+  from rest over a distance (:func:`from_rest_time`, for bounds and estimates).
 
 The public names are re-exported here::
 
@@ -18,6 +19,7 @@ hands its check in (:data:`~mrcr_ompl.timing.synchronized.TrajectoryCheck`).
 """
 
 from mrcr_ompl.timing.planar import FilletPath, MotionLimits, TimedPath, read_only_array, time_parameterize
+from mrcr_ompl.timing.rest_to_rest import from_rest_time
 from mrcr_ompl.timing.synchronized import (
                                            RobotLimits,
                                            SynchronizedTrajectory,
@@ -28,4 +30,5 @@ from mrcr_ompl.timing.synchronized import (
 )
 
 __all__ = ["FilletPath", "MotionLimits", "RobotLimits", "SynchronizedTrajectory", "TimedPath", "TrajectoryCheck",
-           "check_timing", "read_only_array", "straight_runs", "time_parameterize", "time_synchronized"]
+           "check_timing", "from_rest_time", "read_only_array", "straight_runs", "time_parameterize",
+           "time_synchronized"]

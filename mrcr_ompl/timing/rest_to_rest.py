@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["RestToRest"]
+__all__ = ["RestToRest", "from_rest_time"]
 
 
 class RestToRest:
@@ -66,3 +66,12 @@ class RestToRest:
         """Distance covered (m) at each time (s) in [0, duration], clipped to [0, length]."""
         at_time = self._trajectory.at_time
         return np.clip(np.array([at_time(float(t))[0][0] for t in times]), 0.0, self.length)
+
+
+def from_rest_time(distance: float, max_speed: float, max_accel: float) -> float:
+    """Least time (s) to cover ``distance`` (m) starting at rest, ending at any speed."""
+    if distance <= 0.0:
+        return 0.0
+    if distance >= max_speed * max_speed / (2 * max_accel):
+        return distance / max_speed + max_speed / (2 * max_accel)
+    return float(np.sqrt(2 * distance / max_accel))

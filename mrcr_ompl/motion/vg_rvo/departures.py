@@ -59,6 +59,7 @@ from mrcr_ompl.motion.vg_rvo.settings import (
 )
 from mrcr_ompl.motion.vg_rvo.state import Phase, Robot, World
 from mrcr_ompl.scene import Scene
+from mrcr_ompl.timing import from_rest_time
 
 logger = logging.getLogger(__name__)
 
@@ -134,15 +135,6 @@ def departure_clear(world: World, robot: Robot, waypoints: np.ndarray) -> bool:
     return True
 
 
-def time_from_rest(distance: float, max_speed: float, max_accel: float) -> float:
-    """Least time (s) to cover ``distance`` (m) from rest, at any final speed."""
-    if distance <= 0.0:
-        return 0.0
-    if distance >= max_speed * max_speed / (2 * max_accel):
-        return distance / max_speed + max_speed / (2 * max_accel)
-    return math.sqrt(2 * distance / max_accel)
-
-
 class ExitPassages:
     """Where along a path a robot passes the exit, and when robots would meet
     there (the exit rule of the module docstring).
@@ -199,7 +191,7 @@ class ExitPassages:
         stretch = self.along_path(back, other.radius)
         if stretch is None:
             return None
-        return (start + time_from_rest(stretch[0], speed, accel), start + time_from_rest(stretch[1], speed, accel))
+        return (start + from_rest_time(stretch[0], speed, accel), start + from_rest_time(stretch[1], speed, accel))
 
     def clear(self, world: World, robot: Robot, waypoints: np.ndarray, now: float, pick_time: float) -> bool:
         """Whether the parked ``robot`` may leave along ``waypoints`` under the exit
@@ -209,8 +201,8 @@ class ExitPassages:
         stretch = self.along_path(polyline, robot.radius)
         if stretch is None:
             return True
-        enter = time_from_rest(stretch[0], robot.max_speed, robot.max_accel)
-        leave = time_from_rest(stretch[1], robot.max_speed, robot.max_accel)
+        enter = from_rest_time(stretch[0], robot.max_speed, robot.max_accel)
+        leave = from_rest_time(stretch[1], robot.max_speed, robot.max_accel)
         meeting = 0
         for other in world.robots:
             if other is robot:
