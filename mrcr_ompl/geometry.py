@@ -33,6 +33,19 @@ LOOKAHEAD_CLEARANCE = 0.02
 QUARTER_SEGMENTS = 3
 
 
+#: Gap (m) two robots keep when they pass through the exit side by side.
+SIDE_BY_SIDE_CLEARANCE = 0.1
+
+
+def exit_capacity(scene: Scene) -> int:
+    """How many robots (at least 1) pass through the exit gap side by side: discs
+    of the widest radius, :data:`SIDE_BY_SIDE_CLEARANCE` apart. The ``vg-exit``
+    model books the exit for this many, and vg-rvo's exit rule lets this many
+    pass a robot that leaves."""
+    widest = max((robot.radius for robot in scene.robots), default=0.0)
+    return max(1, math.floor((scene.exit.width + SIDE_BY_SIDE_CLEARANCE) / (2 * widest + SIDE_BY_SIDE_CLEARANCE)))
+
+
 def circumscribed_radius(radius: float, quarter_segments: int = QUARTER_SEGMENTS) -> float:
     """Buffer distance whose polygonal arcs enclose a true arc of ``radius`` (metres)."""
     return radius / math.cos(math.pi / (4 * quarter_segments))

@@ -31,11 +31,11 @@ It is a model, not a motion planner: the executor checks the real motion.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
+from mrcr_ompl.geometry import exit_capacity
 from mrcr_ompl.scene import Scene
 from mrcr_ompl.timing import TimedPath
 
@@ -51,9 +51,6 @@ from mrcr_ompl.timing import TimedPath
 #: to -3.8 %; on 48 more (n = 15, seeds 3011-3016) they summed 1.1 % less and
 #: the median error at k = 3..5 went from +13..+16 % to +7..+9 %.
 ZONE_DEPTH = 0.5
-
-#: Gap (m) the capacity rule keeps between two robots passing side by side.
-SIDE_BY_SIDE_CLEARANCE = 0.1
 
 #: Relative slow-down of a trip's drives per other robot on a trip at the same time,
 #: and how much each further robot adds to the slow-down of each one before it
@@ -111,11 +108,8 @@ class ExitReservation:
         (x0, y0), (x1, y1) = scene.exit_segment()
         along = np.array([x1 - x0, y1 - y0]) / scene.exit.width
         inward = {"south": (0.0, 1.0), "north": (0.0, -1.0), "west": (1.0, 0.0), "east": (-1.0, 0.0)}[scene.exit.side]
-        widest = max(robot.radius for robot in scene.robots)
-        capacity = max(1, math.floor((scene.exit.width + SIDE_BY_SIDE_CLEARANCE)
-                                     / (2 * widest + SIDE_BY_SIDE_CLEARANCE)))
-        return cls(np.array([(x0 + x1) / 2, (y0 + y1) / 2]), along, np.array(inward), scene.exit.width / 2, capacity,
-                   float(zone_depth))
+        return cls(np.array([(x0 + x1) / 2, (y0 + y1) / 2]), along, np.array(inward), scene.exit.width / 2,
+                   exit_capacity(scene), float(zone_depth))
 
     def contains(self, points: np.ndarray, radius: float) -> np.ndarray:
         """Whether a disc of ``radius`` (m) centred at each of ``points`` (n, 2) is

@@ -39,12 +39,11 @@ Units: metres, seconds.
 from __future__ import annotations
 
 import logging
-import math
 from typing import Protocol
 
 import numpy as np
 
-from mrcr_ompl.geometry import LOOKAHEAD_CLEARANCE, point_segment_distance
+from mrcr_ompl.geometry import LOOKAHEAD_CLEARANCE, exit_capacity, point_segment_distance
 from mrcr_ompl.motion.roadmap import RoadmapPath
 from mrcr_ompl.motion.vg_rvo.guidance import hold_index, polyline_prefix, start_leg
 from mrcr_ompl.motion.vg_rvo.settings import (
@@ -54,7 +53,6 @@ from mrcr_ompl.motion.vg_rvo.settings import (
     EXIT_PASSAGE_DEPTH,
     EXIT_PASSAGE_MARGIN,
     EXIT_PASSAGE_SPACING,
-    EXIT_SIDE_CLEARANCE,
     OBJECT_BUFFER,
 )
 from mrcr_ompl.motion.vg_rvo.state import Phase, Robot, World
@@ -150,9 +148,7 @@ class ExitPassages:
         self.along = np.array([x1 - x0, y1 - y0]) / scene.exit.width
         self.across = np.array([-self.along[1], self.along[0]])
         self.half_width = scene.exit.width / 2
-        widest = max((robot.radius for robot in scene.robots), default=0.0)
-        self.capacity = max(1, math.floor((scene.exit.width + EXIT_SIDE_CLEARANCE)
-                                          / (2 * widest + EXIT_SIDE_CLEARANCE)))
+        self.capacity = exit_capacity(scene)
 
     def along_path(self, polyline: np.ndarray, radius: float) -> tuple[float, float] | None:
         """The stretch of ``polyline`` (p, 2) in the exit for a disc of ``radius``:

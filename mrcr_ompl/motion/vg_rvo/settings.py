@@ -67,10 +67,9 @@ DEPARTURE_EARLY = 0.5
 #: going the other way cannot sidestep it. Two passages in opposite directions
 #: conflict when they come closer in time than EXIT_PASSAGE_MARGIN (s), which
 #: covers the ramp from rest and the slowing near the walls that the estimates
-#: at full speed leave out. Side by side, robots keep EXIT_SIDE_CLEARANCE (m).
+#: at full speed leave out.
 EXIT_PASSAGE_DEPTH = 0.1
 EXIT_PASSAGE_MARGIN = 0.5
-EXIT_SIDE_CLEARANCE = 0.1
 #: Spacing (m) of the points along a path at which the exit rule looks for its
 #: passage.
 EXIT_PASSAGE_SPACING = 0.02
