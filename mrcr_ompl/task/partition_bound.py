@@ -32,8 +32,23 @@ Computing it: for a fixed U only the Pareto frontier of the pairs
 ``(S_0(A), S_1(U \\ A))`` matters: sorted by the first (increasing) the second
 decreases, so ``max(e_0 + a_i, e_1 + b_i)`` first falls, then rises, and the
 least value sits where ``a_i - b_i`` (increasing) crosses ``e_1 - e_0``: one
-binary search per query. Frontiers are built once per U, from subset sums over
-all 2^n masks, and cached.
+binary search per query. The work grows with the objects left, m = |U|, not
+with all objects:
+
+* m <= :data:`WHOLE_FRONTIER_OBJECTS`: the frontier of U from its 2^m splits,
+  built once per U and cached (what A* queries, state after state);
+* m <= :data:`SPLIT_FRONTIER_OBJECTS`: meet in the middle. U is cut into two
+  halves H, H'; a split of U is a split of H with one of H', and its loads are
+  the sums. For a point (a, b) of H's frontier, the best partner on the
+  frontier of H' is found by the same binary search with ``e_0 + a`` and
+  ``e_1 + b`` as the starts, so the exact bound costs 2^(m/2) log 2^(m/2);
+* beyond: the fractional relaxation (each object may be split between the
+  robots), a lower bound on the integral one, and the per-object bound
+  ``max over o of min over r of e_r + p(r, o)``, whichever is larger. The
+  relaxation's optimum gives robot 0 the objects in increasing order of
+  ``p(0, o) / p(1, o)`` up to the point where the two ends meet (the exchange
+  argument of the two-machine LP: moving load from a larger to a smaller ratio
+  never ends later), so it is a sort and a scan.
 """
 
 from __future__ import annotations
@@ -42,6 +57,13 @@ import bisect
 import math
 
 import numpy as np
+
+#: Objects left up to which the whole frontier of their splits is built and cached.
+WHOLE_FRONTIER_OBJECTS = 16
+#: Objects left up to which the bound is exact, by meeting in the middle.
+SPLIT_FRONTIER_OBJECTS = 40
+
+Frontier = tuple[list[float], list[float], list[float]]
 
 
 class PartitionBound:
@@ -63,10 +85,12 @@ class PartitionBound:
             raise ValueError(f"floors: the partition bound is for two robots, got {len(floors)}")
         self._plain = _Frontiers(floors)
         self._congested = None if congested_floors is None else _Frontiers(congested_floors)
+        self._savings: list[float] = []
+        self._largest_saving: dict[int, float] = {}
         if congested_floors is not None:
             savings = np.nan_to_num(np.asarray(congested_floors, dtype=float) - np.asarray(floors, dtype=float),
                                     nan=0.0, posinf=0.0).max(axis=0)
-            self._largest_saving = _subset_maxima(np.maximum(savings, 0.0))
+            self._savings = np.maximum(savings, 0.0).tolist()
 
     def __call__(self, unassigned: int, earliest: tuple[float, float] | list[float]) -> float:
         """The bound for the objects left (bit mask ``unassigned``) and the robots'
@@ -76,67 +100,135 @@ class PartitionBound:
         bound = self._plain.least_makespan(unassigned, earliest)
         if self._congested is not None:
             congested = self._congested.least_makespan(unassigned, earliest)
-            bound = max(bound, congested - float(self._largest_saving[unassigned]))
+            bound = max(bound, congested - self._saving(unassigned))
         return bound
+
+    def _saving(self, unassigned: int) -> float:
+        """``D(U)`` (module docstring): the largest saving over the objects left."""
+        found = self._largest_saving.get(unassigned)
+        if found is None:
+            found = max((self._savings[index] for index in _members(unassigned)), default=0.0)
+            self._largest_saving[unassigned] = found
+        return found
 
 
 class _Frontiers:
-    """Pareto frontiers of the two robots' loads per set of objects left, cached."""
+    """Pareto frontiers of the two robots' loads per set of objects left, cached
+    (module docstring for the three ways of computing the bound)."""
 
     def __init__(self, floors: list[list[float]]) -> None:
-        self._n = len(floors[0])
-        self._subset_sums = [_subset_sums(np.asarray(row, dtype=float)) for row in floors]
-        self._frontiers: dict[int, tuple[list[float], list[float], list[float]]] = {}
+        self._floors = np.asarray(floors, dtype=float)
+        self._frontiers: dict[int, Frontier] = {}
+        self._halves: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = {}
 
     def least_makespan(self, unassigned: int, earliest: tuple[float, float] | list[float]) -> float:
-        differences, first, second = self._frontier(unassigned)
-        if not differences:
-            return math.inf
-        e0, e1 = earliest
-        # The first frontier point whose robot-0 end reaches robot 1's.
-        index = bisect.bisect_left(differences, e1 - e0)
-        best = math.inf
-        for candidate in (index - 1, index):
-            if 0 <= candidate < len(differences):
-                best = min(best, max(e0 + first[candidate], e1 + second[candidate]))
-        return best
+        e0, e1 = float(earliest[0]), float(earliest[1])
+        members = _members(unassigned)
+        if len(members) <= WHOLE_FRONTIER_OBJECTS:
+            return _least_on_frontier(self._frontier(unassigned, members), e0, e1)
+        if len(members) <= SPLIT_FRONTIER_OBJECTS:
+            return self._least_by_halves(unassigned, members, e0, e1)
+        return self._least_fractional(members, e0, e1)
 
-    def _frontier(self, unassigned: int) -> tuple[list[float], list[float], list[float]]:
+    def _frontier(self, unassigned: int, members: list[int]) -> Frontier:
         cached = self._frontiers.get(unassigned)
-        if cached is not None:
-            return cached
-        subsets = np.zeros(1, dtype=np.int64)
-        for index in range(self._n):
-            if unassigned >> index & 1:
-                subsets = np.concatenate([subsets, subsets + (1 << index)])
-        first = self._subset_sums[0][subsets]
-        second = self._subset_sums[1][unassigned ^ subsets]
-        finite = np.isfinite(first) & np.isfinite(second)
-        first, second = first[finite], second[finite]
-        order = np.lexsort((second, first))
+        if cached is None:
+            first, second = _pareto(*_split_loads(self._floors, members))
+            cached = ((first - second).tolist(), first.tolist(), second.tolist())
+            self._frontiers[unassigned] = cached
+        return cached
+
+    def _least_by_halves(self, unassigned: int, members: list[int], e0: float, e1: float) -> float:
+        halves = self._halves.get(unassigned)
+        if halves is None:
+            middle = len(members) // 2
+            first_a, second_a = _pareto(*_split_loads(self._floors, members[:middle]))
+            first_b, second_b = _pareto(*_split_loads(self._floors, members[middle:]))
+            halves = (first_a, second_a, first_b, second_b, first_b - second_b)
+            self._halves[unassigned] = halves
+        first_a, second_a, first_b, second_b, differences = halves
+        if not len(first_a) or not len(first_b):
+            return math.inf
+        # Each point of the first half's frontier shifts the starts; its best
+        # partner on the second's sits where the difference crosses (as above).
+        starts0, starts1 = e0 + first_a, e1 + second_a
+        index = np.searchsorted(differences, starts1 - starts0)
+        best = np.full(len(first_a), math.inf)
+        for candidate in (index - 1, index):
+            valid = (candidate >= 0) & (candidate < len(differences))
+            chosen = np.clip(candidate, 0, len(differences) - 1)
+            ends = np.maximum(starts0 + first_b[chosen], starts1 + second_b[chosen])
+            best = np.minimum(best, np.where(valid, ends, math.inf))
+        return float(best.min())
+
+    def _least_fractional(self, members: list[int], e0: float, e1: float) -> float:
+        """The fractional relaxation (module docstring), at most the exact bound."""
+        first, second = self._floors[0, members], self._floors[1, members]
+        if np.any(np.isinf(first) & np.isinf(second)):
+            return math.inf
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ratio = np.where(np.isinf(first), math.inf, np.where(np.isinf(second), 0.0, first / second))
+        order = np.argsort(ratio, kind="stable")
         first, second = first[order], second[order]
-        # Keep a point only if its second share beats every point with a smaller first.
-        previous_best = np.concatenate([[np.inf], np.minimum.accumulate(second)[:-1]])
-        keep = second < previous_best
-        first, second = first[keep], second[keep]
-        frontier = ((first - second).tolist(), first.tolist(), second.tolist())
-        self._frontiers[unassigned] = frontier
-        return frontier
+        # Robot 0 takes the first j objects whole: its end before and robot 1's after.
+        load0 = e0 + np.concatenate([[0.0], np.cumsum(np.where(np.isinf(first), 0.0, first))])
+        load1 = e1 + np.concatenate([np.cumsum(np.where(np.isinf(second), 0.0, second)[::-1])[::-1], [0.0]])
+        reachable0 = np.concatenate([[True], np.cumsum(np.isinf(first)) == 0])
+        reachable1 = np.concatenate([np.cumsum(np.isinf(second)[::-1])[::-1] == 0, [True]])
+        ends = np.where(reachable0 & reachable1, np.maximum(load0, load1), math.inf)
+        best = float(ends.min())
+        # The ends cross inside one object: split it where they meet.
+        for j in range(len(first)):
+            if reachable0[j] and reachable1[j + 1] and np.isfinite(first[j]) and np.isfinite(second[j]):
+                share = (load1[j + 1] + second[j] - load0[j]) / (first[j] + second[j])
+                if 0.0 < share < 1.0:
+                    best = min(best, float(load0[j] + share * first[j]))
+        # Whole objects: the robot that takes one ends after it.
+        per_object = float(np.minimum(e0 + first, e1 + second).max())
+        return max(best, per_object)
 
 
-def _subset_sums(values: np.ndarray) -> np.ndarray:
-    """``sums[mask]`` = the sum of ``values[i]`` over the bits i of ``mask``."""
-    sums = np.zeros(1 << len(values))
-    for index, value in enumerate(values):
-        size = 1 << index
-        sums[size:2 * size] = sums[:size] + value
-    return sums
+def _members(mask: int) -> list[int]:
+    """The indices of the set bits of ``mask``, in increasing order."""
+    members = []
+    index = 0
+    while mask:
+        if mask & 1:
+            members.append(index)
+        mask >>= 1
+        index += 1
+    return members
 
 
-def _subset_maxima(values: np.ndarray) -> np.ndarray:
-    """``maxima[mask]`` = the largest ``values[i]`` over the bits i of ``mask`` (0 for none)."""
-    maxima = np.zeros(1 << len(values))
-    for index, value in enumerate(values):
-        size = 1 << index
-        maxima[size:2 * size] = np.maximum(maxima[:size], value)
-    return maxima
+def _split_loads(floors: np.ndarray, members: list[int]) -> tuple[np.ndarray, np.ndarray]:
+    """Both robots' loads (s) for every split of the objects ``members`` (2^m each)."""
+    first, second = np.zeros(1), np.zeros(1)
+    for index in members:
+        first, second = (np.concatenate([first, first + floors[0, index]]),
+                         np.concatenate([second + floors[1, index], second]))
+    return first, second
+
+
+def _pareto(first: np.ndarray, second: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The Pareto frontier of load pairs: increasing first, decreasing second, finite."""
+    finite = np.isfinite(first) & np.isfinite(second)
+    first, second = first[finite], second[finite]
+    order = np.lexsort((second, first))
+    first, second = first[order], second[order]
+    # Keep a point only if its second share beats every point with a smaller first.
+    previous_best = np.concatenate([[np.inf], np.minimum.accumulate(second)[:-1]])
+    keep = second < previous_best
+    return first[keep], second[keep]
+
+
+def _least_on_frontier(frontier: Frontier, e0: float, e1: float) -> float:
+    differences, first, second = frontier
+    if not differences:
+        return math.inf
+    # The first frontier point whose robot-0 end reaches robot 1's.
+    index = bisect.bisect_left(differences, e1 - e0)
+    best = math.inf
+    for candidate in (index - 1, index):
+        if 0 <= candidate < len(differences):
+            best = min(best, max(e0 + first[candidate], e1 + second[candidate]))
+    return best
