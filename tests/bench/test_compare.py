@@ -22,6 +22,9 @@ from mrcr_ompl.coupled.query import MultiRobotQuery
 from mrcr_ompl.scene import Scene
 from tests.helpers import ROOT
 
+# The module's sweep fixture is costly: one worker builds it for all its tests.
+pytestmark = pytest.mark.xdist_group("compare-sweep")
+
 SCENE = ROOT / "scenes" / "exp2" / "scattered-wide-k3-n10-s0.json"
 PLANNERS = ("ompl-rrtconnect", "drrt-star")
 #: Goals inside the 5 m room, well apart (m).

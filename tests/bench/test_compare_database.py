@@ -21,6 +21,9 @@ from mrcr_ompl.coupled.query import MultiRobotQuery
 from mrcr_ompl.coupled.solution import QuerySolution
 from tests.bench.test_compare import write_query
 
+# The module's sweep fixture is costly: one worker builds it for all its tests.
+pytestmark = pytest.mark.xdist_group("compare-database")
+
 
 def _compare(queries: list[Path], db: Path, planners: str, runs: int, *extra: str) -> tuple[int, str, str]:
     result = CliRunner().invoke(main, ["compare", "--queries", *map(str, queries), "--planners", planners,

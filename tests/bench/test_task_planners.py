@@ -16,12 +16,15 @@ from mrcr_ompl.cli import main
 from mrcr_ompl.scene import Scene
 from tests.helpers import ROOT
 
+# The module's sweep fixture is costly: one worker builds it for all its tests.
+pytestmark = pytest.mark.xdist_group("bench-sweep")
+
 SCENES = (ROOT / "scenes" / "special" / "blocked-pair.json", ROOT / "scenes" / "exp1" / "clutter-k2-n5-s0.json")
 TASKS = ("greedy", "dp")
 
 
-def bench_args(folder: Path, tasks: str = ",".join(TASKS)) -> list[str]:
-    return ["bench", "--scenes", *map(str, SCENES), "--tasks", tasks, "--motion", "vg", "--runs", "1",
+def bench_args(folder: Path, tasks: str = ",".join(TASKS), scenes: tuple[Path, ...] = SCENES) -> list[str]:
+    return ["bench", "--scenes", *map(str, scenes), "--tasks", tasks, "--motion", "vg", "--runs", "1",
             "--time-limit", "20", "--jobs", "2", "--db", str(folder / "out.db"), "--csv", str(folder / "out.csv")]
 
 
@@ -172,7 +175,8 @@ def test_two_benches_into_one_database_at_once_run_every_run_once(tmp_path: Path
     import subprocess
     import sys
 
-    command = [sys.executable, "-m", "mrcr_ompl.cli", *bench_args(tmp_path)[:-2], "--jobs", "1"]
+    # Two runs of one planner keep the first sweep busy while the second starts.
+    command = [sys.executable, "-m", "mrcr_ompl.cli", *bench_args(tmp_path, "greedy", SCENES[:1])[:-2], "--jobs", "1"]
     environment = {**os.environ, "PYTHONPATH": str(ROOT)}
     sweeps = [subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=environment)
               for _ in range(2)]
@@ -183,7 +187,7 @@ def test_two_benches_into_one_database_at_once_run_every_run_once(tmp_path: Path
     assert "is being written by pid " in refusal and " bench --scenes " in refusal and " since " in refusal
     journal = bench.read_bench_journal(bench.bench_journal_path(tmp_path / "out.db"))
     lines = bench.bench_journal_path(tmp_path / "out.db").read_text().splitlines()
-    assert len(lines) == len(journal) == len(SCENES) * len(TASKS) * 2
+    assert len(lines) == len(journal) == 2
     assert not list(tmp_path.glob("*.lock"))
 
 

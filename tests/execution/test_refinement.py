@@ -67,7 +67,7 @@ def test_the_chosen_plan_executes_no_slower_than_the_planners_own_and_validates(
     oracle = CostOracle(scene, model=model)
     task_plan = plan_dp(oracle, True)
     assert task_plan.candidates, "dp keeps its last layer's best plans"
-    refinement = refine(oracle, task_plan, motion_planner=motion, lookahead=True, seed=0, seconds=20.0)
+    refinement = refine(oracle, task_plan, motion_planner=motion, lookahead=True, seed=0, seconds=8.0)
     assert refinement is not None
     assert refinement.executed <= refinement.initial_executed + 1e-9
     assert refinement.execution.solved and refinement.pool_size >= 2
@@ -79,7 +79,7 @@ def test_the_chosen_plan_executes_no_slower_than_the_planners_own_and_validates(
 @pytest.mark.parametrize("task", ["greedy", "dp"])
 def test_refining_never_executes_slower_than_the_planners_own_plan(scene, task):
     own = plan_scene(scene, PlanRequest(task, "vg-rvo", refine=False))
-    refined = plan_scene(scene, PlanRequest(task, "vg-rvo", time_limit=15.0))
+    refined = plan_scene(scene, PlanRequest(task, "vg-rvo", time_limit=8.0))
     assert validate_plan(refined.to_json(), scene).valid
     assert "refinement" not in own.stats
     assert refined.makespan <= own.makespan + 1e-9
@@ -203,7 +203,7 @@ def test_workers_leave_the_oracle_cache_to_the_planning_process(scene, tmp_path)
 def test_without_the_loop_an_anytime_planner_leaves_time_for_the_simulation():
     scene = Scene.load(ROOT / "scenes" / "exp1" / "clutter-k2-n15-s0.json")
     started = time.perf_counter()
-    # Half of 30 s leaves the simulation (about 4 s alone) room on a busy machine.
-    plan = plan_scene(scene, PlanRequest("astar", "vg-rvo", time_limit=30.0, refine=False))
-    assert time.perf_counter() - started <= 30.0 + 1.0
+    # Half of 20 s leaves the simulation (about 4 s alone) room on a busy machine.
+    plan = plan_scene(scene, PlanRequest("astar", "vg-rvo", time_limit=20.0, refine=False))
+    assert time.perf_counter() - started <= 20.0 + 1.0
     assert validate_plan(plan.to_json(), scene).valid
