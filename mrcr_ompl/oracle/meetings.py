@@ -27,7 +27,10 @@ drive back along the same path. Of two trips, a pair of samples *meets* when
 
 and the two are there at times closer than :data:`MEETING_MARGIN`. Narrow is
 judged in the world with every object present (a later, emptier world has
-wider passages: the rule is cautious there). Each meeting pair forbids an open
+wider passages: the rule is cautious there, and that is measured to pay:
+judging narrowness in the world each trip leaves into held fewer departures,
+and the plans executed no faster while the model's errors grew, e.g. greedy's
+median signed error at k = 4 from -1.7 to +9.8 %; docs/benchmarks.md). Each meeting pair forbids an open
 interval of departure offsets between the two trips; a new trip leaves at the
 earliest time at or after its decision that no booked trip forbids.
 
