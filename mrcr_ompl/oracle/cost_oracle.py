@@ -46,6 +46,7 @@ from mrcr_ompl.oracle.exit_reservation import (
 )
 from mrcr_ompl.oracle.meetings import Meetings, TripUnderWay, earliest_clear
 from mrcr_ompl.oracle.retrieval import Retrieval, trip_samples
+from mrcr_ompl.oracle.witnesses import WitnessList
 from mrcr_ompl.oracle.world import RobotCommitment, WorldState
 from mrcr_ompl.scene import Scene
 from mrcr_ompl.timing import MotionLimits, TimedPath, time_parameterize
@@ -152,7 +153,7 @@ class CostOracle:
         self._objects = ObjectArrays.from_scene(scene)
         self._limits = [MotionLimits(r.max_speed, r.max_accel, r.max_jerk) for r in scene.robots]
         self._exact: dict[tuple[int, int, int], RoadmapPath | None] = {}
-        self._witnesses: dict[tuple[int, int], list[tuple[int, RoadmapPath | None]]] = {}
+        self._witnesses: dict[tuple[int, int], WitnessList] = {}
         self._drives: dict[tuple[int, tuple[int, ...]], TimedPath] = {}
         self._reach_times: dict[tuple[int, tuple[int, ...], int], float] = {}
         self.exit_model = (ExitReservation.from_scene(scene, self.exit_zone_depth) if model == "vg-exit"
@@ -243,17 +244,19 @@ class CostOracle:
         any world containing W)."""
         if not self.reaches(robot_index):
             return 0, None
-        witnesses = self._witnesses.setdefault((robot_index, object_index), [])
-        for witness, answer in witnesses:
-            if witness & ~present == 0 and (answer is None or answer.conflicts & present == 0):
-                self.stats.witness_hits += 1
-                return witness, answer
+        witnesses = self._witnesses.get((robot_index, object_index))
+        if witnesses is None:
+            witnesses = self._witnesses[(robot_index, object_index)] = WitnessList()
+        holding = witnesses.first_holding(present)
+        if holding is not None:
+            self.stats.witness_hits += 1
+            return holding
         if self._disk is not None:
             # Witnesses other runs found; this process's own are in memory already.
             known = {witness for witness, _ in witnesses}
             found = None
             for witness, answer in self._disk.witnesses(robot_index, object_index, known):
-                witnesses.append((witness, answer))
+                witnesses.append(witness, answer)
                 if found is None and witness & ~present == 0 and (answer is None or answer.conflicts & present == 0):
                     found = witness, answer
             if found is not None:
@@ -266,7 +269,7 @@ class CostOracle:
         return witness, answer
 
     def _grow_witness(self, robot_index: int, object_index: int, present: int,
-                      witnesses: list[tuple[int, RoadmapPath | None]]) -> tuple[int, RoadmapPath | None]:
+                      witnesses: WitnessList) -> tuple[int, RoadmapPath | None]:
         """Dijkstra on ever larger subsets of ``present``: start from the target and
         the parking spots, add the obstacles the current path runs into, until it
         runs into none. The final subset is a witness for every superset world."""
@@ -276,11 +279,11 @@ class CostOracle:
             self.stats.dijkstra_runs += 1
             answer = roadmap.shortest_path(robot_index, object_index, subset)
             if answer is None:
-                witnesses.append((subset, None))
+                witnesses.append(subset, None)
                 return subset, None
             in_the_way = answer.conflicts & present
             if not in_the_way:
-                witnesses.append((subset, answer))
+                witnesses.append(subset, answer)
                 return subset, answer
             subset |= in_the_way
 
