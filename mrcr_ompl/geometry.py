@@ -46,6 +46,42 @@ def exit_capacity(scene: Scene) -> int:
     return max(1, math.floor((scene.exit.width + SIDE_BY_SIDE_CLEARANCE) / (2 * widest + SIDE_BY_SIDE_CLEARANCE)))
 
 
+@dataclass(frozen=True)
+class ExitGap:
+    """The exit gap of a scene as a frame: its midpoint ``origin`` (m), the unit
+    vectors ``along`` the gap and ``inward`` (across it, into the room), and its
+    ``half_width`` (m)."""
+
+    origin: np.ndarray
+    along: np.ndarray
+    inward: np.ndarray
+    half_width: float
+
+    @classmethod
+    def from_scene(cls, scene: Scene) -> ExitGap:
+        (x0, y0), (x1, y1) = scene.exit_segment()
+        along = np.array([x1 - x0, y1 - y0]) / scene.exit.width
+        inward = {"south": (0.0, 1.0), "north": (0.0, -1.0), "west": (1.0, 0.0), "east": (-1.0, 0.0)}[scene.exit.side]
+        return cls(np.array([(x0 + x1) / 2, (y0 + y1) / 2]), along, np.array(inward), scene.exit.width / 2)
+
+    def contains(self, points: np.ndarray, radius: float, depth: float) -> np.ndarray:
+        """Whether a disc of ``radius`` (m) centred at each of ``points`` (n, 2) is
+        in the exit: its centre within ``radius + depth`` of the gap's line, and
+        within ``radius`` of the gap's span along it."""
+        relative = points - self.origin
+        return ((np.abs(relative @ self.inward) <= radius + depth)
+                & (np.abs(relative @ self.along) <= self.half_width + radius))
+
+
+def inside_room_or_depot(scene: Scene, points: np.ndarray) -> np.ndarray:
+    """Whether points (n, 2) lie in the workspace or the depot rectangle (m)."""
+    x, y = points[:, 0], points[:, 1]
+    width, height = scene.workspace.width, scene.workspace.height
+    xmin, ymin, xmax, ymax = scene.depot_bounds()
+    return (((x >= 0) & (x <= width) & (y >= 0) & (y <= height))
+            | ((x >= xmin) & (x <= xmax) & (y >= ymin) & (y <= ymax)))
+
+
 def circumscribed_radius(radius: float, quarter_segments: int = QUARTER_SEGMENTS) -> float:
     """Buffer distance whose polygonal arcs enclose a true arc of ``radius`` (metres)."""
     return radius / math.cos(math.pi / (4 * quarter_segments))

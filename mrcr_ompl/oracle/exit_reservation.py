@@ -35,7 +35,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mrcr_ompl.geometry import exit_capacity
+from mrcr_ompl.geometry import ExitGap, exit_capacity
 from mrcr_ompl.scene import Scene
 from mrcr_ompl.timing import TimedPath
 
@@ -94,30 +94,26 @@ def congestion_stretch(window: Window, busy: tuple[Window, ...], pending: int, o
 @dataclass(frozen=True)
 class ExitReservation:
     """The exit of a scene as a resource with ``capacity`` robots at a time; a
-    robot is in it while its disc is within ``zone_depth`` (m) of the exit gap."""
+    robot is in it while its disc is within ``zone_depth`` (m) of the exit gap
+    (``gap``, :class:`~mrcr_ompl.geometry.ExitGap`)."""
 
-    origin: np.ndarray
-    along: np.ndarray
-    inward: np.ndarray
-    half_width: float
+    gap: ExitGap
     capacity: int
     zone_depth: float = ZONE_DEPTH
 
     @classmethod
     def from_scene(cls, scene: Scene, zone_depth: float = ZONE_DEPTH) -> ExitReservation:
-        (x0, y0), (x1, y1) = scene.exit_segment()
-        along = np.array([x1 - x0, y1 - y0]) / scene.exit.width
-        inward = {"south": (0.0, 1.0), "north": (0.0, -1.0), "west": (1.0, 0.0), "east": (-1.0, 0.0)}[scene.exit.side]
-        return cls(np.array([(x0 + x1) / 2, (y0 + y1) / 2]), along, np.array(inward), scene.exit.width / 2,
-                   exit_capacity(scene), float(zone_depth))
+        return cls(ExitGap.from_scene(scene), exit_capacity(scene), float(zone_depth))
+
+    @property
+    def inward(self) -> np.ndarray:
+        """Unit vector across the gap, into the room."""
+        return self.gap.inward
 
     def contains(self, points: np.ndarray, radius: float) -> np.ndarray:
         """Whether a disc of ``radius`` (m) centred at each of ``points`` (n, 2) is
         in the exit zone: within ``zone_depth`` of the gap's line, beside it."""
-        relative = points - self.origin
-        depth = np.abs(relative @ self.inward)
-        lateral = np.abs(relative @ self.along)
-        return (depth <= radius + self.zone_depth) & (lateral <= self.half_width + radius)
+        return self.gap.contains(points, radius, self.zone_depth)
 
     def passage(self, drive: TimedPath, radius: float) -> Window | None:
         """When the drive (from the depot into the room) is in the exit zone:

@@ -46,7 +46,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mrcr_ompl.geometry import ObjectArrays, point_segment_distance, wall_segments
+from mrcr_ompl.geometry import ObjectArrays, inside_room_or_depot, point_segment_distance, wall_segments
 from mrcr_ompl.scene import Scene
 from mrcr_ompl.timing import TimedPath
 
@@ -106,8 +106,7 @@ class Meetings:
         self._widest = max(self._radii, default=0.0)
         self._walls = np.array(wall_segments(scene), float).reshape(-1, 2, 2)
         self._objects = ObjectArrays.from_scene(scene)
-        self._room = (scene.workspace.width, scene.workspace.height)
-        self._depot = scene.depot_bounds()
+        self._scene = scene
         self._shapes: dict[tuple[int, tuple[int, ...]], DriveShape] = {}
         self._pairs: dict[tuple[int, tuple[int, ...], int, tuple[int, ...]], np.ndarray] = {}
         self._forbidden: dict[tuple[int, tuple[int, ...], float, int, tuple[int, ...], float], list[Interval]] = {}
@@ -152,12 +151,7 @@ class Meetings:
     def _fits(self, centres: np.ndarray) -> np.ndarray:
         """Whether a disc of the widest radius at each centre (c, 2) lies in the
         room or the depot and clear of every wall and object."""
-        x, y = centres[:, 0], centres[:, 1]
-        width, height = self._room
-        xmin, ymin, xmax, ymax = self._depot
-        inside = (((x >= 0) & (x <= width) & (y >= 0) & (y <= height))
-                  | ((x >= xmin) & (x <= xmax) & (y >= ymin) & (y <= ymax)))
-        clear = inside
+        clear = inside_room_or_depot(self._scene, centres)
         if len(self._walls):
             clear &= point_segment_distance(centres[:, None, :], self._walls[None, :, 0],
                                             self._walls[None, :, 1]).min(axis=1) >= self._widest

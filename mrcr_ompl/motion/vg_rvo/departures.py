@@ -43,7 +43,7 @@ from typing import Protocol
 
 import numpy as np
 
-from mrcr_ompl.geometry import LOOKAHEAD_CLEARANCE, exit_capacity, point_segment_distance
+from mrcr_ompl.geometry import LOOKAHEAD_CLEARANCE, ExitGap, exit_capacity, point_segment_distance
 from mrcr_ompl.motion.roadmap import RoadmapPath
 from mrcr_ompl.motion.vg_rvo.guidance import hold_index, polyline_prefix, start_leg
 from mrcr_ompl.motion.vg_rvo.settings import (
@@ -143,11 +143,7 @@ class ExitPassages:
     """
 
     def __init__(self, scene: Scene) -> None:
-        (x0, y0), (x1, y1) = scene.exit_segment()
-        self.origin = np.array([(x0 + x1) / 2, (y0 + y1) / 2])
-        self.along = np.array([x1 - x0, y1 - y0]) / scene.exit.width
-        self.across = np.array([-self.along[1], self.along[0]])
-        self.half_width = scene.exit.width / 2
+        self.gap = ExitGap.from_scene(scene)
         self.capacity = exit_capacity(scene)
 
     def along_path(self, polyline: np.ndarray, radius: float) -> tuple[float, float] | None:
@@ -159,9 +155,7 @@ class ExitPassages:
         arc = np.append(np.arange(0.0, total, EXIT_PASSAGE_SPACING), total)
         points = np.column_stack([np.interp(arc, cumulative, polyline[:, 0]),
                                   np.interp(arc, cumulative, polyline[:, 1])])
-        relative = points - self.origin
-        inside = np.flatnonzero((np.abs(relative @ self.across) <= radius + EXIT_PASSAGE_DEPTH)
-                                & (np.abs(relative @ self.along) <= self.half_width + radius))
+        inside = np.flatnonzero(self.gap.contains(points, radius, EXIT_PASSAGE_DEPTH))
         if inside.size == 0:
             return None
         return float(arc[inside[0]]), float(arc[inside[-1]])

@@ -21,6 +21,7 @@ import numpy as np
 
 from mrcr_ompl.geometry import (
     ObjectArrays,
+    inside_room_or_depot,
     point_segment_distance,
     segment_rectangle_distances,
     segment_segment_distance,
@@ -293,8 +294,4 @@ class World:
 
     def inside_region(self, points: np.ndarray) -> np.ndarray:
         """Whether points lie in the workspace or depot rectangle."""
-        x, y = points[:, 0], points[:, 1]
-        width, height = self.scene.workspace.width, self.scene.workspace.height
-        xmin, ymin, xmax, ymax = self.scene.depot_bounds()
-        return (((x >= 0) & (x <= width) & (y >= 0) & (y <= height))
-                | ((x >= xmin) & (x <= xmax) & (y >= ymin) & (y <= ymax)))
+        return inside_room_or_depot(self.scene, points)
