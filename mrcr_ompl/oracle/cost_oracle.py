@@ -46,7 +46,7 @@ from mrcr_ompl.oracle.exit_reservation import (
 )
 from mrcr_ompl.oracle.meetings import Meetings, TripUnderWay, earliest_clear
 from mrcr_ompl.oracle.retrieval import Retrieval, trip_samples
-from mrcr_ompl.oracle.witnesses import WitnessList
+from mrcr_ompl.oracle.witnesses import WitnessList, holds
 from mrcr_ompl.oracle.world import RobotCommitment, WorldState
 from mrcr_ompl.scene import Scene
 from mrcr_ompl.timing import MotionLimits, TimedPath, time_parameterize
@@ -257,7 +257,7 @@ class CostOracle:
             found = None
             for witness, answer in self._disk.witnesses(robot_index, object_index, known):
                 witnesses.append(witness, answer)
-                if found is None and witness & ~present == 0 and (answer is None or answer.conflicts & present == 0):
+                if found is None and holds(witness, answer, present):
                     found = witness, answer
             if found is not None:
                 self.stats.witness_hits += 1

@@ -24,6 +24,12 @@ SCAN_LENGTH = 12
 Witness = tuple[int, RoadmapPath | None]
 
 
+def holds(witness: int, answer: RoadmapPath | None, present: int) -> bool:
+    """Whether the witness (W, answer) holds in the world ``present`` (full
+    obstacle mask): W is in it, and none of the path's conflicts."""
+    return witness & ~present == 0 and (answer is None or answer.conflicts & present == 0)
+
+
 class WitnessList:
     """Witnesses in the order found (iterable as (W, answer) pairs), with
     :meth:`first_holding` to find the first that holds in a world."""
@@ -54,11 +60,8 @@ class WitnessList:
         mask), or None."""
         count = len(self._entries)
         if count <= SCAN_LENGTH:
-            for witness, answer in self._entries:
-                if witness & ~present == 0 and (answer is None or answer.conflicts & present == 0):
-                    return witness, answer
-            return None
+            return next((entry for entry in self._entries if holds(*entry, present)), None)
         world = np.uint64(present)
-        holds = ((self._subsets[:count] & ~world) == 0) & ((self._conflicts[:count] & world) == 0)
-        first = int(holds.argmax())
-        return self._entries[first] if holds[first] else None
+        holding = ((self._subsets[:count] & ~world) == 0) & ((self._conflicts[:count] & world) == 0)
+        first = int(holding.argmax())
+        return self._entries[first] if holding[first] else None

@@ -11,6 +11,7 @@ from tests.helpers import ROOT
 
 
 def _scan(witnesses, present):
+    # The definition, written out: W in the world and none of the path's conflicts.
     for witness, answer in witnesses:
         if witness & ~present == 0 and (answer is None or answer.conflicts & present == 0):
             return witness, answer
