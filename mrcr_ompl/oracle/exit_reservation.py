@@ -105,11 +105,6 @@ class ExitReservation:
     def from_scene(cls, scene: Scene, zone_depth: float = ZONE_DEPTH) -> ExitReservation:
         return cls(ExitGap.from_scene(scene), exit_capacity(scene), float(zone_depth))
 
-    @property
-    def inward(self) -> np.ndarray:
-        """Unit vector across the gap, into the room."""
-        return self.gap.inward
-
     def contains(self, points: np.ndarray, radius: float) -> np.ndarray:
         """Whether a disc of ``radius`` (m) centred at each of ``points`` (n, 2) is
         in the exit zone: within ``zone_depth`` of the gap's line, beside it."""

@@ -30,9 +30,10 @@ judged in the world with every object present (a later, emptier world has
 wider passages: the rule is cautious there, and that is measured to pay:
 judging narrowness in the world each trip leaves into held fewer departures,
 and the plans executed no faster while the model's errors grew, e.g. greedy's
-median signed error at k = 4 from -1.7 to +9.8 %; docs/benchmarks.md). Each meeting pair forbids an open
-interval of departure offsets between the two trips; a new trip leaves at the
-earliest time at or after its decision that no booked trip forbids.
+median signed error at k = 4 from -1.7 to +9.8 %; docs/benchmarks.md). Each
+meeting pair forbids an open interval of departure offsets between the two
+trips; a new trip leaves at the earliest time at or after its decision that no
+booked trip forbids.
 
 It is a model: the executor's ORCA resolves every encounter it can; this only
 keeps the timetable from sending robots into the ones it resolves worst.

@@ -109,9 +109,9 @@ from functools import cache
 
 import numpy as np
 
-from mrcr_ompl.geometry import ObjectArrays, point_segment_distance
+from mrcr_ompl.geometry import ExitGap, ObjectArrays, point_segment_distance
 from mrcr_ompl.oracle import CostOracle
-from mrcr_ompl.oracle.exit_reservation import ExitReservation, stretch_of
+from mrcr_ompl.oracle.exit_reservation import stretch_of
 from mrcr_ompl.scene import Scene
 from mrcr_ompl.task.partition_bound import PartitionBound
 from mrcr_ompl.timing import from_rest_time
@@ -191,7 +191,7 @@ def exit_occupancy_bound(scene: Scene) -> float:
     if not scene.objects or not scene.robots:
         return 0.0
     start, end = (np.array(point, float) for point in scene.exit_segment())
-    inward = ExitReservation.from_scene(scene).inward
+    inward = ExitGap.from_scene(scene).inward
     tolerance = 2 * GEOMETRIC_TOLERANCE
     # The object's nearest point to the exit wall's line is one of its corners.
     depth_into_room = np.array([float(((scene_object.corners() - start) @ inward).min())

@@ -62,7 +62,7 @@ from mrcr_ompl.oracle import CostOracle
 from mrcr_ompl.oracle.exit_reservation import ExitReservation
 from mrcr_ompl.task.bounds import makespan_lower_bound, trip_time_lower_bounds
 from mrcr_ompl.task.result import Budget, PlanStatus, TaskPlanResult
-from mrcr_ompl.task.schedule import ScheduleState, advance
+from mrcr_ompl.task.schedule import ScheduleState, advance, mask_indices
 
 logger = logging.getLogger(__name__)
 
@@ -107,10 +107,6 @@ class CpsatBound:
     seconds: float
 
 
-def _bits(mask: int) -> list[int]:
-    return [index for index in range(mask.bit_length()) if mask >> index & 1]
-
-
 def _ms(seconds: float) -> int:
     return int(round(seconds * _MS))
 
@@ -132,7 +128,7 @@ def blocker_set(oracle: CostOracle, robot_index: int, object_index: int) -> tupl
     blockers = alone.conflicts & everything & ~own
     if oracle.path(robot_index, object_index, everything & ~blockers) is None:
         raise AssertionError("the emptiest world's path must be free once its conflicts are removed")
-    for blocker in _bits(blockers):
+    for blocker in mask_indices(blockers):
         if oracle.path(robot_index, object_index, everything & ~(blockers & ~(1 << blocker))) is not None:
             blockers &= ~(1 << blocker)
     path = oracle.path(robot_index, object_index, everything & ~blockers)
@@ -155,7 +151,7 @@ def trip_options(oracle: CostOracle, lookahead: bool, budget: Budget,
             blockers, path = found
             drive = oracle.drive(robot_index, path).duration
             reach = {blocker: (_ms(oracle.time_to_reach(robot_index, path, blocker)) if lookahead else 0)
-                     for blocker in _bits(blockers)}
+                     for blocker in mask_indices(blockers)}
             window = None if exit_model is None else exit_model.passage(
                 oracle.drive(robot_index, path), oracle.scene.robots[robot_index].radius)
             # In on the drive out and back, or once through a pick inside the exit zone.
@@ -184,7 +180,7 @@ def bound_options(oracle: CostOracle) -> list[TripOption]:
                          and oracle.path(robot_index, object_index, own | 1 << other) is None)
             options.append(TripOption(robot_index, object_index, None, needed,
                                       2 * drive + math.floor((pick + drop) * _MS), drive + math.floor(pick * _MS),
-                                      {blocker: drive for blocker in _bits(needed)}, ()))
+                                      {blocker: drive for blocker in mask_indices(needed)}, ()))
     return options
 
 

@@ -58,6 +58,8 @@ import math
 
 import numpy as np
 
+from mrcr_ompl.task.schedule import mask_indices
+
 #: Objects left up to which the whole frontier of their splits is built and cached.
 WHOLE_FRONTIER_OBJECTS = 16
 #: Objects left up to which the bound is exact, by meeting in the middle.
@@ -107,7 +109,7 @@ class PartitionBound:
         """``D(U)`` (module docstring): the largest saving over the objects left."""
         found = self._largest_saving.get(unassigned)
         if found is None:
-            found = max((self._savings[index] for index in _members(unassigned)), default=0.0)
+            found = max((self._savings[index] for index in mask_indices(unassigned)), default=0.0)
             self._largest_saving[unassigned] = found
         return found
 
@@ -123,24 +125,26 @@ class _Frontiers:
 
     def least_makespan(self, unassigned: int, earliest: tuple[float, float] | list[float]) -> float:
         e0, e1 = float(earliest[0]), float(earliest[1])
-        members = _members(unassigned)
-        if len(members) <= WHOLE_FRONTIER_OBJECTS:
-            return _least_on_frontier(self._frontier(unassigned, members), e0, e1)
-        if len(members) <= SPLIT_FRONTIER_OBJECTS:
-            return self._least_by_halves(unassigned, members, e0, e1)
-        return self._least_fractional(members, e0, e1)
+        # The caches first: A* asks for the same sets again and again.
+        left = unassigned.bit_count()
+        if left <= WHOLE_FRONTIER_OBJECTS:
+            return _least_on_frontier(self._frontier(unassigned), e0, e1)
+        if left <= SPLIT_FRONTIER_OBJECTS:
+            return self._least_by_halves(unassigned, e0, e1)
+        return self._least_fractional(mask_indices(unassigned), e0, e1)
 
-    def _frontier(self, unassigned: int, members: list[int]) -> Frontier:
+    def _frontier(self, unassigned: int) -> Frontier:
         cached = self._frontiers.get(unassigned)
         if cached is None:
-            first, second = _pareto(*_split_loads(self._floors, members))
+            first, second = _pareto(*_split_loads(self._floors, mask_indices(unassigned)))
             cached = ((first - second).tolist(), first.tolist(), second.tolist())
             self._frontiers[unassigned] = cached
         return cached
 
-    def _least_by_halves(self, unassigned: int, members: list[int], e0: float, e1: float) -> float:
+    def _least_by_halves(self, unassigned: int, e0: float, e1: float) -> float:
         halves = self._halves.get(unassigned)
         if halves is None:
+            members = mask_indices(unassigned)
             middle = len(members) // 2
             first_a, second_a = _pareto(*_split_loads(self._floors, members[:middle]))
             first_b, second_b = _pareto(*_split_loads(self._floors, members[middle:]))
@@ -188,16 +192,6 @@ class _Frontiers:
         return max(best, per_object)
 
 
-def _members(mask: int) -> list[int]:
-    """The indices of the set bits of ``mask``, in increasing order."""
-    members = []
-    index = 0
-    while mask:
-        if mask & 1:
-            members.append(index)
-        mask >>= 1
-        index += 1
-    return members
 
 
 def _split_loads(floors: np.ndarray, members: list[int]) -> tuple[np.ndarray, np.ndarray]:

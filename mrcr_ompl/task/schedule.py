@@ -84,6 +84,12 @@ class ScheduleState:
                      if trip is not None and index != robot_index and trip.lift > time)
 
 
+def mask_indices(mask: int) -> list[int]:
+    """The indices of the set bits of a bit mask (objects, in the masks the
+    schedule keeps), in increasing order."""
+    return [index for index in range(mask.bit_length()) if mask >> index & 1]
+
+
 def _worlds_while_waiting(unassigned: int, in_flight: tuple[tuple[int, float], ...],
                           decision_time: float) -> list[tuple[int, float]]:
     """(present objects, start time) a robot without lookahead tries in turn: the
