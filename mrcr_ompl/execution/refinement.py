@@ -4,16 +4,21 @@ A task planner is only as good as its cost model: the harder it searches the
 model, the more it picks plans whose prediction errors flatter them. This module
 judges plans by the executor itself, within a time budget:
 
-1. **Pool.** The planner's plan, greedy's plan and the other good plans the
-   planner's search found
+1. **Pool.** The planner's plan; the best :data:`MODEL_OPTIMA` local optima
+   of the cost model that an iterated local search reaches from the plans
+   offered (:func:`~mrcr_ompl.task.local_search.model_optima`, at most
+   :data:`MODEL_EVALUATIONS` plans timed by the model and
+   :data:`MODEL_SEARCH_SHARE` of the budget); greedy's plan; and the other
+   good plans the planner's search found
    (:attr:`~mrcr_ompl.task.result.TaskPlanResult.candidates`, best predicted
-   first), each executed by the real executor of the motion planner (distinct
-   plans only: two plans are the same when every robot removes the same objects
-   in the same order). With a time limit the first :data:`POOL_FIRST` are
-   executed at once and the rest as the budget allows; without one, all of
-   them.
+   first). Each is executed by the real executor of the motion planner
+   (distinct plans only: two plans are the same when every robot removes the
+   same objects in the same order). With a time limit the first
+   :data:`POOL_FIRST` are executed at once and the rest as the budget allows;
+   without one, all of them.
 2. **Local search** from the best executed plan, on executed makespan. The
-   neighbours of a plan (each robot's object order) are: an object moved to
+   neighbours of a plan (each robot's object order;
+   :func:`~mrcr_ompl.task.local_search.neighbours`) are: an object moved to
    another robot (at every position), two objects of different robots swapped,
    two consecutive objects of one robot swapped. Each neighbour is replayed
    under the cost model (:func:`~mrcr_ompl.task.schedule.replay_sequences`,
@@ -55,7 +60,7 @@ import math
 import multiprocessing
 import os
 import time
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from multiprocessing.pool import Pool
 from types import TracebackType
@@ -64,6 +69,7 @@ from mrcr_ompl.execution.registry import executor_entry
 from mrcr_ompl.execution.result import ExecutionResult, ExecutionStatus
 from mrcr_ompl.oracle import CostOracle, Retrieval
 from mrcr_ompl.task.greedy import plan_greedy
+from mrcr_ompl.task.local_search import Sequences, model_optima, neighbours
 from mrcr_ompl.task.result import TaskPlanResult, assignment_key
 from mrcr_ompl.task.schedule import replay_sequences
 
@@ -72,10 +78,19 @@ logger = logging.getLogger(__name__)
 #: Neighbours executed without improvement before a local search stops.
 PROBES_PER_ROUND = 6
 
-#: Plans of the pool executed before the first local search (the planner's,
-#: greedy's and the planner's next best); the rest of the pool waits for budget
-#: left after a local search has stopped.
-POOL_FIRST = 3
+#: Plans of the pool executed before the first local search (the planner's and
+#: the model's best local optima); the rest of the pool waits for budget left
+#: after a local search has stopped.
+POOL_FIRST = 4
+
+#: The model's local optima (:func:`~mrcr_ompl.task.local_search.model_optima`)
+#: added to the pool, best predicted first.
+MODEL_OPTIMA = 3
+
+#: The search for them times at most this many plans under the model (about
+#: 10 s at two robots and 15 objects) and takes at most this share of the
+#: loop's budget.
+MODEL_EVALUATIONS, MODEL_SEARCH_SHARE = 6000, 0.2
 
 #: Without a time limit, the loop stops after this many seconds or this many
 #: distinct plans executed, whichever comes first (with a limit, only the limit
@@ -91,7 +106,6 @@ MAX_DEFAULT_WORKERS = 4
 #: once, e.g. a test suite spread over the cores.
 WORKERS_VARIABLE = "MRCR_WORKERS"
 
-Sequences = tuple[tuple[int, ...], ...]
 Executed = tuple[float, TaskPlanResult, ExecutionResult]
 
 
@@ -142,7 +156,10 @@ class Refinement:
     executions
         Distinct plans executed, pool and local search together.
     pool_size
-        Distinct plans in the pool.
+        Distinct plans in the pool, the model's local optima included.
+    model_optima
+        The model's local optima added to the pool (some may equal plans the
+        planner offered).
     improvements
         Local-search steps that executed faster.
     workers
@@ -157,6 +174,7 @@ class Refinement:
     initial_executed: float
     executions: int
     pool_size: int
+    model_optima: int
     improvements: int
     workers: int
     simulations: int
@@ -170,55 +188,18 @@ class Refinement:
         """The loop's entries for a plan's ``stats.refinement``: the simulated
         makespan (s) of the planner's own plan and of the chosen one, the
         improvement (s), the plans simulated (judged by the loop), the pool's
-        size, the local search's improving steps, the worker processes and the
+        size and the model's local optima in it, the local search's improving steps, the worker processes and the
         simulations they ran (judged or not)."""
         initial = round(self.initial_executed, 6) if math.isfinite(self.initial_executed) else None
         return {"initial_simulated_makespan": initial, "simulated_makespan": round(self.executed, 6),
                 "improvement": None if initial is None else round(self.initial_executed - self.executed, 6),
-                "plans_simulated": self.executions, "pool": self.pool_size,
+                "plans_simulated": self.executions, "pool": self.pool_size, "model_optima": self.model_optima,
                 "local_improvements": self.improvements, "workers": self.workers,
                 "simulations": self.simulations}
 
 
 def _sequences(trips: Sequence[Retrieval], robots: int) -> Sequences:
     return assignment_key(list(trips), robots)
-
-
-def neighbours(sequences: Sequences) -> Iterator[Sequences]:
-    """Every plan one move away (see the module docstring), each once."""
-    robots = len(sequences)
-    seen: set[Sequences] = {sequences}
-
-    def fresh(candidate: list[list[int]]) -> Iterator[Sequences]:
-        key = tuple(tuple(sequence) for sequence in candidate)
-        if key not in seen:
-            seen.add(key)
-            yield key
-
-    for source in range(robots):
-        for position, scene_object in enumerate(sequences[source]):
-            rest = list(sequences[source][:position] + sequences[source][position + 1:])
-            for target in range(robots):
-                if target == source:
-                    continue
-                for insert in range(len(sequences[target]) + 1):
-                    moved = [list(sequence) for sequence in sequences]
-                    moved[source] = rest
-                    moved[target] = list(sequences[target][:insert]) + [scene_object] + list(sequences[target][insert:])
-                    yield from fresh(moved)
-    for first in range(robots):
-        for second in range(first + 1, robots):
-            for i, a in enumerate(sequences[first]):
-                for j, b in enumerate(sequences[second]):
-                    swapped = [list(sequence) for sequence in sequences]
-                    swapped[first][i], swapped[second][j] = b, a
-                    yield from fresh(swapped)
-    for robot in range(robots):
-        for position in range(len(sequences[robot]) - 1):
-            reordered = [list(sequence) for sequence in sequences]
-            reordered[robot][position], reordered[robot][position + 1] = (reordered[robot][position + 1],
-                                                                          reordered[robot][position])
-            yield from fresh(reordered)
 
 
 # -- executing plans, ahead in worker processes --------------------------------------
@@ -416,15 +397,23 @@ def _refine(executions: _Executions, task_plan: TaskPlanResult, seconds: float |
             return False
         return time.perf_counter() + min(executions.durations, default=0.0) <= executions.deadline
 
-    # The planner's plan, then greedy's, then the planner's other plans best first.
-    pool = [task_plan.trips]
+    # The planner's plan, then the model's local optima near the pool, then
+    # greedy's, then the planner's other plans best first.
+    offered = [task_plan.trips]
     if add_greedy:
         greedy = plan_greedy(oracle, lookahead)
         if greedy.solved:
-            pool.append(greedy.trips)
-    pool.extend(task_plan.candidates)
+            offered.append(greedy.trips)
+    offered.extend(task_plan.candidates)
+    starts = list(dict.fromkeys(_sequences(trips, executions.robots) for trips in offered))
+    search_deadline = executions.deadline
+    if math.isfinite(search_deadline):
+        now = time.perf_counter()
+        search_deadline = now + MODEL_SEARCH_SHARE * max(0.0, search_deadline - now)
+    optima = model_optima(oracle, starts, lookahead, seed=executions.setup[4], evaluations=MODEL_EVALUATIONS,
+                          deadline=search_deadline)[:MODEL_OPTIMA]
     distinct: dict[Sequences, list[Retrieval]] = {}
-    for trips in pool:
+    for trips in [offered[0]] + [state.trips() for state in optima] + offered[1:]:
         distinct.setdefault(_sequences(trips, executions.robots), trips)
     waiting = list(distinct.values())
 
@@ -466,8 +455,8 @@ def _refine(executions: _Executions, task_plan: TaskPlanResult, seconds: float |
         return None
     best_key = min(solved, key=lambda key: solved[key][0])
     _, plan, execution = executed[best_key]
-    return Refinement(plan, execution, initial, len(executed), len(distinct), improvements, executions.workers,
-                      executions.simulations)
+    return Refinement(plan, execution, initial, len(executed), len(distinct), len(optima), improvements,
+                      executions.workers, executions.simulations)
 
 
 def _descend(current: Sequences, executions: _Executions, searched: set[Sequences], affordable: Callable[[], bool],

@@ -3,14 +3,13 @@ planner's own, it validates, and the loop keeps to its time."""
 
 from __future__ import annotations
 
-import itertools
 import sqlite3
 import time
 
 import pytest
 
 from mrcr_ompl.errors import BadInput
-from mrcr_ompl.execution.refinement import _Executions, can_fork_workers, default_workers, neighbours, refine
+from mrcr_ompl.execution.refinement import _Executions, can_fork_workers, default_workers, refine
 from mrcr_ompl.oracle import CostOracle
 from mrcr_ompl.pipeline import PlanRequest, plan_scene
 from mrcr_ompl.scene import Scene
@@ -25,18 +24,6 @@ from tests.helpers import ROOT, make_scene, random_objects
 @pytest.fixture(scope="module")
 def scene() -> Scene:
     return make_scene(random_objects(6, seed=21, spacing=0.8), name="refine-test")
-
-
-def test_every_neighbour_removes_every_object_once_and_differs_from_the_plan():
-    plan = ((0, 1, 2), (3, 4))
-    found = list(neighbours(plan))
-    assert len(found) == len(set(found)) and plan not in found
-    for candidate in found:
-        assert sorted(itertools.chain(*candidate)) == [0, 1, 2, 3, 4]
-    # Moves (3 objects to 3 places, 2 objects to 4 places), cross swaps (3 x 2) and
-    # adjacent swaps (2 + 1), less the duplicates among them.
-    assert ((1, 2), (0, 3, 4)) in found and ((3, 1, 2), (0, 4)) in found and ((1, 0, 2), (3, 4)) in found
-    assert len(found) <= 3 * 3 + 2 * 4 + 3 * 2 + 3
 
 
 @pytest.mark.parametrize("model", ["vg", "vg-exit"])
