@@ -21,8 +21,8 @@ judges plans by the executor itself, within a time budget:
    :func:`~mrcr_ompl.task.local_search.neighbours`) are: an object moved to
    another robot (at every position), two objects of different robots swapped,
    two consecutive objects of one robot swapped. Each neighbour is replayed
-   under the cost model (:func:`~mrcr_ompl.task.schedule.replay_sequences`,
-   milliseconds), the neighbours are executed in the order of their predicted
+   under the cost model (:func:`~mrcr_ompl.task.schedule.replay`, milliseconds,
+   from the decisions it shares with the plan), the neighbours are executed in the order of their predicted
    makespan, and the first that executes faster than the current plan becomes
    it (first improvement). A search stops when :data:`PROBES_PER_ROUND`
    neighbours in a row execute no faster.
@@ -71,7 +71,7 @@ from mrcr_ompl.oracle import CostOracle, Retrieval
 from mrcr_ompl.task.greedy import plan_greedy
 from mrcr_ompl.task.local_search import Sequences, model_optima, neighbours
 from mrcr_ompl.task.result import TaskPlanResult, assignment_key
-from mrcr_ompl.task.schedule import replay_sequences
+from mrcr_ompl.task.schedule import replay
 
 logger = logging.getLogger(__name__)
 
@@ -470,14 +470,15 @@ def _descend(current: Sequences, executions: _Executions, searched: set[Sequence
     while affordable():
         improved = False
         ranked = []
+        near = replay(oracle, current, lookahead)
         for neighbour in neighbours(current):
             if neighbour in executed:
                 continue
             if not affordable():
                 break
-            state = replay_sequences(oracle, neighbour, lookahead)
-            if state is not None:
-                ranked.append((state.makespan, neighbour, state))
+            replayed = replay(oracle, neighbour, lookahead, near)
+            if replayed is not None:
+                ranked.append((replayed.state.makespan, neighbour, replayed.state))
         ranked.sort(key=lambda item: item[0])
         probes = [TaskPlanResult(task_plan.status, state.trips(), state.makespan, task_plan.message,
                                  lower_bound=task_plan.lower_bound) for _, _, state in ranked[:PROBES_PER_ROUND]]

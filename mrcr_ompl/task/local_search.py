@@ -1,12 +1,14 @@
 """Iterated local search on the cost model: good plans near given ones, in milliseconds a plan.
 
 A plan here is its *sequences*: for every robot, the objects it removes in
-order (:func:`~mrcr_ompl.task.result.assignment_key`). The cost model times any
-sequences in about a millisecond or two (:func:`~mrcr_ompl.task.schedule.replay_sequences`),
-so a local search on the model's makespan reaches a local optimum in about a
-second at two robots and 15 objects, where the same search on executed
-makespan (:mod:`mrcr_ompl.execution.refinement`) needs an execution of seconds
-per plan it judges.
+order (:func:`~mrcr_ompl.task.result.assignment_key`). The cost model times
+any sequences in a few milliseconds, and a plan one move away from one it
+timed replays only from where the two part
+(:func:`~mrcr_ompl.task.schedule.replay`). So a local search on the model's
+makespan reaches a local optimum in about a second at two robots and 15
+objects, where the same search on executed makespan
+(:mod:`mrcr_ompl.execution.refinement`) needs an execution of seconds per
+plan it judges.
 
 The neighbourhood (:func:`neighbours`) is the loop's: an object moved to another
 robot (at every position), two objects of different robots swapped, two
@@ -38,7 +40,7 @@ import time
 from collections.abc import Iterator, Sequence
 
 from mrcr_ompl.oracle import CostOracle
-from mrcr_ompl.task.schedule import ScheduleState, replay_sequences
+from mrcr_ompl.task.schedule import ScheduleState, SequenceReplay, replay
 
 Sequences = tuple[tuple[int, ...], ...]
 
@@ -91,24 +93,25 @@ class _Evaluations:
 
     def __init__(self, oracle: CostOracle, lookahead: bool, evaluations: int, deadline: float) -> None:
         self.oracle, self.lookahead, self.left, self.deadline = oracle, lookahead, evaluations, deadline
-        self.states: dict[Sequences, ScheduleState | None] = {}
+        self.replays: dict[Sequences, SequenceReplay | None] = {}
 
     @property
     def spent(self) -> bool:
         return self.left <= 0 or time.perf_counter() >= self.deadline
 
-    def makespan(self, sequences: Sequences) -> float:
-        """The model's makespan (s) of ``sequences``; ``inf`` when they deadlock."""
+    def makespan(self, sequences: Sequences, near: Sequences | None = None) -> float:
+        """The model's makespan (s) of ``sequences``, replayed from the decisions
+        it shares with ``near`` (evaluated before); ``inf`` when they deadlock."""
         self.left -= 1
-        if sequences not in self.states:
-            self.states[sequences] = replay_sequences(self.oracle, sequences, self.lookahead)
-        state = self.states[sequences]
-        return math.inf if state is None else state.makespan
+        if sequences not in self.replays:
+            self.replays[sequences] = replay(self.oracle, sequences, self.lookahead,
+                                             None if near is None else self.replays[near])
+        return self.known(sequences)
 
     def known(self, sequences: Sequences) -> float:
         """The makespan (s) of sequences already evaluated, free of charge."""
-        state = self.states[sequences]
-        return math.inf if state is None else state.makespan
+        replayed = self.replays[sequences]
+        return math.inf if replayed is None else replayed.state.makespan
 
 
 def _descend(current: Sequences, evaluations: _Evaluations, generator: random.Random) -> tuple[Sequences, bool]:
@@ -122,7 +125,7 @@ def _descend(current: Sequences, evaluations: _Evaluations, generator: random.Ra
         for candidate in candidates:
             if evaluations.spent:
                 return current, False
-            candidate_value = evaluations.makespan(candidate)
+            candidate_value = evaluations.makespan(candidate, current)
             if candidate_value < value - 1e-9:
                 current, value = candidate, candidate_value
                 break
@@ -180,9 +183,9 @@ def model_optima(oracle: CostOracle, starts: Sequence[Sequences], lookahead: boo
     while optima and not budget.spent:
         best = min(optima, key=budget.known)
         kicked = _kick(best, generator)
-        if math.isfinite(budget.makespan(kicked)):
+        if math.isfinite(budget.makespan(kicked, best)):
             ended, optimal = _descend(kicked, budget, generator)
             if optimal:
                 optima.add(ended)
     ranked = sorted(optima, key=lambda sequences: (budget.known(sequences), sequences))
-    return [state for state in (budget.states[sequences] for sequences in ranked) if state is not None]
+    return [replayed.state for replayed in (budget.replays[sequences] for sequences in ranked) if replayed is not None]

@@ -170,8 +170,51 @@ def successor(state: ScheduleState, retrieval: Retrieval, decision_time: float) 
                          decision_time, max(state.makespan, retrieval.end), state, retrieval)
 
 
-def replay_sequences(oracle: CostOracle, sequences: Sequence[Sequence[int]], lookahead: bool) -> ScheduleState | None:
-    """The schedule of given per-robot object orders, as the model times it.
+@dataclass(frozen=True)
+class SequenceReplay:
+    """The model's schedule of per-robot object orders, decision by decision
+    (:func:`replay`): ``states[j]`` is the state after ``j`` decisions and
+    ``positions[j]`` how far each robot's order had got then. A plan that
+    shares the decisions' objects with this one replays only from where they
+    part (see :func:`replay`)."""
+
+    sequences: tuple[tuple[int, ...], ...]
+    states: tuple[ScheduleState, ...]
+    positions: tuple[tuple[int, ...], ...]
+
+    @property
+    def state(self) -> ScheduleState:
+        """The complete schedule."""
+        return self.states[-1]
+
+
+def _shared_decisions(near: SequenceReplay, sequences: Sequence[Sequence[int]]) -> int:
+    """How many of ``near``'s decisions ``sequences`` takes the same way.
+
+    A decision looks at each robot's next object (the robots it tries in turn,
+    and which robots have objects left), so it repeats exactly when every
+    robot's next object is the same in both orders, or neither order has one.
+    Positions only grow, so the decisions that repeat are a prefix."""
+    common = []
+    for old, new in zip(near.sequences, sequences):
+        if tuple(old) == tuple(new):
+            common.append(len(old) + 1)
+            continue
+        length = 0
+        while length < min(len(old), len(new)) and old[length] == new[length]:
+            length += 1
+        common.append(length)
+    shared = 0
+    while shared < len(near.states) - 1 and all(position < limit for position, limit
+                                                 in zip(near.positions[shared], common)):
+        shared += 1
+    return shared
+
+
+def replay(oracle: CostOracle, sequences: Sequence[Sequence[int]], lookahead: bool,
+           near: SequenceReplay | None = None) -> SequenceReplay | None:
+    """The schedule of given per-robot object orders, as the model times it,
+    with every decision on the way.
 
     Decisions are taken as the model takes them, in time order: the robot free
     first (ties: the lower index) takes the next object of its own sequence; if
@@ -189,12 +232,21 @@ def replay_sequences(oracle: CostOracle, sequences: Sequence[Sequence[int]], loo
         exactly once over all robots.
     lookahead
         Whether robots may count objects in flight as gone from their lift time.
+    near
+        The replay of another plan of the same oracle and lookahead: the
+        decisions the two share are taken from it, not timed again (the same
+        schedule, sooner; a local search's neighbours share a third to a half
+        of them).
     """
     robots = len(oracle.scene.robots)
     if len(sequences) != robots:
         raise ValueError(f"sequences: one per robot ({robots}), got {len(sequences)}")
-    positions = [0] * robots
-    state = ScheduleState.initial(robots)
+    shared = 0 if near is None else _shared_decisions(near, sequences)
+    if near is None or shared == 0:
+        states, trail = [ScheduleState.initial(robots)], [(0,) * robots]
+    else:
+        states, trail = list(near.states[:shared + 1]), list(near.positions[:shared + 1])
+    positions, state = list(trail[-1]), states[-1]
     while any(positions[index] < len(sequences[index]) for index in range(robots)):
         order = sorted((index for index in range(robots) if positions[index] < len(sequences[index])),
                        key=lambda index: (max(state.ready[index], state.decision_time), index))
@@ -204,7 +256,17 @@ def replay_sequences(oracle: CostOracle, sequences: Sequence[Sequence[int]], loo
             if following is not None:
                 state = following
                 positions[robot_index] += 1
+                states.append(state)
+                trail.append(tuple(positions))
                 break
         else:
             return None
-    return state
+    return SequenceReplay(tuple(tuple(sequence) for sequence in sequences), tuple(states), tuple(trail))
+
+
+def replay_sequences(oracle: CostOracle, sequences: Sequence[Sequence[int]], lookahead: bool) -> ScheduleState | None:
+    """The schedule of given per-robot object orders, as the model times it
+    (:func:`replay`, without the decisions on the way); None when they
+    deadlock."""
+    replayed = replay(oracle, sequences, lookahead)
+    return None if replayed is None else replayed.state

@@ -12,7 +12,7 @@ from mrcr_ompl.scene import Scene
 from mrcr_ompl.task.greedy import plan_greedy
 from mrcr_ompl.task.local_search import model_optima, neighbours
 from mrcr_ompl.task.result import assignment_key
-from mrcr_ompl.task.schedule import replay_sequences
+from mrcr_ompl.task.schedule import replay, replay_sequences
 from tests.helpers import ROOT, make_scene, random_objects
 
 
@@ -90,3 +90,24 @@ def test_starts_that_deadlock_are_skipped():
 def test_a_bad_evaluation_budget_is_refused_by_name(oracle, evaluations):
     with pytest.raises(ValueError, match="evaluations"):
         model_optima(oracle, [_greedy_sequences(oracle)], True, seed=0, evaluations=evaluations)
+
+
+def test_a_replay_near_another_plan_gives_the_schedule_replayed_from_the_start(oracle):
+    current = _greedy_sequences(oracle)
+    near = replay(oracle, current, True)
+    assert near is not None and near.state.makespan == replay_sequences(oracle, current, True).makespan
+    checked = reused = 0
+    for neighbour in itertools.islice(neighbours(current), 0, None, 3):
+        alone, resumed = replay(oracle, neighbour, True), replay(oracle, neighbour, True, near)
+        assert (alone is None) == (resumed is None)
+        if alone is None or resumed is None:
+            continue
+        assert resumed.state.makespan == alone.state.makespan
+        assert [(t.robot_index, t.object_index, t.departure, t.end) for t in resumed.state.trips()] == \
+            [(t.robot_index, t.object_index, t.departure, t.end) for t in alone.state.trips()]
+        assert resumed.positions == alone.positions
+        checked += 1
+        reused += resumed.states[1] is near.states[1]
+    assert checked >= 10 and reused >= 1
+    # The same plan again is the replay it is near.
+    assert replay(oracle, current, True, near).state is near.state
