@@ -297,9 +297,9 @@ def main() -> None:
 @click.option("--time-limit", type=TIME_LIMIT, default=None,
               help=f"Wall-clock limit in seconds, at most {MAX_TIME_LIMIT:g}.")
 @click.option("--refine/--no-refine", default=True, show_default=True,
-              help="Return the plan that executes best among the planner's candidates and their neighbours, "
-                   "judged by the executor within the time limit (vg and vg-rvo); --no-refine returns the "
-                   "planner's own plan.")
+              help="Return the plan that executes best among the planner's candidates, the cost model's "
+                   "local optima near them and their neighbours, judged by the executor within the time "
+                   "limit (vg and vg-rvo); --no-refine returns the planner's own plan.")
 @click.option("--figure", default=None, help="Also write a snapshot figure (.png or .pdf).")
 @click.option("--deterministic", is_flag=True,
               help="Write the same bytes for the same scene, options and seed: planning_time 0, no wall-clock "

@@ -2,8 +2,8 @@
 
 scene -> oracle -> feasibility -> task planner -> execution in the loop ->
 validator. With ``refine`` (the default, for executors fast enough), the plan
-returned is the one of the planner's candidates and their neighbours that
-executes fastest within the time limit (:mod:`mrcr_ompl.execution.refinement`);
+returned is the one of the planner's candidates, the cost model's local optima
+near them and their neighbours that executes fastest within the time limit (:mod:`mrcr_ompl.execution.refinement`);
 without it, the planner's own plan, as the seed paper's planners give it. A plan
 leaves this module only after :func:`mrcr_ompl.validate.validate_plan` accepted it;
 an executed plan that fails validation is a bug, reported as such, never returned.
@@ -72,8 +72,8 @@ EXACT_PLANNER_SHARE = 0.8
 class PlanRequest:
     """What to plan with: task and motion planner names, lookahead, seed, a
     wall-clock limit in seconds (None for none), and whether to choose the plan
-    that executes best among the planner's candidates and their neighbours
-    (``refine``; only for executors fast enough, see
+    that executes best among the planner's candidates, the cost model's local
+    optima near them and their neighbours (``refine``; only for executors fast enough, see
     :attr:`~mrcr_ompl.execution.registry.ExecutorEntry.refinable`).
 
     ``deterministic`` makes the same request give the same plan, byte for byte:
