@@ -22,9 +22,9 @@ judges plans by the executor itself, within a time budget:
    another robot (at every position), two objects of different robots swapped,
    two consecutive objects of one robot swapped. Each neighbour is replayed
    under the cost model (:func:`~mrcr_ompl.task.schedule.replay`, milliseconds,
-   from the decisions it shares with the plan), the neighbours are executed in the order of their predicted
-   makespan, and the first that executes faster than the current plan becomes
-   it (first improvement). A search stops when :data:`PROBES_PER_ROUND`
+   from the decisions it shares with the plan), the neighbours are executed in
+   the order of their predicted makespan, and the first that executes faster
+   than the current plan becomes it (first improvement). A search stops when :data:`PROBES_PER_ROUND`
    neighbours in a row execute no faster.
 3. **Restarts.** While budget is left, a new local search starts from the best
    executed plan of the pool no search has passed through (executing more of
@@ -188,8 +188,9 @@ class Refinement:
         """The loop's entries for a plan's ``stats.refinement``: the simulated
         makespan (s) of the planner's own plan and of the chosen one, the
         improvement (s), the plans simulated (judged by the loop), the pool's
-        size and the model's local optima in it, the local search's improving steps, the worker processes and the
-        simulations they ran (judged or not)."""
+        size and the model's local optima in it, the local search's improving
+        steps, the worker processes and the simulations they ran (judged or
+        not)."""
         initial = round(self.initial_executed, 6) if math.isfinite(self.initial_executed) else None
         return {"initial_simulated_makespan": initial, "simulated_makespan": round(self.executed, 6),
                 "improvement": None if initial is None else round(self.initial_executed - self.executed, 6),
@@ -246,7 +247,7 @@ class _Executions:
 
     def __init__(self, oracle: CostOracle, motion_planner: str, lookahead: bool, seed: int, workers: int,
                  deadline: float) -> None:
-        self.oracle, self.lookahead, self.deadline = oracle, lookahead, deadline
+        self.oracle, self.lookahead, self.seed, self.deadline = oracle, lookahead, seed, deadline
         self.setup: Setup = (executor_entry(motion_planner).load(), oracle, motion_planner, lookahead, seed)
         self.robots = len(oracle.scene.robots)
         self.executed: dict[Sequences, Executed] = {}
@@ -410,7 +411,7 @@ def _refine(executions: _Executions, task_plan: TaskPlanResult, seconds: float |
     if math.isfinite(search_deadline):
         now = time.perf_counter()
         search_deadline = now + MODEL_SEARCH_SHARE * max(0.0, search_deadline - now)
-    optima = model_optima(oracle, starts, lookahead, seed=executions.setup[4], evaluations=MODEL_EVALUATIONS,
+    optima = model_optima(oracle, starts, lookahead, seed=executions.seed, evaluations=MODEL_EVALUATIONS,
                           deadline=search_deadline)[:MODEL_OPTIMA]
     distinct: dict[Sequences, list[Retrieval]] = {}
     for trips in [offered[0]] + [state.trips() for state in optima] + offered[1:]:

@@ -1,4 +1,4 @@
-"""Iterated local search on the cost model: good plans near given ones, in milliseconds a plan.
+"""Iterated local search on the cost model's makespan: good plans near given ones.
 
 A plan here is its *sequences*: for every robot, the objects it removes in
 order (:func:`~mrcr_ompl.task.result.assignment_key`). The cost model times
@@ -21,10 +21,10 @@ consecutive objects of one robot swapped. :func:`model_optima`:
    search, Lourenço, Martin and Stützle, "Iterated Local Search", Handbook of
    Metaheuristics, 2003).
 
-It returns the distinct local optima it reached, best predicted first: plans
-the planner's own search may not reach, because the seed paper's planners
-commit to one robot's trip at a time in time order, which the model's
-makespan punishes only later. They are predictions like any other: the model
+It returns the distinct local optima it reached, best predicted first: often
+plans the planner's own search did not return (on held-out k = 2, n = 15
+scenes the search from greedy's plan predicted 1-25 s less than greedy's plan,
+and less than dp's on most). They are predictions like any other: the model
 errs by a few per cent on a plan, and more on plans a search picks for their
 low prediction, so the caller executes them before it trusts them.
 
