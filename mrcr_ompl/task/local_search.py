@@ -23,8 +23,8 @@ consecutive objects of one robot swapped. :func:`model_optima`:
 
 It returns the distinct local optima it reached, best predicted first: often
 plans the planner's own search did not return (on held-out k = 2, n = 15
-scenes the search from greedy's plan predicted 1-25 s less than greedy's plan,
-and less than dp's on most). They are predictions like any other: the model
+scenes the search from greedy's plan predicted 1-25 s less than greedy's
+plan). They are predictions like any other: the model
 errs by a few per cent on a plan, and more on plans a search picks for their
 low prediction, so the caller executes them before it trusts them.
 
