@@ -4,12 +4,14 @@ A task planner is only as good as its cost model: the harder it searches the
 model, the more it picks plans whose prediction errors flatter them. This module
 judges plans by the executor itself, within a time budget:
 
-1. **Pool.** The planner's plan; the best :data:`MODEL_OPTIMA` local optima
-   of the cost model that an iterated local search reaches from the plans
-   offered (:func:`~mrcr_ompl.task.local_search.model_optima`, at most
+1. **Pool.** The planner's plan; greedy's plan; once the planner's plan is
+   executed, the best :data:`MODEL_OPTIMA` local optima of the cost model that
+   an iterated local search reaches from the plans offered
+   (:func:`~mrcr_ompl.task.local_search.model_optima`, at most
    :data:`MODEL_EVALUATIONS` plans timed by the model and
-   :data:`MODEL_SEARCH_SHARE` of the budget); greedy's plan; and the other
-   good plans the planner's search found
+   :data:`MODEL_SEARCH_SHARE` of the time left, and none when the time left
+   would not hold :data:`MODEL_SEARCH_RESERVE` executions after the search);
+   and the other good plans the planner's search found
    (:attr:`~mrcr_ompl.task.result.TaskPlanResult.candidates`, best predicted
    first). Each is executed by the real executor of the motion planner
    (distinct plans only: two plans are the same when every robot removes the
@@ -71,26 +73,27 @@ from mrcr_ompl.oracle import CostOracle, Retrieval
 from mrcr_ompl.task.greedy import plan_greedy
 from mrcr_ompl.task.local_search import Sequences, model_optima, neighbours
 from mrcr_ompl.task.result import TaskPlanResult, assignment_key
-from mrcr_ompl.task.schedule import replay
+from mrcr_ompl.task.schedule import ScheduleState, replay
 
 logger = logging.getLogger(__name__)
 
 #: Neighbours executed without improvement before a local search stops.
 PROBES_PER_ROUND = 6
 
-#: Plans of the pool executed before the first local search (the planner's and
-#: the model's best local optima); the rest of the pool waits for budget left
-#: after a local search has stopped.
-POOL_FIRST = 4
+#: Plans of the pool executed before the first local search (the planner's,
+#: greedy's and the model's best local optima); the rest of the pool waits for
+#: budget left after a local search has stopped.
+POOL_FIRST = 5
 
 #: The model's local optima (:func:`~mrcr_ompl.task.local_search.model_optima`)
 #: added to the pool, best predicted first.
 MODEL_OPTIMA = 3
 
 #: The search for them times at most this many plans under the model (about
-#: 10 s at two robots and 15 objects) and takes at most this share of the
-#: loop's budget.
-MODEL_EVALUATIONS, MODEL_SEARCH_SHARE = 6000, 0.2
+#: 10 s at two robots and 15 objects) and takes at most this share of the time
+#: left once the planner's plan is executed, leaving time for at least this
+#: many executions after it.
+MODEL_EVALUATIONS, MODEL_SEARCH_SHARE, MODEL_SEARCH_RESERVE = 6000, 0.2, 3
 
 #: Without a time limit, the loop stops after this many seconds or this many
 #: distinct plans executed, whichever comes first (with a limit, only the limit
@@ -398,23 +401,16 @@ def _refine(executions: _Executions, task_plan: TaskPlanResult, seconds: float |
             return False
         return time.perf_counter() + min(executions.durations, default=0.0) <= executions.deadline
 
-    # The planner's plan, then the model's local optima near the pool, then
-    # greedy's, then the planner's other plans best first.
+    # The planner's plan, then greedy's, then the planner's other plans best
+    # first; the model's local optima near them join after the first execution.
     offered = [task_plan.trips]
     if add_greedy:
         greedy = plan_greedy(oracle, lookahead)
         if greedy.solved:
             offered.append(greedy.trips)
     offered.extend(task_plan.candidates)
-    starts = list(dict.fromkeys(_sequences(trips, executions.robots) for trips in offered))
-    search_deadline = executions.deadline
-    if math.isfinite(search_deadline):
-        now = time.perf_counter()
-        search_deadline = now + MODEL_SEARCH_SHARE * max(0.0, search_deadline - now)
-    optima = model_optima(oracle, starts, lookahead, seed=executions.seed, evaluations=MODEL_EVALUATIONS,
-                          deadline=search_deadline)[:MODEL_OPTIMA]
     distinct: dict[Sequences, list[Retrieval]] = {}
-    for trips in [offered[0]] + [state.trips() for state in optima] + offered[1:]:
+    for trips in offered:
         distinct.setdefault(_sequences(trips, executions.robots), trips)
     waiting = list(distinct.values())
 
@@ -430,6 +426,12 @@ def _refine(executions: _Executions, task_plan: TaskPlanResult, seconds: float |
 
     execute_next_of_pool()
     initial = next(iter(executed.values()))[0]
+    optima = _pooled_optima(executions, list(distinct), affordable)
+    for state in reversed(optima):
+        key = _sequences(state.trips(), executions.robots)
+        if key not in distinct:
+            distinct[key] = state.trips()
+            waiting.insert(0, distinct[key])
     # Without a time limit the whole pool is executed and one search made.
     first_batch = POOL_FIRST if seconds is not None else len(distinct)
     while waiting and len(executed) < first_batch and affordable():
@@ -458,6 +460,28 @@ def _refine(executions: _Executions, task_plan: TaskPlanResult, seconds: float |
     _, plan, execution = executed[best_key]
     return Refinement(plan, execution, initial, len(executed), len(distinct), len(optima), improvements,
                       executions.workers, executions.simulations)
+
+
+def _pooled_optima(executions: _Executions, starts: list[Sequences],
+                   affordable: Callable[[], bool]) -> list[ScheduleState]:
+    """The model's best local optima near ``starts`` (:data:`MODEL_OPTIMA` at
+    most), searched for at most :data:`MODEL_SEARCH_SHARE` of the time left and
+    never so long that fewer than :data:`MODEL_SEARCH_RESERVE` executions as
+    short as the shortest so far would fit after it (none when they would not
+    fit at all: with executions of seconds and a budget for few of them, the
+    plans offered are the better use of it)."""
+    if not affordable():
+        return []
+    deadline = executions.deadline
+    if math.isfinite(deadline):
+        now = time.perf_counter()
+        left = deadline - now
+        seconds = min(MODEL_SEARCH_SHARE * left, left - MODEL_SEARCH_RESERVE * min(executions.durations))
+        if seconds <= 0.0:
+            return []
+        deadline = now + seconds
+    return model_optima(executions.oracle, starts, executions.lookahead, seed=executions.seed,
+                        evaluations=MODEL_EVALUATIONS, deadline=deadline)[:MODEL_OPTIMA]
 
 
 def _descend(current: Sequences, executions: _Executions, searched: set[Sequences], affordable: Callable[[], bool],
