@@ -134,9 +134,14 @@ def _descend(current: Sequences, evaluations: _Evaluations, generator: random.Ra
     return current, False
 
 
-def _kick(current: Sequences, generator: random.Random) -> Sequences:
+def _kick(current: Sequences, generator: random.Random) -> Sequences | None:
+    """:data:`KICK_MOVES` random moves from ``current``; None when a plan on the
+    way has no neighbours (no objects, or one robot with one object)."""
     for _ in range(KICK_MOVES):
-        current = generator.choice(list(neighbours(current)))
+        moves = list(neighbours(current))
+        if not moves:
+            return None
+        current = generator.choice(moves)
     return current
 
 
@@ -183,6 +188,8 @@ def model_optima(oracle: CostOracle, starts: Sequence[Sequences], lookahead: boo
     while optima and not budget.spent:
         best = min(optima, key=budget.known)
         kicked = _kick(best, generator)
+        if kicked is None:
+            break
         if math.isfinite(budget.makespan(kicked, best)):
             ended, optimal = _descend(kicked, budget, generator)
             if optimal:

@@ -86,6 +86,16 @@ def test_starts_that_deadlock_are_skipped():
     assert optima and all(state.makespan < float("inf") for state in optima)
 
 
+@pytest.mark.parametrize("sequences", [((), ()), ((0,),)], ids=["no-objects", "one-robot-one-object"])
+def test_a_plan_without_neighbours_is_its_own_optimum(sequences):
+    robots = len(sequences)
+    objects = [{"name": "o1", "x": 2.5, "y": 3.0}] if any(sequences) else []
+    oracle = CostOracle(make_scene(objects, robots=robots, name="tiny"), model="vg-exit")
+    assert list(neighbours(sequences)) == []
+    optima = model_optima(oracle, [sequences], True, seed=0, evaluations=100)
+    assert [assignment_key(state.trips(), robots) for state in optima] == [sequences]
+
+
 @pytest.mark.parametrize("evaluations", [0, -3, 2.5, True])
 def test_a_bad_evaluation_budget_is_refused_by_name(oracle, evaluations):
     with pytest.raises(ValueError, match="evaluations"):
