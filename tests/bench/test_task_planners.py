@@ -174,12 +174,26 @@ def test_two_benches_into_one_database_at_once_run_every_run_once(tmp_path: Path
     import os
     import subprocess
     import sys
+    import time
+
+    from mrcr_ompl.bench.runner import LockHolder, lock_path
 
     # Two runs of one planner keep the first sweep busy while the second starts.
     command = [sys.executable, "-m", "mrcr_ompl.cli", *bench_args(tmp_path, "greedy", SCENES[:1])[:-2], "--jobs", "1"]
     environment = {**os.environ, "PYTHONPATH": str(ROOT)}
-    sweeps = [subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=environment)
-              for _ in range(2)]
+
+    def start() -> subprocess.Popen[str]:
+        return subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=environment)
+
+    # The second starts once the first holds the lock and has named itself in it
+    # (before that, the refusal cannot name it; on a busy machine that takes a while).
+    sweeps = [start()]
+    lock, waited = lock_path(tmp_path / "out.db"), time.monotonic()
+    while sweeps[0].poll() is None and time.monotonic() - waited < 120:
+        if lock.exists() and LockHolder.parse(lock.read_text()) is not None:
+            break
+        time.sleep(0.05)
+    sweeps.append(start())
     outcomes = sorted((sweep.returncode, stderr) for sweep in sweeps for _, stderr in [sweep.communicate(timeout=600)])
     # The one that came second was refused at once, naming the first.
     [(first_code, _), (second_code, refusal)] = outcomes
