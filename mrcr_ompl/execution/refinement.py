@@ -428,10 +428,11 @@ def _refine(executions: _Executions, task_plan: TaskPlanResult, seconds: float |
     initial = next(iter(executed.values()))[0]
     optima = _pooled_optima(executions, list(distinct), affordable)
     for state in reversed(optima):
-        key = _sequences(state.trips(), executions.robots)
+        trips = state.trips()
+        key = _sequences(trips, executions.robots)
         if key not in distinct:
-            distinct[key] = state.trips()
-            waiting.insert(0, distinct[key])
+            distinct[key] = trips
+            waiting.insert(0, trips)
     # Without a time limit the whole pool is executed and one search made.
     first_batch = POOL_FIRST if seconds is not None else len(distinct)
     while waiting and len(executed) < first_batch and affordable():
