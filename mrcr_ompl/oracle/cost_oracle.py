@@ -109,6 +109,14 @@ class CostOracle:
         Model ``vg-exit``'s depth (m) beyond a robot's radius of the zone around
         the exit gap that a passage books
         (:data:`~mrcr_ompl.oracle.exit_reservation.ZONE_DEPTH`).
+    room_meetings
+        Whether model ``vg-exit`` keeps departures clear of meetings with the
+        other robots' trips in the room (:mod:`mrcr_ompl.oracle.meetings`).
+    waiting_rules
+        Whether model ``vg-exit`` books departures as the executor's waiting
+        rule at the depot will hold them: no departure while another robot
+        comes home near the first metres of the path or has just left beside
+        its parking spot (:mod:`mrcr_ompl.oracle.meetings`).
 
     Examples
     --------
@@ -124,7 +132,7 @@ class CostOracle:
                  congestion_per_robot: float = CONGESTION_PER_ROBOT,
                  cache: str | os.PathLike[str] | None = None, *, motion: str | None = None,
                  congestion_growth: float = CONGESTION_GROWTH, exit_zone_depth: float = ZONE_DEPTH,
-                 room_meetings: bool = True) -> None:
+                 room_meetings: bool = True, waiting_rules: bool = True) -> None:
         if motion is not None:
             warnings.warn("CostOracle(motion=...) is now CostOracle(model=...): it names a cost model, not a "
                           "motion planner", DeprecationWarning, stacklevel=2)
@@ -159,7 +167,9 @@ class CostOracle:
         self.exit_model = (ExitReservation.from_scene(scene, self.exit_zone_depth) if model == "vg-exit"
                             else None)
         self._passages: dict[tuple[int, tuple[int, ...]], Window | None] = {}
-        self.meetings = Meetings(scene, self.pick_time) if self.exit_model is not None and room_meetings else None
+        self.waiting_rules = bool(waiting_rules) and self.exit_model is not None
+        self.meetings = (Meetings(scene, self.pick_time, room=room_meetings, departures=self.waiting_rules)
+                         if self.exit_model is not None and (room_meetings or waiting_rules) else None)
         robots = len(scene.robots)
         self._parking_bits = [sum(1 << (self.n_objects + other) for other in range(robots) if other != robot)
                               for robot in range(robots)]

@@ -35,6 +35,15 @@ meeting pair forbids an open interval of departure offsets between the two
 trips; a new trip leaves at the earliest time at or after its decision that no
 booked trip forbids.
 
+The same machinery books the executor's *waiting rule at the depot*: a robot
+leaves its parking spot only when no robot coming home is near the first
+:data:`DEPARTURE_LOOKAHEAD` metres of its path and no robot that has just left
+is still beside the spot. A departure the timetable puts inside such a moment
+is held by the executor until the other robot is parked or gone, and the trips
+after it slip. Such pairs of samples (one trip's departure, the other's drive
+home or out near it) forbid departure offsets like meetings do, wherever they
+are.
+
 It is a model: the executor's ORCA resolves every encounter it can; this only
 keeps the timetable from sending robots into the ones it resolves worst.
 
@@ -61,6 +70,13 @@ MEETING_MARGIN = 0.5
 MEETING_SPACING = 0.1
 #: Side-by-side placements tried per point by the narrowness test.
 PASSING_SHIFTS = 5
+#: The executor's waiting rule at the depot, as the model books it: a robot
+#: leaves its parking spot only when no robot coming home is within the two
+#: radii and DEPARTURE_CLEARANCE (m) of the first DEPARTURE_LOOKAHEAD (m) of its
+#: path, and no robot driving out is that close to the spot. The same values as
+#: the vg-rvo executor's (:mod:`mrcr_ompl.motion.vg_rvo.settings`).
+DEPARTURE_LOOKAHEAD = 2.0
+DEPARTURE_CLEARANCE = 0.3
 
 Interval = tuple[float, float]
 
@@ -101,8 +117,10 @@ class Meetings:
         Seconds a pick takes (the robot stands at its grasp pose meanwhile).
     """
 
-    def __init__(self, scene: Scene, pick_time: float) -> None:
+    def __init__(self, scene: Scene, pick_time: float, room: bool = True, departures: bool = True) -> None:
         self.pick_time = pick_time
+        self.room = room
+        self.departures = departures
         self._radii = [robot.radius for robot in scene.robots]
         self._widest = max(self._radii, default=0.0)
         self._walls = np.array(wall_segments(scene), float).reshape(-1, 2, 2)
@@ -110,6 +128,7 @@ class Meetings:
         self._scene = scene
         self._shapes: dict[tuple[int, tuple[int, ...]], DriveShape] = {}
         self._pairs: dict[tuple[int, tuple[int, ...], int, tuple[int, ...]], np.ndarray] = {}
+        self._departure_rows: dict[tuple[int, tuple[int, ...], int, tuple[int, ...]], np.ndarray] = {}
         self._forbidden: dict[tuple[int, tuple[int, ...], float, int, tuple[int, ...], float], list[Interval]] = {}
 
     def shape(self, robot_index: int, nodes: tuple[int, ...], drive: TimedPath) -> DriveShape:
@@ -199,6 +218,38 @@ class Meetings:
         self._pairs[key] = found
         return found
 
+    def _departure_pairs(self, first: tuple[int, tuple[int, ...], DriveShape],
+                         second: tuple[int, tuple[int, ...], DriveShape]) -> np.ndarray:
+        """The sample pairs of two trips that the executor's waiting rule at the
+        depot keeps apart in time, as rows (i, leg_i, j, leg_j) like
+        :meth:`_meeting_pairs`: one trip's departure (its first sample, leg 0)
+        with the other coming home (leg 2) near the first
+        :data:`DEPARTURE_LOOKAHEAD` metres of its path, or driving out (leg 0)
+        near its parking spot, within the two radii and
+        :data:`DEPARTURE_CLEARANCE`; both ways round."""
+        key = (first[0], first[1], second[0], second[1])
+        found = self._departure_rows.get(key)
+        if found is not None:
+            return found
+        needed = self._radii[first[0]] + self._radii[second[0]] + DEPARTURE_CLEARANCE
+        rows = []
+        for leaving, other, swap in ((first[2], second[2], False), (second[2], first[2], True)):
+            prefix = _prefix(leaving.points, DEPARTURE_LOOKAHEAD)
+            if len(prefix) > 1:
+                home = point_segment_distance(other.points[:, None, :], prefix[None, :-1],
+                                              prefix[None, 1:]).min(axis=1)
+            else:
+                home = np.linalg.norm(other.points - prefix[0], axis=1)
+            out = np.linalg.norm(other.points - leaving.points[0], axis=1)
+            for near, leg in ((home < needed, 2), (out < needed, 0)):
+                j = np.flatnonzero(near)
+                zeros = np.zeros(len(j), int)
+                block = np.column_stack([zeros, zeros, j, np.full(len(j), leg)])
+                rows.append(block[:, [2, 3, 0, 1]] if swap else block)
+        found = np.vstack(rows).astype(int) if rows else np.zeros((0, 4), int)
+        self._departure_rows[key] = found
+        return found
+
     def _intervals(self, shape: DriveShape, samples: np.ndarray, legs: np.ndarray,
                    stretch: float) -> tuple[np.ndarray, np.ndarray]:
         """(start, end) seconds after departure at which the trip is at the given
@@ -219,7 +270,9 @@ class Meetings:
         found = self._forbidden.get(key)
         if found is not None:
             return found
-        pairs = self._meeting_pairs(first[:3], second[:3])
+        empty = np.zeros((0, 4), int)
+        pairs = np.vstack([self._meeting_pairs(first[:3], second[:3]) if self.room else empty,
+                           self._departure_pairs(first[:3], second[:3]) if self.departures else empty])
         found = []
         if len(pairs):
             a_start, a_end = self._intervals(first[2], pairs[:, 0], pairs[:, 1], first[3])
@@ -235,6 +288,14 @@ class Meetings:
             found = [(float(lo), float(hi)) for lo, hi in zip(low[opens], reach[closes])]
         self._forbidden[key] = found
         return found
+
+
+def _prefix(points: np.ndarray, length: float) -> np.ndarray:
+    """The samples of a drive (p, 2) within ``length`` (m) of its start along it."""
+    if len(points) < 2:
+        return points
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(points, axis=0), axis=1))])
+    return points[arc <= length + 1e-9]
 
 
 def earliest_clear(departure: float, forbidden: list[tuple[float, list[Interval]]]) -> float:

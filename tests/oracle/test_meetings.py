@@ -42,7 +42,7 @@ def corridor() -> Scene:
 
 
 def test_trips_head_on_in_a_narrow_corridor_may_not_overlap_there(corridor):
-    meetings = Meetings(corridor, pick_time=2.0)
+    meetings = Meetings(corridor, pick_time=2.0, departures=False)
     east = _trip(meetings, 0, (1,), _straight((1.0, 2.5), (4.0, 2.5)))
     west = _trip(meetings, 1, (2,), _straight((4.0, 2.52), (1.0, 2.52)))
     forbidden = meetings.forbidden(east, west)
@@ -54,13 +54,14 @@ def test_trips_head_on_in_a_narrow_corridor_may_not_overlap_there(corridor):
 
 
 def test_trips_head_on_in_the_open_or_one_behind_the_other_do_not_meet(corridor):
-    meetings = Meetings(make_scene([{"name": "o1", "x": 0.5, "y": 4.5}]), pick_time=2.0)
+    # Room meetings only: these trips start in the room, where the waiting rule at the depot means nothing.
+    meetings = Meetings(make_scene([{"name": "o1", "x": 0.5, "y": 4.5}]), pick_time=2.0, departures=False)
     east = _trip(meetings, 0, (1,), _straight((1.0, 2.5), (4.0, 2.5)))
     west = _trip(meetings, 1, (2,), _straight((4.0, 2.52), (1.0, 2.52)))
     assert meetings.forbidden(east, west) == []
     # In the corridor, a robot following another a second behind does not meet it
     # on the way out (they drive the same way) ...
-    narrow = Meetings(corridor, pick_time=2.0)
+    narrow = Meetings(corridor, pick_time=2.0, departures=False)
     ahead = _trip(narrow, 0, (1,), _straight((1.0, 2.5), (4.0, 2.5)))
     behind = _trip(narrow, 1, (2,), _straight((1.0, 2.52), (3.0, 2.52)))
     forbidden = narrow.forbidden(behind, ahead)
@@ -70,7 +71,7 @@ def test_trips_head_on_in_the_open_or_one_behind_the_other_do_not_meet(corridor)
 
 
 def test_a_robot_may_not_pass_through_another_standing_at_its_pick_in_a_corridor(corridor):
-    meetings = Meetings(corridor, pick_time=2.0)
+    meetings = Meetings(corridor, pick_time=2.0, departures=False)
     # The first robot picks in the middle of the corridor; the second drives through it.
     picker = _trip(meetings, 0, (1,), _straight((1.0, 2.5), (2.5, 2.5)))
     through = _trip(meetings, 1, (2,), _straight((1.0, 2.52), (4.0, 2.52)))
@@ -110,11 +111,64 @@ def test_planned_trips_of_different_robots_never_meet(planner, name):
     assert checked > 0
 
 
-def test_room_meetings_can_be_switched_off_and_only_vg_exit_has_them():
+def test_room_meetings_and_waiting_rules_can_be_switched_off_and_only_vg_exit_has_them():
     scene = Scene.load(ROOT / "scenes" / "exp1" / "clutter-k2-n9-s0.json")
-    assert CostOracle(scene, model="vg-exit").meetings is not None
-    assert CostOracle(scene, model="vg-exit", room_meetings=False).meetings is None
+    both = CostOracle(scene, model="vg-exit").meetings
+    assert both is not None and both.room and both.departures
+    depot_only = CostOracle(scene, model="vg-exit", room_meetings=False).meetings
+    assert depot_only is not None and not depot_only.room and depot_only.departures
+    assert CostOracle(scene, model="vg-exit", room_meetings=False, waiting_rules=False).meetings is None
     assert CostOracle(scene, model="vg").meetings is None
+    assert not CostOracle(scene, model="vg").waiting_rules
+
+
+def _homecoming() -> tuple[Meetings, Meetings, tuple, tuple, float]:
+    """Two trips side by side, 0.5 m apart: robot 0 leaves from (2.0, -1.4) and
+    robot 1 from (2.5, -1.4), both straight north through the exit."""
+    scene = make_scene([{"name": "o1", "x": 0.5, "y": 4.5}])
+    with_rules, without = Meetings(scene, pick_time=2.0), Meetings(scene, pick_time=2.0, departures=False)
+    first = _straight((2.0, -1.4), (2.0, 3.0))
+    second = _straight((2.5, -1.4), (2.5, 3.0))
+    return with_rules, without, first, second, 4.4 / 0.8
+
+
+def test_no_departure_while_another_robot_comes_home_past_the_first_metres_of_the_path():
+    with_rules, without, first, second, drive = _homecoming()
+    leaving, coming = _trip(with_rules, 0, (1,), first), _trip(with_rules, 1, (2,), second)
+    forbidden = with_rules.forbidden(leaving, coming)
+    home = 2 * drive + 2.0
+    # Robot 1 is on its last metres home just before its drive back ends: robot 0 may not leave then ...
+    assert _contains(forbidden, home - 0.5)
+    # ... nor beside it as it leaves, but may once it is home, or well before it left.
+    assert _contains(forbidden, 0.2)
+    assert not _contains(forbidden, home + MEETING_MARGIN + 0.1)
+    assert not _contains(forbidden, drive)
+    # Neither is a room meeting (those are the two passages of the exit, head-on).
+    room_only = without.forbidden(_trip(without, 0, (1,), first), _trip(without, 1, (2,), second))
+    assert not _contains(room_only, home - 0.5) and not _contains(room_only, 0.2)
+    assert all(any(low <= a and b <= high for low, high in forbidden) for a, b in room_only)
+
+
+def test_the_waiting_rule_follows_a_stretched_trip_and_is_the_same_from_either_side():
+    with_rules, _, first, second, drive = _homecoming()
+    leaving = _trip(with_rules, 0, (1,), first)
+    coming = (1, (2,), with_rules.shape(1, (2,), second), 1.2)
+    stretched = with_rules.forbidden(leaving, coming)
+    # Robot 1 comes home 1.2 times slower: held on its stretched last metres, free once it is home.
+    home = 2 * drive * 1.2 + 2.0
+    assert _contains(stretched, home - 0.5)
+    assert not _contains(stretched, home + MEETING_MARGIN + 0.1)
+    reverse = with_rules.forbidden(coming, leaving)
+    for offset in np.linspace(-30.0, 30.0, 241):
+        assert _contains(stretched, offset) == _contains(reverse, -offset)
+
+
+def test_the_model_s_waiting_rule_uses_the_executor_s_distances():
+    from mrcr_ompl.motion.vg_rvo import settings
+    from mrcr_ompl.oracle import meetings
+
+    assert meetings.DEPARTURE_LOOKAHEAD == settings.DEPARTURE_LOOKAHEAD
+    assert meetings.DEPARTURE_CLEARANCE == settings.DEPARTURE_CLEARANCE
 
 
 def test_the_name_api_keeps_a_new_trip_clear_of_the_one_under_way():
