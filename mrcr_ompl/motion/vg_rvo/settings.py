@@ -128,10 +128,14 @@ class VgRvoSettings:
         How departures follow the task plan's booked schedule
         (:mod:`~mrcr_ompl.motion.vg_rvo.departures`): ``"free"``, a robot leaves as
         soon as its object is accessible and the waiting rule lets it;
-        ``"order"``, also only once every trip booked to leave before its own has
-        left; ``"timetable"`` (the default), also no earlier than its booked
-        departure, so the exit bookings the search made keep robots apart there
-        and execution follows the schedule the search judged.
+        ``"order"`` (the default), also only once every trip booked to leave
+        before its own has left, so robots leave, and reach the exit, in the
+        order the search scheduled; ``"timetable"``, also no earlier than its
+        booked departure, so execution keeps the times the search booked too.
+        The order rule executes the same plans faster: the booked times carry
+        the model's caution (its exit zone and meeting margins), which the
+        waiting and exit rules, judging where robots really are, need not
+        (measured in docs/benchmarks.md).
     exit_rule
         Whether a parked robot also waits while it would meet, in the exit, a
         robot coming back through it (the exit rule of
@@ -149,7 +153,7 @@ class VgRvoSettings:
     stall_seconds: float = 4.0
     max_seconds: float = 3600.0
     retry_obstacle_horizons: tuple[float, ...] = (2.0, 0.5)
-    schedule: str = "timetable"
+    schedule: str = "order"
     exit_rule: bool = True
 
     def __post_init__(self) -> None:
