@@ -28,8 +28,9 @@ early needed c = 0.15. The executor now keeps the booked order but not the
 booked times (``VgRvoSettings(schedule="order")``). Under that rule c = 0.06 with
 the 0.5 m zone was still the least biased of c = 0, 0.03 and 0.06 and zones of
 0.1 and 0.5 m. With the depot rule booked (``CostOracle(waiting_rules=True)``)
-the model predicts 3-6 % high (docs/benchmarks.md); the constants have not
-been refitted for it.
+the model predicts 3-6 % high (docs/benchmarks.md); a refit with it (c = 0
+and 0.03, g = 0 and 0.3) found none with a smaller error or spread, and the
+executed sums moved by under 1 %.
 
 It is a model, not a motion planner: the executor checks the real motion.
 """
