@@ -24,8 +24,9 @@ disjoint from those of the benchmarks. For the vg-rvo executor following the
 booked timetable (robots leave at their booked departures, so the exit bookings
 keep them apart there) the slow-down left is small at k = 2 (c = 0.06) and grows
 faster than linearly with more robots (g = 0.3); the executor left free to leave
-early needed c = 0.15. The executor now keeps the booked order but not the
-booked times (``VgRvoSettings(schedule="order")``). Under that rule c = 0.06 with
+early needed c = 0.15. The executor now lets a robot leave ahead of its
+booked time once every trip booked before its own has left
+(``VgRvoSettings(schedule="early")``). Under the strict order rule c = 0.06 with
 the 0.5 m zone was still the least biased of c = 0, 0.03 and 0.06 and zones of
 0.1 and 0.5 m. With the depot rule booked (``CostOracle(waiting_rules=True)``)
 the model predicts 3-6 % high (docs/benchmarks.md); a refit with it (c = 0

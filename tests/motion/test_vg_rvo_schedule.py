@@ -1,5 +1,5 @@
-"""How the vg-rvo executor follows the booked schedule: the order by default,
-the times too under ``schedule="timetable"``."""
+"""How the vg-rvo executor follows the booked schedule: the order, the times,
+or (the default) the booked time or the order, whichever comes first."""
 
 from __future__ import annotations
 
@@ -32,8 +32,8 @@ def _departures(name: str, schedule: str | None) -> list[tuple[int, float, float
 
 
 @pytest.mark.parametrize("name", ["exp1/clutter-k2-n9-s0", "exp2/scattered-wide-k3-n10-s0"])
-def test_by_default_robots_leave_in_the_booked_order_and_may_leave_early(name):
-    departures = _departures(name, None)
+def test_under_the_order_rule_robots_leave_in_the_booked_order_and_may_leave_early(name):
+    departures = _departures(name, "order")
     ranks = [rank for rank, _, _ in departures]
     assert ranks == sorted(ranks)
     # Not at the booked times: some trip leaves more than a second before its own.
@@ -44,3 +44,13 @@ def test_by_default_robots_leave_in_the_booked_order_and_may_leave_early(name):
 def test_under_the_timetable_no_robot_leaves_before_its_booked_departure(name):
     departures = _departures(name, "timetable")
     assert all(executed >= booked - 1e-9 for _, booked, executed in departures)
+
+
+@pytest.mark.parametrize("name", ["exp1/clutter-k2-n9-s0", "exp2/scattered-wide-k3-n10-s0"])
+def test_by_default_a_trip_leaves_at_its_time_or_once_every_earlier_trip_has_left(name):
+    departures = _departures(name, None)
+    for place, (rank, booked, executed) in enumerate(departures):
+        earlier_all_gone = all(other_rank > rank or other_executed <= executed
+                               for other_rank, _, other_executed in departures)
+        assert executed >= booked - 1e-9 or earlier_all_gone, (place, rank)
+    assert any(executed < booked - 1.0 for _, booked, executed in departures)

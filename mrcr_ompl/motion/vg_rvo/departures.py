@@ -16,9 +16,13 @@ all at once into the exit.
 
 **Following the schedule.** Under the ``order`` rule a robot also waits until
 every trip booked to leave before its own has left, so robots leave, and reach
-the exit, in the order the task search scheduled; under ``timetable`` it also
-waits until the departure its task plan booked (its exit bookings included).
-Either way robots wait where they are off every other robot's way, at their
+the exit, in the order the task search scheduled; under ``timetable`` it
+waits until the departure its task plan booked (its exit bookings included)
+instead. Under ``early`` it waits for either, whichever comes first: it may
+leave ahead of its booked time once every trip booked before it has left, and
+a trip that runs late holds the trips booked after it no longer than to their
+booked times (under ``order`` it would hold them all until it left). Either way
+robots wait where they are off every other robot's way, at their
 parking spots, and a robot whose previous trip ran late leaves when it is back.
 
 **The exit rule.** The gap lets one robot through at a time (as many as fit
@@ -219,7 +223,7 @@ class Departures:
         Whether a robot may leave for an object that becomes accessible once the
         objects other robots are on their way to lift are gone.
     schedule
-        How departures follow the booked schedule (``free``, ``order`` or
+        How departures follow the booked schedule (``free``, ``order``, ``early`` or
         ``timetable``; module docstring).
     exit_rule
         Whether the exit rule (module docstring) holds departures back.
@@ -248,20 +252,29 @@ class Departures:
     def held(self, robot: Robot, now: float) -> bool:
         """Whether the schedule rule alone keeps the parked robot's next trip from
         leaving at ``now`` (s): its booked departure is still to come
-        (``timetable``), or a trip booked before it may still leave first
+        (``timetable``), a trip booked before it may still leave first
         (``order``; one whose robot waits at its parking spot for an object that
-        is not accessible yet does not hold the others up)."""
+        is not accessible yet does not hold the others up), or both (``early``)."""
         queued = robot.queue[0]
         if self.schedule == "timetable":
             return now < queued.not_before - 1e-9
         if self.schedule == "order":
-            for rank in self._pending:
-                if rank >= queued.rank:
-                    return False
-                other = self.world.robots[self._robot_of[rank]]
-                if not (other.phase is Phase.PARKED and other.queue and other.queue[0].rank == rank
-                        and self._blocked(other)):
-                    return True
+            return self._earlier_pending(queued.rank)
+        if self.schedule == "early":
+            return now < queued.not_before - 1e-9 and self._earlier_pending(queued.rank)
+        return False
+
+    def _earlier_pending(self, rank: int) -> bool:
+        """Whether a trip booked before the one of ``rank`` may still leave first
+        (one whose robot waits at its parking spot for an object that is not
+        accessible yet does not count)."""
+        for pending in self._pending:
+            if pending >= rank:
+                return False
+            other = self.world.robots[self._robot_of[pending]]
+            if not (other.phase is Phase.PARKED and other.queue and other.queue[0].rank == pending
+                    and self._blocked(other)):
+                return True
         return False
 
     def try_depart(self, robot: Robot, now: float) -> bool:

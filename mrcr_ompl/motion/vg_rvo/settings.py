@@ -88,7 +88,7 @@ QUIET_SECONDS = 180.0
 
 
 #: The ways departures may follow the booked schedule (:attr:`VgRvoSettings.schedule`).
-SCHEDULE_RULES = ("free", "order", "timetable")
+SCHEDULE_RULES = ("free", "order", "early", "timetable")
 
 
 @dataclass(frozen=True)
@@ -128,14 +128,17 @@ class VgRvoSettings:
         How departures follow the task plan's booked schedule
         (:mod:`~mrcr_ompl.motion.vg_rvo.departures`): ``"free"``, a robot leaves as
         soon as its object is accessible and the waiting rule lets it;
-        ``"order"`` (the default), also only once every trip booked to leave
-        before its own has left, so robots leave, and reach the exit, in the
-        order the search scheduled; ``"timetable"``, also no earlier than its
-        booked departure, so execution keeps the times the search booked too.
-        The order rule executes the same plans faster: the booked times carry
-        the model's caution (its exit zone and meeting margins), which the
-        waiting and exit rules, judging where robots really are, need not
-        (measured in docs/benchmarks.md).
+        ``"order"``, also only once every trip booked to leave before its own
+        has left, so robots leave, and reach the exit, in the order the search
+        scheduled; ``"timetable"``, instead no earlier than its booked
+        departure, so execution keeps the times the search booked;
+        ``"early"`` (the default), at its booked departure or before it once
+        every trip booked before its own has left. The early rule executes the
+        search's plans faster than the timetable: the booked times carry the
+        model's caution (its exit zone and meeting margins), which the waiting
+        and exit rules, judging where robots really are, need not. Unlike the
+        order rule, a trip that runs late does not hold every later trip until
+        it leaves (measured in docs/benchmarks.md).
     exit_rule
         Whether a parked robot also waits while it would meet, in the exit, a
         robot coming back through it (the exit rule of
@@ -153,7 +156,7 @@ class VgRvoSettings:
     stall_seconds: float = 4.0
     max_seconds: float = 3600.0
     retry_obstacle_horizons: tuple[float, ...] = (2.0, 0.5)
-    schedule: str = "order"
+    schedule: str = "early"
     exit_rule: bool = True
 
     def __post_init__(self) -> None:
