@@ -115,6 +115,11 @@ class Meetings:
         The instance: its walls and objects decide where passages are narrow.
     pick_time
         Seconds a pick takes (the robot stands at its grasp pose meanwhile).
+    room
+        Whether meetings in the room forbid offsets.
+    departures
+        Whether the executor's waiting rule at the depot forbids offsets
+        (module docstring).
     """
 
     def __init__(self, scene: Scene, pick_time: float, room: bool = True, departures: bool = True) -> None:
