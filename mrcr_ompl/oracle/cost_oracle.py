@@ -26,6 +26,7 @@ from __future__ import annotations
 import logging
 import os
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -39,6 +40,8 @@ from mrcr_ompl.oracle.cache import OracleCache
 from mrcr_ompl.oracle.exit_reservation import (
     CONGESTION_GROWTH,
     CONGESTION_PER_ROBOT,
+    EXIT_RULES,
+    HEAD_ON_DEPTH,
     ZONE_DEPTH,
     ExitReservation,
     Window,
@@ -107,11 +110,27 @@ class CostOracle:
         (:func:`~mrcr_ompl.oracle.exit_reservation.stretch_of`).
     exit_zone_depth
         Model ``vg-exit``'s depth (m) beyond a robot's radius of the zone around
-        the exit gap that a passage books
-        (:data:`~mrcr_ompl.oracle.exit_reservation.ZONE_DEPTH`).
+        the exit gap that a passage books; None: the exit rule's own
+        (:data:`~mrcr_ompl.oracle.exit_reservation.ZONE_DEPTH` for
+        ``"reservation"``, :data:`~mrcr_ompl.oracle.exit_reservation.HEAD_ON_DEPTH`
+        for ``"head-on"``).
     room_meetings
-        Whether model ``vg-exit`` keeps departures clear of meetings with the
-        other robots' trips in the room (:mod:`mrcr_ompl.oracle.meetings`).
+        Whether model ``vg-exit`` accounts for meetings with the other robots'
+        trips in the room (:mod:`mrcr_ompl.oracle.meetings`): by holding the
+        departure until it meets none, or with a ``meeting_penalty``, by
+        the seconds each meeting costs.
+    exit_rule
+        How model ``vg-exit`` keeps a departure clear of the other robots' exit
+        passages (:data:`~mrcr_ompl.oracle.exit_reservation.EXIT_RULES`):
+        ``"reservation"`` books every passage within the exit's capacity;
+        ``"head-on"`` books the vg-rvo executor's exit rule, a passage in
+        clear of the passages home.
+    meeting_penalty
+        Seconds a room meeting adds to a trip's end in model ``vg-exit``, in
+        place of holding its departure until it meets no trip under way (None:
+        hold it). The executor does not wait for room meetings: it leaves as
+        early as its own rules allow, and ORCA and the stall rule resolve the
+        meeting at a cost.
     waiting_rules
         Whether model ``vg-exit`` books departures as the executor's waiting
         rule at the depot will hold them: no departure while another robot
@@ -131,8 +150,9 @@ class CostOracle:
     def __init__(self, scene: Scene, model: str = "vg", settings: RoadmapSettings = RoadmapSettings(),
                  congestion_per_robot: float = CONGESTION_PER_ROBOT,
                  cache: str | os.PathLike[str] | None = None, *, motion: str | None = None,
-                 congestion_growth: float = CONGESTION_GROWTH, exit_zone_depth: float = ZONE_DEPTH,
-                 room_meetings: bool = True, waiting_rules: bool = True) -> None:
+                 congestion_growth: float = CONGESTION_GROWTH, exit_zone_depth: float | None = None,
+                 room_meetings: bool = True, waiting_rules: bool = True, exit_rule: str = "reservation",
+                 meeting_penalty: float | None = None) -> None:
         if motion is not None:
             warnings.warn("CostOracle(motion=...) is now CostOracle(model=...): it names a cost model, not a "
                           "motion planner", DeprecationWarning, stacklevel=2)
@@ -143,8 +163,16 @@ class CostOracle:
             raise ValueError(f"congestion_per_robot: must be a finite number >= 0, got {congestion_per_robot!r}")
         if not (np.isfinite(congestion_growth) and congestion_growth >= 0.0):
             raise ValueError(f"congestion_growth: must be a finite number >= 0, got {congestion_growth!r}")
+        if exit_rule not in EXIT_RULES:
+            raise ValueError(f"exit_rule: unknown rule {exit_rule!r} (available: {', '.join(EXIT_RULES)})")
+        if exit_zone_depth is None:
+            exit_zone_depth = HEAD_ON_DEPTH if exit_rule == "head-on" else ZONE_DEPTH
         if not (np.isfinite(exit_zone_depth) and exit_zone_depth >= 0.0):
             raise ValueError(f"exit_zone_depth: must be a finite number >= 0, got {exit_zone_depth!r}")
+        if meeting_penalty is not None and not (np.isfinite(meeting_penalty) and meeting_penalty >= 0.0):
+            raise ValueError(f"meeting_penalty: must be a finite number >= 0 or None, got {meeting_penalty!r}")
+        self.exit_rule = exit_rule
+        self.meeting_penalty = None if meeting_penalty is None else float(meeting_penalty)
         self.exit_zone_depth = float(exit_zone_depth)
         self.congestion_per_robot = float(congestion_per_robot)
         self.congestion_growth = float(congestion_growth)
@@ -452,47 +480,90 @@ class CostOracle:
         drive = self.drive(robot_index, path)
         passages: tuple[Window, ...] = ()
         stretch = 1.0
+        lost = 0.0
         if self.exit_model is not None:
+            exit_model = self.exit_model
             if busy is not None:
                 nominal = (departure, departure + self.trip_duration(robot_index, path))
                 stretch = congestion_stretch(nominal, busy, pending, len(self.scene.robots) - 1,
                                              self.congestion_per_robot, self.congestion_growth)
-            windows = self.passage_windows(robot_index, path, stretch)
-            departure = self.exit_model.earliest_departure(departure, windows, booked)
+            fit: Callable[[float], float]
+            if self.exit_rule == "head-on":
+                window = self._passage(robot_index, path)
+                if window is None:
+                    windows: list[Window] = []
+                    fit = float
+                else:
+                    inbound, home = exit_model.inbound_and_home(window, drive.duration, self.pick_time, stretch)
+                    windows = [home]
+
+                    def fit(time: float) -> float:
+                        return exit_model.earliest_head_on(time, inbound, booked)
+            else:
+                windows = self.passage_windows(robot_index, path, stretch)
+
+                def fit(time: float) -> float:
+                    return exit_model.earliest_departure(time, windows, booked)
+            departure = fit(departure)
             if self.meetings is not None and under_way:
-                departure = self._clear_of_meetings(robot_index, path, drive, stretch, departure, windows, booked,
-                                                    under_way)
+                departure, lost = self._clear_of_meetings(robot_index, path, drive, stretch, departure, fit,
+                                                          under_way)
             passages = tuple((departure + start, departure + end) for start, end in windows)
         drive_time = drive.duration * stretch
         lift = departure + drive_time + self.pick_time
-        end = lift + drive_time + self.drop_time
+        end = lift + drive_time + self.drop_time + lost
         return Retrieval(robot_index, object_index, departure, lift, end, path, drive, waited_for, passages, stretch)
 
     def _clear_of_meetings(self, robot_index: int, path: RoadmapPath, drive: TimedPath, stretch: float,
-                           departure: float, windows: list[Window], booked: tuple[Window, ...],
-                           under_way: tuple[TripUnderWay, ...]) -> float:
+                           departure: float, fit: Callable[[float], float],
+                           under_way: tuple[TripUnderWay, ...]) -> tuple[float, float]:
         """The earliest departure at or after ``departure`` (s) that meets none of the
-        trips ``under_way`` and still fits the exit bookings."""
-        assert self.meetings is not None and self.exit_model is not None
+        trips ``under_way`` and still fits the exit rule (``fit``: the earliest
+        departure at or after a time that it allows), and the seconds the trip
+        loses in the meetings it does not wait for (with a ``meeting_penalty``,
+        room meetings cost that much each instead of holding the departure)."""
+        assert self.meetings is not None
         mine = (robot_index, path.nodes, self.meetings.shape(robot_index, path.nodes, drive), stretch)
+        penalised = self.meeting_penalty is not None
         forbidden = []
+        meetings = []
         for other in under_way:
             other_drive = self._drives.get((other.robot_index, other.nodes))
             if other_drive is None:  # not a trip this oracle timed
                 continue
             theirs = (other.robot_index, other.nodes,
                       self.meetings.shape(other.robot_index, other.nodes, other_drive), other.stretch)
-            intervals = self.meetings.forbidden(mine, theirs)
+            intervals = self.meetings.forbidden(mine, theirs, room=not penalised)
             if intervals:
                 forbidden.append((other.departure, intervals))
-        if not forbidden:
-            return departure
-        while True:
-            cleared = earliest_clear(departure, forbidden)
-            fitted = self.exit_model.earliest_departure(cleared, windows, booked)
-            if fitted <= cleared:
-                return cleared
-            departure = fitted
+            if penalised:
+                met = self.meetings.forbidden(mine, theirs, departures=False)
+                if met:
+                    meetings.append((other.departure, met))
+        if forbidden:
+            while True:
+                cleared = earliest_clear(departure, forbidden)
+                fitted = fit(cleared)
+                if fitted <= cleared:
+                    departure = cleared
+                    break
+                departure = fitted
+        lost = 0.0
+        if meetings and self.meeting_penalty:
+            met_trips = sum(any(low < departure - other_departure < high for low, high in intervals)
+                            for other_departure, intervals in meetings)
+            lost = self.meeting_penalty * met_trips
+        return departure, lost
+
+    def _passage(self, robot_index: int, path: RoadmapPath) -> Window | None:
+        """When the drive out along ``path`` is in the exit zone, relative to its
+        start (s), or None (cached per path)."""
+        assert self.exit_model is not None
+        key = (robot_index, path.nodes)
+        if key not in self._passages:
+            self._passages[key] = self.exit_model.passage(self.drive(robot_index, path),
+                                                          self.scene.robots[robot_index].radius)
+        return self._passages[key]
 
     def passage_windows(self, robot_index: int, path: RoadmapPath, stretch: float = 1.0) -> list[Window]:
         """The trip's exit passages relative to its departure (s): in on the drive
@@ -502,11 +573,7 @@ class CostOracle:
         :meth:`~mrcr_ompl.oracle.exit_reservation.ExitReservation.trip_windows`)."""
         if self.exit_model is None:
             raise ValueError(f"passage_windows: model {self.model!r} has no exit reservation; only 'vg-exit' has")
-        key = (robot_index, path.nodes)
-        if key not in self._passages:
-            self._passages[key] = self.exit_model.passage(self.drive(robot_index, path),
-                                                          self.scene.robots[robot_index].radius)
-        return self.exit_model.trip_windows(self._passages[key], self.drive(robot_index, path).duration,
+        return self.exit_model.trip_windows(self._passage(robot_index, path), self.drive(robot_index, path).duration,
                                             self.pick_time, stretch)
 
     # -- the public, name-based API --------------------------------------------------

@@ -10,6 +10,15 @@ overlaps more passages already booked by other robots than the exit can take
 side by side (its capacity). The search then believes in delays that do
 happen, instead of assuming robots pass through each other.
 
+That is the ``"reservation"`` rule. The vg-rvo executor, which lets a robot
+leave ahead of its booked time, holds less: a robot waits at its parking spot
+only while its passage in would come within :data:`HEAD_ON_MARGIN` of the
+passages home of as many robots as the gap holds, and robots going the same
+way follow each other through the gap. The ``"head-on"`` rule books just
+that (:meth:`ExitReservation.earliest_head_on`), with the executor's shallow
+zone (:data:`HEAD_ON_DEPTH`); a trip then books only its passage home, which
+the passages in of the trips after it keep clear of.
+
 Robots also slow each other down away from the exit: in the depot lane in front
 of the parking spots and in the room, ORCA makes them swerve, yield and wait
 (measured with ``vg-rvo``: with five robots, drives took 50-76 % longer than
@@ -67,6 +76,20 @@ ZONE_DEPTH = 0.5
 #: 1000) disjoint from those the benchmarks judge on; see the module docstring.
 CONGESTION_PER_ROBOT = 0.06
 CONGESTION_GROWTH = 0.3
+
+#: The rules by which a trip's departure is kept clear of the exit passages of
+#: the others (:class:`ExitReservation`): ``"reservation"`` books every passage
+#: against every other within the zone's capacity; ``"head-on"`` books the
+#: vg-rvo executor's own exit rule, an inbound passage clear of the passages
+#: home (:meth:`ExitReservation.earliest_head_on`).
+EXIT_RULES = ("reservation", "head-on")
+
+#: The executor's exit rule as the ``"head-on"`` rule books it: a disc is in the
+#: exit within HEAD_ON_DEPTH (m) beyond its radius of the gap's line, and a
+#: passage in meets a passage home closer than HEAD_ON_MARGIN (s). The same
+#: values as the vg-rvo executor's (:mod:`mrcr_ompl.motion.vg_rvo.settings`).
+HEAD_ON_DEPTH = 0.1
+HEAD_ON_MARGIN = 0.5
 
 Window = tuple[float, float]
 
@@ -143,6 +166,42 @@ class ExitReservation:
         if window[1] >= drive_duration - 1e-9:
             return [(first, back + duration - first)]
         return [(first, last), (back + duration - last, back + duration - first)]
+
+    @staticmethod
+    def inbound_and_home(window: Window, drive_duration: float, pick_time: float,
+                         stretch: float = 1.0) -> tuple[Window, Window]:
+        """A trip's passage in and its passage home relative to its departure (s),
+        from the :meth:`passage` ``window`` of its drive out (``drive_duration``
+        s), the pick (``pick_time``, s) and the drives' ``stretch``. Unlike
+        :meth:`trip_windows` a grasp pose in the zone still gives two passages:
+        the head-on rule asks only when the robot drives in and when it drives
+        home."""
+        duration = drive_duration * stretch
+        first, last = window[0] * stretch, window[1] * stretch
+        back = duration + pick_time
+        return (first, last), (back + duration - last, back + duration - first)
+
+    def earliest_head_on(self, departure: float, inbound: Window, homebound: tuple[Window, ...],
+                         margin: float = HEAD_ON_MARGIN) -> float:
+        """The earliest departure at or after ``departure`` (s) at which the passage
+        in (``inbound``, relative to departure) comes within ``margin`` (s) of
+        fewer than ``capacity`` of the ``homebound`` passages (absolute, s) of
+        the other robots: the executor's exit rule, under which a robot waits at
+        its parking spot rather than meet robots coming home head-on in the gap,
+        and robots going the same way follow each other through it."""
+        if not homebound:
+            return departure
+        candidates = {0.0}
+        for _start, end in homebound:
+            shift = end + margin - (departure + inbound[0])
+            if shift > 0:
+                candidates.add(shift + 1e-6)
+        for shift in sorted(candidates):
+            enter, leave = departure + shift + inbound[0], departure + shift + inbound[1]
+            meeting = sum(enter < end + margin and start < leave + margin for start, end in homebound)
+            if meeting < self.capacity:
+                return departure + shift
+        raise AssertionError("a departure after every passage home always fits")
 
     def earliest_departure(self, departure: float, windows: list[Window], booked: tuple[Window, ...]) -> float:
         """The earliest departure at or after ``departure`` (s) at which every one of

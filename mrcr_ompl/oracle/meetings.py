@@ -35,6 +35,16 @@ meeting pair forbids an open interval of departure offsets between the two
 trips; a new trip leaves at the earliest time at or after its decision that no
 booked trip forbids.
 
+That is how the executor carried the model out while it kept the booked
+departures. Since robots leave as early as the executor's own rules allow,
+a meeting the timetable would have waited for happens, and ORCA and the stall
+rule resolve it at a cost of a few seconds. With a *meeting penalty*
+(``CostOracle(meeting_penalty=...)``) the model books that instead: the
+departure is not held for room meetings, and each trip under way the new one
+meets at its departure adds the penalty to the new trip's end. The search
+still steers away from trips that meet, and the model no longer predicts a
+wait that does not happen.
+
 The same machinery books the executor's *waiting rule at the depot*: a robot
 leaves its parking spot only when no robot coming home is near the first
 :data:`DEPARTURE_LOOKAHEAD` metres of its path and no robot that has just left
@@ -134,7 +144,8 @@ class Meetings:
         self._shapes: dict[tuple[int, tuple[int, ...]], DriveShape] = {}
         self._pairs: dict[tuple[int, tuple[int, ...], int, tuple[int, ...]], np.ndarray] = {}
         self._departure_rows: dict[tuple[int, tuple[int, ...], int, tuple[int, ...]], np.ndarray] = {}
-        self._forbidden: dict[tuple[int, tuple[int, ...], float, int, tuple[int, ...], float], list[Interval]] = {}
+        self._forbidden: dict[tuple[int, tuple[int, ...], float, int, tuple[int, ...], float, bool, bool],
+                              list[Interval]] = {}
 
     def shape(self, robot_index: int, nodes: tuple[int, ...], drive: TimedPath) -> DriveShape:
         """The samples of a drive (cached by robot and roadmap nodes)."""
@@ -267,17 +278,22 @@ class Meetings:
         return start, end
 
     def forbidden(self, first: tuple[int, tuple[int, ...], DriveShape, float],
-                  second: tuple[int, tuple[int, ...], DriveShape, float]) -> list[Interval]:
+                  second: tuple[int, tuple[int, ...], DriveShape, float], room: bool | None = None,
+                  departures: bool | None = None) -> list[Interval]:
         """Open intervals of ``departure(first) - departure(second)`` (s) at which the
         two trips meet; each trip given as (robot, roadmap nodes, shape, stretch).
-        Cached: within a schedule the stretches take few values."""
-        key = (first[0], first[1], first[3], second[0], second[1], second[3])
+        ``room`` and ``departures`` choose the kinds of meeting (None: as the
+        instance's switches). Cached: within a schedule the stretches take few
+        values."""
+        room = self.room if room is None else room and self.room
+        departures = self.departures if departures is None else departures and self.departures
+        key = (first[0], first[1], first[3], second[0], second[1], second[3], room, departures)
         found = self._forbidden.get(key)
         if found is not None:
             return found
         empty = np.zeros((0, 4), int)
-        pairs = np.vstack([self._meeting_pairs(first[:3], second[:3]) if self.room else empty,
-                           self._departure_pairs(first[:3], second[:3]) if self.departures else empty])
+        pairs = np.vstack([self._meeting_pairs(first[:3], second[:3]) if room else empty,
+                           self._departure_pairs(first[:3], second[:3]) if departures else empty])
         found = []
         if len(pairs):
             a_start, a_end = self._intervals(first[2], pairs[:, 0], pairs[:, 1], first[3])

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from mrcr_ompl.oracle import CostOracle, trip_samples
-from mrcr_ompl.oracle.exit_reservation import ExitReservation, congestion_stretch
+from mrcr_ompl.oracle.exit_reservation import HEAD_ON_DEPTH, HEAD_ON_MARGIN, ExitReservation, congestion_stretch
 from mrcr_ompl.scene import Scene
 from mrcr_ompl.task.dp import plan_dp
 from mrcr_ompl.task.greedy import plan_greedy
@@ -42,7 +42,7 @@ def test_earliest_departure_waits_for_a_booked_passage():
 @pytest.mark.parametrize("name", ["exp1/clutter-k2-n7-s1", "exp2/scattered-wide-k3-n10-s0"])
 def test_planned_passages_never_exceed_the_capacity(planner, name):
     scene = Scene.load(SCENES / f"{name}.json")
-    oracle = CostOracle(scene, model="vg-exit")
+    oracle = CostOracle(scene, model="vg-exit", exit_rule="reservation")
     result = planner(oracle, True)
     assert result.solved
     windows = [w for trip in result.trips for w in trip.passages]
@@ -127,3 +127,59 @@ def test_a_grasp_pose_in_the_exit_books_one_passage_through_the_pick():
     # Stretched drives, the pick unstretched.
     assert ExitReservation.trip_windows((8.0, 10.0), 10.0, 3.0, 1.5) == [(12.0, 21.0)]
     assert ExitReservation.trip_windows(None, 10.0, 3.0) == []
+
+
+def test_the_head_on_rule_holds_a_passage_in_clear_of_passages_home_only():
+    model = ExitReservation.from_scene(Scene.load(SCENES / "exp1" / "clutter-k2-n9-s0.json"))
+    inbound = (2.0, 3.0)
+    assert model.earliest_head_on(0.0, inbound, ()) == 0.0
+    # A passage home long after the passage in, or one over before it with the margin to spare.
+    assert model.earliest_head_on(0.0, inbound, ((10.0, 11.0),)) == 0.0
+    assert model.earliest_head_on(0.0, inbound, ((0.5, 1.4),)) == 0.0
+    # Within the margin of a passage home: in only once it is over, plus the margin.
+    assert model.earliest_head_on(0.0, inbound, ((1.0, 2.2),), margin=0.5) == pytest.approx(0.7, abs=1e-5)
+    assert model.earliest_head_on(0.0, inbound, ((3.4, 4.0),), margin=0.5) == pytest.approx(2.5, abs=1e-5)
+
+
+def test_a_gap_two_robots_wide_lets_one_passage_home_by_a_passage_in():
+    wide = ExitReservation.from_scene(Scene.load(SCENES / "exp2" / "scattered-wide-k3-n10-s0.json"))
+    inbound = (2.0, 3.0)
+    assert wide.earliest_head_on(0.0, inbound, ((2.0, 3.0),)) == 0.0
+    # Two at once: in once the first of them is over, beside the second.
+    assert wide.earliest_head_on(0.0, inbound, ((2.0, 3.0), (2.5, 5.0))) == pytest.approx(1.5, abs=1e-5)
+
+
+def test_the_head_on_rule_books_passages_home_that_the_next_passage_in_keeps_clear_of():
+    scene = Scene.load(SCENES / "exp1" / "clutter-k2-n9-s0.json")
+    oracle = CostOracle(scene, model="vg-exit", exit_rule="head-on")
+    assert oracle.exit_model.zone_depth == HEAD_ON_DEPTH
+    result = plan_greedy(oracle, True)
+    assert result.solved
+    assert all(len(trip.passages) <= 1 for trip in result.trips)
+    for trip in result.trips:
+        window = oracle._passage(trip.robot_index, trip.path)
+        if window is None:
+            continue
+        inbound, home = oracle.exit_model.inbound_and_home(window, trip.drive.duration, oracle.pick_time,
+                                                           trip.stretch)
+        assert trip.passages == ((trip.departure + home[0], trip.departure + home[1]),)
+        enter, leave = trip.departure + inbound[0], trip.departure + inbound[1]
+        for other in result.trips:
+            if other.robot_index == trip.robot_index or other.departure >= trip.departure or not other.passages:
+                continue
+            start, end = other.passages[0]
+            if start < trip.departure:       # over before this trip was decided: not booked against it
+                continue
+            assert not (enter < end + HEAD_ON_MARGIN - 1e-6 and start < leave + HEAD_ON_MARGIN - 1e-6)
+
+
+def test_the_model_s_head_on_rule_uses_the_executor_s_exit_rule():
+    from mrcr_ompl.motion.vg_rvo import settings
+
+    assert (HEAD_ON_DEPTH, HEAD_ON_MARGIN) == (settings.EXIT_PASSAGE_DEPTH, settings.EXIT_PASSAGE_MARGIN)
+
+
+def test_an_unknown_exit_rule_is_refused_by_name():
+    scene = Scene.load(SCENES / "exp1" / "clutter-k2-n9-s0.json")
+    with pytest.raises(ValueError, match="exit_rule: unknown rule 'sideways'"):
+        CostOracle(scene, model="vg-exit", exit_rule="sideways")

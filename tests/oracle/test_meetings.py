@@ -91,9 +91,9 @@ def test_earliest_clear_leaves_every_forbidden_interval():
 
 @pytest.mark.parametrize("planner", [plan_greedy, plan_dp])
 @pytest.mark.parametrize("name", ["exp1/clutter-k2-n9-s0", "exp2/scattered-wide-k3-n10-s0"])
-def test_planned_trips_of_different_robots_never_meet(planner, name):
+def test_planned_trips_of_different_robots_never_meet_when_meetings_hold_departures(planner, name):
     scene = Scene.load(ROOT / "scenes" / f"{name}.json")
-    oracle = CostOracle(scene, model="vg-exit")
+    oracle = CostOracle(scene, model="vg-exit", meeting_penalty=None)
     result = planner(oracle, True)
     assert result.solved
     meetings = oracle.meetings
@@ -183,3 +183,42 @@ def test_the_name_api_keeps_a_new_trip_clear_of_the_one_under_way():
         # The world records the trip's route, so that the next decision sees it.
         assert commitment.route == trip.path.nodes and commitment.departure == pytest.approx(trip.departure)
     assert world.makespan == pytest.approx(plan.predicted_makespan)
+
+
+def _lost(oracle: CostOracle, trip) -> float:
+    """What the model added to a trip beyond its stretched drives, pick and drop (s)."""
+    return trip.end - trip.departure - 2 * trip.drive.duration * trip.stretch - oracle.pick_time - oracle.drop_time
+
+
+@pytest.mark.parametrize("name", ["clutter-k2-n9-s0", "clutter-k2-n9-s4", "scattered-k2-n9-s0"])
+def test_a_meeting_penalty_costs_each_meeting_its_seconds_instead_of_holding_the_departure(name):
+    scene = Scene.load(ROOT / "scenes" / "exp1" / f"{name}.json")
+    oracle = CostOracle(scene, model="vg-exit", exit_rule="head-on", meeting_penalty=4.0)
+    lost = [_lost(oracle, trip) for trip in plan_greedy(oracle, True).trips]
+    assert all(abs(value / 4.0 - round(value / 4.0)) < 1e-6 and value > -1e-6 for value in lost)
+    assert any(value > 1.0 for value in lost)
+    # A free meeting is no meeting: penalty 0 plans as if room meetings were ignored.
+    free = plan_greedy(CostOracle(scene, model="vg-exit", exit_rule="head-on", meeting_penalty=0.0), True)
+    ignored = plan_greedy(CostOracle(scene, model="vg-exit", exit_rule="head-on", room_meetings=False), True)
+    assert [(t.robot_index, t.object_index, t.departure, t.end) for t in free.trips] == \
+        [(t.robot_index, t.object_index, t.departure, t.end) for t in ignored.trips]
+
+
+def test_the_depot_rule_and_the_room_meetings_can_be_asked_for_apart(corridor):
+    meetings = Meetings(corridor, pick_time=2.0)
+    east = _trip(meetings, 0, (1,), _straight((1.0, 2.5), (4.0, 2.5)))
+    west = _trip(meetings, 1, (2,), _straight((4.0, 2.52), (1.0, 2.52)))
+    both = meetings.forbidden(east, west)
+    room = meetings.forbidden(east, west, departures=False)
+    assert room == Meetings(corridor, pick_time=2.0, departures=False).forbidden(east, west)
+    assert meetings.forbidden(east, west, room=False, departures=False) == []
+    for offset in np.linspace(-20.0, 20.0, 401):
+        assert _contains(both, offset) == (_contains(room, offset)
+                                           or _contains(meetings.forbidden(east, west, room=False), offset))
+
+
+@pytest.mark.parametrize("value", [-1.0, float("nan"), float("inf")])
+def test_the_meeting_penalty_must_be_finite_and_non_negative(value):
+    scene = Scene.load(ROOT / "scenes" / "exp1" / "clutter-k2-n9-s0.json")
+    with pytest.raises(ValueError, match="meeting_penalty"):
+        CostOracle(scene, model="vg-exit", meeting_penalty=value)
