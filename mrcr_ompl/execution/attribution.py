@@ -19,8 +19,9 @@ trip of a vg-rvo execution and splits the difference by cause:
   spot or pushed aside by the stall rule;
 - **lift wait**: time spent holding on the path for an object another robot is
   about to lift (lookahead);
-- **model allowance**: what the model added to the trip's drives for
-  congestion (its stretch), to set against the drive excess above.
+- **model allowance**: what the model added to the trip beyond the robot
+  alone: the congestion stretch of its drives and the penalty of the room
+  meetings it books, to set against the drive excess above.
 
 Times are in seconds. The regions of the robot alone are measured on the same
 timed drive the cost oracle predicts with, so the drive causes add up to the

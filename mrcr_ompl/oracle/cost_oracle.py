@@ -47,7 +47,7 @@ from mrcr_ompl.oracle.exit_reservation import (
     Window,
     congestion_stretch,
 )
-from mrcr_ompl.oracle.meetings import Meetings, TripUnderWay, earliest_clear
+from mrcr_ompl.oracle.meetings import MEETING_PENALTY, Meetings, TripUnderWay, earliest_clear
 from mrcr_ompl.oracle.retrieval import Retrieval, trip_samples
 from mrcr_ompl.oracle.witnesses import WitnessList, holds
 from mrcr_ompl.oracle.world import RobotCommitment, WorldState
@@ -151,8 +151,8 @@ class CostOracle:
                  congestion_per_robot: float = CONGESTION_PER_ROBOT,
                  cache: str | os.PathLike[str] | None = None, *, motion: str | None = None,
                  congestion_growth: float = CONGESTION_GROWTH, exit_zone_depth: float | None = None,
-                 room_meetings: bool = True, waiting_rules: bool = True, exit_rule: str = "reservation",
-                 meeting_penalty: float | None = None) -> None:
+                 room_meetings: bool = True, waiting_rules: bool = True, exit_rule: str = "head-on",
+                 meeting_penalty: float | None = MEETING_PENALTY) -> None:
         if motion is not None:
             warnings.warn("CostOracle(motion=...) is now CostOracle(model=...): it names a cost model, not a "
                           "motion planner", DeprecationWarning, stacklevel=2)

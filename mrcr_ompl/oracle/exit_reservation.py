@@ -40,7 +40,10 @@ the 0.5 m zone was still the least biased of c = 0, 0.03 and 0.06 and zones of
 0.1 and 0.5 m. With the depot rule booked (``CostOracle(waiting_rules=True)``)
 the model predicts 3-6 % high (docs/benchmarks.md); a refit with it (c = 0
 and 0.03, g = 0 and 0.3) found none with a smaller error or spread, and the
-executed sums moved by under 1 %.
+executed sums moved by under 1 %. With the head-on rule and a meeting
+penalty (the defaults now), c = 0.03, 0.045 and 0.06 on 48 scenes (seeds
+4400-4411) had median errors of -2.3, +0.7 and +4.3 % and executed sums of
+5087, 5076 and 5016 s, so c = 0.06 stays.
 
 It is a model, not a motion planner: the executor checks the real motion.
 """

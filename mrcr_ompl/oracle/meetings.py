@@ -80,6 +80,13 @@ MEETING_MARGIN = 0.5
 MEETING_SPACING = 0.1
 #: Side-by-side placements tried per point by the narrowness test.
 PASSING_SHIFTS = 5
+#: Seconds a room meeting costs a trip in the model, in place of holding its
+#: departure (:class:`~mrcr_ompl.oracle.CostOracle` ``meeting_penalty``, module
+#: docstring). Fitted with tools/calibrate_congestion.py (``--meeting-penalty``)
+#: for the vg-rvo executor leaving early, on generated scenes disjoint from those
+#: the benchmarks judge on (docs/benchmarks.md): of 2 and 4 s, 4 s executed the
+#: plans fastest on both seed sets.
+MEETING_PENALTY = 4.0
 #: The executor's waiting rule at the depot, as the model books it: a robot
 #: leaves its parking spot only when no robot coming home is within the two
 #: radii and DEPARTURE_CLEARANCE (m) of the first DEPARTURE_LOOKAHEAD (m) of its
