@@ -268,6 +268,22 @@ def points_inside_convex(points: np.ndarray, normals: np.ndarray, offsets: np.nd
     return (points @ normals.T < offsets[None, :]).all(axis=1)
 
 
+def polyline_prefix(points: np.ndarray, length: float) -> np.ndarray:
+    """The first ``length`` metres (m) of a polyline (k, 2), cut inside the segment
+    that passes ``length``; at least two points (one repeated for a single point)."""
+    pieces, travelled = [points[0]], 0.0
+    for point in points[1:]:
+        step = float(np.linalg.norm(point - pieces[-1]))
+        if travelled + step > length and step > 0.0:
+            pieces.append(pieces[-1] + (point - pieces[-1]) * (length - travelled) / step)
+            break
+        pieces.append(point)
+        travelled += step
+    if len(pieces) == 1:
+        pieces.append(pieces[0])
+    return np.array(pieces)
+
+
 # -- exact distances of straight-line motions (broadcast over leading axes) ------
 
 def point_segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:

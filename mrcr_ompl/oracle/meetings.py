@@ -66,7 +66,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mrcr_ompl.geometry import ObjectArrays, inside_room_or_depot, point_segment_distance, wall_segments
+from mrcr_ompl.geometry import (
+    ObjectArrays,
+    inside_room_or_depot,
+    point_segment_distance,
+    polyline_prefix,
+    wall_segments,
+)
 from mrcr_ompl.scene import Scene
 from mrcr_ompl.timing import TimedPath
 
@@ -257,12 +263,8 @@ class Meetings:
         needed = self._radii[first[0]] + self._radii[second[0]] + DEPARTURE_CLEARANCE
         rows = []
         for leaving, other, swap in ((first[2], second[2], False), (second[2], first[2], True)):
-            prefix = _prefix(leaving.points, DEPARTURE_LOOKAHEAD)
-            if len(prefix) > 1:
-                home = point_segment_distance(other.points[:, None, :], prefix[None, :-1],
-                                              prefix[None, 1:]).min(axis=1)
-            else:
-                home = np.linalg.norm(other.points - prefix[0], axis=1)
+            prefix = polyline_prefix(leaving.points, DEPARTURE_LOOKAHEAD)
+            home = point_segment_distance(other.points[:, None, :], prefix[None, :-1], prefix[None, 1:]).min(axis=1)
             out = np.linalg.norm(other.points - leaving.points[0], axis=1)
             for near, leg in ((home < needed, 2), (out < needed, 0)):
                 j = np.flatnonzero(near)
@@ -316,14 +318,6 @@ class Meetings:
             found = [(float(lo), float(hi)) for lo, hi in zip(low[opens], reach[closes])]
         self._forbidden[key] = found
         return found
-
-
-def _prefix(points: np.ndarray, length: float) -> np.ndarray:
-    """The samples of a drive (p, 2) within ``length`` (m) of its start along it."""
-    if len(points) < 2:
-        return points
-    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(points, axis=0), axis=1))])
-    return points[arc <= length + 1e-9]
 
 
 def earliest_clear(departure: float, forbidden: list[tuple[float, list[Interval]]]) -> float:

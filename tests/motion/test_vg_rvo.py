@@ -8,7 +8,7 @@ import pytest
 from mrcr_ompl.execution import ExecutionResult, ExecutionStatus, assemble_plan
 from mrcr_ompl.execution.concurrent import execute_concurrently, robot_queues
 from mrcr_ompl.execution.waiting import execute_with_waiting
-from mrcr_ompl.geometry import LOOKAHEAD_CLEARANCE, ObjectArrays, segment_box_distance
+from mrcr_ompl.geometry import LOOKAHEAD_CLEARANCE, ObjectArrays, polyline_prefix, segment_box_distance
 from mrcr_ompl.motion.vg_rvo import VgRvoSettings, VgRvoSimulation, VgRvoStatus
 from mrcr_ompl.motion.vg_rvo.guidance import preferred_velocity, start_leg
 from mrcr_ompl.motion.vg_rvo.safety import braking_points
@@ -255,3 +255,12 @@ def test_a_robot_pushed_off_its_leg_heads_on_along_the_path_not_back():
     velocity = preferred_velocity(simulation.world, robot, 0.0, simulation.dt)
     assert robot.aim == 1
     assert float(np.dot(velocity, home - start)) > 0.0
+
+
+def test_a_polyline_prefix_ends_exactly_its_length_along_the_path():
+    corner = np.array([[0.0, 0.0], [1.5, 0.0], [1.5, 3.0]])
+    prefix = polyline_prefix(corner, 2.0)
+    np.testing.assert_allclose(prefix, [[0.0, 0.0], [1.5, 0.0], [1.5, 0.5]])
+    # A polyline shorter than the length comes back whole; a single point as a segment of length 0.
+    np.testing.assert_allclose(polyline_prefix(corner, 10.0), corner)
+    np.testing.assert_allclose(polyline_prefix(corner[:1], 2.0), [[0.0, 0.0], [0.0, 0.0]])

@@ -47,9 +47,9 @@ from typing import Protocol
 
 import numpy as np
 
-from mrcr_ompl.geometry import LOOKAHEAD_CLEARANCE, ExitGap, exit_capacity, point_segment_distance
+from mrcr_ompl.geometry import LOOKAHEAD_CLEARANCE, ExitGap, exit_capacity, point_segment_distance, polyline_prefix
 from mrcr_ompl.motion.roadmap import RoadmapPath
-from mrcr_ompl.motion.vg_rvo.guidance import hold_index, polyline_prefix, start_leg
+from mrcr_ompl.motion.vg_rvo.guidance import hold_index, start_leg
 from mrcr_ompl.motion.vg_rvo.settings import (
     DEPARTURE_CLEARANCE,
     DEPARTURE_EARLY,

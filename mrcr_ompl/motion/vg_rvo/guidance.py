@@ -63,21 +63,6 @@ def stopping_speed(distance: float, max_accel: float, dt: float) -> float:
     return min(discrete, distance / dt)
 
 
-def polyline_prefix(points: np.ndarray, length: float) -> np.ndarray:
-    """The first ``length`` metres of a polyline (k, 2), at least two points."""
-    pieces, travelled = [points[0]], 0.0
-    for point in points[1:]:
-        step = float(np.linalg.norm(point - pieces[-1]))
-        if travelled + step > length and step > 0.0:
-            pieces.append(pieces[-1] + (point - pieces[-1]) * (length - travelled) / step)
-            break
-        pieces.append(point)
-        travelled += step
-    if len(pieces) == 1:
-        pieces.append(pieces[0])
-    return np.array(pieces)
-
-
 # -- legs and holds -------------------------------------------------------------------
 
 

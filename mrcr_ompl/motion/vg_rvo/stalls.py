@@ -29,8 +29,8 @@ from collections.abc import Callable
 
 import numpy as np
 
-from mrcr_ompl.geometry import LOOKAHEAD_CLEARANCE, point_segment_distance
-from mrcr_ompl.motion.vg_rvo.guidance import holding, polyline_prefix, sees_its_path
+from mrcr_ompl.geometry import LOOKAHEAD_CLEARANCE, point_segment_distance, polyline_prefix
+from mrcr_ompl.motion.vg_rvo.guidance import holding, sees_its_path
 from mrcr_ompl.motion.vg_rvo.settings import (
     KEEPER_PATH_LOOKAHEAD,
     LOST_MIN_REMAINING,
