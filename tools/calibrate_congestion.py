@@ -38,6 +38,7 @@ from mrcr_ompl.feasibility import removable
 from mrcr_ompl.generate import generate_scene
 from mrcr_ompl.oracle import CostOracle
 from mrcr_ompl.oracle.exit_reservation import EXIT_RULES
+from mrcr_ompl.oracle.meetings import MEETING_PENALTY
 from mrcr_ompl.task import TASK_PLANNERS
 
 Scenario = tuple[Literal["clutter", "scattered"], int, int, int]
@@ -82,12 +83,12 @@ def main() -> None:
     parser.add_argument("--waiting-rules", default="on",
                         help="comma-separated on/off: whether the model books the executor's waiting rule "
                              "at the depot (CostOracle waiting_rules)")
-    parser.add_argument("--exit-rule", default="reservation",
+    parser.add_argument("--exit-rule", default="head-on",
                         help=f"comma-separated exit rules of the model to try ({', '.join(EXIT_RULES)})")
     parser.add_argument("--room-meetings", default="on",
-                        help="comma-separated on/off: whether the model keeps departures clear of meetings "
-                             "in the room (CostOracle room_meetings)")
-    parser.add_argument("--meeting-penalty", default="none",
+                        help="comma-separated on/off: whether the model accounts for meetings in the room "
+                             "(CostOracle room_meetings)")
+    parser.add_argument("--meeting-penalty", default=str(MEETING_PENALTY),
                         help="comma-separated seconds a room meeting costs a trip instead of holding its "
                              "departure, or none (CostOracle meeting_penalty)")
     parser.add_argument("--per-scene", action="store_true",
