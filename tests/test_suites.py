@@ -22,9 +22,9 @@ SMALL = [p for p in ALL if len(Scene.load(p).objects) <= 9 and len(Scene.load(p)
 DP_SWEEP = [p for p in ALL if p not in SMALL and len(Scene.load(p).objects) <= 15]
 
 
-def _check(path: Path, task: str, lookahead: bool) -> None:
+def _check(path: Path, task: str, lookahead: bool, refine: bool = True) -> None:
     scene = Scene.load(path)
-    plan = plan_scene(scene, PlanRequest(task, lookahead=lookahead))
+    plan = plan_scene(scene, PlanRequest(task, lookahead=lookahead, refine=refine))
     report = validate_plan(plan.to_json(), scene)
     assert report.valid, report.summary()
     assert sorted(sum(plan.assignments.values(), [])) == sorted(o.name for o in scene.objects)
@@ -34,7 +34,11 @@ def _check(path: Path, task: str, lookahead: bool) -> None:
 @pytest.mark.parametrize("lookahead", [True, False], ids=["lookahead", "no-lookahead"])
 @pytest.mark.parametrize("path", ALL, ids=lambda p: p.stem)
 def test_greedy_plans_on_every_committed_scene_validate(path, lookahead):
-    _check(path, "greedy", lookahead)
+    # With lookahead (the default) through execution in the loop; without it,
+    # the planner's plan alone (--no-refine), which the loop starts from: each
+    # half of the sweep checks one of the two, and the loop costs nine tenths
+    # of a run.
+    _check(path, "greedy", lookahead, refine=lookahead)
 
 
 @pytest.mark.parametrize("task", ["dp", "single"])
