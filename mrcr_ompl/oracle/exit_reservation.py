@@ -163,12 +163,10 @@ class ExitReservation:
         the exit while it picks, and a robot passing there meets it head-on."""
         if window is None:
             return []
-        duration = drive_duration * stretch
-        first, last = window[0] * stretch, window[1] * stretch
-        back = duration + pick_time
+        inbound, home = ExitReservation.inbound_and_home(window, drive_duration, pick_time, stretch)
         if window[1] >= drive_duration - 1e-9:
-            return [(first, back + duration - first)]
-        return [(first, last), (back + duration - last, back + duration - first)]
+            return [(inbound[0], home[1])]
+        return [inbound, home]
 
     @staticmethod
     def inbound_and_home(window: Window, drive_duration: float, pick_time: float,
