@@ -273,7 +273,7 @@ def polyline_prefix(points: np.ndarray, length: float) -> np.ndarray:
     that passes ``length``; at least two points (one repeated for a single point)."""
     pieces, travelled = [points[0]], 0.0
     for point in points[1:]:
-        step = float(np.linalg.norm(point - pieces[-1]))
+        step = planar_length(point - pieces[-1])
         if travelled + step > length and step > 0.0:
             pieces.append(pieces[-1] + (point - pieces[-1]) * (length - travelled) / step)
             break
@@ -354,3 +354,117 @@ def segment_rectangle_distances(a: np.ndarray, b: np.ndarray, objects: ObjectArr
         return np.stack([cos * dx + sin * dy, -sin * dx + cos * dy], axis=-1)
 
     return segment_box_distance(local(a), local(b), objects.half_extents[indices][None, :, :])
+
+
+# -- the same distances for one pair, in Python floats ---------------------------
+#
+# The vg-rvo executor asks these questions thousands of times per simulated
+# second about a handful of segments at a time, where numpy's cost per call is
+# most of the time. Each function below does the operations of its vectorized
+# twin above, in the same order, on floats: IEEE arithmetic rounds them alike, so
+# the answers are the same to the last bit (tests/test_geometry.py checks it).
+
+
+def planar_length(vector: np.ndarray) -> float:
+    """Length (m) of a planar vector (2,): the value of ``np.linalg.norm`` on it
+    (the square root of x * x + y * y), without its cost per call."""
+    x, y = vector.tolist()
+    return math.sqrt(x * x + y * y)
+
+
+def point_segment_gap(px: float, py: float, ax: float, ay: float, bx: float, by: float) -> float:
+    """Distance (m) from point p to segment ab: :func:`point_segment_distance` for one pair."""
+    abx, aby = bx - ax, by - ay
+    length_sq = abx * abx + aby * aby
+    s = ((px - ax) * abx + (py - ay) * aby) / (length_sq if length_sq > 0.0 else 1.0)
+    s = min(max(s, 0.0), 1.0)
+    ox, oy = px - (ax + s * abx), py - (ay + s * aby)
+    return math.sqrt(ox * ox + oy * oy)
+
+
+def point_footprint_gap(px: float, py: float, cx: float, cy: float, cos: float, sin: float, hx: float,
+                        hy: float) -> float:
+    """Distance (m) from point p to an object footprint (centre c, the cosine and
+    sine of its yaw, half extents h; 0 inside): :func:`point_rectangle_distances`
+    for one pair."""
+    dx, dy = px - cx, py - cy
+    local_x = abs(cos * dx + sin * dy) - hx
+    local_y = abs(-sin * dx + cos * dy) - hy
+    return float(np.hypot(max(local_x, 0.0), max(local_y, 0.0)))
+
+
+def segment_segment_gap(a0x: float, a0y: float, a1x: float, a1y: float,
+                        b0x: float, b0y: float, b1x: float, b1y: float) -> float:
+    """Distance (m) between segments a0a1 and b0b1: :func:`segment_segment_distance` for one pair."""
+    from_a = min(point_segment_gap(a0x, a0y, b0x, b0y, b1x, b1y), point_segment_gap(a1x, a1y, b0x, b0y, b1x, b1y))
+    from_b = min(point_segment_gap(b0x, b0y, a0x, a0y, a1x, a1y), point_segment_gap(b1x, b1y, a0x, a0y, a1x, a1y))
+    distance = min(from_a, from_b)
+    ux, uy, vx, vy = a1x - a0x, a1y - a0y, b1x - b0x, b1y - b0y
+    crosses = ((ux * (b0y - a0y) - uy * (b0x - a0x)) * (ux * (b1y - a0y) - uy * (b1x - a0x)) < 0.0
+               and (vx * (a0y - b0y) - vy * (a0x - b0x)) * (vx * (a1y - b0y) - vy * (a1x - b0x)) < 0.0)
+    return 0.0 if crosses else distance
+
+
+def _slab(start: float, end: float, half: float) -> tuple[float, float]:
+    """Entry and exit parameters of segment start..end (one coordinate, box frame)
+    through the slab [-half, half], as :func:`segment_box_distance` clips them."""
+    direction = end - start
+    if direction == 0.0:
+        inside = abs(start) <= half
+        return (-math.inf, math.inf) if inside else (math.inf, -math.inf)
+    low, high = (-half - start) / direction, (half - start) / direction
+    return min(low, high), max(low, high)
+
+
+def segment_box_gap(ax: float, ay: float, bx: float, by: float, hx: float, hy: float) -> float:
+    """Distance (m) from segment ab, in a box's frame, to the box [-hx, hx] x [-hy, hy]:
+    :func:`segment_box_distance` for one pair."""
+    oax, oay = max(abs(ax) - hx, 0.0), max(abs(ay) - hy, 0.0)
+    obx, oby = max(abs(bx) - hx, 0.0), max(abs(by) - hy, 0.0)
+    distance = min(math.sqrt(oax * oax + oay * oay), math.sqrt(obx * obx + oby * oby))
+    for cx, cy in ((hx, hy), (-hx, hy), (-hx, -hy), (hx, -hy)):
+        distance = min(distance, point_segment_gap(cx, cy, ax, ay, bx, by))
+    enter_x, leave_x = _slab(ax, bx, hx)
+    enter_y, leave_y = _slab(ay, by, hy)
+    enter, leave = max(max(enter_x, enter_y), 0.0), min(min(leave_x, leave_y), 1.0)
+    return 0.0 if enter <= leave else distance
+
+
+def segment_footprint_gap(px: float, py: float, tx: float, ty: float, cx: float, cy: float, cos: float, sin: float,
+                          hx: float, hy: float) -> float:
+    """Distance (m) from segment p..t to an object footprint (centre c, the cosine
+    and sine of its yaw, half extents h):
+    :func:`segment_rectangle_distances` for one pair."""
+    pdx, pdy, tdx, tdy = px - cx, py - cy, tx - cx, ty - cy
+    return segment_box_gap(cos * pdx + sin * pdy, -sin * pdx + cos * pdy, cos * tdx + sin * tdy,
+                           -sin * tdx + cos * tdy, hx, hy)
+
+
+#: Slack (m) of the bounding-box tests below: a pair whose boxes are farther apart
+#: than the distance asked plus this is decided without computing its distance,
+#: with room for the rounding of the distance that would have been computed.
+BOX_TEST_SLACK = 1e-9
+
+
+def segments_closer_than(a0x: float, a0y: float, a1x: float, a1y: float,
+                         b0x: float, b0y: float, b1x: float, b1y: float, distance: float) -> bool:
+    """Whether :func:`segment_segment_gap` of the two segments is below
+    ``distance`` (m); pairs whose bounding boxes are apart by more are answered
+    without it."""
+    reach = distance + BOX_TEST_SLACK
+    if (min(a0x, a1x) - max(b0x, b1x) > reach or min(b0x, b1x) - max(a0x, a1x) > reach
+            or min(a0y, a1y) - max(b0y, b1y) > reach or min(b0y, b1y) - max(a0y, a1y) > reach):
+        return False
+    return segment_segment_gap(a0x, a0y, a1x, a1y, b0x, b0y, b1x, b1y) < distance
+
+
+def segment_footprint_closer_than(px: float, py: float, tx: float, ty: float, cx: float, cy: float, cos: float,
+                                  sin: float, hx: float, hy: float, radius: float, distance: float) -> bool:
+    """Whether :func:`segment_footprint_gap` of segment p..t and the footprint is
+    below ``distance`` (m); ``radius`` (m) is that of a disc about the centre
+    that holds the footprint, whose bounding box answers pairs far apart."""
+    reach = distance + radius + BOX_TEST_SLACK
+    if (min(px, tx) - cx > reach or cx - max(px, tx) > reach or min(py, ty) - cy > reach
+            or cy - max(py, ty) > reach):
+        return False
+    return segment_footprint_gap(px, py, tx, ty, cx, cy, cos, sin, hx, hy) < distance

@@ -47,7 +47,14 @@ from typing import Protocol
 
 import numpy as np
 
-from mrcr_ompl.geometry import LOOKAHEAD_CLEARANCE, ExitGap, exit_capacity, point_segment_distance, polyline_prefix
+from mrcr_ompl.geometry import (
+    LOOKAHEAD_CLEARANCE,
+    ExitGap,
+    exit_capacity,
+    planar_length,
+    point_segment_distance,
+    polyline_prefix,
+)
 from mrcr_ompl.motion.roadmap import RoadmapPath
 from mrcr_ompl.motion.vg_rvo.guidance import hold_index, start_leg
 from mrcr_ompl.motion.vg_rvo.settings import (
@@ -131,7 +138,7 @@ def departure_clear(world: World, robot: Robot, waypoints: np.ndarray) -> bool:
         if other.phase is Phase.RETURNING:
             gap = float(point_segment_distance(other.position[None, :], prefix[:-1], prefix[1:]).min())
         else:
-            gap = float(np.linalg.norm(other.position - robot.position))
+            gap = planar_length(other.position - robot.position)
         if gap < needed:
             return False
     return True

@@ -38,7 +38,7 @@ import math
 
 import numpy as np
 
-from mrcr_ompl.geometry import LOOKAHEAD_CLEARANCE, segment_rectangle_distances
+from mrcr_ompl.geometry import LOOKAHEAD_CLEARANCE, planar_length, segment_rectangle_distances
 from mrcr_ompl.motion.vg_rvo.settings import (
     CARROT_SPACING,
     CORNER_SWING,
@@ -163,24 +163,24 @@ def preferred_velocity(world: World, robot: Robot, now: float, dt: float) -> np.
             robot.lost = False
     robot.aim = min(robot.aim, ceiling)
     # Standing on the aimed waypoint: aim at the next one.
-    while robot.aim < ceiling and np.linalg.norm(waypoints[robot.aim] - robot.position) < 1e-9:
+    while robot.aim < ceiling and planar_length(waypoints[robot.aim] - robot.position) < 1e-9:
         robot.aim += 1
     aim = robot.aim
     offset = waypoints[aim] - robot.position
-    distance = float(np.linalg.norm(offset))
+    distance = planar_length(offset)
     if distance < 1e-9:
         return np.zeros(2)
     direction = offset / distance
     if carrot is not None and carrot[0] == aim:
         towards = carrot[1] - robot.position
-        norm = float(np.linalg.norm(towards))
+        norm = planar_length(towards)
         if norm > 1e-9:
             direction = towards / norm
     stop_at = robot.remaining() if (robot.hold is None or aim < robot.hold) else distance
     speed = min(robot.max_speed, stopping_speed(stop_at, accel, dt))
     if aim < last and not (robot.hold is not None and aim >= robot.hold):
         following = waypoints[aim + 1] - waypoints[aim]
-        cosine = float(np.dot(direction, following) / max(np.linalg.norm(following), 1e-12))
+        cosine = float(np.dot(direction, following) / max(planar_length(following), 1e-12))
         turn = 1.0 - min(max(cosine, -1.0), 1.0)
         corner_speed = math.sqrt(2 * accel * CORNER_SWING / turn) if turn > 1e-9 else robot.max_speed
         corner_speed = min(max(corner_speed, 0.1 * robot.max_speed), robot.max_speed)
@@ -188,7 +188,7 @@ def preferred_velocity(world: World, robot: Robot, now: float, dt: float) -> np.
     velocity = direction * speed
     if robot.push is not None and now < robot.push.until:
         velocity = velocity + robot.push.velocity
-        norm = float(np.linalg.norm(velocity))
+        norm = planar_length(velocity)
         if norm > robot.max_speed:
             velocity *= robot.max_speed / norm
     return velocity
@@ -201,7 +201,7 @@ def sees_its_path(world: World, robot: Robot) -> bool:
 
 def _record_trail(robot: Robot) -> None:
     """Keep the robot's position every :data:`TRAIL_SPACING` metres of its leg."""
-    if not robot.trail or np.linalg.norm(robot.position - robot.trail[-1]) >= TRAIL_SPACING:
+    if not robot.trail or planar_length(robot.position - robot.trail[-1]) >= TRAIL_SPACING:
         robot.trail.append(robot.position.copy())
         if len(robot.trail) > TRAIL_POINTS:
             del robot.trail[0]
@@ -220,7 +220,7 @@ def _trail_velocity(world: World, robot: Robot, dt: float) -> np.ndarray | None:
             return None
         oldest = int(np.argmax(visible))
         offset = points[oldest] - robot.position
-        distance = float(np.linalg.norm(offset))
+        distance = planar_length(offset)
         if distance >= STALL_PROGRESS:
             break
         del robot.trail[oldest:]
@@ -234,19 +234,19 @@ def _yield_velocity(robot: Robot, yielding: Yield, dt: float) -> np.ndarray:
     accel = robot.max_accel
     if yielding.spot is not None:
         offset = yielding.spot - robot.position
-        distance = float(np.linalg.norm(offset))
+        distance = planar_length(offset)
         if distance < 1e-9:
             return np.zeros(2)
         speed = min(YIELD_SPEED_FRACTION * robot.max_speed, stopping_speed(distance, accel, dt))
         return offset / distance * speed
-    if np.linalg.norm(robot.position - yielding.origin) > YIELD_DISTANCE:
+    if planar_length(robot.position - yielding.origin) > YIELD_DISTANCE:
         return np.zeros(2)
     target = robot.waypoints[yielding.retreat]
-    if np.linalg.norm(target - robot.position) < STALL_PROGRESS and yielding.retreat > 0:
+    if planar_length(target - robot.position) < STALL_PROGRESS and yielding.retreat > 0:
         robot.yielding = yielding = dataclasses.replace(yielding, retreat=yielding.retreat - 1)
         target = robot.waypoints[yielding.retreat]
     offset = target - robot.position
-    distance = float(np.linalg.norm(offset))
+    distance = planar_length(offset)
     if distance < 1e-9:
         return np.zeros(2)
     speed = min(YIELD_SPEED_FRACTION * robot.max_speed, stopping_speed(distance, accel, dt))
@@ -274,7 +274,7 @@ def _rejoin_velocity(world: World, robot: Robot, detour: np.ndarray, ceiling: in
         robot.detour = None
         return None
     offset = detour - robot.position
-    distance = float(np.linalg.norm(offset))
+    distance = planar_length(offset)
     if distance < STALL_PROGRESS:
         robot.detour = None
         return None
@@ -297,7 +297,7 @@ def path_carrot(world: World, robot: Robot, ceiling: int) -> tuple[int, np.ndarr
     points, legs, start = [], [], a + s * ab
     for leg in range(first, ceiling):
         end = waypoints[leg + 1]
-        length = float(np.linalg.norm(end - start))
+        length = planar_length(end - start)
         count = max(1, int(math.ceil(length / CARROT_SPACING)))
         fractions = np.arange(1, count + 1) / count
         points.append(start[None, :] + fractions[:, None] * (end - start)[None, :])

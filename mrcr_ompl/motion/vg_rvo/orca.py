@@ -26,7 +26,7 @@ from collections.abc import Mapping
 import numpy as np
 import pyrvo
 
-from mrcr_ompl.geometry import point_segment_distance
+from mrcr_ompl.geometry import planar_length, point_footprint_gap, point_segment_gap
 from mrcr_ompl.motion.vg_rvo.settings import FINAL_APPROACH, FINAL_OBSTACLE_HORIZON, VgRvoSettings
 from mrcr_ompl.motion.vg_rvo.state import Phase, Robot, World
 
@@ -61,7 +61,7 @@ def needs_orca(world: World, robot: Robot, time_horizon: float) -> bool:
             continue
         reach = (robot.radius + other.radius + 0.5
                  + (robot.max_speed + (other.max_speed if other.moving else 0.0)) * time_horizon)
-        if np.linalg.norm(other.position - robot.position) < reach:
+        if planar_length(other.position - robot.position) < reach:
             return True
     return False
 
@@ -72,19 +72,20 @@ def radius_margin(world: World, robot: Robot, margin: float) -> float:
     robot, so that the ORCA disc never starts inside an obstacle and ORCA does
     not see a robot parked near a wall as touching it."""
     point = robot.position[None, :]
+    x, y = robot.position.tolist()
     # Only a wall closer than radius + 2 margin lowers the margin.
-    near = world.walls_near(point, robot.radius + 2 * margin)
-    if len(near):
-        wall = float(point_segment_distance(point[:, None, :], near[None, :, 0], near[None, :, 1]).min())
+    walls = world.wall_floats_near(point, robot.radius + 2 * margin)
+    if walls:
+        wall = min(point_segment_gap(x, y, *wall) for wall in walls)
         margin = min(margin, (wall - robot.radius) / 2)
     indices = world.nearby_objects(point, robot.radius + margin + 0.05)
     if indices.size:
-        gap = float(world.objects.distances(point)[0, indices].min())
+        gap = min(point_footprint_gap(x, y, *footprint[:6]) for footprint in world.footprints(indices))
         margin = min(margin, (gap - robot.radius) / 2)
     for other in world.robots:
         # Standing robots are ORCA obstacles; moving ones ORCA pushes apart itself.
         if other is not robot and not other.moving:
-            gap = float(np.linalg.norm(other.position - robot.position)) - robot.radius - other.radius
+            gap = planar_length(other.position - robot.position) - robot.radius - other.radius
             margin = min(margin, gap / 2)
     return max(margin, 0.0)
 
@@ -93,7 +94,7 @@ def obstacle_horizon(robot: Robot, horizon: float) -> float:
     """ORCA's obstacle time horizon (s) for this robot: ``horizon``, but short on
     the final approach, whose last leg the roadmap already keeps clear, so that
     ORCA does not make the robot creep towards a goal beside a wall or object."""
-    if robot.aim == len(robot.waypoints) - 1 and np.linalg.norm(robot.goal - robot.position) < FINAL_APPROACH:
+    if robot.aim == len(robot.waypoints) - 1 and planar_length(robot.goal - robot.position) < FINAL_APPROACH:
         return FINAL_OBSTACLE_HORIZON
     return horizon
 

@@ -33,7 +33,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from mrcr_ompl.geometry import LOOKAHEAD_CLEARANCE, segment_rectangle_distances, segment_segment_distance
+from mrcr_ompl.geometry import LOOKAHEAD_CLEARANCE, planar_length, segment_footprint_closer_than, segments_closer_than
 from mrcr_ompl.motion.vg_rvo.settings import OBJECT_BUFFER, ROBOT_BUFFER, WALL_BUFFER
 from mrcr_ompl.motion.vg_rvo.state import Robot, World
 
@@ -50,32 +50,43 @@ def braking_points(position: np.ndarray, velocity: np.ndarray, max_accel: float,
     """Samples (m) of one step at ``velocity`` (m/s) from ``position``, then a
     straight-line stop at ``max_accel`` (m/s^2): speed falls by max_accel * dt per
     step, exactly as the limit clamp in the loop would brake."""
-    speed = float(math.hypot(velocity[0], velocity[1]))
-    after_step = position + velocity * dt
-    if speed <= 0.0:
-        return np.stack([position, after_step])
-    steps = int(math.ceil(speed / (max_accel * dt) - 1e-9))
-    speeds = np.maximum(speed - max_accel * dt * np.arange(1, steps + 1), 0.0)
-    offsets = np.cumsum(speeds) * dt
-    tail = after_step[None, :] + offsets[:, None] * (velocity / speed)[None, :]
-    return np.vstack([position[None, :], after_step[None, :], tail])
+    (x, y), (vx, vy) = position.tolist(), velocity.tolist()
+    speed = float(math.hypot(vx, vy))
+    after_x, after_y = x + vx * dt, y + vy * dt
+    samples = [(x, y), (after_x, after_y)]
+    if speed > 0.0:
+        steps = int(math.ceil(speed / (max_accel * dt) - 1e-9))
+        slowing = max_accel * dt
+        unit_x, unit_y = vx / speed, vy / speed
+        travelled = 0.0
+        for step in range(1, steps + 1):
+            travelled += max(speed - slowing * step, 0.0)
+            offset = travelled * dt
+            samples.append((after_x + offset * unit_x, after_y + offset * unit_y))
+    return np.array(samples)
 
 
 def relative_min_distance(first: np.ndarray, second: np.ndarray) -> float:
     """Smallest distance (m) between two synchronized sampled motions (each holds
     its last sample when shorter): per interval the difference moves linearly."""
     length = max(len(first), len(second))
-    if len(first) < length:
-        first = np.vstack([first, np.repeat(first[-1:], length - len(first), axis=0)])
-    if len(second) < length:
-        second = np.vstack([second, np.repeat(second[-1:], length - len(second), axis=0)])
-    offset = first - second
     if length == 1:
-        return float(np.linalg.norm(offset[0]))
-    start, change = offset[:-1], np.diff(offset, axis=0)
-    change_sq = np.sum(change * change, axis=1)
-    s = np.clip(-np.sum(start * change, axis=1) / np.where(change_sq > 0.0, change_sq, 1.0), 0.0, 1.0)
-    return float(np.min(np.linalg.norm(start + s[:, None] * change, axis=1)))
+        return float(np.linalg.norm(first[0] - second[0]))
+    a, b = first.tolist(), second.tolist()
+    last_a, last_b = len(a) - 1, len(b) - 1
+    offsets = []
+    for index in range(length):
+        (ax, ay), (bx, by) = a[min(index, last_a)], b[min(index, last_b)]
+        offsets.append((ax - bx, ay - by))
+    closest = math.inf
+    for (start_x, start_y), (end_x, end_y) in zip(offsets, offsets[1:]):
+        change_x, change_y = end_x - start_x, end_y - start_y
+        change_sq = change_x * change_x + change_y * change_y
+        s = -(start_x * change_x + start_y * change_y) / (change_sq if change_sq > 0.0 else 1.0)
+        s = min(max(s, 0.0), 1.0)
+        gap_x, gap_y = start_x + s * change_x, start_y + s * change_y
+        closest = min(closest, math.sqrt(gap_x * gap_x + gap_y * gap_y))
+    return closest
 
 
 def limit(robot: Robot, velocity: np.ndarray, dt: float) -> np.ndarray:
@@ -83,10 +94,10 @@ def limit(robot: Robot, velocity: np.ndarray, dt: float) -> np.ndarray:
     (the radial projection onto the speed disc never increases the change)."""
     change = velocity - robot.velocity
     allowed = robot.max_accel * dt
-    norm = float(np.linalg.norm(change))
+    norm = planar_length(change)
     if norm > allowed:
         velocity = robot.velocity + change * (allowed / norm)
-    speed = float(np.linalg.norm(velocity))
+    speed = planar_length(velocity)
     if speed > robot.max_speed:
         velocity = velocity * (robot.max_speed / speed)
     return velocity
@@ -94,7 +105,7 @@ def limit(robot: Robot, velocity: np.ndarray, dt: float) -> np.ndarray:
 
 def brake(robot: Robot, dt: float) -> np.ndarray:
     """The robot's velocity (m/s) after one step of braking at ``max_accel``."""
-    speed = float(np.linalg.norm(robot.velocity))
+    speed = planar_length(robot.velocity)
     allowed = robot.max_accel * dt
     if speed <= allowed:
         return np.zeros(2)
@@ -104,20 +115,17 @@ def brake(robot: Robot, dt: float) -> np.ndarray:
 def statically_safe(world: World, robot: Robot, points: np.ndarray) -> bool:
     """The sampled motion keeps clear of walls, present objects and, for
     objects the robot awaits, the lookahead clearance."""
-    a, b = points[:-1], points[1:]
-    near = world.walls_near(points, robot.radius + WALL_BUFFER)
-    if len(near):
-        walls = segment_segment_distance(a[:, None, :], b[:, None, :], near[None, :, 0], near[None, :, 1])
-        if walls.min() < robot.radius + WALL_BUFFER:
+    samples = points.tolist()
+    segments = list(zip(samples, samples[1:]))
+    wall_needed = robot.radius + WALL_BUFFER
+    for wall in world.wall_floats_near(points, wall_needed):
+        if any(segments_closer_than(ax, ay, bx, by, *wall, wall_needed) for (ax, ay), (bx, by) in segments):
             return False
     indices = world.nearby_objects(points, robot.radius + LOOKAHEAD_CLEARANCE + 0.01)
-    if indices.size:
-        distances = segment_rectangle_distances(a, b, world.objects, indices).min(axis=0)
-        needed = np.full(len(indices), robot.radius + OBJECT_BUFFER)
-        if robot.awaited:
-            awaited = np.array([(robot.awaited >> int(bit)) & 1 for bit in indices], bool)
-            needed += np.where(awaited, LOOKAHEAD_CLEARANCE, 0.0)
-        if np.any(distances < needed):
+    base = robot.radius + OBJECT_BUFFER
+    for index, footprint in zip(indices.tolist(), world.footprints(indices)):
+        needed = base + LOOKAHEAD_CLEARANCE if (robot.awaited >> index) & 1 else base
+        if any(segment_footprint_closer_than(ax, ay, bx, by, *footprint, needed) for (ax, ay), (bx, by) in segments):
             return False
     return True
 
@@ -126,14 +134,18 @@ def clear_of_robots(world: World, robot: Robot, points: np.ndarray, committed: M
                     fallback: Mapping[int, Motion]) -> bool:
     """The sampled motion keeps :data:`ROBOT_BUFFER` from every other robot's
     committed motion, or its braking motion where none is committed yet."""
-    travel = float(np.linalg.norm(points[-1] - points[0]))
+    (x, y), (end_x, end_y) = points[0].tolist(), points[-1].tolist()
+    travel = math.hypot(end_x - x, end_y - y)
     for other in world.robots:
         if other is robot:
             continue
         other_points = committed.get(other.index, fallback[other.index]).points
-        other_travel = float(np.linalg.norm(other_points[-1] - other_points[0]))
+        (other_x, other_y), (other_end_x, other_end_y) = other_points[0].tolist(), other_points[-1].tolist()
+        other_travel = math.hypot(other_end_x - other_x, other_end_y - other_y)
         needed = robot.radius + other.radius + ROBOT_BUFFER
-        if np.linalg.norm(other.position - robot.position) > needed + 2 * (travel + other_travel) + 0.1:
+        # Each motion is a straight line, so robots farther apart than both
+        # travels and the gap needed (with room for rounding) cannot come closer.
+        if math.hypot(other_x - x, other_y - y) > needed + 2 * (travel + other_travel) + 0.1:
             continue
         if relative_min_distance(points, other_points) < needed:
             return False

@@ -25,6 +25,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from mrcr_ompl.geometry import planar_length
 from mrcr_ompl.motion.vg_rvo.departures import Departures, PathSource
 from mrcr_ompl.motion.vg_rvo.guidance import holding, preferred_velocity, start_leg, update_hold
 from mrcr_ompl.motion.vg_rvo.orca import OrcaLayer, needs_orca
@@ -197,9 +198,9 @@ class VgRvoSimulation:
         """Whether the moving robot has reached the end of its leg, at rest: within
         :data:`ARRIVAL_TOLERANCE` of it, and in reach of its object (outbound) or
         inside the depot (returning)."""
-        if np.linalg.norm(robot.goal - robot.position) > ARRIVAL_TOLERANCE:
+        if planar_length(robot.goal - robot.position) > ARRIVAL_TOLERANCE:
             return False
-        if np.linalg.norm(robot.velocity) > robot.max_accel * self.dt * (1 + 1e-9):
+        if planar_length(robot.velocity) > robot.max_accel * self.dt * (1 + 1e-9):
             return False
         if robot.phase is Phase.TRANSIT:
             return True

@@ -29,7 +29,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from mrcr_ompl.geometry import LOOKAHEAD_CLEARANCE, point_segment_distance, polyline_prefix
+from mrcr_ompl.geometry import LOOKAHEAD_CLEARANCE, planar_length, point_segment_distance, polyline_prefix
 from mrcr_ompl.motion.vg_rvo.guidance import holding, sees_its_path
 from mrcr_ompl.motion.vg_rvo.settings import (
     KEEPER_PATH_LOOKAHEAD,
@@ -103,7 +103,7 @@ def resolve_stall(world: World, robot: Robot, now: float, stall_seconds: float, 
     Raises STUCK after :data:`MAX_RESOLUTIONS` resolutions of the robot without
     reaching a goal."""
     group = [robot] + [other for other in world.robots if other is not robot and other.moving
-                       and np.linalg.norm(other.position - robot.position)
+                       and planar_length(other.position - robot.position)
                        < robot.radius + other.radius + NEIGHBOURHOOD]
     robot.resolutions += 1
     # Seeing none of its path, and not about to arrive, it drives back along its
@@ -131,7 +131,7 @@ def resolve_stall(world: World, robot: Robot, now: float, stall_seconds: float, 
     recently_kept = now - robot.kept_at < 2.5 * stall_seconds
     if len(group) == 1 or (keeper is robot and recently_kept and rotation == 0):
         direction = robot.waypoints[robot.aim] - robot.position
-        norm = float(np.linalg.norm(direction))
+        norm = planar_length(direction)
         direction = direction / norm if norm > 1e-9 else np.array([1.0, 0.0])
         sideways = np.array([-direction[1], direction[0]]) * (1.0 if rng.random() < 0.5 else -1.0)
         robot.push = Push(now + stall_seconds / 2, sideways * PERTURBATION_FRACTION * robot.max_speed)

@@ -22,9 +22,13 @@ import numpy as np
 from mrcr_ompl.geometry import (
     ObjectArrays,
     inside_room_or_depot,
+    planar_length,
     point_segment_distance,
+    point_segment_gap,
+    segment_footprint_closer_than,
     segment_rectangle_distances,
     segment_segment_distance,
+    segments_closer_than,
     wall_segments,
 )
 from mrcr_ompl.motion.vg_rvo.settings import VISIBILITY_MARGIN, WALL_VISIBILITY_MARGIN
@@ -158,7 +162,7 @@ class Robot:
     def remaining(self) -> float:
         """Length (m) still to drive: to the aimed waypoint, then along the path."""
         aim = self.aim
-        return float(np.linalg.norm(self.waypoints[aim] - self.position) + self.cumulative[-1]
+        return float(planar_length(self.waypoints[aim] - self.position) + self.cumulative[-1]
                      - self.cumulative[aim])
 
 
@@ -180,6 +184,13 @@ def free_space_walls(scene: Scene) -> np.ndarray:
         if math.dist(start, end) > 1e-12:
             segments.append(np.array([start, end], float))
     return np.stack(segments)
+
+
+#: A wall as floats: x0, y0, x1, y1 (m).
+WallFloats = tuple[float, float, float, float]
+
+#: An object footprint as floats (:meth:`World.footprints`).
+FootprintFloats = tuple[float, float, float, float, float, float, float]
 
 
 class World:
@@ -216,8 +227,21 @@ class World:
         self.objects = ObjectArrays.from_scene(scene)
         self.object_reach = np.sqrt(np.sum(self.objects.half_extents ** 2, axis=1))
         self.walls = free_space_walls(scene)
-        self._wall_low = self.walls.min(axis=1)
-        self._wall_high = self.walls.max(axis=1)
+        # Bounding boxes, by coordinate: of the walls, and of the discs that hold
+        # the objects' footprints.
+        self._wall_low = tuple(self.walls.min(axis=1).T.copy())
+        self._wall_high = tuple(self.walls.max(axis=1).T.copy())
+        self._reach_low = tuple((self.objects.centres - self.object_reach[:, None]).T.copy())
+        self._reach_high = tuple((self.objects.centres + self.object_reach[:, None]).T.copy())
+        # The same numbers as Python floats, for the checks of one segment at a
+        # time (geometry's *_gap functions).
+        self._wall_floats: list[WallFloats] = [(float(x0), float(y0), float(x1), float(y1))
+                                               for (x0, y0), (x1, y1) in self.walls]
+        cos, sin = np.cos(self.objects.yaws), np.sin(self.objects.yaws)
+        self._object_floats: list[FootprintFloats] = [
+            (float(x), float(y), float(c), float(s), float(half_x), float(half_y), float(reach))
+            for (x, y), c, s, (half_x, half_y), reach in zip(self.objects.centres, cos, sin, self.objects.half_extents,
+                                                             self.object_reach)]
         self.present = (1 << self.n_objects) - 1
         self.present_array = np.ones(self.n_objects, bool)
         self.version = 0
@@ -235,9 +259,26 @@ class World:
         the bounding box of ``points`` (n, 2). Every other wall is farther than
         ``inflation`` from every segment between the points: a test against the
         walls near gives the same answer, sooner."""
-        low, high = points.min(axis=0), points.max(axis=0)
-        near = np.all(self._wall_low - inflation <= high, axis=1) & np.all(self._wall_high + inflation >= low, axis=1)
-        return self.walls[near]
+        return self.walls[self._walls_near_mask(points, inflation)]
+
+    def wall_floats_near(self, points: np.ndarray, inflation: float) -> list[WallFloats]:
+        """:meth:`walls_near`, each wall as the floats (x0, y0, x1, y1)."""
+        return [self._wall_floats[index] for index in np.flatnonzero(self._walls_near_mask(points, inflation))]
+
+    def footprints(self, indices: np.ndarray) -> list[FootprintFloats]:
+        """The footprints of objects ``indices`` as floats: centre x and y (m),
+        cosine and sine of the yaw, half length and half width (m), and the
+        radius (m) of the disc about the centre that holds the footprint (the
+        arguments of :func:`~mrcr_ompl.geometry.segment_footprint_closer_than`
+        but the segment and the distance)."""
+        return [self._object_floats[index] for index in indices]
+
+    def _walls_near_mask(self, points: np.ndarray, inflation: float) -> np.ndarray:
+        """Which walls :meth:`walls_near` returns, as booleans."""
+        (low_x, low_y), (high_x, high_y) = points.min(axis=0).tolist(), points.max(axis=0).tolist()
+        (wall_low_x, wall_low_y), (wall_high_x, wall_high_y) = self._wall_low, self._wall_high
+        return ((wall_low_x - inflation <= high_x) & (wall_low_y - inflation <= high_y)
+                & (wall_high_x + inflation >= low_x) & (wall_high_y + inflation >= low_y))
 
     def standing(self, robot: Robot) -> list[Robot]:
         """The other robots that stand still (parked, picking, dropping or done)."""
@@ -250,6 +291,8 @@ class World:
         ``wall_margin`` (m; swept-disc test, exact). With ``escape``, a robot
         already closer than that to something may still drive anywhere that does
         not bring it closer than it is."""
+        if not escape:
+            return self._visible_from(robot, targets, margin, wall_margin)
         position = robot.position[None, :]
         starts = np.repeat(position, len(targets), axis=0)
         clear = np.ones(len(targets), bool)
@@ -276,22 +319,45 @@ class World:
             gap = point_segment_distance(other.position[None, :], starts, targets)
             needed_gap = robot.radius + other.radius + margin
             if escape:
-                needed_gap = min(needed_gap, float(np.linalg.norm(other.position - robot.position)) - 1e-9)
+                needed_gap = min(needed_gap, planar_length(other.position - robot.position) - 1e-9)
             clear &= gap >= needed_gap
+        return clear
+
+    def _visible_from(self, robot: Robot, targets: np.ndarray, margin: float, wall_margin: float) -> np.ndarray:
+        """:meth:`visible` without ``escape``, one target at a time in floats
+        (the same distances to the last bit, sooner for the few targets, walls
+        and objects of a step)."""
+        position = robot.position
+        px, py = float(position[0]), float(position[1])
+        needed = robot.radius + wall_margin
+        points = np.vstack([position[None, :], targets])
+        walls = self.wall_floats_near(points, needed)
+        objects = self.footprints(self.nearby_objects(points, robot.radius + 0.1))
+        object_needed = robot.radius + margin
+        standing = [(float(other.position[0]), float(other.position[1]), robot.radius + other.radius + margin)
+                    for other in self.standing(robot)]
+        clear = np.ones(len(targets), bool)
+        for index, (tx, ty) in enumerate(targets.tolist()):
+            if (any(segments_closer_than(px, py, tx, ty, *wall, needed) for wall in walls)
+                    or any(segment_footprint_closer_than(px, py, tx, ty, *footprint, object_needed)
+                           for footprint in objects)
+                    or any(point_segment_gap(ox, oy, px, py, tx, ty) < gap for ox, oy, gap in standing)):
+                clear[index] = False
         return clear
 
     def nearby_objects(self, points: np.ndarray, inflation: float) -> np.ndarray:
         """Indices of present objects whose bounding disc meets the points' bounding box
         inflated by ``inflation`` (m)."""
-        present = self.present_array
-        if not present.any():
+        if not self.present:
             return np.zeros(0, int)
         low, high = points.min(axis=0) - inflation, points.max(axis=0) + inflation
-        centres, reach = self.objects.centres, self.object_reach
-        near = present & np.all(centres + reach[:, None] >= low, axis=1) & np.all(centres - reach[:, None] <= high,
-                                                                                  axis=1)
+        (low_x, low_y), (high_x, high_y) = low.tolist(), high.tolist()
+        (reach_low_x, reach_low_y), (reach_high_x, reach_high_y) = self._reach_low, self._reach_high
+        near = (self.present_array & (reach_high_x >= low_x) & (reach_high_y >= low_y) & (reach_low_x <= high_x)
+                & (reach_low_y <= high_y))
         return np.flatnonzero(near)
 
     def inside_region(self, points: np.ndarray) -> np.ndarray:
         """Whether points lie in the workspace or depot rectangle."""
         return inside_room_or_depot(self.scene, points)
+

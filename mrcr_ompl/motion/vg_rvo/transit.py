@@ -20,6 +20,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
+from mrcr_ompl.geometry import planar_length
 from mrcr_ompl.motion.roadmap import RoadmapPath
 from mrcr_ompl.motion.vg_rvo.departures import departure_clear
 from mrcr_ompl.motion.vg_rvo.guidance import start_leg
@@ -74,7 +75,7 @@ class TransitSimulation(VgRvoSimulation):
         for index, waypoints in legs.items():
             robot = world.robots[index]
             robot.leg = np.asarray(waypoints, float)
-            if np.linalg.norm(robot.leg[0] - robot.position) < 1e-6:
+            if planar_length(robot.leg[0] - robot.position) < 1e-6:
                 self._waits.add(index)
             robot.position = robot.leg[0].copy()
             robot.phase = Phase.PARKED
