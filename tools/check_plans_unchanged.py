@@ -3,7 +3,9 @@
 Plans every bundled scene under ``scenes/special`` and three of ``scenes/exp1``
 with the task planners greedy and dp and the motion planners vg and vg-rvo, once
 with the code of a base revision and once with the working tree, each through
-``mrcr plan`` in its own process, and compares the two plan files field by field.
+``mrcr plan --deterministic`` in its own process (execution in the loop stopped
+by its plan count, not its clock, so that a faster executor judges the same
+plans), and compares the two plan files field by field.
 Only ``planning_time`` (wall-clock) may differ. Prints a table and exits 1 on any
 other difference::
 
@@ -55,7 +57,7 @@ def export_revision(revision: str, folder: Path) -> Path:
 def plan_with(code_root: Path, scene: Path, task: str, motion: str, output: Path) -> str:
     """Run ``mrcr plan`` with the package found at ``code_root``; returns the error text, or ''."""
     command = [sys.executable, "-c", CLI, str(code_root), "plan", str(scene), "-o", str(output),
-               "--task", task, "--motion", motion]
+               "--task", task, "--motion", motion, "--deterministic"]
     env = {**os.environ, "PYTHONHASHSEED": "0"}
     done = subprocess.run(command, capture_output=True, text=True, env=env, cwd=output.parent)
     return "" if done.returncode == 0 else f"exit {done.returncode}: {done.stderr.strip()[-200:]}"
