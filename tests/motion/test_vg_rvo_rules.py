@@ -13,7 +13,7 @@ from mrcr_ompl.motion.vg_rvo.guidance import preferred_velocity, sees_its_path, 
 from mrcr_ompl.motion.vg_rvo.safety import commit_in_order
 from mrcr_ompl.motion.vg_rvo.settings import KEEPER_PATH_LOOKAHEAD, SPOT_CLEARANCE, YIELD_SPEED_FRACTION, VgRvoSettings
 from mrcr_ompl.motion.vg_rvo.stalls import free_spot, priority, resolve_stall
-from mrcr_ompl.motion.vg_rvo.state import Phase, Robot, World, Yield
+from mrcr_ompl.motion.vg_rvo.state import Phase, Robot, World, Yield, bounding_box
 from mrcr_ompl.scene import Scene
 from tests.helpers import make_scene
 
@@ -239,3 +239,26 @@ def test_a_stalled_robot_is_lost_only_when_it_sees_none_of_its_path_far_from_its
     seeing = _drive(world, 1, [(4.5, 1.0), (4.5, 4.0)], Phase.OUTBOUND)
     resolve_stall(world, seeing, 10.0, VgRvoSettings().stall_seconds, np.random.default_rng(0))
     assert not seeing.lost
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_the_float_lookups_of_walls_and_objects_equal_the_array_ones(seed):
+    # The executor's one-pair checks find their walls and objects through
+    # bounding boxes of floats; they must see what the array lookups see,
+    # removed objects included.
+    rng = np.random.default_rng(seed)
+    objects = [{"name": f"o{i}", "x": float(x), "y": float(y), "yaw": float(yaw)}
+               for i, (x, y, yaw) in enumerate(zip(rng.uniform(0.6, 4.4, 8), rng.uniform(0.6, 4.4, 8),
+                                                   rng.uniform(-np.pi, np.pi, 8)))]
+    world = _world(make_scene(objects, robots=2))
+    for removed in rng.choice(8, 3, replace=False).tolist():
+        world.remove_object(removed)
+    for _ in range(50):
+        points = rng.uniform(-1.0, 6.0, (int(rng.integers(1, 5)), 2))
+        inflation = float(rng.uniform(0.0, 1.0))
+        box = bounding_box(points.tolist())
+        assert box == (*points.min(axis=0).tolist(), *points.max(axis=0).tolist())
+        walls = [tuple(wall) for wall in world.walls_near(points, inflation).reshape(-1, 4).tolist()]
+        assert world.wall_floats_near(box, inflation) == walls
+        assert [index for index, _ in world.footprints_near(box, inflation)] == \
+            world.nearby_objects(points, inflation).tolist()

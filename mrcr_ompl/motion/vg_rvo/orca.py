@@ -71,16 +71,16 @@ def radius_margin(world: World, robot: Robot, margin: float) -> float:
     clearance to the nearest wall or object and half the gap to any other
     robot, so that the ORCA disc never starts inside an obstacle and ORCA does
     not see a robot parked near a wall as touching it."""
-    point = robot.position[None, :]
     x, y = robot.position.tolist()
+    box = (x, y, x, y)
     # Only a wall closer than radius + 2 margin lowers the margin.
-    walls = world.wall_floats_near(point, robot.radius + 2 * margin)
+    walls = world.wall_floats_near(box, robot.radius + 2 * margin)
     if walls:
         wall = min(point_segment_gap(x, y, *wall) for wall in walls)
         margin = min(margin, (wall - robot.radius) / 2)
-    indices = world.nearby_objects(point, robot.radius + margin + 0.05)
-    if indices.size:
-        gap = min(point_footprint_gap(x, y, *footprint[:6]) for footprint in world.footprints(indices))
+    footprints = world.footprints_near(box, robot.radius + margin + 0.05)
+    if footprints:
+        gap = min(point_footprint_gap(x, y, *footprint[:6]) for _, footprint in footprints)
         margin = min(margin, (gap - robot.radius) / 2)
     for other in world.robots:
         # Standing robots are ORCA obstacles; moving ones ORCA pushes apart itself.

@@ -35,7 +35,7 @@ import numpy as np
 
 from mrcr_ompl.geometry import LOOKAHEAD_CLEARANCE, planar_length, segment_footprint_closer_than, segments_closer_than
 from mrcr_ompl.motion.vg_rvo.settings import OBJECT_BUFFER, ROBOT_BUFFER, WALL_BUFFER
-from mrcr_ompl.motion.vg_rvo.state import Robot, World
+from mrcr_ompl.motion.vg_rvo.state import Robot, World, bounding_box
 
 
 class Motion(NamedTuple):
@@ -117,13 +117,13 @@ def statically_safe(world: World, robot: Robot, points: np.ndarray) -> bool:
     objects the robot awaits, the lookahead clearance."""
     samples = points.tolist()
     segments = list(zip(samples, samples[1:]))
+    box = bounding_box(samples)
     wall_needed = robot.radius + WALL_BUFFER
-    for wall in world.wall_floats_near(points, wall_needed):
+    for wall in world.wall_floats_near(box, wall_needed):
         if any(segments_closer_than(ax, ay, bx, by, *wall, wall_needed) for (ax, ay), (bx, by) in segments):
             return False
-    indices = world.nearby_objects(points, robot.radius + LOOKAHEAD_CLEARANCE + 0.01)
     base = robot.radius + OBJECT_BUFFER
-    for index, footprint in zip(indices.tolist(), world.footprints(indices)):
+    for index, footprint in world.footprints_near(box, robot.radius + LOOKAHEAD_CLEARANCE + 0.01):
         needed = base + LOOKAHEAD_CLEARANCE if (robot.awaited >> index) & 1 else base
         if any(segment_footprint_closer_than(ax, ay, bx, by, *footprint, needed) for (ax, ay), (bx, by) in segments):
             return False

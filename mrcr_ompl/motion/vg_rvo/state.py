@@ -186,11 +186,22 @@ def free_space_walls(scene: Scene) -> np.ndarray:
     return np.stack(segments)
 
 
+#: A bounding box as floats: low x, low y, high x, high y (m).
+Box = tuple[float, float, float, float]
+
 #: A wall as floats: x0, y0, x1, y1 (m).
 WallFloats = tuple[float, float, float, float]
 
 #: An object footprint as floats (:meth:`World.footprints`).
 FootprintFloats = tuple[float, float, float, float, float, float, float]
+
+
+def bounding_box(points: list[tuple[float, float]] | list[list[float]]) -> Box:
+    """The bounding box of points given as floats (what ``points.min(axis=0)`` and
+    ``points.max(axis=0)`` give for their array)."""
+    xs = [point[0] for point in points]
+    ys = [point[1] for point in points]
+    return min(xs), min(ys), max(xs), max(ys)
 
 
 class World:
@@ -242,6 +253,12 @@ class World:
             (float(x), float(y), float(c), float(s), float(half_x), float(half_y), float(reach))
             for (x, y), c, s, (half_x, half_y), reach in zip(self.objects.centres, cos, sin, self.objects.half_extents,
                                                              self.object_reach)]
+        self._wall_boxes = [(float(low_x), float(low_y), float(high_x), float(high_y), floats)
+                            for low_x, low_y, high_x, high_y, floats in zip(*self._wall_low, *self._wall_high,
+                                                                            self._wall_floats)]
+        self._footprint_boxes = [(index, float(low_x), float(low_y), float(high_x), float(high_y), floats)
+                                 for index, (low_x, low_y, high_x, high_y, floats) in enumerate(zip(
+                                     *self._reach_low, *self._reach_high, self._object_floats))]
         self.present = (1 << self.n_objects) - 1
         self.present_array = np.ones(self.n_objects, bool)
         self.version = 0
@@ -261,17 +278,30 @@ class World:
         walls near gives the same answer, sooner."""
         return self.walls[self._walls_near_mask(points, inflation)]
 
-    def wall_floats_near(self, points: np.ndarray, inflation: float) -> list[WallFloats]:
-        """:meth:`walls_near`, each wall as the floats (x0, y0, x1, y1)."""
-        return [self._wall_floats[index] for index in np.flatnonzero(self._walls_near_mask(points, inflation))]
+    def wall_floats_near(self, box: Box, inflation: float) -> list[WallFloats]:
+        """:meth:`walls_near` for the points of bounding ``box`` (:func:`bounding_box`),
+        each wall as the floats (x0, y0, x1, y1)."""
+        low_x, low_y, high_x, high_y = box
+        return [floats for wall_low_x, wall_low_y, wall_high_x, wall_high_y, floats in self._wall_boxes
+                if wall_low_x - inflation <= high_x and wall_low_y - inflation <= high_y
+                and wall_high_x + inflation >= low_x and wall_high_y + inflation >= low_y]
 
-    def footprints(self, indices: np.ndarray) -> list[FootprintFloats]:
-        """The footprints of objects ``indices`` as floats: centre x and y (m),
-        cosine and sine of the yaw, half length and half width (m), and the
-        radius (m) of the disc about the centre that holds the footprint (the
-        arguments of :func:`~mrcr_ompl.geometry.segment_footprint_closer_than`
-        but the segment and the distance)."""
-        return [self._object_floats[index] for index in indices]
+    def footprints_near(self, box: Box, inflation: float) -> list[tuple[int, FootprintFloats]]:
+        """:meth:`nearby_objects` for the points of bounding ``box``, each object as
+        its index and its footprint in floats: centre x and y (m), cosine and sine
+        of the yaw, half length and half width (m), and the radius (m) of the
+        disc about the centre that holds the footprint (the arguments of
+        :func:`~mrcr_ompl.geometry.segment_footprint_closer_than` but the segment
+        and the distance)."""
+        present = self.present
+        if not present:
+            return []
+        low_x, low_y, high_x, high_y = box
+        low_x, low_y, high_x, high_y = low_x - inflation, low_y - inflation, high_x + inflation, high_y + inflation
+        return [(index, floats) for index, reach_low_x, reach_low_y, reach_high_x, reach_high_y, floats
+                in self._footprint_boxes
+                if present >> index & 1 and reach_high_x >= low_x and reach_high_y >= low_y
+                and reach_low_x <= high_x and reach_low_y <= high_y]
 
     def _walls_near_mask(self, points: np.ndarray, inflation: float) -> np.ndarray:
         """Which walls :meth:`walls_near` returns, as booleans."""
@@ -327,17 +357,17 @@ class World:
         """:meth:`visible` without ``escape``, one target at a time in floats
         (the same distances to the last bit, sooner for the few targets, walls
         and objects of a step)."""
-        position = robot.position
-        px, py = float(position[0]), float(position[1])
+        px, py = robot.position.tolist()
+        ends = targets.tolist()
         needed = robot.radius + wall_margin
-        points = np.vstack([position[None, :], targets])
-        walls = self.wall_floats_near(points, needed)
-        objects = self.footprints(self.nearby_objects(points, robot.radius + 0.1))
+        box = bounding_box([(px, py), *ends])
+        walls = self.wall_floats_near(box, needed)
+        objects = [footprint for _, footprint in self.footprints_near(box, robot.radius + 0.1)]
         object_needed = robot.radius + margin
         standing = [(float(other.position[0]), float(other.position[1]), robot.radius + other.radius + margin)
                     for other in self.standing(robot)]
         clear = np.ones(len(targets), bool)
-        for index, (tx, ty) in enumerate(targets.tolist()):
+        for index, (tx, ty) in enumerate(ends):
             if (any(segments_closer_than(px, py, tx, ty, *wall, needed) for wall in walls)
                     or any(segment_footprint_closer_than(px, py, tx, ty, *footprint, object_needed)
                            for footprint in objects)
