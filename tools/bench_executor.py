@@ -28,6 +28,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+from scene_spread import spread_scenes  # noqa: E402
 from table import print_table  # noqa: E402
 
 from mrcr_ompl.execution.concurrent import execute_concurrently  # noqa: E402
@@ -58,16 +59,9 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=1, help="Executions per scene (the median is kept).")
     parser.add_argument("--no-large", action="store_true", help="Leave out the k = 5, n = 25 scene.")
     arguments = parser.parse_args()
-    jobs = []
-    index = 0
-    while len(jobs) < arguments.scenes:
-        for kind in ("clutter", "scattered"):
-            for robots in (2, 3, 4, 5):
-                if len(jobs) < arguments.scenes:
-                    jobs.append((kind, robots, (12, 15)[index % 2], arguments.first_seed + index))
-        index += 1
+    jobs = spread_scenes(arguments.scenes, (2, 3, 4, 5), (12, 15), arguments.first_seed)
     if not arguments.no_large:
-        jobs.append(("scattered", 5, 25, arguments.first_seed + index))
+        jobs.append(("scattered", 5, 25, max(seed for *_, seed in jobs) + 1 if jobs else arguments.first_seed))
     model = executor_entry("vg-rvo").search_model
     rows, per_k = [], {}
     for kind, robots, objects, seed in jobs:

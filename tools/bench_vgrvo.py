@@ -21,6 +21,8 @@ import statistics
 import time
 from concurrent.futures import ProcessPoolExecutor
 
+from scene_spread import spread_scenes  # tools/scene_spread.py (the scripts run from tools/)
+
 from mrcr_ompl.feasibility import removable
 from mrcr_ompl.generate import generate_scene
 from mrcr_ompl.oracle import CostOracle
@@ -70,14 +72,7 @@ def main() -> None:
     parser.add_argument("--jobs", type=int, default=2)
     arguments = parser.parse_args()
     sizes = [n for n in (5, 9, 12, 15) if n <= arguments.max_objects]
-    jobs = []
-    index = 0
-    while len(jobs) < arguments.scenes:
-        for kind in ("clutter", "scattered"):
-            for robots in (2, 3, 4, 5):
-                if len(jobs) < arguments.scenes:
-                    jobs.append((kind, robots, sizes[index % len(sizes)], 100 + index, arguments.task))
-        index += 1
+    jobs = [(*scene, arguments.task) for scene in spread_scenes(arguments.scenes, (2, 3, 4, 5), sizes, 100)]
     with ProcessPoolExecutor(arguments.jobs) as pool:
         rows = list(pool.map(_one, jobs))
 

@@ -32,7 +32,8 @@ from __future__ import annotations
 import argparse
 import statistics
 from concurrent.futures import ProcessPoolExecutor
-from typing import Literal
+
+from scene_spread import Scenario, spread_scenes  # tools/scene_spread.py (the scripts run from tools/)
 
 from mrcr_ompl.feasibility import removable
 from mrcr_ompl.generate import generate_scene
@@ -41,7 +42,6 @@ from mrcr_ompl.oracle.exit_reservation import EXIT_RULES
 from mrcr_ompl.oracle.meetings import MEETING_PENALTY
 from mrcr_ompl.task import TASK_PLANNERS
 
-Scenario = tuple[Literal["clutter", "scattered"], int, int, int]
 Variant = tuple[float, str, float, float | None, bool, str, bool, float | None]
 
 
@@ -108,16 +108,7 @@ def main() -> None:
         if rule not in EXIT_RULES:
             raise SystemExit(f"--exit-rule: expected one of {', '.join(EXIT_RULES)}, got {rule!r}")
     meetings = [_on_off(value, "--room-meetings") for value in arguments.room_meetings.split(",")]
-    scenes: list[Scenario] = []
-    index = 0
-    while len(scenes) < arguments.scenes:
-        kinds: tuple[Literal["clutter", "scattered"], ...] = ("clutter", "scattered")
-        for kind in kinds:
-            for robots in robot_counts:
-                if len(scenes) < arguments.scenes:
-                    scenes.append((kind, robots, object_counts[index % len(object_counts)],
-                                   arguments.first_seed + index))
-        index += 1
+    scenes = spread_scenes(arguments.scenes, robot_counts, object_counts, arguments.first_seed)
     penalties = [None if value == "none" else float(value) for value in arguments.meeting_penalty.split(",")]
     variants: list[Variant] = [(c, f, g, d, w, r, m, p) for c in constants for f in follows for g in growths
                                for d in depths for w in waitings for r in rules for m in meetings
