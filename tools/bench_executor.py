@@ -22,22 +22,18 @@ import hashlib
 import statistics
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
+from scene_spread import spread_scenes  # tools/scene_spread.py (the scripts run from tools/)
+from table import print_table  # tools/table.py (the scripts run from tools/)
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
-from scene_spread import spread_scenes  # noqa: E402
-from table import print_table  # noqa: E402
-
-from mrcr_ompl.execution.concurrent import execute_concurrently  # noqa: E402
-from mrcr_ompl.execution.registry import executor_entry  # noqa: E402
-from mrcr_ompl.execution.result import ExecutionResult  # noqa: E402
-from mrcr_ompl.feasibility import removable  # noqa: E402
-from mrcr_ompl.generate import generate_scene  # noqa: E402
-from mrcr_ompl.oracle import CostOracle  # noqa: E402
-from mrcr_ompl.task.greedy import plan_greedy  # noqa: E402
+from mrcr_ompl.execution.concurrent import execute_concurrently
+from mrcr_ompl.execution.registry import executor_entry
+from mrcr_ompl.execution.result import ExecutionResult
+from mrcr_ompl.feasibility import removable
+from mrcr_ompl.generate import generate_scene
+from mrcr_ompl.oracle import CostOracle
+from mrcr_ompl.task.greedy import plan_greedy
 
 
 def fingerprint(result: ExecutionResult) -> str:

@@ -192,7 +192,7 @@ Box = tuple[float, float, float, float]
 #: A wall as floats: x0, y0, x1, y1 (m).
 WallFloats = tuple[float, float, float, float]
 
-#: An object footprint as floats (:meth:`World.footprints`).
+#: An object footprint as floats (:meth:`World.footprints_near`).
 FootprintFloats = tuple[float, float, float, float, float, float, float]
 
 
@@ -244,21 +244,22 @@ class World:
         self._wall_high = tuple(self.walls.max(axis=1).T.copy())
         self._reach_low = tuple((self.objects.centres - self.object_reach[:, None]).T.copy())
         self._reach_high = tuple((self.objects.centres + self.object_reach[:, None]).T.copy())
-        # The same numbers as Python floats, for the checks of one segment at a
-        # time (geometry's *_gap functions).
-        self._wall_floats: list[WallFloats] = [(float(x0), float(y0), float(x1), float(y1))
-                                               for (x0, y0), (x1, y1) in self.walls]
+        # The same boxes as Python floats, each with its wall (x0, y0, x1, y1) or
+        # footprint (FootprintFloats) as floats, for the checks of one segment at
+        # a time (geometry's *_gap functions).
+        wall_floats: list[WallFloats] = [(float(x0), float(y0), float(x1), float(y1))
+                                         for (x0, y0), (x1, y1) in self.walls]
         cos, sin = np.cos(self.objects.yaws), np.sin(self.objects.yaws)
-        self._object_floats: list[FootprintFloats] = [
+        object_floats: list[FootprintFloats] = [
             (float(x), float(y), float(c), float(s), float(half_x), float(half_y), float(reach))
             for (x, y), c, s, (half_x, half_y), reach in zip(self.objects.centres, cos, sin, self.objects.half_extents,
                                                              self.object_reach)]
         self._wall_boxes = [(float(low_x), float(low_y), float(high_x), float(high_y), floats)
                             for low_x, low_y, high_x, high_y, floats in zip(*self._wall_low, *self._wall_high,
-                                                                            self._wall_floats)]
+                                                                            wall_floats)]
         self._footprint_boxes = [(index, float(low_x), float(low_y), float(high_x), float(high_y), floats)
                                  for index, (low_x, low_y, high_x, high_y, floats) in enumerate(zip(
-                                     *self._reach_low, *self._reach_high, self._object_floats))]
+                                     *self._reach_low, *self._reach_high, object_floats))]
         self.present = (1 << self.n_objects) - 1
         self.present_array = np.ones(self.n_objects, bool)
         self.version = 0
@@ -276,7 +277,11 @@ class World:
         the bounding box of ``points`` (n, 2). Every other wall is farther than
         ``inflation`` from every segment between the points: a test against the
         walls near gives the same answer, sooner."""
-        return self.walls[self._walls_near_mask(points, inflation)]
+        (low_x, low_y), (high_x, high_y) = points.min(axis=0).tolist(), points.max(axis=0).tolist()
+        (wall_low_x, wall_low_y), (wall_high_x, wall_high_y) = self._wall_low, self._wall_high
+        near = ((wall_low_x - inflation <= high_x) & (wall_low_y - inflation <= high_y)
+                & (wall_high_x + inflation >= low_x) & (wall_high_y + inflation >= low_y))
+        return self.walls[near]
 
     def wall_floats_near(self, box: Box, inflation: float) -> list[WallFloats]:
         """:meth:`walls_near` for the points of bounding ``box`` (:func:`bounding_box`),
@@ -302,13 +307,6 @@ class World:
                 in self._footprint_boxes
                 if present >> index & 1 and reach_high_x >= low_x and reach_high_y >= low_y
                 and reach_low_x <= high_x and reach_low_y <= high_y]
-
-    def _walls_near_mask(self, points: np.ndarray, inflation: float) -> np.ndarray:
-        """Which walls :meth:`walls_near` returns, as booleans."""
-        (low_x, low_y), (high_x, high_y) = points.min(axis=0).tolist(), points.max(axis=0).tolist()
-        (wall_low_x, wall_low_y), (wall_high_x, wall_high_y) = self._wall_low, self._wall_high
-        return ((wall_low_x - inflation <= high_x) & (wall_low_y - inflation <= high_y)
-                & (wall_high_x + inflation >= low_x) & (wall_high_y + inflation >= low_y))
 
     def standing(self, robot: Robot) -> list[Robot]:
         """The other robots that stand still (parked, picking, dropping or done)."""
@@ -390,4 +388,3 @@ class World:
     def inside_region(self, points: np.ndarray) -> np.ndarray:
         """Whether points lie in the workspace or depot rectangle."""
         return inside_room_or_depot(self.scene, points)
-
