@@ -14,10 +14,12 @@ from mrcr_ompl.geometry import (
     point_segment_gap,
     segment_box_distance,
     segment_box_gap,
+    segment_footprint_closer_than,
     segment_footprint_gap,
     segment_rectangle_distances,
     segment_segment_distance,
     segment_segment_gap,
+    segments_closer_than,
 )
 from mrcr_ompl.motion.vg_rvo.safety import braking_points, relative_min_distance
 
@@ -81,6 +83,34 @@ def test_point_footprint_gap_and_planar_length_equal_numpy():
             footprint = (*centres[obj], cos[obj], sin[obj], *halves[obj])
             assert point_footprint_gap(*point, *footprint) == vectorized[index, obj]
 
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_the_box_tests_answer_as_the_distances_they_skip(seed):
+    # segments_closer_than and segment_footprint_closer_than decide far pairs by
+    # their bounding boxes alone; near and far, they must answer as the gap does.
+    rng = np.random.default_rng(seed)
+    a, b, c, d = (_points(rng, 300) for _ in range(4))
+    distances = rng.uniform(0.0, 1.5, 300)
+    answers = []
+    for index in range(len(a)):
+        gap = segment_segment_gap(*a[index], *b[index], *c[index], *d[index])
+        closer = segments_closer_than(*a[index], *b[index], *c[index], *d[index], distances[index])
+        assert closer == (gap < distances[index])
+        answers.append(closer)
+    assert any(answers) and not all(answers)
+    centres, yaws = rng.uniform(-1.0, 1.0, (5, 2)), rng.uniform(-np.pi, np.pi, 5)
+    halves = rng.uniform(0.05, 0.6, (5, 2))
+    answers = []
+    for obj in range(5):
+        footprint = (*centres[obj], np.cos(yaws[obj]), np.sin(yaws[obj]), *halves[obj])
+        radius = float(np.hypot(*halves[obj]))
+        for index in range(len(a)):
+            gap = segment_footprint_gap(*a[index], *b[index], *footprint)
+            closer = segment_footprint_closer_than(*a[index], *b[index], *footprint, radius, distances[index])
+            assert closer == (gap < distances[index])
+            answers.append(closer)
+    assert any(answers) and not all(answers)
 
 def test_braking_points_equal_the_closed_form_stop():
     """The samples equal the stop written with numpy's cumulative sum."""
