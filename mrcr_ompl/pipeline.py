@@ -63,8 +63,9 @@ PLANNER_SHARE = 0.5
 #: can.
 LOOP_ENOUGH_GAP = 0.02
 
-#: The same share for a planner that is not anytime (dp, greedy): it finishes or
-#: fails, so it may use most of the limit, leaving room for one execution.
+#: The same share for a planner that is not anytime (dp, greedy): it is meant
+#: to finish (cut, greedy fails and dp falls back to greedy's plan), so it may
+#: use most of the limit, leaving room for one execution.
 EXACT_PLANNER_SHARE = 0.8
 
 

@@ -11,11 +11,20 @@ one robot the state *is* sufficient and the DP is exact.
 
 The last layer's extensions are all complete plans: the best few distinct ones
 are kept as the result's candidates, for execution in the loop to choose among.
+
+Under a time limit dp first makes greedy's plan. Cut short, it returns the
+better of that plan and its best state of the deepest layer reached, completed
+by the greedy rule, as ``timeout-with-solution``: at n = 15 dp needs tens of
+seconds, and a loaded machine can take it past its share of a time limit,
+while greedy's plan is a second's work.
 """
 
 from __future__ import annotations
 
+import time
+
 from mrcr_ompl.oracle import CostOracle
+from mrcr_ompl.task.greedy import complete_greedily
 from mrcr_ompl.task.result import Budget, CandidatePool, PlanStatus, TaskPlanResult
 from mrcr_ompl.task.schedule import ScheduleState, plan_retrieval, successor
 
@@ -31,13 +40,22 @@ def plan_dp(oracle: CostOracle, lookahead: bool = True, budget: Budget | None = 
     layer: dict[int, ScheduleState] = {0: ScheduleState.initial(robots)}
     pool = CandidatePool(robots)
     expanded = 0
+    fallback = None
+    if budget.seconds is not None:
+        # What a cut returns, made while there is time (a second at n = 15).
+        started = time.monotonic()
+        fallback = complete_greedily(oracle, layer[0], lookahead, Budget(budget.remaining()), name="dp")
+        fallback_seconds = time.monotonic() - started
+        expanded += fallback.expanded
     for size in range(oracle.n_objects):
         budget.report(size, oracle.n_objects)
         following: dict[int, ScheduleState] = {}
         ranks: dict[int, tuple[float, float]] = {}
         for assigned in sorted(layer):
             if budget.expired():
-                return TaskPlanResult(PlanStatus.TIMEOUT, message="dp ran out of time", expanded=expanded)
+                if fallback is None or not fallback.solved:
+                    return TaskPlanResult(PlanStatus.TIMEOUT, message="dp ran out of time", expanded=expanded)
+                return _cut_short(oracle, lookahead, fallback, fallback_seconds, layer | following, expanded, pool)
             state = layer[assigned]
             unassigned = oracle.all_objects & ~assigned
             busy = sum(state.ready)
@@ -73,3 +91,31 @@ def plan_dp(oracle: CostOracle, lookahead: bool = True, budget: Budget | None = 
     final = layer[oracle.all_objects]
     return TaskPlanResult(PlanStatus.SOLVED, final.trips(), final.makespan, expanded=expanded,
                           candidates=pool.best_first())
+
+
+def _cut_short(oracle: CostOracle, lookahead: bool, fallback: TaskPlanResult, fallback_seconds: float,
+               kept: dict[int, ScheduleState], expanded: int, pool: CandidatePool) -> TaskPlanResult:
+    """dp's result when its budget ran out: the better (predicted) of greedy's
+    plan (``fallback``, made first) and dp's deepest best kept state completed
+    greedily; the other becomes a candidate.
+
+    A partial state is ranked by its makespan so far, so its completion may
+    predict worse than greedy's plan. The completion assigns fewer objects than
+    greedy's plan did, so it gets as long as that took (``fallback_seconds``) and
+    is dropped if it does not finish: a cut overruns its budget by at most that.
+    """
+    depth = max(bin(key).count("1") for key in kept)
+    deepest = [state for key, state in kept.items() if bin(key).count("1") == depth]
+    best = min(deepest, key=lambda state: (state.makespan, sum(state.ready)))
+    message = f"dp ran out of time after assigning {depth} of {oracle.n_objects} objects; returned "
+    pool.offer(fallback.predicted_makespan, fallback.trips)
+    chosen, how = fallback, "greedy's plan"
+    if depth > 0:
+        completion = complete_greedily(oracle, best, lookahead, Budget(fallback_seconds), name="dp")
+        expanded += completion.expanded
+        if completion.solved:
+            pool.offer(completion.predicted_makespan, completion.trips)
+            if completion.predicted_makespan < fallback.predicted_makespan:
+                chosen, how = completion, "its best state there, completed greedily"
+    return TaskPlanResult(PlanStatus.TIMEOUT_WITH_SOLUTION, chosen.trips, chosen.predicted_makespan,
+                          message=message + how, expanded=expanded, candidates=pool.best_first())

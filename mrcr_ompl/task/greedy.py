@@ -21,13 +21,23 @@ def plan_greedy(oracle: CostOracle, lookahead: bool = True, budget: Budget | Non
 
     Deterministic: ``seed`` is accepted, as by every task planner, and unused.
     """
+    return complete_greedily(oracle, ScheduleState.initial(len(oracle.scene.robots)), lookahead, budget, "greedy")
+
+
+def complete_greedily(oracle: CostOracle, state: ScheduleState, lookahead: bool = True,
+                      budget: Budget | None = None, name: str = "greedy") -> TaskPlanResult:
+    """Assign the objects ``state`` leaves unassigned by the greedy rule, from ``state`` on.
+
+    The plan of :func:`plan_greedy` from the initial state; from a partial state
+    of another search (dp's best, when its time runs out) it completes that
+    search's decisions. ``name`` names the planner in a failure's message.
+    """
     budget = budget or Budget()
     robots = len(oracle.scene.robots)
-    state = ScheduleState.initial(robots)
     expanded = 0
     while state.assigned != oracle.all_objects:
         if budget.expired():
-            return TaskPlanResult(PlanStatus.TIMEOUT, message="greedy ran out of time", expanded=expanded)
+            return TaskPlanResult(PlanStatus.TIMEOUT, message=f"{name} ran out of time", expanded=expanded)
         order = sorted(range(robots), key=lambda index: (max(state.ready[index], state.decision_time), index))
         best = None
         for robot_index in order:

@@ -49,8 +49,10 @@ class TaskPlannerEntry:
     """Where a task planner lives and what it is, in one line for ``--help``.
 
     ``anytime`` planners, cut by the time budget once they have found a plan,
-    return their best one (the others finish or fail), so a caller can give them a share of a time
-    limit and keep the rest for other work.
+    return their best one, so a caller can give them a share of a time limit
+    and keep the rest for other work. The others are meant to finish: cut, they
+    fail, or fall back to a plan no worse than greedy's (dp), so a caller gives
+    them most of a limit.
     """
 
     module: str

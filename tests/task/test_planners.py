@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 import pytest
 
@@ -114,7 +116,36 @@ def test_dp_with_two_robots_beats_one_robot(dense_scene):
 
 def test_time_limit_is_reported_as_timeout(dense_scene):
     result = plan_dp(CostOracle(dense_scene), budget=Budget(1e-9))
-    assert result.status is PlanStatus.TIMEOUT
+    assert result.status is PlanStatus.TIMEOUT and not result.trips
+
+
+@pytest.mark.parametrize("seconds", [0.5, 1.5])
+def test_dp_cut_after_greedys_plan_returns_a_complete_plan_no_worse_than_greedys(seconds):
+    scene = Scene.load(ROOT / "scenes" / "exp1" / "clutter-k2-n13-s0.json")
+    greedy = plan_greedy(CostOracle(scene, model="vg-exit"))
+    # A budget greedy's plan fits in and dp's search (about 7 s here) does not.
+    budget = Budget(greedy_seconds(scene) + seconds)
+    result = plan_dp(CostOracle(scene, model="vg-exit"), budget=budget)
+    assert result.status is PlanStatus.TIMEOUT_WITH_SOLUTION, result.message
+    assert "dp ran out of time after assigning" in result.message
+    assert sorted(trip.object_index for trip in result.trips) == list(range(len(scene.objects)))
+    assert result.predicted_makespan <= greedy.predicted_makespan + 1e-9
+    assert result.trips in result.candidates
+
+
+def greedy_seconds(scene: Scene) -> float:
+    """Seconds greedy takes from a cold oracle on this machine, now."""
+    started = time.perf_counter()
+    plan_greedy(CostOracle(scene, model="vg-exit"))
+    return time.perf_counter() - started
+
+
+def test_dp_cut_by_the_pipelines_limit_writes_a_valid_plan():
+    scene = Scene.load(ROOT / "scenes" / "exp1" / "clutter-k2-n13-s0.json")
+    plan = plan_scene(scene, PlanRequest("dp", time_limit=greedy_seconds(scene) + 1.5))
+    assert plan.stats["task_status"] == "timeout-with-solution"
+    assert "dp ran out of time" in plan.stats["task_message"]
+    assert validate_plan(plan.to_json(), scene).valid
 
 
 def _reference_greedy(oracle, lookahead):
@@ -190,6 +221,6 @@ def test_the_registrys_anytime_flag_says_what_a_planner_does_when_cut(name):
         result = task_planner(name)(oracle, lookahead=True, budget=Budget(3.0), seed=0)
         assert result.solved
     else:
-        # Cut, it fails outright (the pipeline gives it most of a limit).
+        # Cut before it has a plan, it fails (the pipeline gives it most of a limit).
         result = task_planner(name)(oracle, lookahead=True, budget=Budget(1e-3), seed=0)
         assert result.solved or result.status is PlanStatus.TIMEOUT
