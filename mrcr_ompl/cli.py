@@ -355,8 +355,10 @@ def plan(scene_path: str, output: str, task: str, motion: str, lookahead: bool, 
                    f"{result.stats['lower_bound']:.2f} s), planned in {planned:.2f} s")
         refinement = result.stats.get("refinement")
         if refinement and refinement.get("improvement"):
+            beside = (f", {refinement['beside_planner']} of them beside the planner"
+                      if refinement.get("beside_planner") else "")
             message += (f"; execution in the loop improved the planner's own plan by {refinement['improvement']:.2f} s "
-                        f"({refinement['plans_simulated']} plans simulated)")
+                        f"({refinement['plans_simulated']} plans simulated{beside})")
         if result.stats.get("task_status") == "timeout-with-solution":
             message += (f"; the search stopped without proving this plan its best (the time limit, or astar's "
                         f"early stop for the loop: {result.stats['task_message']})")

@@ -21,6 +21,7 @@ from typing import Any
 
 from mrcr_ompl.errors import BadInput, InfeasibleScene, InvalidPlanError, MrcrError, NoPlanInTime
 from mrcr_ompl.execution import ExecutionResult, ExecutionStatus, assemble_plan, check_scene, executor_entry
+from mrcr_ompl.execution.head_start import HeadStart, head_start_applies
 from mrcr_ompl.execution.refinement import default_workers, refine
 from mrcr_ompl.feasibility import check_feasible
 from mrcr_ompl.oracle import CostOracle
@@ -184,7 +185,16 @@ def _plan_with(oracle: CostOracle, scene: Scene, request: PlanRequest, planner: 
                progress: Callable[[int, int], None] | None) -> Plan:
     """:func:`plan_scene` once its oracle is open."""
     check_feasible(oracle)
-    task_plan = planner(oracle, lookahead=request.lookahead, budget=budget, seed=request.seed)
+    workers = default_workers() if request.workers is None else request.workers
+    head_start = None
+    if (refining and request.task != "greedy" and budget.seconds is not None
+            and head_start_applies(workers, budget.seconds, request.deterministic)):
+        # Greedy's loop on the second core while the planner searches on the first.
+        head_start = HeadStart(oracle, request.motion, request.lookahead, request.seed, budget.seconds)
+    try:
+        task_plan = planner(oracle, lookahead=request.lookahead, budget=budget, seed=request.seed)
+    finally:
+        known = head_start.collect() if head_start is not None else None
     if task_plan.status is PlanStatus.INFEASIBLE:
         raise InfeasibleScene(task_plan.message)
     if not task_plan.solved:
@@ -220,7 +230,7 @@ def _plan_with(oracle: CostOracle, scene: Scene, request: PlanRequest, planner: 
         refinement = refine(oracle, task_plan, motion_planner=request.motion, lookahead=request.lookahead,
                             seed=request.seed, seconds=loop_seconds, progress=progress,
                             add_greedy=request.task != "greedy", clock=not request.deterministic,
-                            workers=default_workers() if request.workers is None else request.workers)
+                            workers=workers, known=known)
     if refinement is not None:
         stats["simulated_makespan"] = round(refinement.executed, 6)
         stats["refinement"] = refinement.stats()

@@ -168,6 +168,10 @@ class BenchRecord:
     #: resumed with another count mixes both); None without the loop, and in a
     #: journal line that predates the field (one).
     workers: int | None = None
+    #: Of ``plans_simulated``, those executed beside the planner, by greedy's
+    #: loop on the second core (:mod:`mrcr_ompl.execution.head_start`); None
+    #: without the loop, and in a journal line that predates the field.
+    beside_planner: int | None = None
 
     @property
     def key(self) -> BenchKey:
@@ -247,6 +251,7 @@ def execute_bench_run(task: BenchTask) -> dict:
                          simulated_makespan=_number(refinement.get("simulated_makespan")),
                          initial_simulated_makespan=_number(refinement.get("initial_simulated_makespan")),
                          plans_simulated=refinement.get("plans_simulated"), workers=refinement.get("workers"),
+                         beside_planner=refinement.get("beside_planner"),
                          **{cause: _number(breakdown.get(cause)) for cause in TIME_CAUSES})
         return asdict(record)
 
@@ -318,7 +323,7 @@ def run_bench(tasks: Sequence[BenchTask], jobs: int, journal: Path,
 
 _SQL_TYPES = {"scene": "TEXT", "scene_sha256": "TEXT", "n_objects": "INTEGER", "k_robots": "INTEGER",
               "task": "TEXT", "motion": "TEXT", "lookahead": "INTEGER", "seed": "INTEGER", "status": "TEXT",
-              "refine": "INTEGER", "plans_simulated": "INTEGER", "workers": "INTEGER",
+              "refine": "INTEGER", "plans_simulated": "INTEGER", "workers": "INTEGER", "beside_planner": "INTEGER",
               "message": "TEXT"}
 
 

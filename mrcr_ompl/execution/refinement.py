@@ -49,6 +49,12 @@ without one (:data:`DEFAULT_MAX_PLANS`, counted over the plans it asked for)
 it returns the same plan with any number of workers. A result it never asks
 for (the neighbour after one that improved) is the price.
 
+**Beside the planner.** With a time limit and a second worker,
+:class:`~mrcr_ompl.execution.head_start.HeadStart` runs this loop from
+greedy's plan in a forked process while the planner searches; what it executed
+reaches the loop after the planner as ``known``: never executed again, its
+best plan in the pool.
+
 The executors are deterministic for a given seed, so the execution the loop
 measured for the chosen plan is the plan's execution: it is returned, not run
 again. What a plan reports as predicted stays the cost model's value for the
@@ -63,7 +69,7 @@ import multiprocessing
 import os
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from multiprocessing.pool import Pool
 from types import TracebackType
 
@@ -110,6 +116,17 @@ MAX_DEFAULT_WORKERS = 4
 WORKERS_VARIABLE = "MRCR_WORKERS"
 
 Executed = tuple[float, TaskPlanResult, ExecutionResult]
+
+
+@dataclass
+class KnownExecutions:
+    """Plans executed before the loop, with its executor and seed (by a
+    :class:`~mrcr_ompl.execution.head_start.HeadStart` beside the planner):
+    ``executed`` by their sequences, and each execution's wall time (s), which
+    the loop's budget rules use as its own."""
+
+    executed: dict[Sequences, Executed] = field(default_factory=dict)
+    durations: list[float] = field(default_factory=list)
 
 
 def default_workers() -> int:
@@ -170,6 +187,8 @@ class Refinement:
     simulations
         Executions run, including those the workers ran ahead that the loop
         never asked for (at least ``executions``).
+    beside_planner
+        Of the ``executions``, those run beside the planner (``known``).
     """
 
     task_plan: TaskPlanResult
@@ -181,6 +200,7 @@ class Refinement:
     improvements: int
     workers: int
     simulations: int
+    beside_planner: int = 0
 
     @property
     def executed(self) -> float:
@@ -193,13 +213,13 @@ class Refinement:
         improvement (s), the plans simulated (judged by the loop), the pool's
         size and the model's local optima in it, the local search's improving
         steps, the worker processes and the simulations they ran (judged or
-        not)."""
+        not), and the plans executed beside the planner."""
         initial = round(self.initial_executed, 6) if math.isfinite(self.initial_executed) else None
         return {"initial_simulated_makespan": initial, "simulated_makespan": round(self.executed, 6),
                 "improvement": None if initial is None else round(self.initial_executed - self.executed, 6),
                 "plans_simulated": self.executions, "pool": self.pool_size, "model_optima": self.model_optima,
                 "local_improvements": self.improvements, "workers": self.workers,
-                "simulations": self.simulations}
+                "simulations": self.simulations, "beside_planner": self.beside_planner}
 
 
 def _sequences(trips: Sequence[Retrieval], robots: int) -> Sequences:
@@ -249,8 +269,9 @@ class _Executions:
     Use it as a context manager, which ends the workers."""
 
     def __init__(self, oracle: CostOracle, motion_planner: str, lookahead: bool, seed: int, workers: int,
-                 deadline: float) -> None:
+                 deadline: float, on_executed: Callable[[Sequences, Executed, float], None] | None = None) -> None:
         self.oracle, self.lookahead, self.seed, self.deadline = oracle, lookahead, seed, deadline
+        self.on_executed = on_executed
         self.setup: Setup = (executor_entry(motion_planner).load(), oracle, motion_planner, lookahead, seed)
         self.robots = len(oracle.scene.robots)
         self.executed: dict[Sequences, Executed] = {}
@@ -319,6 +340,8 @@ class _Executions:
                 continue
             entry = (result.makespan if result.solved else math.inf, batch_plan, result)
             (self.executed if index == 0 else self.ahead)[batch_key] = entry
+            if self.on_executed is not None:
+                self.on_executed(batch_key, entry, ended - begun)
         if key not in self.executed:
             self.cut = True
             return None
@@ -328,7 +351,9 @@ class _Executions:
 def refine(oracle: CostOracle, task_plan: TaskPlanResult, *, motion_planner: str, lookahead: bool, seed: int,
            seconds: float | None, progress: Callable[[int, int], None] | None = None,
            add_greedy: bool = True, clock: bool = True, workers: int = 1,
-           plans: int | None = None) -> Refinement | None:
+           plans: int | None = None, known: KnownExecutions | None = None,
+           stop: Callable[[], bool] | None = None,
+           on_executed: Callable[[Sequences, Executed, float], None] | None = None) -> Refinement | None:
     """Choose, among the planner's plans and their neighbours, the one that executes fastest.
 
     Parameters
@@ -362,6 +387,14 @@ def refine(oracle: CostOracle, task_plan: TaskPlanResult, *, motion_planner: str
         :data:`DEFAULT_MAX_PLANS` without ``seconds``, only at the budget with
         it). With ``seconds`` too large to end the loop, the loop, restarts
         included, executes the same plans on any machine.
+    known
+        Plans already executed with the same executor and seed: never executed
+        again. The best joins the pool; the others count as searched from.
+    stop
+        Asked before each execution: True ends the loop as the budget would.
+    on_executed
+        Receives each execution's sequences, (makespan, plan, result) and wall
+        time (s) as it is kept, ahead or not.
 
     Returns
     -------
@@ -379,8 +412,8 @@ def refine(oracle: CostOracle, task_plan: TaskPlanResult, *, motion_planner: str
         deadline = started + DEFAULT_SECONDS if clock else math.inf
     else:
         deadline = started + max(0.0, seconds)
-    with _Executions(oracle, motion_planner, lookahead, seed, workers, deadline) as executions:
-        return _refine(executions, task_plan, seconds, progress, add_greedy, plans)
+    with _Executions(oracle, motion_planner, lookahead, seed, workers, deadline, on_executed) as executions:
+        return _refine(executions, task_plan, seconds, progress, add_greedy, plans, known or KnownExecutions(), stop)
 
 
 def _require_count(name: str, value: object, alternative: str = "") -> None:
@@ -390,14 +423,20 @@ def _require_count(name: str, value: object, alternative: str = "") -> None:
 
 
 def _refine(executions: _Executions, task_plan: TaskPlanResult, seconds: float | None,
-            progress: Callable[[int, int], None] | None, add_greedy: bool, plans: int | None) -> Refinement | None:
+            progress: Callable[[int, int], None] | None, add_greedy: bool, plans: int | None,
+            prior: KnownExecutions, stop: Callable[[], bool] | None) -> Refinement | None:
     """:func:`refine` once its executions are set up (their deadline is the loop's)."""
     oracle, lookahead, executed = executions.oracle, executions.lookahead, executions.executed
+    known = prior.executed
+    executions.durations.extend(prior.durations)
+    for key, (value, plan, result) in known.items():  # in the planner's name, as every plan the loop returns
+        executed[key] = (value, TaskPlanResult(task_plan.status, plan.trips, plan.predicted_makespan,
+                                               task_plan.message, lower_bound=task_plan.lower_bound), result)
 
     def affordable() -> bool:
         """Whether one more execution, as short as the shortest so far, would end
         by the deadline (one that runs past it is cut there)."""
-        if executions.cut or (plans is not None and len(executed) >= plans):
+        if executions.cut or (plans is not None and len(executed) >= plans) or (stop is not None and stop()):
             return False
         return time.perf_counter() + min(executions.durations, default=0.0) <= executions.deadline
 
@@ -409,6 +448,10 @@ def _refine(executions: _Executions, task_plan: TaskPlanResult, seconds: float |
         if greedy.solved:
             offered.append(greedy.trips)
     offered.extend(task_plan.candidates)
+    solved_known = [key for key in known if math.isfinite(known[key][0])]
+    if solved_known:
+        # Where the search beside the planner got to; the rest it passed through.
+        offered.insert(1, known[min(solved_known, key=lambda key: known[key][0])][1].trips)
     distinct: dict[Sequences, list[Retrieval]] = {}
     for trips in offered:
         distinct.setdefault(_sequences(trips, executions.robots), trips)
@@ -418,14 +461,16 @@ def _refine(executions: _Executions, task_plan: TaskPlanResult, seconds: float |
         return TaskPlanResult(task_plan.status, list(trips), max(trip.end for trip in trips), task_plan.message,
                               lower_bound=task_plan.lower_bound)
 
+    own_key = executions.key(task_plan)
+
     def execute_next_of_pool() -> None:
         trips = waiting.pop(0)
-        plan = task_plan if not executed else pool_plan(trips)
+        plan = task_plan if _sequences(trips, executions.robots) == own_key else pool_plan(trips)
         executions.execute(plan, [pool_plan(following) for following in waiting[:executions.workers - 1]],
                            bounded=plan is not task_plan)
 
     execute_next_of_pool()
-    initial = next(iter(executed.values()))[0]
+    initial = executions.value(own_key)
     optima = _pooled_optima(executions, list(distinct), affordable)
     for state in reversed(optima):
         trips = state.trips()
@@ -438,7 +483,7 @@ def _refine(executions: _Executions, task_plan: TaskPlanResult, seconds: float |
     while waiting and len(executed) < first_batch and affordable():
         execute_next_of_pool()
     pooled = set(distinct)
-    searched: set[Sequences] = set()
+    searched: set[Sequences] = set(known) - pooled
     improvements = 0
     while affordable():
         finished = [key for key, entry in executed.items() if math.isfinite(entry[0]) and key not in searched]
@@ -460,7 +505,7 @@ def _refine(executions: _Executions, task_plan: TaskPlanResult, seconds: float |
     best_key = min(solved, key=lambda key: solved[key][0])
     _, plan, execution = executed[best_key]
     return Refinement(plan, execution, initial, len(executed), len(distinct), len(optima), improvements,
-                      executions.workers, executions.simulations)
+                      executions.workers, executions.simulations + len(known), len(known))
 
 
 def _pooled_optima(executions: _Executions, starts: list[Sequences],
