@@ -480,7 +480,8 @@ def _refine(executions: _Executions, task_plan: TaskPlanResult, seconds: float |
             waiting.insert(0, trips)
     # Without a time limit the whole pool is executed and one search made.
     first_batch = POOL_FIRST if seconds is not None else len(distinct)
-    while waiting and len(executed) < first_batch and affordable():
+    # Counted apart from the known plans: the planner's pool has its first batch.
+    while waiting and len(executed) - len(known) < first_batch and affordable():
         execute_next_of_pool()
     pooled = set(distinct)
     searched: set[Sequences] = set(known) - pooled
