@@ -29,7 +29,7 @@ from mrcr_ompl.plan_format import Plan
 from mrcr_ompl.scene import Scene
 from mrcr_ompl.task import Budget, PlanStatus, TaskPlanResult, task_planner
 from mrcr_ompl.task.bounds import ANY_PLAN_BOUNDS, best_lower_bound
-from mrcr_ompl.task.registry import TaskPlanner, is_anytime
+from mrcr_ompl.task.registry import TaskPlanner, is_anytime, planner_cores
 from mrcr_ompl.task.single import plan_single
 from mrcr_ompl.validate import validate_plan
 
@@ -188,7 +188,7 @@ def _plan_with(oracle: CostOracle, scene: Scene, request: PlanRequest, planner: 
     workers = default_workers() if request.workers is None else request.workers
     head_start = None
     if (refining and request.task != "greedy" and budget.seconds is not None
-            and head_start_applies(workers, budget.seconds, request.deterministic)):
+            and head_start_applies(workers, budget.seconds, request.deterministic, planner_cores(request.task))):
         # Greedy's loop on the second core while the planner searches on the first.
         head_start = HeadStart(oracle, request.motion, request.lookahead, request.seed, budget.seconds)
     try:

@@ -3,9 +3,9 @@
 With a time limit and execution in the loop (:mod:`mrcr_ompl.execution.refinement`),
 a planner that searches for tens of seconds (dp, astar, mcts) leaves the loop
 less time than greedy's, which plans in a second: on the held-out k = 2, n = 15
-scenes the loop after dp judged about half as many plans as after greedy and
-its plans executed slower than greedy's on most of them. The planner uses one
-core. On a machine with a second, :class:`HeadStart` forks a process that
+scenes their plans executed slower than greedy's on most of them. The planner
+uses one core (cpsat two: :func:`~mrcr_ompl.task.registry.planner_cores`). On
+a machine with one more, :class:`HeadStart` forks a process that
 makes greedy's plan and runs the loop from it (greedy's plan executed, the
 model's optima near it, local search on executed makespan) while the planner
 searches. When the planner returns, :meth:`HeadStart.collect` stops it and
@@ -94,12 +94,13 @@ class HeadStart:
         return self._known
 
 
-def head_start_applies(workers: int, seconds: float | None, deterministic: bool) -> bool:
+def head_start_applies(workers: int, seconds: float | None, deterministic: bool, planner_cores: int = 1) -> bool:
     """Whether to run :class:`HeadStart` beside a planner: with a time limit
-    (``seconds``, the planner's share), at least two ``workers`` (one goes to
-    the planner) and a machine that forks, and not for a deterministic plan
-    (what the child finishes before the planner depends on the clock)."""
-    return seconds is not None and workers >= 2 and not deterministic and can_fork_workers()
+    (``seconds``, the planner's share), more ``workers`` (cores for the loop)
+    than the planner searches on, and a machine that forks; not for a
+    deterministic plan (what the child finishes before the planner depends on
+    the clock)."""
+    return seconds is not None and workers > planner_cores and not deterministic and can_fork_workers()
 
 
 def _run(sender: Connection, stop: Event, oracle: CostOracle, motion_planner: str, lookahead: bool, seed: int,

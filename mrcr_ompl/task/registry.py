@@ -59,6 +59,9 @@ class TaskPlannerEntry:
     function: str
     summary: str
     anytime: bool = False
+    #: Cores the planner searches on (CP-SAT's threads); a caller runs other
+    #: work beside it only on the cores left.
+    cores: int = 1
 
     def load(self) -> TaskPlanner:
         """The planner function (imports its module)."""
@@ -76,7 +79,8 @@ TASK_PLANNER_ENTRIES: dict[str, TaskPlannerEntry] = {
     "exhaustive": TaskPlannerEntry("mrcr_ompl.task.exhaustive", "plan_exhaustive",
                                    "brute force, optimal for the model, n <= 9"),
     "cpsat": TaskPlannerEntry("mrcr_ompl.task.cpsat", "plan_cpsat",
-                              "an OR-Tools CP-SAT schedule with a proven lower bound", anytime=True),
+                              "an OR-Tools CP-SAT schedule with a proven lower bound", anytime=True,
+                              cores=2),  # cpsat.WORKERS
     "mcts": TaskPlannerEntry("mrcr_ompl.task.mcts", "plan_mcts",
                              "Monte Carlo tree search with greedy rollouts, seeded", anytime=True),
     "astar": TaskPlannerEntry("mrcr_ompl.task.astar", "plan_astar",
@@ -103,6 +107,12 @@ def is_anytime(name: str) -> bool:
     by its budget (False for an unknown name)."""
     entry = TASK_PLANNER_ENTRIES.get(name)
     return entry is not None and entry.anytime
+
+
+def planner_cores(name: str) -> int:
+    """Cores the planner registered as ``name`` searches on (1 for an unknown name)."""
+    entry = TASK_PLANNER_ENTRIES.get(name)
+    return 1 if entry is None else entry.cores
 
 
 def task_planner_help() -> str:

@@ -83,3 +83,12 @@ def test_no_head_start_without_a_second_worker_a_limit_or_with_a_deterministic_p
                                                                                     deterministic):
     assert not head_start_applies(workers, seconds, deterministic)
     assert head_start_applies(2, 10.0, False)
+
+
+def test_no_head_start_beside_a_planner_that_takes_every_core():
+    from mrcr_ompl.task.cpsat import WORKERS
+    from mrcr_ompl.task.registry import planner_cores
+
+    assert planner_cores("cpsat") == WORKERS and planner_cores("dp") == 1
+    assert not head_start_applies(2, 10.0, False, planner_cores("cpsat"))
+    assert head_start_applies(3, 10.0, False, planner_cores("cpsat"))
