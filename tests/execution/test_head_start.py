@@ -18,7 +18,7 @@ from mrcr_ompl.task.dp import plan_dp
 from mrcr_ompl.task.greedy import plan_greedy
 from mrcr_ompl.task.result import assignment_key
 from mrcr_ompl.validate import validate_plan
-from tests.helpers import make_scene, random_objects
+from tests.helpers import ROOT, make_scene, random_objects
 
 pytestmark = pytest.mark.skipif(not can_fork_workers(), reason="the head start forks a process")
 
@@ -70,9 +70,11 @@ def test_collecting_at_once_neither_hangs_nor_invents_executions(scene):
     assert all(entry[2].solved or entry[0] == float("inf") for entry in known.executed.values())
 
 
-def test_a_timed_plan_runs_the_head_start_and_validates(scene):
-    # mcts searches for its whole share of the limit, 6 s: time for the head start.
-    plan = plan_scene(scene, PlanRequest("mcts", motion="vg-rvo", time_limit=12.0, workers=2))
+def test_a_timed_plan_runs_the_head_start_and_validates():
+    # dp searches about 7 s here, four times what greedy's plan and its first
+    # execution take, on a busy machine as on a quiet one.
+    scene = Scene.load(ROOT / "scenes" / "exp1" / "clutter-k2-n13-s0.json")
+    plan = plan_scene(scene, PlanRequest("dp", motion="vg-rvo", time_limit=20.0, workers=2))
     assert plan.stats["refinement"]["beside_planner"] >= 1
     assert validate_plan(plan.to_json(), scene).valid
 
