@@ -1,14 +1,14 @@
 """Execution in the loop beside the task planner: greedy's plan, judged while the planner searches.
 
-With a time limit and execution in the loop (:mod:`mrcr_ompl.execution.refinement`),
-a planner that searches for tens of seconds (dp, astar, mcts) leaves the loop
-less time than greedy's, which plans in a second: on the held-out k = 2, n = 15
-scenes their plans executed slower than greedy's on most of them. The planner
-uses one core (cpsat two: :func:`~mrcr_ompl.task.registry.planner_cores`). On
-a machine with one more, :class:`HeadStart` forks a process that
-makes greedy's plan and runs the loop from it (greedy's plan executed, the
-model's optima near it, local search on executed makespan) while the planner
-searches. When the planner returns, :meth:`HeadStart.collect` stops it and
+With a time limit and execution in the loop
+(:mod:`mrcr_ompl.execution.refinement`), a planner that searches for tens of
+seconds (dp at n = 15, which takes 25-35 s there; astar on an instance it
+cannot settle quickly) leaves the loop less time than greedy's, which plans in
+a second. The planner uses one core (cpsat two:
+:func:`~mrcr_ompl.task.registry.planner_cores`). On a machine with one more,
+:class:`HeadStart` forks a process that makes greedy's plan and runs the loop
+from it (greedy's plan executed, the model's optima near it, local search on
+executed makespan) while the planner searches. When the planner returns, :meth:`HeadStart.collect` stops it and
 hands its executions to the loop after the planner
 (``refine(known=...)``): the best of them joins the pool, so that loop starts
 where greedy's loop got to, and nothing is executed twice.
@@ -16,8 +16,8 @@ where greedy's loop got to, and nothing is executed twice.
 The child streams each execution through a pipe as it ends, and a thread of
 the parent reads them as they come (a pipe holds less than one execution), so
 stopping the child loses at most the execution it is running; it checks the
-stop between executions and is terminated at collection. It executes with the executor and seed of the
-loop after it, so its results are the loop's own.
+stop between executions and is terminated at collection. It executes with
+the executor and seed of the loop after it, so its results are the loop's own.
 """
 
 from __future__ import annotations

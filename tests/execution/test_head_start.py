@@ -28,15 +28,17 @@ def scene() -> Scene:
     return make_scene(random_objects(6, seed=21, spacing=0.8), name="head-start-test")
 
 
-def _collected(scene: Scene, seconds: float) -> KnownExecutions:
+@pytest.fixture(scope="module")
+def collected(scene: Scene) -> KnownExecutions:
+    """What a head start executed in 6 s (the tests read it, never change it)."""
     oracle = CostOracle(scene, model="vg-exit")
-    head_start = HeadStart(oracle, "vg-rvo", True, 0, seconds)
-    time.sleep(seconds)
+    head_start = HeadStart(oracle, "vg-rvo", True, 0, 6.0)
+    time.sleep(6.0)
     return head_start.collect()
 
 
-def test_the_head_start_hands_on_greedys_plan_executed_as_the_executor_does(scene):
-    known = _collected(scene, 6.0).executed
+def test_the_head_start_hands_on_greedys_plan_executed_as_the_executor_does(scene, collected):
+    known = collected.executed
     oracle = CostOracle(scene, model="vg-exit")
     greedy = plan_greedy(oracle, True)
     key = assignment_key(greedy.trips, len(scene.robots))
@@ -47,8 +49,8 @@ def test_the_head_start_hands_on_greedys_plan_executed_as_the_executor_does(scen
     assert len(known) > 1, "then it searches greedy's neighbours"
 
 
-def test_the_loop_after_the_planner_does_not_execute_what_the_head_start_did(scene):
-    known = _collected(scene, 6.0)
+def test_the_loop_after_the_planner_does_not_execute_what_the_head_start_did(scene, collected):
+    known = collected
     executed = known.executed
     assert len(known.durations) == len(executed)
     oracle = CostOracle(scene, model="vg-exit")
