@@ -46,6 +46,7 @@ from mrcr_ompl.oracle.exit_reservation import (
     ExitReservation,
     Window,
     congestion_stretch,
+    stretch_of,
 )
 from mrcr_ompl.oracle.meetings import MEETING_PENALTY, Meetings, TripUnderWay, earliest_clear
 from mrcr_ompl.oracle.retrieval import Retrieval, trip_samples
@@ -472,6 +473,38 @@ class CostOracle:
         return min((start_time + 2 * self.drive_lower_bound(robot_index, path) + fixed
                     for path, _ in self.retrieval_paths(robot_index, object_index, present_objects, in_flight,
                                                         lookahead)), default=float("inf"))
+
+    def retrieval_end_floor(self, robot_index: int, object_index: int, present_objects: int, start_time: float,
+                            in_flight: tuple[tuple[int, float], ...] = (), lookahead: bool = False,
+                            stretched: bool = False) -> float:
+        """A lower bound (s) on ``retrieval(...).end``, tighter than
+        :meth:`retrieval_end_bound` and as cheap once the paths are timed.
+
+        Each candidate path's drive is its timed drive when the oracle has timed
+        it (else :meth:`drive_lower_bound`). With ``stretched`` (the retrieval
+        will be given ``busy``, model ``vg-exit``) the drives are stretched by
+        the least congestion stretch :func:`congestion_stretch` can give: the
+        robots on a trip during it are at least the ``pending`` objects, at
+        most the other robots, and the stretch grows with them. The departure
+        is at least ``start_time``, exit rules and meetings only delay it, and
+        a meeting's penalty only adds, so the bound holds for every term of
+        :meth:`_make_retrieval`. ``inf`` exactly when :meth:`retrieval` would
+        return None.
+        """
+        stretch = 1.0
+        if stretched and self.exit_model is not None:
+            flying = sum(1 << flying_index for flying_index, _ in in_flight)
+            pending = (present_objects & ~flying & ~(1 << object_index)).bit_count()
+            concurrent = min(float(len(self.scene.robots) - 1), float(pending))
+            if concurrent > 0:
+                stretch = stretch_of(concurrent, self.congestion_per_robot, self.congestion_growth)
+        fixed = self.pick_time + self.drop_time
+        best = float("inf")
+        for path, _ in self.retrieval_paths(robot_index, object_index, present_objects, in_flight, lookahead):
+            timed = self._drives.get((robot_index, path.nodes))
+            drive = timed.duration if timed is not None else self.drive_lower_bound(robot_index, path)
+            best = min(best, start_time + 2 * drive * stretch + fixed)
+        return best
 
     def _make_retrieval(self, robot_index: int, object_index: int, path: RoadmapPath, departure: float,
                         waited_for: tuple[int, ...], booked: tuple[Window, ...] = (),

@@ -9,6 +9,13 @@ and then by total robot availability time. Every (object, robot) extension of a
 kept state is tried, with the transition of :mod:`mrcr_ompl.task.schedule`. With
 one robot the state *is* sufficient and the DP is exact.
 
+Most extensions lose to one already made for the same subset. Both parts of
+the rank grow with the new trip's end, so an extension whose proven floor on
+that end (:func:`~mrcr_ompl.task.schedule.retrieval_end_floor`: the timed
+drive, the least congestion stretch, no waits) already ranks no better than
+the kept one is settled without timing the trip; the result is the same as
+timing them all, with about 60 % of the trips untimed at n = 15.
+
 The last layer's extensions are all complete plans: the best few distinct ones
 are kept as the result's candidates, for execution in the loop to choose among.
 
@@ -26,7 +33,12 @@ import time
 from mrcr_ompl.oracle import CostOracle
 from mrcr_ompl.task.greedy import complete_greedily
 from mrcr_ompl.task.result import Budget, CandidatePool, PlanStatus, TaskPlanResult
-from mrcr_ompl.task.schedule import ScheduleState, plan_retrieval, successor
+from mrcr_ompl.task.schedule import ScheduleState, plan_retrieval, retrieval_end_floor, successor
+
+#: Seconds taken off a trip's floor before it settles an extension untimed, so
+#: that rounding never settles one that ties the kept rank (ties are common: a
+#: robot's trips in either order end at the same time when nothing waits).
+FLOOR_SLACK = 1e-9
 
 
 def plan_dp(oracle: CostOracle, lookahead: bool = True, budget: Budget | None = None, *,
@@ -69,12 +81,21 @@ def plan_dp(oracle: CostOracle, lookahead: bool = True, budget: Budget | None = 
                     if not unassigned >> object_index & 1:
                         continue
                     expanded += 1
+                    key = assigned | (1 << object_index)
+                    kept = ranks.get(key)
+                    if kept is not None:
+                        # The rank grows with the trip's end: a floor that cannot
+                        # beat the kept rank (nor enter the pool) settles it untimed.
+                        floor = retrieval_end_floor(oracle, unassigned, in_flight, robot_index, object_index,
+                                                    decision_time, lookahead) - FLOOR_SLACK
+                        least = (max(state.makespan, floor), busy - state.ready[robot_index] + floor)
+                        if least >= kept and not (key == oracle.all_objects and pool.admits(least[0])):
+                            continue
                     retrieval = plan_retrieval(oracle, unassigned, in_flight, robot_index, object_index,
                                                decision_time, lookahead, booked, others, under_way)
                     if retrieval is None:
                         continue
                     # Rank before building the state: most extensions lose.
-                    key = assigned | (1 << object_index)
                     rank = (max(state.makespan, retrieval.end), busy - state.ready[robot_index] + retrieval.end)
                     if key == oracle.all_objects and pool.admits(rank[0]):
                         pool.offer(rank[0], state.trips() + [retrieval])

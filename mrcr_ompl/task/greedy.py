@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from mrcr_ompl.oracle import CostOracle, Retrieval
 from mrcr_ompl.task.result import Budget, PlanStatus, TaskPlanResult
-from mrcr_ompl.task.schedule import ScheduleState, advance, retrieval_end_bound
+from mrcr_ompl.task.schedule import ScheduleState, advance, retrieval_end_floor
 
 
 def plan_greedy(oracle: CostOracle, lookahead: bool = True, budget: Budget | None = None, *,
@@ -59,9 +59,10 @@ def nearest_retrieval(oracle: CostOracle, state: ScheduleState, robot_index: int
     """The state after the robot takes the object whose retrieval ends first.
 
     Timing a path is the expensive part, so candidates are timed in the order of
-    a proven lower bound on their end (:meth:`CostOracle.drive_lower_bound`) and
-    the search stops once that bound passes the best end found: the result is the
-    same as timing them all.
+    a proven lower bound on their end
+    (:func:`~mrcr_ompl.task.schedule.retrieval_end_floor`) and the search stops
+    once that bound passes the best end found: the result is the same as timing
+    them all.
     """
     decision_time = max(state.ready[robot_index], state.decision_time)
     unassigned = oracle.all_objects & ~state.assigned
@@ -69,7 +70,7 @@ def nearest_retrieval(oracle: CostOracle, state: ScheduleState, robot_index: int
     bounds = []
     for object_index in range(oracle.n_objects):
         if unassigned >> object_index & 1:
-            bound = retrieval_end_bound(oracle, unassigned, in_flight, robot_index, object_index, decision_time,
+            bound = retrieval_end_floor(oracle, unassigned, in_flight, robot_index, object_index, decision_time,
                                         lookahead)
             if bound < float("inf"):
                 bounds.append((bound, object_index))

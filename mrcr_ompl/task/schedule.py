@@ -144,6 +144,23 @@ def retrieval_end_bound(oracle: CostOracle, unassigned: int, in_flight: tuple[tu
     return float("inf")
 
 
+def retrieval_end_floor(oracle: CostOracle, unassigned: int, in_flight: tuple[tuple[int, float], ...],
+                        robot_index: int, object_index: int, decision_time: float, lookahead: bool) -> float:
+    """A lower bound (s) on the end of :func:`plan_retrieval`'s trip inside a
+    schedule (given ``busy``), with the timed drives the oracle has and the
+    least congestion stretch (:meth:`CostOracle.retrieval_end_floor`); ``inf``
+    exactly when that trip does not exist."""
+    if lookahead:
+        present = _worlds_while_waiting(unassigned, in_flight, decision_time)[0][0]
+        return oracle.retrieval_end_floor(robot_index, object_index, present, decision_time, in_flight, True,
+                                          stretched=True)
+    for present, start in _worlds_while_waiting(unassigned, in_flight, decision_time):
+        bound = oracle.retrieval_end_floor(robot_index, object_index, present, start, stretched=True)
+        if bound < float("inf"):
+            return bound
+    return float("inf")
+
+
 def advance(oracle: CostOracle, state: ScheduleState, robot_index: int, object_index: int,
             lookahead: bool) -> ScheduleState | None:
     """The state after giving ``object_index`` to ``robot_index``, or None if the

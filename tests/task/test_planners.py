@@ -211,6 +211,46 @@ def test_pruned_greedy_equals_the_reference_on_the_congested_exit_model():
     assert pruned.predicted_makespan == pytest.approx(makespan)
 
 
+@pytest.mark.parametrize("lookahead", [True, False])
+def test_retrieval_end_floor_never_exceeds_the_trip_end(lookahead):
+    """dp settles extensions by this floor untimed: it must hold for every trip
+    of a schedule under the congested exit model, waits and meetings included."""
+    from mrcr_ompl.task.schedule import ScheduleState, plan_retrieval, retrieval_end_floor, successor
+
+    scene = Scene.load(ROOT / "scenes" / "exp2" / "scattered-wide-k3-n10-s0.json")
+    oracle = CostOracle(scene, model="vg-exit")
+    rng = np.random.default_rng(7)
+    checked = tight = 0
+    for _ in range(4):
+        state = ScheduleState.initial(len(scene.robots))
+        while state.assigned != oracle.all_objects:
+            unassigned = oracle.all_objects & ~state.assigned
+            options = []
+            for robot_index in range(len(scene.robots)):
+                decision_time = max(state.ready[robot_index], state.decision_time)
+                in_flight = state.in_flight(decision_time, robot_index)
+                for object_index in range(oracle.n_objects):
+                    if not unassigned >> object_index & 1:
+                        continue
+                    floor = retrieval_end_floor(oracle, unassigned, in_flight, robot_index, object_index,
+                                                decision_time, lookahead)
+                    trip = plan_retrieval(oracle, unassigned, in_flight, robot_index, object_index, decision_time,
+                                          lookahead, state.booked(decision_time, robot_index),
+                                          state.busy(decision_time, robot_index),
+                                          state.under_way(decision_time, robot_index))
+                    assert (trip is None) == (floor == float("inf"))
+                    if trip is not None:
+                        checked += 1
+                        assert floor <= trip.end + 1e-9
+                        tight += floor > decision_time + 0.9 * (trip.end - decision_time)
+                        options.append((trip, decision_time))
+            trip, decision_time = options[int(rng.integers(len(options)))]
+            state = successor(state, trip, decision_time)
+    assert checked > 300
+    # A floor of zero would pass the above and prune nothing.
+    assert tight > checked / 2
+
+
 @pytest.mark.parametrize("name", ["greedy", "dp", "mcts", "astar"])
 def test_the_registrys_anytime_flag_says_what_a_planner_does_when_cut(name):
     from mrcr_ompl.task.registry import is_anytime, task_planner
