@@ -8,10 +8,10 @@ a second. The planner uses one core (cpsat two:
 :func:`~mrcr_ompl.task.registry.planner_cores`). On a machine with one more,
 :class:`HeadStart` forks a process that makes greedy's plan and runs the loop
 from it (greedy's plan executed, the model's optima near it, local search on
-executed makespan) while the planner searches. When the planner returns, :meth:`HeadStart.collect` stops it and
-hands its executions to the loop after the planner
-(``refine(known=...)``): the best of them joins the pool, so that loop starts
-where greedy's loop got to, and nothing is executed twice.
+executed makespan) while the planner searches. When the planner returns,
+:meth:`HeadStart.collect` stops it and hands its executions to the loop after
+the planner (``refine(known=...)``): the best of them joins the pool, so that
+loop starts where greedy's loop got to, and nothing is executed twice.
 
 The child streams each execution through a pipe as it ends, and a thread of
 the parent reads them as they come (a pipe holds less than one execution), so

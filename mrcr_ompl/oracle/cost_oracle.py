@@ -430,9 +430,7 @@ class CostOracle:
             not even once the objects in flight are gone).
         """
         best: Retrieval | None = None
-        # Objects nobody has taken besides this one: their trips come during this one.
-        flying = sum(1 << flying_index for flying_index, _ in in_flight)
-        pending = (present_objects & ~flying & ~(1 << object_index)).bit_count()
+        pending = _pending(present_objects, in_flight, object_index)
         for path, needed in self.retrieval_paths(robot_index, object_index, present_objects, in_flight, lookahead):
             departure = start_time
             waited = []
@@ -493,8 +491,7 @@ class CostOracle:
         """
         stretch = 1.0
         if stretched and self.exit_model is not None:
-            flying = sum(1 << flying_index for flying_index, _ in in_flight)
-            pending = (present_objects & ~flying & ~(1 << object_index)).bit_count()
+            pending = _pending(present_objects, in_flight, object_index)
             concurrent = min(float(len(self.scene.robots) - 1), float(pending))
             if concurrent > 0:
                 stretch = stretch_of(concurrent, self.congestion_per_robot, self.congestion_growth)
@@ -765,3 +762,11 @@ def _settled(commitment: RobotCommitment, time: float) -> RobotCommitment:
                            None if over else commitment.departure,
                            tuple(passage for passage in commitment.passages if passage[1] > time),
                            () if over else commitment.route, 1.0 if over else commitment.stretch)
+
+
+def _pending(present_objects: int, in_flight: tuple[tuple[int, float], ...], object_index: int) -> int:
+    """Objects in the world that nobody has taken, besides ``object_index``: a
+    list schedule starts their trips during this one (the congestion stretch's
+    ``pending``, which the trip's floor must count the same way)."""
+    flying = sum(1 << flying_index for flying_index, _ in in_flight)
+    return (present_objects & ~flying & ~(1 << object_index)).bit_count()

@@ -21,7 +21,7 @@ Accessibility at a decision:
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 from mrcr_ompl.oracle import CostOracle, Retrieval, TripUnderWay
@@ -134,14 +134,10 @@ def retrieval_end_bound(oracle: CostOracle, unassigned: int, in_flight: tuple[tu
                         robot_index: int, object_index: int, decision_time: float, lookahead: bool) -> float:
     """A lower bound (s) on the end of :func:`plan_retrieval`'s trip, timing no path;
     ``inf`` exactly when that trip does not exist."""
-    if lookahead:
-        present = _worlds_while_waiting(unassigned, in_flight, decision_time)[0][0]
-        return oracle.retrieval_end_bound(robot_index, object_index, present, decision_time, in_flight, True)
-    for present, start in _worlds_while_waiting(unassigned, in_flight, decision_time):
-        bound = oracle.retrieval_end_bound(robot_index, object_index, present, start)
-        if bound < float("inf"):
-            return bound
-    return float("inf")
+    def bound(present: int, start: float, flying: tuple[tuple[int, float], ...], ahead: bool) -> float:
+        return oracle.retrieval_end_bound(robot_index, object_index, present, start, flying, ahead)
+
+    return _bound_in_the_world_tried(bound, unassigned, in_flight, decision_time, lookahead)
 
 
 def retrieval_end_floor(oracle: CostOracle, unassigned: int, in_flight: tuple[tuple[int, float], ...],
@@ -150,14 +146,27 @@ def retrieval_end_floor(oracle: CostOracle, unassigned: int, in_flight: tuple[tu
     schedule (given ``busy``), with the timed drives the oracle has and the
     least congestion stretch (:meth:`CostOracle.retrieval_end_floor`); ``inf``
     exactly when that trip does not exist."""
+    def bound(present: int, start: float, flying: tuple[tuple[int, float], ...], ahead: bool) -> float:
+        return oracle.retrieval_end_floor(robot_index, object_index, present, start, flying, ahead, stretched=True)
+
+    return _bound_in_the_world_tried(bound, unassigned, in_flight, decision_time, lookahead)
+
+
+def _bound_in_the_world_tried(bound: Callable[[int, float, tuple[tuple[int, float], ...], bool], float],
+                              unassigned: int, in_flight: tuple[tuple[int, float], ...], decision_time: float,
+                              lookahead: bool) -> float:
+    """``bound(present, start, in_flight, lookahead)`` in the world
+    :func:`plan_retrieval` times the trip in: with lookahead the world now,
+    with the objects in flight; without, the first world while waiting (the
+    world now, then after each lift) where the bound is finite. ``inf`` when
+    there is none."""
     if lookahead:
         present = _worlds_while_waiting(unassigned, in_flight, decision_time)[0][0]
-        return oracle.retrieval_end_floor(robot_index, object_index, present, decision_time, in_flight, True,
-                                          stretched=True)
+        return bound(present, decision_time, in_flight, True)
     for present, start in _worlds_while_waiting(unassigned, in_flight, decision_time):
-        bound = oracle.retrieval_end_floor(robot_index, object_index, present, start, stretched=True)
-        if bound < float("inf"):
-            return bound
+        found = bound(present, start, (), False)
+        if found < float("inf"):
+            return found
     return float("inf")
 
 
