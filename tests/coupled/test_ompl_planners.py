@@ -181,8 +181,10 @@ def test_simplification_does_not_lengthen_the_rrtconnect_path():
     assert path_length(result.path) <= first_length + 1e-9
 
 
-def test_three_robot_swap_with_a_hundredth_of_a_second_times_out_without_a_path():
-    query = narrow_exit_swap(3, time_limit=0.01)
+def test_three_robot_swap_with_a_millisecond_times_out_without_a_path():
+    # A millisecond, not a hundredth of a second: RRT-Connect solved this swap
+    # within 10 ms in 4 of 60 tries, and within 1 ms in none of 200.
+    query = narrow_exit_swap(3, time_limit=0.001)
     result = ompl_planners.solve_rrtconnect(query, CLEARANCE)
     assert result.status is QueryStatus.TIMEOUT
     assert result.path is None and result.stats.time_to_first == math.inf
