@@ -8,7 +8,7 @@ import pytest
 import shapely
 from shapely.ops import substring
 
-from mrcr_ompl.motion.vg_rvo.departures import ExitPassages, departure_clear
+from mrcr_ompl.motion.vg_rvo.departures import ExitPassages, departure_clear, pose_clear
 from mrcr_ompl.motion.vg_rvo.guidance import preferred_velocity, sees_its_path, start_leg
 from mrcr_ompl.motion.vg_rvo.safety import commit_in_order
 from mrcr_ompl.motion.vg_rvo.settings import KEEPER_PATH_LOOKAHEAD, SPOT_CLEARANCE, YIELD_SPEED_FRACTION, VgRvoSettings
@@ -262,3 +262,46 @@ def test_the_float_lookups_of_walls_and_objects_equal_the_array_ones(seed):
         assert world.wall_floats_near(box, inflation) == walls
         assert [index for index, _ in world.footprints_near(box, inflation)] == \
             world.nearby_objects(points, inflation).tolist()
+
+
+def test_the_pose_rule_waits_for_a_robot_picking_beside_its_grasp_pose_until_it_has_driven_clear(room):
+    world = _world(room)
+    leaving = world.robots[0]
+    clashing = np.array([leaving.position, (2.5, -0.2), (2.9, 3.0)])     # its pose 0.4 m from the picker's
+    apart = np.array([leaving.position, (2.5, -0.2), (3.8, 3.0)])        # 1.3 m from it
+    picker = _drive(world, 1, [(2.5, -1.4), (2.5, 3.0)], Phase.OUTBOUND)
+    picker.position, picker.aim = np.array([2.5, 3.0]), 1
+    picker.phase, picker.event_end, picker.target = Phase.PICKING, 10.0, 0
+    assert not pose_clear(world, leaving, clashing, 0.0, room.pick_duration)
+    assert pose_clear(world, leaving, apart, 0.0, room.pick_duration)
+    # Done picking before the leaving robot could be there (about 5 s from rest): it may go.
+    picker.event_end = 2.0
+    assert pose_clear(world, leaving, clashing, 0.0, room.pick_duration)
+    # Driving out to the pose, 1 m short of it, it picks and drives clear only after the other arrives.
+    picker.phase, picker.position = Phase.OUTBOUND, np.array([2.5, 2.0])
+    assert not pose_clear(world, leaving, clashing, 0.0, 4.0)
+    # Never for a robot on its way home.
+    picker.phase = Phase.RETURNING
+    assert pose_clear(world, leaving, clashing, 0.0, 4.0)
+
+
+@pytest.mark.parametrize("spacing", [0.45, 0.65])
+def test_robots_with_clashing_grasp_poses_pick_one_after_the_other_without_a_stall(spacing):
+    from mrcr_ompl.execution.concurrent import execute_concurrently
+    from mrcr_ompl.oracle import CostOracle
+    from mrcr_ompl.task.greedy import plan_greedy
+
+    # Two objects side by side at the back of the room: their grasp poses, on the
+    # south side, are closer than two robot radii.
+    scene = make_scene([{"name": "o1", "x": 2.5 - spacing / 2, "y": 3.0, "yaw": 1.5708},
+                        {"name": "o2", "x": 2.5 + spacing / 2, "y": 3.0, "yaw": 1.5708}])
+    oracle = CostOracle(scene, model="vg-exit")
+    plan = plan_greedy(oracle, True)
+    assert sorted(trip.robot_index for trip in plan.trips) == [0, 1]
+    runs = {rule: execute_concurrently(oracle, plan, lookahead=True, seed=0, settings=VgRvoSettings(pose_rule=rule))
+            for rule in (False, True)}
+    assert all(run.solved for run in runs.values())
+    first, second = sorted((event for event in runs[True].events if event.kind == "pick"), key=lambda e: e.start)
+    assert second.start > first.end and runs[True].stats["stalls_resolved"] == 0
+    # Without the rule the second robot drives into the first and the stall rule has to part them.
+    assert runs[False].stats["stalls_resolved"] >= 1 and runs[False].makespan > runs[True].makespan

@@ -37,6 +37,16 @@ those picking, and those driving out that await no object (their pick and
 return need nothing from the robot that waits, so waiting for them never
 deadlocks). A robot carrying an object home thus always has the gap first.
 
+**The pose rule.** Two robots whose grasp poses are closer than their radii
+plus :data:`POSE_CLEARANCE` cannot stand at them at once, and the one that
+arrives second cannot swerve round the other: its goal is there. Driving on,
+the two (often three, round a cluster of objects) press against each other
+until the stall rule sends them back, seconds each. So a parked robot also
+waits while it would come within that distance of such a pose, driving from
+rest at full speed, before the robot driving to it or picking there has picked
+(estimated as the expected lifts) and driven clear. It waits only for robots
+driving out or picking, never for a parked one, so it cannot deadlock.
+
 Units: metres, seconds.
 """
 
@@ -65,6 +75,7 @@ from mrcr_ompl.motion.vg_rvo.settings import (
     EXIT_PASSAGE_MARGIN,
     EXIT_PASSAGE_SPACING,
     OBJECT_BUFFER,
+    POSE_CLEARANCE,
 )
 from mrcr_ompl.motion.vg_rvo.state import Phase, Robot, World
 from mrcr_ompl.scene import Scene
@@ -144,6 +155,44 @@ def departure_clear(world: World, robot: Robot, waypoints: np.ndarray) -> bool:
     return True
 
 
+def pose_clear(world: World, robot: Robot, waypoints: np.ndarray, now: float, pick_time: float) -> bool:
+    """The pose rule (module docstring): whether the parked ``robot`` may leave
+    along ``waypoints`` (m), whose last point is its grasp pose, at ``now`` (s):
+    it would reach no clashing grasp pose of a robot driving out or picking
+    before that robot has picked (``pick_time``, s) and driven clear."""
+    goal = waypoints[-1]
+    samples: tuple[np.ndarray, np.ndarray] | None = None
+    for other in world.robots:
+        if other is robot or other.target is None or other.phase not in (Phase.OUTBOUND, Phase.PICKING):
+            continue
+        zone = robot.radius + other.radius + POSE_CLEARANCE
+        if planar_length(other.goal - goal) >= zone:
+            continue
+        picked = other.event_end if other.phase is Phase.PICKING else \
+            now + other.remaining() / other.max_speed + pick_time
+        clear_at = picked + from_rest_time(zone, other.max_speed, other.max_accel)
+        if samples is None:
+            samples = _samples(np.vstack([robot.position[None, :], waypoints[1:]]))
+        arcs, points = samples
+        inside = np.flatnonzero(np.linalg.norm(points - other.goal, axis=1) < zone)
+        entry = float(arcs[inside[0]]) if inside.size else float(arcs[-1])
+        if now + from_rest_time(entry, robot.max_speed, robot.max_accel) < clear_at:
+            return False
+    return True
+
+
+def _samples(polyline: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Points every :data:`EXIT_PASSAGE_SPACING` metres along ``polyline`` (p, 2),
+    and the last: (arc lengths (m), points (m))."""
+    lengths = np.linalg.norm(np.diff(polyline, axis=0), axis=1)
+    cumulative = np.concatenate([[0.0], np.cumsum(lengths)])
+    total = float(cumulative[-1])
+    arc = np.append(np.arange(0.0, total, EXIT_PASSAGE_SPACING), total)
+    points = np.column_stack([np.interp(arc, cumulative, polyline[:, 0]),
+                              np.interp(arc, cumulative, polyline[:, 1])])
+    return arc, points
+
+
 class ExitPassages:
     """Where along a path a robot passes the exit, and when robots would meet
     there (the exit rule of the module docstring).
@@ -160,12 +209,7 @@ class ExitPassages:
     def along_path(self, polyline: np.ndarray, radius: float) -> tuple[float, float] | None:
         """The stretch of ``polyline`` (p, 2) in the exit for a disc of ``radius``:
         (first, last) arc lengths (m) from its start, or None if it never is."""
-        lengths = np.linalg.norm(np.diff(polyline, axis=0), axis=1)
-        cumulative = np.concatenate([[0.0], np.cumsum(lengths)])
-        total = float(cumulative[-1])
-        arc = np.append(np.arange(0.0, total, EXIT_PASSAGE_SPACING), total)
-        points = np.column_stack([np.interp(arc, cumulative, polyline[:, 0]),
-                                  np.interp(arc, cumulative, polyline[:, 1])])
+        arc, points = _samples(polyline)
         inside = np.flatnonzero(self.gap.contains(points, radius, EXIT_PASSAGE_DEPTH))
         if inside.size == 0:
             return None
@@ -234,11 +278,14 @@ class Departures:
         ``timetable``; module docstring).
     exit_rule
         Whether the exit rule (module docstring) holds departures back.
+    pose_rule
+        Whether the pose rule (module docstring) holds departures back.
     """
 
     def __init__(self, world: World, paths: PathSource, pick_time: float, lookahead: bool,
-                 schedule: str = "free", exit_rule: bool = False) -> None:
+                 schedule: str = "free", exit_rule: bool = False, pose_rule: bool = False) -> None:
         self.world = world
+        self.pose_rule = pose_rule
         self.exit_passages = ExitPassages(world.scene) if exit_rule else None
         self.paths = paths
         self.pick_time = pick_time
@@ -313,6 +360,8 @@ class Departures:
             return False
         if self.exit_passages is not None and not self.exit_passages.clear(
                 world, robot, np.asarray(path.waypoints, float), now, self.pick_time):
+            return False
+        if self.pose_rule and not pose_clear(world, robot, np.asarray(path.waypoints, float), now, self.pick_time):
             return False
         robot.queue.pop(0)
         if queued.rank in self._pending:

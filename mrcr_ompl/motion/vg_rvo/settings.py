@@ -73,6 +73,9 @@ EXIT_PASSAGE_MARGIN = 0.5
 #: Spacing (m) of the points along a path at which the exit rule looks for its
 #: passage.
 EXIT_PASSAGE_SPACING = 0.02
+#: The pose rule (departures): two grasp poses clash when they are closer than
+#: the two radii plus this (m), the same clearance the cost model's meetings use.
+POSE_CLEARANCE = 0.1
 #: Spacing (m) of the points along the path a robot pushed off it may head for.
 CARROT_SPACING = 0.1
 #: Spacing (m) of the positions a robot keeps of its own drive on a leg, and how
@@ -145,6 +148,11 @@ class VgRvoSettings:
         :mod:`~mrcr_ompl.motion.vg_rvo.departures`): a trip that ran late then
         holds the next departure back at its parking spot instead of meeting it
         head-on in the gap.
+    pose_rule
+        Whether a parked robot also waits while it would reach its grasp pose
+        before a robot whose grasp pose is too close to it for both to stand
+        there at once has picked and driven clear (the pose rule of
+        :mod:`~mrcr_ompl.motion.vg_rvo.departures`).
     """
 
     time_step: float = 0.05
@@ -158,6 +166,7 @@ class VgRvoSettings:
     retry_obstacle_horizons: tuple[float, ...] = (2.0, 0.5)
     schedule: str = "early"
     exit_rule: bool = True
+    pose_rule: bool = True
 
     def __post_init__(self) -> None:
         if not 0.0 < self.time_step <= MAX_SAMPLE_INTERVAL + 1e-12:

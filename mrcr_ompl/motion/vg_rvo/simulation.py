@@ -114,7 +114,7 @@ class VgRvoSimulation:
                 robots[-1].phase = Phase.DONE
         self.world = World(scene, robots)
         self.departures = Departures(self.world, paths, pick_time, lookahead, settings.schedule,
-                                     settings.exit_rule)
+                                     settings.exit_rule, settings.pose_rule)
         self.orca = OrcaLayer(self.world, settings)
         self.lift_times: dict[int, float] = {}
         self.events: list[Event] = []
