@@ -54,6 +54,18 @@ after it slip. Such pairs of samples (one trip's departure, the other's drive
 home or out near it) forbid departure offsets like meetings do, wherever they
 are.
 
+So does the executor's *pose rule*: two grasp poses closer than the two radii
+and :data:`POSE_CLEARANCE` cannot be held at once, and the robot that comes
+second cannot swerve round the first (its goal is there), so the executor
+holds its departure until it would arrive after the other has picked and
+driven clear. Each trip's drive out within that distance of the other's grasp
+pose, and its standing at its own, may not overlap the other's standing there.
+Without the rule, two or three robots picking round a cluster of objects
+pressed against each other until the stall rule parted them: on the held-out
+scene ``clutter-k4-n15-s511``, greedy's plan of the model before this rule
+executed in 132.0 s, and in 100.0 s under the executor's rule
+(docs/benchmarks.md).
+
 It is a model: the executor's ORCA resolves every encounter it can; this only
 keeps the timetable from sending robots into the ones it resolves worst.
 
@@ -100,6 +112,9 @@ MEETING_PENALTY = 4.0
 #: the vg-rvo executor's (:mod:`mrcr_ompl.motion.vg_rvo.settings`).
 DEPARTURE_LOOKAHEAD = 2.0
 DEPARTURE_CLEARANCE = 0.3
+#: The executor's pose rule, as the model books it: two grasp poses closer than
+#: the two radii and this (m) are not held at once (the vg-rvo executor's value).
+POSE_CLEARANCE = 0.1
 
 Interval = tuple[float, float]
 
@@ -141,8 +156,8 @@ class Meetings:
     room
         Whether meetings in the room forbid offsets.
     departures
-        Whether the executor's waiting rule at the depot forbids offsets
-        (module docstring).
+        Whether the executor's rules at departure forbid offsets: the waiting
+        rule at the depot and the pose rule (module docstring).
     """
 
     def __init__(self, scene: Scene, pick_time: float, room: bool = True, departures: bool = True) -> None:
@@ -255,7 +270,8 @@ class Meetings:
         with the other coming home (leg 2) near the first
         :data:`DEPARTURE_LOOKAHEAD` metres of its path, or driving out (leg 0)
         near its parking spot, within the two radii and
-        :data:`DEPARTURE_CLEARANCE`; both ways round."""
+        :data:`DEPARTURE_CLEARANCE`; both ways round. Then the pose rule's
+        pairs (:meth:`_pose_pairs`)."""
         key = (first[0], first[1], second[0], second[1])
         found = self._departure_rows.get(key)
         if found is not None:
@@ -271,9 +287,29 @@ class Meetings:
                 zeros = np.zeros(len(j), int)
                 block = np.column_stack([zeros, zeros, j, np.full(len(j), leg)])
                 rows.append(block[:, [2, 3, 0, 1]] if swap else block)
+        rows.append(self._pose_pairs(first, second))
         found = np.vstack(rows).astype(int) if rows else np.zeros((0, 4), int)
         self._departure_rows[key] = found
         return found
+
+    def _pose_pairs(self, first: tuple[int, tuple[int, ...], DriveShape],
+                    second: tuple[int, tuple[int, ...], DriveShape]) -> np.ndarray:
+        """The sample pairs of two trips that the executor's pose rule keeps apart
+        in time, as rows like :meth:`_meeting_pairs`: when the two grasp poses
+        are closer than the two radii and :data:`POSE_CLEARANCE`, each trip's
+        drive out within that distance of the other's grasp pose, and its
+        standing there, against the other standing at its pose."""
+        a, b = first[2], second[2]
+        zone = self._radii[first[0]] + self._radii[second[0]] + POSE_CLEARANCE
+        last_a, last_b = len(a.points) - 1, len(b.points) - 1
+        if np.linalg.norm(a.points[last_a] - b.points[last_b]) >= zone:
+            return np.zeros((0, 4), int)
+        near_b = np.flatnonzero(np.linalg.norm(a.points - b.points[last_b], axis=1) < zone)
+        near_a = np.flatnonzero(np.linalg.norm(b.points - a.points[last_a], axis=1) < zone)
+        zeros_a, zeros_b = np.zeros(len(near_b), int), np.zeros(len(near_a), int)
+        return np.vstack([np.column_stack([near_b, zeros_a, np.full(len(near_b), last_b), zeros_a + 1]),
+                          np.column_stack([np.full(len(near_a), last_a), zeros_b + 1, near_a, zeros_b]),
+                          [[last_a, 1, last_b, 1]]])
 
     def _intervals(self, shape: DriveShape, samples: np.ndarray, legs: np.ndarray,
                    stretch: float) -> tuple[np.ndarray, np.ndarray]:

@@ -169,6 +169,26 @@ def test_the_model_s_waiting_rule_uses_the_executor_s_distances():
 
     assert meetings.DEPARTURE_LOOKAHEAD == settings.DEPARTURE_LOOKAHEAD
     assert meetings.DEPARTURE_CLEARANCE == settings.DEPARTURE_CLEARANCE
+    assert meetings.POSE_CLEARANCE == settings.POSE_CLEARANCE
+
+
+@pytest.mark.parametrize("pose_gap", [0.4, 0.6])
+def test_trips_to_clashing_grasp_poses_may_not_stand_there_at_once(pose_gap):
+    # Held at departure like the waiting rule at the depot (the executor's pose
+    # rule), not a room meeting; the trips start in the room, clear of the depot.
+    scene = make_scene([{"name": "o1", "x": 0.5, "y": 4.5}])
+    meetings = Meetings(scene, pick_time=2.0)
+    west = _straight((0.6, 0.6), (2.5 - pose_gap / 2, 4.0))
+    east = _straight((4.4, 0.6), (2.5 + pose_gap / 2, 4.0))
+    forbidden = meetings.forbidden(_trip(meetings, 0, (1,), west), _trip(meetings, 1, (2,), east), room=False)
+    # Together they would stand side by side, closer than two radii: not both at once, ...
+    assert _contains(forbidden, 0.0) and _contains(forbidden, 1.5) and _contains(forbidden, -1.5)
+    # ... but one may arrive once the other has picked and left.
+    assert not _contains(forbidden, 2.0 + 2.0 + MEETING_MARGIN + 0.1)
+    assert not _contains(forbidden, -(2.0 + 2.0 + MEETING_MARGIN + 0.1))
+    apart = Meetings(scene, pick_time=2.0)
+    far_west, far_east = _straight((0.6, 0.6), (1.9, 4.0)), _straight((4.4, 0.6), (3.1, 4.0))
+    assert apart.forbidden(_trip(apart, 0, (1,), far_west), _trip(apart, 1, (2,), far_east), room=False) == []
 
 
 def test_the_name_api_keeps_a_new_trip_clear_of_the_one_under_way():
@@ -190,7 +210,7 @@ def _lost(oracle: CostOracle, trip) -> float:
     return trip.end - trip.departure - 2 * trip.drive.duration * trip.stretch - oracle.pick_time - oracle.drop_time
 
 
-@pytest.mark.parametrize("name", ["clutter-k2-n9-s0", "clutter-k2-n9-s4", "scattered-k2-n9-s0"])
+@pytest.mark.parametrize("name", ["clutter-k2-n9-s1", "clutter-k2-n9-s4", "scattered-k2-n9-s0"])
 def test_a_meeting_penalty_costs_each_meeting_its_seconds_instead_of_holding_the_departure(name):
     scene = Scene.load(ROOT / "scenes" / "exp1" / f"{name}.json")
     oracle = CostOracle(scene, model="vg-exit", exit_rule="head-on", meeting_penalty=4.0)
