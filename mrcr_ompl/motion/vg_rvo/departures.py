@@ -168,9 +168,8 @@ def pose_clear(world: World, robot: Robot, waypoints: np.ndarray, now: float, pi
         zone = robot.radius + other.radius + POSE_CLEARANCE
         if planar_length(other.goal - goal) >= zone:
             continue
-        picked = other.event_end if other.phase is Phase.PICKING else \
-            now + other.remaining() / other.max_speed + pick_time
-        clear_at = picked + from_rest_time(zone, other.max_speed, other.max_accel)
+        clear_at = expected_lift(world, 1 << other.target, now, pick_time) + \
+            from_rest_time(zone, other.max_speed, other.max_accel)
         if samples is None:
             samples = _samples(np.vstack([robot.position[None, :], waypoints[1:]]))
         arcs, points = samples
@@ -353,15 +352,15 @@ class Departures:
             self._blocked_at[robot.index] = key
             return False
         self._blocked_at.pop(robot.index, None)
-        if awaited and not late_enough(world, robot, np.asarray(path.waypoints, float), awaited, now,
-                                       self.pick_time):
+        planned = np.asarray(path.waypoints, float)
+        if awaited and not late_enough(world, robot, planned, awaited, now, self.pick_time):
             return False
-        if not departure_clear(world, robot, np.asarray(path.waypoints, float)):
+        if not departure_clear(world, robot, planned):
             return False
-        if self.exit_passages is not None and not self.exit_passages.clear(
-                world, robot, np.asarray(path.waypoints, float), now, self.pick_time):
+        if self.exit_passages is not None and not self.exit_passages.clear(world, robot, planned, now,
+                                                                            self.pick_time):
             return False
-        if self.pose_rule and not pose_clear(world, robot, np.asarray(path.waypoints, float), now, self.pick_time):
+        if self.pose_rule and not pose_clear(world, robot, planned, now, self.pick_time):
             return False
         robot.queue.pop(0)
         if queued.rank in self._pending:
@@ -369,7 +368,7 @@ class Departures:
         robot.target = object_index
         robot.assigned.append(object_index)
         robot.awaited = awaited
-        waypoints = np.asarray(path.waypoints, float).copy()
+        waypoints = planned.copy()
         waypoints[0] = robot.position
         if awaited:
             # A robot parked that close to an awaited object keeps only the plain clearance from it.
