@@ -27,6 +27,7 @@ from mrcr_ompl.feasibility import removable
 from mrcr_ompl.generate import generate_scene
 from mrcr_ompl.oracle import CostOracle
 from mrcr_ompl.task import TASK_PLANNERS
+from mrcr_ompl.task.prediction import predicted_makespan
 
 
 def _one(job: tuple[str, int, int, int, str]) -> dict:
@@ -38,7 +39,10 @@ def _one(job: tuple[str, int, int, int, str]) -> dict:
     oracle = CostOracle(scene, model="vg-exit")
     started = time.perf_counter()
     task_plan = TASK_PLANNERS[task](oracle, lookahead=True, budget=None, seed=0)
-    row = {"kind": kind, "k": robots, "n": objects, "seed": seed, "predicted": task_plan.predicted_makespan}
+    # The model's prediction for the plan (mrcr_ompl.task.prediction), not the
+    # cautious timetable the search ranked it by.
+    row = {"kind": kind, "k": robots, "n": objects, "seed": seed,
+           "predicted": predicted_makespan(oracle, task_plan.trips, True)}
     started = time.perf_counter()
     result = execute_concurrently(oracle, task_plan, lookahead=True, seed=seed)
     row.update(status=result.status.value, steps=result.stats["steps"], wall=time.perf_counter() - started,

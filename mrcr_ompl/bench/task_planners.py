@@ -124,7 +124,7 @@ class BenchRecord:
 
     Makespans and times in seconds; ``None`` where there is no value.
     ``executed_makespan`` is the validated plan's, ``predicted_makespan`` what
-    the task search believed, ``single_robot_makespan`` the one-robot baseline
+    the cost model predicts for it, ``single_robot_makespan`` the one-robot baseline
     (computed by :func:`~mrcr_ompl.pipeline.plan_scene` for n <= 15 when the time
     limit is at least 10 s). ``planning_time`` is the plan's, ``wall_time`` the
     worker's whole run. With ``vg-rvo``, the fields from ``departure`` to
@@ -172,6 +172,11 @@ class BenchRecord:
     #: loop on the second core (:mod:`mrcr_ompl.execution.head_start`); None
     #: without the loop, and in a journal line that predates the field.
     beside_planner: int | None = None
+    #: The cautious timetable the search ranked the returned plan by (the
+    #: plan's ``stats.search_makespan``); ``predicted_makespan`` is the model's
+    #: prediction for it (:mod:`mrcr_ompl.task.prediction`). None in a journal
+    #: line that predates the field, where the two were one value.
+    search_makespan: float | None = None
 
     @property
     def key(self) -> BenchKey:
@@ -245,6 +250,7 @@ def execute_bench_run(task: BenchTask) -> dict:
                          str(stats.get("task_message", "")), time.perf_counter() - started,
                          executed_makespan=float(plan.makespan),
                          predicted_makespan=_number(stats.get("predicted_makespan")),
+                         search_makespan=_number(stats.get("search_makespan")),
                          lower_bound=_number(stats.get("lower_bound")),
                          single_robot_makespan=_number(stats.get("single_robot_makespan")),
                          planning_time=float(plan.planning_time),

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 from mrcr_ompl.plan_format import Event, Plan, RobotTrajectory
+from mrcr_ompl.task.prediction import predicted_makespan
 
 if TYPE_CHECKING:
     from mrcr_ompl.oracle import CostOracle
@@ -79,7 +80,9 @@ def assemble_plan(oracle: CostOracle, task_plan: TaskPlanResult, execution: Exec
         The oracle the task plan was made with; its counters go into ``stats``.
     task_plan
         The executed task plan: it gives each robot's objects in order and the
-        makespan the search predicted.
+        makespan the search ranked it by (``stats.search_makespan``; the
+        prediction, ``stats.predicted_makespan``, times the same orders with
+        the prediction's terms: :mod:`mrcr_ompl.task.prediction`).
     execution
         A SOLVED execution of ``task_plan``.
     task_planner, motion_planner, lookahead, seed
@@ -96,7 +99,9 @@ def assemble_plan(oracle: CostOracle, task_plan: TaskPlanResult, execution: Exec
     for trip in task_plan.trips:
         assignments[scene.robots[trip.robot_index].name].append(scene.objects[trip.object_index].name)
     events = sorted(execution.events, key=lambda event: (event.start, event.robot))
-    plan_stats: dict[str, Any] = {"predicted_makespan": round(task_plan.predicted_makespan, 6), **execution.stats,
+    predicted = predicted_makespan(oracle, task_plan.trips, lookahead)
+    plan_stats: dict[str, Any] = {"predicted_makespan": round(predicted, 6),
+                                  "search_makespan": round(task_plan.predicted_makespan, 6), **execution.stats,
                                   "oracle_queries": oracle.stats.queries, "cache_hits": oracle.stats.cache_hits}
     plan_stats.update(stats or {})
     return Plan(scene_name=scene.name, scene_sha256=scene.sha256(), task_planner=task_planner,

@@ -23,6 +23,7 @@ DP cheap: over 2^n worlds only a few dozen Dijkstra runs per object are needed.
 
 from __future__ import annotations
 
+import copy
 import logging
 import os
 import warnings
@@ -49,6 +50,7 @@ from mrcr_ompl.oracle.exit_reservation import (
     stretch_of,
 )
 from mrcr_ompl.oracle.meetings import MEETING_PENALTY, Meetings, TripUnderWay, earliest_clear
+from mrcr_ompl.oracle.prediction import PREDICTION, PredictionTerms
 from mrcr_ompl.oracle.retrieval import Retrieval, trip_samples
 from mrcr_ompl.oracle.witnesses import WitnessList, holds
 from mrcr_ompl.oracle.world import RobotCommitment, WorldState
@@ -132,6 +134,12 @@ class CostOracle:
         hold it). The executor does not wait for room meetings: it leaves as
         early as its own rules allow, and ORCA and the stall rule resolve the
         meeting at a cost.
+    congestion_free, congestion_scale
+        Model ``vg-exit``'s other robots on a trip that slow a drive down not at
+        all, and the factor on the slow-down of the rest
+        (:func:`~mrcr_ompl.oracle.exit_reservation.stretch_of`): 0 and 1 for the
+        search; :meth:`predicting` sets the prediction's
+        (:mod:`mrcr_ompl.oracle.prediction`).
     waiting_rules
         Whether model ``vg-exit`` books departures as the executor's waiting
         rule at the depot will hold them: no departure while another robot
@@ -153,7 +161,8 @@ class CostOracle:
                  cache: str | os.PathLike[str] | None = None, *, motion: str | None = None,
                  congestion_growth: float = CONGESTION_GROWTH, exit_zone_depth: float | None = None,
                  room_meetings: bool = True, waiting_rules: bool = True, exit_rule: str = "head-on",
-                 meeting_penalty: float | None = MEETING_PENALTY) -> None:
+                 meeting_penalty: float | None = MEETING_PENALTY, congestion_free: float = 0.0,
+                 congestion_scale: float = 1.0) -> None:
         if motion is not None:
             warnings.warn("CostOracle(motion=...) is now CostOracle(model=...): it names a cost model, not a "
                           "motion planner", DeprecationWarning, stacklevel=2)
@@ -173,7 +182,12 @@ class CostOracle:
         if meeting_penalty is not None and not (np.isfinite(meeting_penalty) and meeting_penalty >= 0.0):
             raise ValueError(f"meeting_penalty: must be a finite number >= 0 or None, got {meeting_penalty!r}")
         self.exit_rule = exit_rule
+        for name, value in (("congestion_free", congestion_free), ("congestion_scale", congestion_scale)):
+            if not (np.isfinite(value) and value >= 0.0):
+                raise ValueError(f"{name}: must be a finite number >= 0, got {value!r}")
         self.meeting_penalty = None if meeting_penalty is None else float(meeting_penalty)
+        self.congestion_free = float(congestion_free)
+        self.congestion_scale = float(congestion_scale)
         self.exit_zone_depth = float(exit_zone_depth)
         self.congestion_per_robot = float(congestion_per_robot)
         self.congestion_growth = float(congestion_growth)
@@ -233,6 +247,23 @@ class CostOracle:
         execution loop), which leaves the file and the queued rows to the parent
         (the cache never uses an inherited connection). Answers stay in memory."""
         self._disk = None
+
+    def predicting(self, terms: PredictionTerms = PREDICTION) -> CostOracle:
+        """This oracle with model ``vg-exit``'s prediction terms in place of the
+        search's (:mod:`mrcr_ompl.oracle.prediction`): the same paths, drives and
+        rules, sharing every cache (none of them depends on the terms), so that
+        timing a plan again costs milliseconds. Other models have no such terms:
+        the oracle itself."""
+        if self.exit_model is None:
+            return self
+        predicting = copy.copy(self)
+        predicting._disk = None  # the file stays this oracle's to flush and close
+        predicting.congestion_per_robot = terms.per_robot
+        predicting.congestion_growth = terms.growth
+        predicting.congestion_free = terms.free
+        predicting.congestion_scale = terms.scale(self.scene)
+        predicting.meeting_penalty = terms.meeting_cost if self.meeting_penalty is not None else None
+        return predicting
 
     def __enter__(self) -> CostOracle:
         return self
@@ -494,7 +525,8 @@ class CostOracle:
             pending = _pending(present_objects, in_flight, object_index)
             concurrent = min(float(len(self.scene.robots) - 1), float(pending))
             if concurrent > 0:
-                stretch = stretch_of(concurrent, self.congestion_per_robot, self.congestion_growth)
+                stretch = stretch_of(concurrent, self.congestion_per_robot, self.congestion_growth,
+                                     self.congestion_free, self.congestion_scale)
         fixed = self.pick_time + self.drop_time
         best = float("inf")
         for path, _ in self.retrieval_paths(robot_index, object_index, present_objects, in_flight, lookahead):
@@ -516,7 +548,8 @@ class CostOracle:
             if busy is not None:
                 nominal = (departure, departure + self.trip_duration(robot_index, path))
                 stretch = congestion_stretch(nominal, busy, pending, len(self.scene.robots) - 1,
-                                             self.congestion_per_robot, self.congestion_growth)
+                                             self.congestion_per_robot, self.congestion_growth,
+                                             self.congestion_free, self.congestion_scale)
             fit: Callable[[float], float]
             if self.exit_rule == "head-on":
                 window = self._passage(robot_index, path)

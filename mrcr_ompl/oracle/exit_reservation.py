@@ -98,16 +98,22 @@ Window = tuple[float, float]
 
 
 def stretch_of(concurrent: float, per_robot: float = CONGESTION_PER_ROBOT,
-               growth: float = CONGESTION_GROWTH) -> float:
+               growth: float = CONGESTION_GROWTH, free: float = 0.0, scale: float = 1.0) -> float:
     """The drive-time factor with ``concurrent`` other robots on a trip at the same
-    time: ``1 + per_robot * m * (1 + growth * (m - 1))`` for ``m >= 1``, growing
-    with ``m``, and ``1 + per_robot * m`` below one."""
-    extra = growth * max(0.0, concurrent - 1.0)
-    return 1.0 + per_robot * concurrent * (1.0 + extra)
+    time: ``1 + scale * per_robot * m * (1 + growth * (m - 1))`` for ``m >= 1``,
+    growing with ``m``, and ``1 + scale * per_robot * m`` below one, where ``m``
+    is ``concurrent`` less the ``free`` robots that cost nothing (at least 0).
+    The search's model counts every other robot (``free`` 0, ``scale`` 1); the
+    prediction's (:mod:`mrcr_ompl.oracle.prediction`) lets the first go free and
+    scales the slow-down by the room's area."""
+    crowd = max(0.0, concurrent - free)
+    extra = growth * max(0.0, crowd - 1.0)
+    return 1.0 + scale * per_robot * crowd * (1.0 + extra)
 
 
 def congestion_stretch(window: Window, busy: tuple[Window, ...], pending: int, others: int,
-                       per_robot: float = CONGESTION_PER_ROBOT, growth: float = CONGESTION_GROWTH) -> float:
+                       per_robot: float = CONGESTION_PER_ROBOT, growth: float = CONGESTION_GROWTH,
+                       free: float = 0.0, scale: float = 1.0) -> float:
     """Factor (>= 1) on a trip's drive times: :func:`stretch_of` of ``m``.
 
     ``m`` estimates how many of the ``others`` robots are on a trip during the
@@ -121,7 +127,7 @@ def congestion_stretch(window: Window, busy: tuple[Window, ...], pending: int, o
         return 1.0
     overlap = sum(max(0.0, min(end, other_end) - max(start, other_start)) for other_start, other_end in busy)
     concurrent = min(float(others), overlap / (end - start) + pending)
-    return stretch_of(concurrent, per_robot, growth)
+    return stretch_of(concurrent, per_robot, growth, free, scale)
 
 
 @dataclass(frozen=True)
