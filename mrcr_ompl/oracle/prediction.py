@@ -7,8 +7,8 @@ with the crowd) and every meeting in the room costs
 :data:`~mrcr_ompl.oracle.meetings.MEETING_PENALTY` seconds. Those values were
 chosen because the plans they lead to execute fastest (docs/benchmarks.md),
 not because they predict well: under them the model predicted 4 % high at
-k = 2 and 7-12 % high at k = 3..5 (median over 128 generated scenes), so the
-plan the search preferred was reported slower than it then ran.
+k = 2 and 4-12 % high at k = 3..5 (medians per robot count and room size over
+128 generated scenes), so every plan was reported slower than it then ran.
 
 The *prediction* times the same per-robot object orders again
 (:func:`mrcr_ompl.task.prediction.predicted_makespan`) with terms fitted to
@@ -19,17 +19,20 @@ what the vg-rvo executor does instead (:class:`PredictionTerms`):
   apart, and the drives ran as fast as alone (median error -0.1 % with no
   slow-down at all, against -4 % with the search's);
 * the slow-down of the others grows with the crowd as in the search's model
-  (``per_robot``, ``growth``), and scales with the room's free floor: the
-  ``reference_area`` over the workspace's area (robots in a 7 m room get in
-  each other's way about half as often as in a 5 m room; without the scale
-  the model predicted 8-12 % high at k = 3..5, n = 25);
+  (``per_robot``, ``growth``), and scales with the room's floor: the
+  ``reference_area`` over the workspace's area (of the exponents 0, 0.5 and 1
+  on that ratio, 1 fitted best; the search's terms predicted 8-12 % high in
+  the 7 m rooms of n = 25 at k = 3..5);
 * a meeting costs ``meeting_cost`` seconds.
 
-Fitted with ``tools/calibrate_prediction.py`` on greedy's plans of 128
-generated scenes (k = 2..5, n = 12, 15, 25; seeds 9500-9515 and 9600-9611),
-disjoint from the held-out scenes the benchmarks judge on; checked on 64 more
-(seeds 9800-9815) and on the plans the execution loop returns
-(docs/benchmarks.md, "The prediction apart from the search").
+Fitted with ``tools/calibrate_prediction.py`` (a grid of 1080 points) on
+greedy's plans of 128 generated scenes (k = 2..5, n = 12, 15, 25; seeds
+9500-9503 and 9600-9611), disjoint from the held-out scenes the benchmarks
+judge on, and checked on 64 more (seeds 9800-9807): the median signed error
+went from -4.5 to +0.5 %, the median absolute error from 7.5 to 4.2 %. The
+spread between plans (IQR about 8 %) stays: these terms centre the
+prediction, they do not rank plans better (docs/benchmarks.md, "The
+prediction apart from the search").
 
 Units: seconds, square metres.
 """
