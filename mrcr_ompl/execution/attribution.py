@@ -1,8 +1,9 @@
 """Where executed time goes that the cost model did not predict, trip by trip.
 
-The task search believes a timetable: each trip leaves at its predicted
-departure, drives its path as the robot alone would (stretched by the model's
-congestion factor), picks, drives back and drops. The concurrent executor does
+The cost model predicts a timetable (the plan's object orders timed with the
+prediction's terms, :mod:`mrcr_ompl.task.prediction`): each trip leaves at its
+predicted departure, drives its path as the robot alone would (stretched by
+the model's congestion factor), picks, drives back and drops. The concurrent executor does
 something else wherever robots meet. This module compares the two for every
 trip of a vg-rvo execution and splits the difference by cause:
 
@@ -20,7 +21,7 @@ trip of a vg-rvo execution and splits the difference by cause:
 - **lift wait**: time spent holding on the path for an object another robot is
   about to lift (lookahead);
 - **model allowance**: what the model added to the trip beyond the robot
-  alone: the congestion stretch of its drives and the penalty of the room
+  alone: the congestion stretch of its drives and the cost of the room
   meetings it books, to set against the drive excess above.
 
 Times are in seconds. The regions of the robot alone are measured on the same
@@ -103,7 +104,8 @@ def attribute_trips(scene: Scene, trips: Sequence[Retrieval], simulation: VgRvoS
     scene
         The instance.
     trips
-        The task plan's trips, as the cost model predicted them.
+        The task plan's trips, as the cost model predicted them
+        (:func:`~mrcr_ompl.task.prediction.predicted_trips`).
     simulation
         A solved simulation of those trips.
     pick_time, drop_time

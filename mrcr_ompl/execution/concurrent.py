@@ -21,6 +21,7 @@ from mrcr_ompl.execution.attribution import attribute_trips, summarize_trips
 from mrcr_ompl.execution.result import ExecutionResult, ExecutionStatus
 from mrcr_ompl.motion.vg_rvo import QueuedTrip, VgRvoSettings, VgRvoStatus, simulate
 from mrcr_ompl.oracle import CostOracle
+from mrcr_ompl.task.prediction import predicted_trips
 from mrcr_ompl.task.result import TaskPlanResult
 
 #: The executor's outcome for each outcome of the simulation.
@@ -77,7 +78,7 @@ def execute_concurrently(oracle: CostOracle, task_plan: TaskPlanResult, *, motio
         failed run. ``stats`` holds the simulation steps, the stalls resolved,
         the runs it took, the obstacle time horizon of the last one and, when
         solved, ``time_breakdown``: the mean seconds per trip that execution took
-        beyond the cost model's prediction, by cause
+        beyond the cost model's prediction (:mod:`mrcr_ompl.task.prediction`), by cause
         (:mod:`mrcr_ompl.execution.attribution`).
     """
     if not task_plan.solved:
@@ -90,7 +91,10 @@ def execute_concurrently(oracle: CostOracle, task_plan: TaskPlanResult, *, motio
     if run.status is not VgRvoStatus.SOLVED:
         return ExecutionResult(_STATUS[run.status], stats=stats, message="; ".join(run.failures))
     simulation = run.simulation
-    stats["time_breakdown"] = summarize_trips(attribute_trips(oracle.scene, task_plan.trips, simulation,
+    # Against the prediction (the same orders timed with the prediction's
+    # terms), which is what the plan reports as predicted.
+    predicted = predicted_trips(oracle, task_plan.trips, lookahead)
+    stats["time_breakdown"] = summarize_trips(attribute_trips(oracle.scene, predicted, simulation,
                                                               oracle.pick_time, oracle.drop_time))
     return ExecutionResult(ExecutionStatus.SOLVED, list(simulation.events),
                            simulation.trajectories(simulation.makespan()), stats)

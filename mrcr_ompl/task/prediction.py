@@ -19,9 +19,10 @@ from mrcr_ompl.task.result import assignment_key
 from mrcr_ompl.task.schedule import replay_sequences
 
 
-def predicted_makespan(oracle: CostOracle, trips: Sequence[Retrieval], lookahead: bool,
-                       terms: PredictionTerms = PREDICTION) -> float:
-    """The makespan (s) the cost model predicts for the plan of ``trips``.
+def predicted_trips(oracle: CostOracle, trips: Sequence[Retrieval], lookahead: bool,
+                    terms: PredictionTerms = PREDICTION) -> list[Retrieval]:
+    """The plan of ``trips`` as the cost model predicts it will run: the same
+    per-robot object orders timed with the prediction's terms, in decision order.
 
     Parameters
     ----------
@@ -34,14 +35,21 @@ def predicted_makespan(oracle: CostOracle, trips: Sequence[Retrieval], lookahead
     terms
         The prediction's terms (model ``vg-exit`` only).
 
-    Returns the search's own makespan (the last trip's end) for models other
-    than ``vg-exit``, and for the rare plan whose orders the prediction's timing
-    cannot replay (a robot would wait for an object another robot lifts later
-    under the new times; never seen on the calibration scenes).
+    Returns ``trips`` themselves for models other than ``vg-exit``, and for the
+    rare plan whose orders the prediction's timing cannot replay (a robot would
+    wait for an object another robot lifts later under the new times; never
+    seen on the calibration scenes).
     """
-    searched = max((trip.end for trip in trips), default=0.0)
     predicting = oracle.predicting(terms)
     if predicting is oracle:
-        return searched
+        return list(trips)
     replayed = replay_sequences(predicting, assignment_key(list(trips), len(oracle.scene.robots)), lookahead)
-    return searched if replayed is None else replayed.makespan
+    return list(trips) if replayed is None else replayed.trips()
+
+
+def predicted_makespan(oracle: CostOracle, trips: Sequence[Retrieval], lookahead: bool,
+                       terms: PredictionTerms = PREDICTION) -> float:
+    """The makespan (s) the cost model predicts for the plan of ``trips``: the
+    last drop of :func:`predicted_trips` (the search's own makespan, the last
+    trip's end, for models other than ``vg-exit``)."""
+    return max((trip.end for trip in predicted_trips(oracle, trips, lookahead, terms)), default=0.0)
