@@ -4,9 +4,11 @@ Generates scenes (clutter and scattered, k = 2..5, seeded, each removable by the
 planners' rules), plans each with a task planner searching on the cheap
 exit-reservation model (``vg-exit``) and executes the plan with ``vg-rvo``, and
 also with the waiting executor (``vg``). Prints per (kind, k) and overall: the
-share of valid plans and of stuck runs, the median absolute error of the
-predicted makespan against the executed one, the executed makespan over the
-waiting executor's, and simulation steps per second.
+share of valid plans and of stuck runs, the median absolute and signed error
+of the predicted makespan (:mod:`mrcr_ompl.task.prediction`) against the
+executed one, the signed error of the timetable the search ranked the plan by,
+the executed makespan over the waiting executor's, and simulation steps per
+second.
 
 Usage::
 
@@ -42,7 +44,7 @@ def _one(job: tuple[str, int, int, int, str]) -> dict:
     # The model's prediction for the plan (mrcr_ompl.task.prediction), not the
     # cautious timetable the search ranked it by.
     row = {"kind": kind, "k": robots, "n": objects, "seed": seed,
-           "predicted": predicted_makespan(oracle, task_plan.trips, True)}
+           "predicted": predicted_makespan(oracle, task_plan.trips, True), "searched": task_plan.predicted_makespan}
     started = time.perf_counter()
     result = execute_concurrently(oracle, task_plan, lookahead=True, seed=seed)
     row.update(status=result.status.value, steps=result.stats["steps"], wall=time.perf_counter() - started,
@@ -58,12 +60,14 @@ def _summary(group: list[dict]) -> list[str]:
     solved = [r for r in group if r["status"] == "solved"]
     signed = [(r["predicted"] - r["executed"]) / r["executed"] for r in solved]
     errors = [abs(error) for error in signed]
+    searched = [(r["searched"] - r["executed"]) / r["executed"] for r in solved]
     versus = [r["executed"] / r["waiting"] for r in solved]
     rate = sum(r["steps"] for r in group) / max(sum(r["wall"] for r in group), 1e-9)
     return [str(len(group)), f"{100 * len(solved) / len(group):.0f} %",
             f"{100 * sum(r['status'] == 'stuck' for r in group) / len(group):.0f} %",
             f"{100 * statistics.median(errors):.1f} %" if errors else "-",
             f"{100 * statistics.median(signed):+.1f} %" if signed else "-",
+            f"{100 * statistics.median(searched):+.1f} %" if searched else "-",
             f"{statistics.median(versus):.3f}" if versus else "-",
             str(sum(r["stalls"] for r in group)), f"{rate:,.0f}"]
 
@@ -81,7 +85,7 @@ def main() -> None:
         rows = list(pool.map(_one, jobs))
 
     header = ["kind", "k", "scenes", "valid", "stuck", "median |pred - exec| / exec", "median bias",
-              "exec / waiting exec",
+              "bias of the search's timetable", "exec / waiting exec",
               "stalls resolved", "steps/s"]
     table = [[kind, str(robots)] + _summary(group)
              for kind in ("clutter", "scattered") for robots in (2, 3, 4, 5)
