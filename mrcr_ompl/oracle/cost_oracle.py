@@ -227,7 +227,8 @@ class CostOracle:
 
         return {"scene": self.scene.model_dump(mode="json"), "model": self.model, "settings": self.settings,
                 "gripper": GripperModel(), "limits": self._limits, "congestion_per_robot": self.congestion_per_robot,
-                "congestion_growth": self.congestion_growth, "exit_zone_depth": self.exit_zone_depth,
+                "congestion_growth": self.congestion_growth, "congestion_free": self.congestion_free,
+                "congestion_scale": self.congestion_scale, "exit_zone_depth": self.exit_zone_depth,
                 "oracle_version": ORACLE_VERSION, "package_version": __version__}
 
     def flush(self) -> None:
