@@ -3,8 +3,11 @@
 For each candidate ``congestion_per_robot`` (see
 :mod:`mrcr_ompl.oracle.exit_reservation`), plans generated scenes with greedy on
 ``vg-exit``, executes the plans with ``vg-rvo`` and prints the median signed and
-absolute relative error of the predicted makespan against the executed one, and
-the executed makespans' sum (the constant changes the plans too). The scenes use
+absolute relative error of the search's timetable (the makespan greedy ranked
+its plan by) against the executed one, and the executed makespans' sum (the
+constant changes the plans too). These are the search's terms, judged by the
+plans they lead to; the terms a plan's predicted makespan is timed with are
+fitted by ``tools/calibrate_prediction.py``. The scenes use
 seeds from 1000 on, disjoint from ``tools/bench_vgrvo.py`` (seeds from 100),
 which checks the chosen constant on scenes it was not fitted to. ``--zone-depth``
 measures the depth of the booked exit zone (:data:`ZONE_DEPTH`) the same way,
