@@ -63,7 +63,7 @@ def _execute(job: tuple[Scenario, str, float]) -> dict[str, Any]:
 
     (kind, robots, objects, seed), planner, loop = job
     row: dict[str, Any] = {"kind": kind, "k": robots, "n": objects, "seed": seed, "planner": planner, "loop": loop}
-    oracle = CostOracle(generate_scene(kind, robots, objects, seed, feasibility=removable), model="vg-exit")
+    oracle = CostOracle(_scene(row), model="vg-exit")
     plan = TASK_PLANNERS[planner](oracle, lookahead=True, budget=None if planner == "greedy" else 20.0, seed=0)
     if not plan.solved:
         return {**row, "executed": None}

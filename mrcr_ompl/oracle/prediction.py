@@ -39,6 +39,7 @@ Units: seconds, square metres.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 from mrcr_ompl.scene import Scene
@@ -71,9 +72,9 @@ class PredictionTerms:
     def __post_init__(self) -> None:
         for name in ("per_robot", "growth", "free", "meeting_cost"):
             value = getattr(self, name)
-            if not (value == value and 0.0 <= value < float("inf")):
+            if not (math.isfinite(value) and value >= 0.0):
                 raise ValueError(f"{name}: must be a finite number >= 0, got {value!r}")
-        if not (0.0 < self.reference_area < float("inf")):
+        if not (math.isfinite(self.reference_area) and self.reference_area > 0.0):
             raise ValueError(f"reference_area: must be a finite number > 0, got {self.reference_area!r}")
 
     def scale(self, scene: Scene) -> float:
