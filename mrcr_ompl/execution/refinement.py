@@ -47,7 +47,12 @@ asks for them. Its choices are those of one worker, in the same order: it only
 reaches them sooner, so that within a time limit it judges more plans, and
 without one (:data:`DEFAULT_MAX_PLANS`, counted over the plans it asked for)
 it returns the same plan with any number of workers. A result it never asks
-for (the neighbour after one that improved) is the price.
+for (the neighbour after one that improved) is the price. While this process
+searches the cost model for its local optima (seconds, on one core), all
+workers but one execute what the loop will ask for first after the search: the
+plans of the pool waiting, then the first neighbours of the best plan executed
+so far (:meth:`_Executions.run_meanwhile`), so that the search does not leave
+the other cores idle.
 
 **Beside the planner.** With a time limit and a second worker,
 :class:`~mrcr_ompl.execution.head_start.HeadStart` runs this loop from
@@ -63,15 +68,18 @@ returned plan.
 
 from __future__ import annotations
 
+import functools
 import logging
 import math
 import multiprocessing
 import os
+import threading
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from multiprocessing.pool import Pool
 from types import TracebackType
+from typing import TypeVar
 
 from mrcr_ompl.execution.registry import executor_entry
 from mrcr_ompl.execution.result import ExecutionResult, ExecutionStatus
@@ -106,6 +114,10 @@ MODEL_EVALUATIONS, MODEL_SEARCH_SHARE, MODEL_SEARCH_RESERVE = 6000, 0.2, 3
 #: stops it).
 DEFAULT_SECONDS, DEFAULT_MAX_PLANS = 20.0, 60
 
+#: Seconds past the deadline the loop waits for a plan run beside the model's
+#: search that it asks for (the execution itself is cut at the deadline).
+SETTLE_GRACE = 5.0
+
 #: At most this many worker processes by default (:func:`default_workers`):
 #: beyond it, most of what the workers execute ahead goes unused.
 MAX_DEFAULT_WORKERS = 4
@@ -116,6 +128,8 @@ MAX_DEFAULT_WORKERS = 4
 WORKERS_VARIABLE = "MRCR_WORKERS"
 
 Executed = tuple[float, TaskPlanResult, ExecutionResult]
+
+_Result = TypeVar("_Result")
 
 
 @dataclass
@@ -278,6 +292,11 @@ class _Executions:
         self.ahead: dict[Sequences, Executed] = {}
         self.durations: list[float] = []
         self.simulations = 0
+        # The plans of run_meanwhile: waiting, running and finished (guarded by _condition).
+        self._condition = threading.Condition()
+        self._queue: list[tuple[TaskPlanResult, Sequences]] = []
+        self._running: dict[Sequences, TaskPlanResult] = {}
+        self._finished: list[tuple[TaskPlanResult, Sequences, ExecutionResult, float | None, float, float]] = []
         self.cut = False
         self.workers = workers if workers > 1 and can_fork_workers() else 1
         self._pool: Pool | None = None
@@ -310,6 +329,7 @@ class _Executions:
         ``plan``; with ``bounded`` False (the planner's own plan) ``plan`` has
         no deadline."""
         key = self.key(plan)
+        self._settle(key)
         if key in self.executed:
             return self.value(key)
         if key in self.ahead:
@@ -320,7 +340,7 @@ class _Executions:
             if len(batch) >= self.workers:
                 break
             following_key = self.key(following)
-            if following_key not in self.executed and following_key not in self.ahead and following_key not in keys:
+            if not self._known(following_key) and following_key not in keys:
                 batch.append(following)
                 keys.append(following_key)
         begun = time.perf_counter()
@@ -334,18 +354,107 @@ class _Executions:
         self.durations.append(ended - begun)
         self.simulations += len(batch)
         for index, (batch_plan, batch_key, result) in enumerate(zip(batch, keys, results)):
-            # A TIMEOUT before the deadline is the simulation's own bound on
-            # simulated time: a failed plan, not a cut one.
-            if result.status is ExecutionStatus.TIMEOUT and limits[index] is not None and ended >= self.deadline:
-                continue
-            entry = (result.makespan if result.solved else math.inf, batch_plan, result)
-            (self.executed if index == 0 else self.ahead)[batch_key] = entry
-            if self.on_executed is not None:
-                self.on_executed(batch_key, entry, ended - begun)
+            self._keep(batch_plan, batch_key, result, limits[index], ended, ended - begun, asked=index == 0)
         if key not in self.executed:
             self.cut = True
             return None
         return self.value(key)
+
+    def _keep(self, plan: TaskPlanResult, key: Sequences, result: ExecutionResult, limit: float | None,
+              ended: float, seconds: float, asked: bool) -> None:
+        """File one execution that ended at ``ended`` (a :func:`time.perf_counter`
+        instant) as asked for or as run ahead; one cut by the deadline is dropped."""
+        # A TIMEOUT before the deadline is the simulation's own bound on
+        # simulated time: a failed plan, not a cut one.
+        if result.status is ExecutionStatus.TIMEOUT and limit is not None and ended >= self.deadline:
+            return
+        entry = (result.makespan if result.solved else math.inf, plan, result)
+        (self.executed if asked else self.ahead)[key] = entry
+        if self.on_executed is not None:
+            self.on_executed(key, entry, seconds)
+
+    def run_meanwhile(self, plans: Sequence[TaskPlanResult], work: Callable[[], _Result]) -> _Result:
+        """Return ``work()``, run in this process, while the workers execute
+        ``plans`` in order (those not executed yet), on all workers but one:
+        ``work`` computes on a core too, and the workers were counted as the
+        cores to execute on. No plan starts once ``work`` has returned; those
+        still running end in the background. The results wait as run ahead,
+        for :meth:`execute` to hand out when asked (waiting for one still
+        running). Each execution ends by the deadline. Without workers, only
+        ``work()``.
+
+        The loop's choices stay those of one worker: a plan run here is one it
+        executes when it asks for it, sooner.
+        """
+        if self._pool is None:
+            return work()
+        with self._condition:
+            self._queue = []
+            for plan in plans:
+                key = self.key(plan)
+                if not self._known(key) and all(key != queued for _, queued in self._queue):
+                    self._queue.append((plan, key))
+            self._submit()
+        try:
+            return work()
+        finally:
+            with self._condition:
+                self._queue = []
+
+    def _known(self, key: Sequences) -> bool:
+        """Whether ``key`` was executed, run ahead or is running."""
+        return key in self.executed or key in self.ahead or key in self._running
+
+    def _submit(self) -> None:
+        """Start the next plans of :meth:`run_meanwhile` on idle workers (with
+        ``_condition`` held)."""
+        assert self._pool is not None
+        while self._queue and len(self._running) < self.workers - 1:
+            plan, key = self._queue.pop(0)
+            begun = time.perf_counter()
+            limit = self.deadline - begun if math.isfinite(self.deadline) else None
+            if limit is not None and limit <= 0.0:
+                self._queue = []
+                return
+            self._running[key] = plan
+            self._pool.apply_async(_execute_in_worker, (plan, limit),
+                                   callback=functools.partial(self._ended, plan, key, limit, begun),
+                                   error_callback=functools.partial(self._failed, key))
+
+    def _ended(self, plan: TaskPlanResult, key: Sequences, limit: float | None, begun: float,
+               result: ExecutionResult) -> None:
+        """A plan of :meth:`run_meanwhile` executed (in the pool's result thread)."""
+        ended = time.perf_counter()
+        with self._condition:
+            del self._running[key]
+            self._finished.append((plan, key, result, limit, ended, ended - begun))
+            self._submit()
+            self._condition.notify_all()
+
+    def _failed(self, key: Sequences, error: BaseException) -> None:
+        """A plan of :meth:`run_meanwhile` raised: the loop executes it again if
+        it asks for it, and meets the error there."""
+        logger.debug("refine: an execution run ahead failed: %r", error)
+        with self._condition:
+            del self._running[key]
+            self._submit()
+            self._condition.notify_all()
+
+    def _settle(self, key: Sequences | None = None) -> None:
+        """File the finished plans of :meth:`run_meanwhile` as run ahead, after
+        waiting for ``key`` if it is still running."""
+        if self._pool is None:
+            return
+        with self._condition:
+            if key is not None:
+                # Every execution ends by the deadline; a worker that never
+                # answers leaves the plan to be executed again when asked.
+                timeout = self.deadline - time.perf_counter() + SETTLE_GRACE if math.isfinite(self.deadline) else None
+                self._condition.wait_for(lambda: key not in self._running, timeout)
+            finished, self._finished = self._finished, []
+        for plan, finished_key, result, limit, ended, seconds in finished:
+            self.simulations += 1
+            self._keep(plan, finished_key, result, limit, ended, seconds, asked=False)
 
 
 def refine(oracle: CostOracle, task_plan: TaskPlanResult, *, motion_planner: str, lookahead: bool, seed: int,
@@ -471,7 +580,15 @@ def _refine(executions: _Executions, task_plan: TaskPlanResult, seconds: float |
 
     execute_next_of_pool()
     initial = executions.value(own_key)
-    optima = _pooled_optima(executions, list(distinct), affordable)
+    # While the model is searched, the workers execute what comes after it:
+    # the pool waiting, then the first probes from the best plan so far.
+    meanwhile = [pool_plan(trips) for trips in waiting]
+    best_so_far = [key for key, entry in executed.items() if math.isfinite(entry[0])]
+    if best_so_far and executions.workers > 1 and affordable():
+        best = min(best_so_far, key=executions.value)
+        meanwhile += _probes(_ranked_neighbours(executions, best), task_plan)
+    optima = executions.run_meanwhile(meanwhile,
+                                      lambda: _pooled_optima(executions, list(distinct), affordable))
     for state in reversed(optima):
         trips = state.trips()
         key = _sequences(trips, executions.robots)
@@ -500,6 +617,7 @@ def _refine(executions: _Executions, task_plan: TaskPlanResult, seconds: float |
             break
         current = min(starts, key=executions.value)
         improvements += _descend(current, executions, searched, affordable, task_plan, progress)
+    executions._settle()  # counts what ran ahead beside the search and has ended
     solved = {key: entry for key, entry in executed.items() if math.isfinite(entry[0])}
     if not solved:
         return None
@@ -531,29 +649,46 @@ def _pooled_optima(executions: _Executions, starts: list[Sequences],
                         evaluations=MODEL_EVALUATIONS, deadline=deadline)[:MODEL_OPTIMA]
 
 
+def _ranked_neighbours(executions: _Executions, current: Sequences,
+                       affordable: Callable[[], bool] | None = None) -> list[tuple[float, Sequences, ScheduleState]]:
+    """The neighbours of ``current`` not executed yet, each replayed under the
+    cost model (from the decisions it shares with ``current``), in the order of
+    their predicted makespan (s): (predicted, sequences, timed state). Stops
+    replaying once ``affordable`` says the budget is spent."""
+    oracle, lookahead = executions.oracle, executions.lookahead
+    ranked = []
+    near = replay(oracle, current, lookahead)
+    for neighbour in neighbours(current):
+        if neighbour in executions.executed:
+            continue
+        if affordable is not None and not affordable():
+            break
+        replayed = replay(oracle, neighbour, lookahead, near)
+        if replayed is not None:
+            ranked.append((replayed.state.makespan, neighbour, replayed.state))
+    ranked.sort(key=lambda item: item[0])
+    return ranked
+
+
+def _probes(ranked: Sequence[tuple[float, Sequences, ScheduleState]],
+            task_plan: TaskPlanResult) -> list[TaskPlanResult]:
+    """The first :data:`PROBES_PER_ROUND` of ``ranked`` as plans in the planner's name."""
+    return [TaskPlanResult(task_plan.status, state.trips(), state.makespan, task_plan.message,
+                           lower_bound=task_plan.lower_bound) for _, _, state in ranked[:PROBES_PER_ROUND]]
+
+
 def _descend(current: Sequences, executions: _Executions, searched: set[Sequences], affordable: Callable[[], bool],
              task_plan: TaskPlanResult, progress: Callable[[int, int], None] | None) -> int:
     """First-improvement local search from ``current`` on executed makespan (the
     module docstring); adds every plan it passes through to ``searched`` and
     returns its improving steps."""
-    oracle, lookahead, executed = executions.oracle, executions.lookahead, executions.executed
+    executed = executions.executed
     improvements = 0
     searched.add(current)
     while affordable():
         improved = False
-        ranked = []
-        near = replay(oracle, current, lookahead)
-        for neighbour in neighbours(current):
-            if neighbour in executed:
-                continue
-            if not affordable():
-                break
-            replayed = replay(oracle, neighbour, lookahead, near)
-            if replayed is not None:
-                ranked.append((replayed.state.makespan, neighbour, replayed.state))
-        ranked.sort(key=lambda item: item[0])
-        probes = [TaskPlanResult(task_plan.status, state.trips(), state.makespan, task_plan.message,
-                                 lower_bound=task_plan.lower_bound) for _, _, state in ranked[:PROBES_PER_ROUND]]
+        ranked = _ranked_neighbours(executions, current, affordable)
+        probes = _probes(ranked, task_plan)
         for probe, (predicted, neighbour, _state) in enumerate(ranked[:PROBES_PER_ROUND]):
             if not affordable():
                 break

@@ -3,12 +3,14 @@ planner's own, it validates, and the loop keeps to its time."""
 
 from __future__ import annotations
 
+import math
 import sqlite3
 import time
 
 import pytest
 
 from mrcr_ompl.errors import BadInput
+from mrcr_ompl.execution.concurrent import execute_concurrently
 from mrcr_ompl.execution.refinement import _Executions, can_fork_workers, default_workers, refine
 from mrcr_ompl.oracle import CostOracle
 from mrcr_ompl.pipeline import PlanRequest, plan_scene
@@ -101,6 +103,41 @@ def test_an_execution_still_running_at_the_deadline_is_cut_and_not_counted(scene
         # The planner's own plan is executed whole, past the deadline.
         assert executions.execute(task_plan, bounded=False) is not None
         assert list(executions.executed) == [executions.key(task_plan)]
+
+
+@pytest.mark.skipif(not can_fork_workers(), reason="worker processes are forked")
+def test_plans_run_while_the_model_is_searched_are_handed_out_not_run_again(scene):
+    oracle = CostOracle(scene, model="vg-exit")
+    greedy, dp = plan_greedy(oracle, True), plan_dp(oracle, True)
+    keys = {assignment_key(plan.trips, len(scene.robots)) for plan in (greedy, dp)}
+    assert len(keys) == 2, "the scene gives two distinct plans"
+    alone = execute_concurrently(oracle, greedy, lookahead=True, seed=0)
+    with _Executions(oracle, "vg-rvo", True, 0, workers=2, deadline=math.inf) as executions:
+        # The work outlasts both executions, one after the other on the one free worker.
+        assert executions.run_meanwhile([greedy, dp, greedy], lambda: time.sleep(3.0) or "searched") == "searched"
+        for key in keys:
+            executions._settle(key)
+        assert set(executions.ahead) == keys and not executions.executed
+        assert executions.simulations == 2
+        assert executions.execute(greedy) == alone.makespan
+        assert executions.simulations == 2 and list(executions.executed) == [executions.key(greedy)]
+        # Nothing is run once every plan is known, and the work's value still comes back.
+        assert executions.run_meanwhile([greedy, dp], lambda: 7) == 7
+        assert executions.simulations == 2
+
+
+@pytest.mark.skipif(not can_fork_workers(), reason="worker processes are forked")
+def test_plans_run_while_the_model_is_searched_end_by_the_deadline(scene):
+    oracle = CostOracle(scene, model="vg-exit")
+    greedy, dp = plan_greedy(oracle, True), plan_dp(oracle, True)
+    with _Executions(oracle, "vg-rvo", True, 0, workers=2, deadline=time.perf_counter() + 0.05) as executions:
+        started = time.perf_counter()
+        assert executions.run_meanwhile([greedy, dp], lambda: 1) == 1
+        for plan in (greedy, dp):
+            executions._settle(executions.key(plan))
+        assert time.perf_counter() - started < 1.0
+        # Cut at the deadline: neither kept, so neither is taken for the plan's execution.
+        assert not executions.ahead and not executions.executed
 
 
 def test_the_single_robot_baseline_is_not_refined_into_a_plan_of_several_robots(scene):
