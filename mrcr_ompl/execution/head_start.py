@@ -7,17 +7,11 @@ cannot settle quickly) leaves the loop less time than greedy's, which plans in
 a second. The planner uses one core (cpsat two:
 :func:`~mrcr_ompl.task.registry.planner_cores`). On a machine with one more,
 :class:`HeadStart` forks a process that makes greedy's plan and runs the loop
-from it (greedy's plan executed, then local search on executed makespan from
-it) while the planner searches. When the planner returns,
+from it (greedy's plan executed, the model's optima near it, local search on
+executed makespan) while the planner searches. When the planner returns,
 :meth:`HeadStart.collect` stops it and hands its executions to the loop after
 the planner (``refine(known=...)``): the best of them joins the pool, so that
 loop starts where greedy's loop got to, and nothing is executed twice.
-
-The child does not search the cost model for its local optima near greedy's
-plan: the loop after the planner searches near every plan of its pool, greedy's
-among them, so a search here would be done twice (and it is seconds of a
-budget that a planner such as astar, ending in about 7 s at n = 15, often cuts
-before the search ends). Its time goes to executions instead.
 
 The child streams each execution through a pipe as it ends, and a thread of
 the parent reads them as they come (a pipe holds less than one execution), so
@@ -116,7 +110,7 @@ def _run(sender: Connection, stop: Event, oracle: CostOracle, motion_planner: st
         greedy = plan_greedy(oracle, lookahead)
         if greedy.solved and not stop.is_set():
             refine(oracle, greedy, motion_planner=motion_planner, lookahead=lookahead, seed=seed, seconds=seconds,
-                   add_greedy=False, workers=1, stop=stop.is_set, search_model=False,
+                   add_greedy=False, workers=1, stop=stop.is_set,
                    on_executed=lambda key, entry, seconds: sender.send((key, entry, seconds)))
     except Exception:  # the parent goes on without the head start
         logger.exception("head start failed")

@@ -462,8 +462,7 @@ def refine(oracle: CostOracle, task_plan: TaskPlanResult, *, motion_planner: str
            add_greedy: bool = True, clock: bool = True, workers: int = 1,
            plans: int | None = None, known: KnownExecutions | None = None,
            stop: Callable[[], bool] | None = None,
-           on_executed: Callable[[Sequences, Executed, float], None] | None = None,
-           search_model: bool = True) -> Refinement | None:
+           on_executed: Callable[[Sequences, Executed, float], None] | None = None) -> Refinement | None:
     """Choose, among the planner's plans and their neighbours, the one that executes fastest.
 
     Parameters
@@ -505,10 +504,6 @@ def refine(oracle: CostOracle, task_plan: TaskPlanResult, *, motion_planner: str
     on_executed
         Receives each execution's sequences, (makespan, plan, result) and wall
         time (s) as it is kept, ahead or not.
-    search_model
-        Whether to add the model's local optima near the pool's plans (False
-        beside a planner, where the loop after the planner searches from the
-        same plans again).
 
     Returns
     -------
@@ -527,8 +522,7 @@ def refine(oracle: CostOracle, task_plan: TaskPlanResult, *, motion_planner: str
     else:
         deadline = started + max(0.0, seconds)
     with _Executions(oracle, motion_planner, lookahead, seed, workers, deadline, on_executed) as executions:
-        return _refine(executions, task_plan, seconds, progress, add_greedy, plans, known or KnownExecutions(), stop,
-                       search_model)
+        return _refine(executions, task_plan, seconds, progress, add_greedy, plans, known or KnownExecutions(), stop)
 
 
 def _require_count(name: str, value: object, alternative: str = "") -> None:
@@ -539,7 +533,7 @@ def _require_count(name: str, value: object, alternative: str = "") -> None:
 
 def _refine(executions: _Executions, task_plan: TaskPlanResult, seconds: float | None,
             progress: Callable[[int, int], None] | None, add_greedy: bool, plans: int | None,
-            prior: KnownExecutions, stop: Callable[[], bool] | None, search_model: bool) -> Refinement | None:
+            prior: KnownExecutions, stop: Callable[[], bool] | None) -> Refinement | None:
     """:func:`refine` once its executions are set up (their deadline is the loop's)."""
     oracle, lookahead, executed = executions.oracle, executions.lookahead, executions.executed
     known = prior.executed
@@ -593,8 +587,8 @@ def _refine(executions: _Executions, task_plan: TaskPlanResult, seconds: float |
     if best_so_far and executions.workers > 1 and affordable():
         best = min(best_so_far, key=executions.value)
         meanwhile += _probes(_ranked_neighbours(executions, best), task_plan)
-    optima = [] if not search_model else executions.run_meanwhile(
-        meanwhile, lambda: _pooled_optima(executions, list(distinct), affordable))
+    optima = executions.run_meanwhile(meanwhile,
+                                      lambda: _pooled_optima(executions, list(distinct), affordable))
     for state in reversed(optima):
         trips = state.trips()
         key = _sequences(trips, executions.robots)

@@ -140,18 +140,6 @@ def test_plans_run_while_the_model_is_searched_end_by_the_deadline(scene):
         assert not executions.ahead and not executions.executed
 
 
-def test_without_the_model_search_the_pool_is_the_plans_offered(scene):
-    oracle = CostOracle(scene, model="vg-exit")
-    task_plan = plan_greedy(oracle, True)
-    runs = {search: refine(oracle, task_plan, motion_planner="vg-rvo", lookahead=True, seed=0, seconds=None,
-                           clock=False, add_greedy=False, plans=4, search_model=search) for search in (True, False)}
-    searched, offered = runs[True], runs[False]
-    assert searched is not None and offered is not None
-    assert searched.model_optima >= 1 and searched.pool_size > 1
-    assert offered.model_optima == 0 and offered.pool_size == 1
-    assert offered.executions == 4 and offered.executed <= offered.initial_executed
-
-
 def test_the_single_robot_baseline_is_not_refined_into_a_plan_of_several_robots(scene):
     plan = plan_scene(scene, PlanRequest("single", "vg-rvo"))
     assert "refinement" not in plan.stats
