@@ -329,7 +329,7 @@ class _Executions:
         ``plan``; with ``bounded`` False (the planner's own plan) ``plan`` has
         no deadline."""
         key = self.key(plan)
-        self._settle(key)
+        self.settle(key)
         if key in self.executed:
             return self.value(key)
         if key in self.ahead:
@@ -440,7 +440,7 @@ class _Executions:
             self._submit()
             self._condition.notify_all()
 
-    def _settle(self, key: Sequences | None = None) -> None:
+    def settle(self, key: Sequences | None = None) -> None:
         """File the finished plans of :meth:`run_meanwhile` as run ahead, after
         waiting for ``key`` if it is still running."""
         if self._pool is None:
@@ -617,7 +617,7 @@ def _refine(executions: _Executions, task_plan: TaskPlanResult, seconds: float |
             break
         current = min(starts, key=executions.value)
         improvements += _descend(current, executions, searched, affordable, task_plan, progress)
-    executions._settle()  # counts what ran ahead beside the search and has ended
+    executions.settle()  # counts what ran ahead beside the search and has ended
     solved = {key: entry for key, entry in executed.items() if math.isfinite(entry[0])}
     if not solved:
         return None

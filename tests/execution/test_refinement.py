@@ -116,7 +116,7 @@ def test_plans_run_while_the_model_is_searched_are_handed_out_not_run_again(scen
         # The work outlasts both executions, one after the other on the one free worker.
         assert executions.run_meanwhile([greedy, dp, greedy], lambda: time.sleep(3.0) or "searched") == "searched"
         for key in keys:
-            executions._settle(key)
+            executions.settle(key)
         assert set(executions.ahead) == keys and not executions.executed
         assert executions.simulations == 2
         assert executions.execute(greedy) == alone.makespan
@@ -134,7 +134,7 @@ def test_plans_run_while_the_model_is_searched_end_by_the_deadline(scene):
         started = time.perf_counter()
         assert executions.run_meanwhile([greedy, dp], lambda: 1) == 1
         for plan in (greedy, dp):
-            executions._settle(executions.key(plan))
+            executions.settle(executions.key(plan))
         assert time.perf_counter() - started < 1.0
         # Cut at the deadline: neither kept, so neither is taken for the plan's execution.
         assert not executions.ahead and not executions.executed
