@@ -296,7 +296,7 @@ class _Executions:
         self._condition = threading.Condition()
         self._queue: list[tuple[TaskPlanResult, Sequences]] = []
         self._running: dict[Sequences, TaskPlanResult] = {}
-        self._finished: list[tuple[TaskPlanResult, Sequences, ExecutionResult, float | None, float, float]] = []
+        self._finished: dict[Sequences, tuple[TaskPlanResult, ExecutionResult, float | None, float, float]] = {}
         self.cut = False
         self.workers = workers if workers > 1 and can_fork_workers() else 1
         self._pool: Pool | None = None
@@ -402,8 +402,9 @@ class _Executions:
                 self._queue = []
 
     def _known(self, key: Sequences) -> bool:
-        """Whether ``key`` was executed, run ahead or is running."""
-        return key in self.executed or key in self.ahead or key in self._running
+        """Whether ``key`` was executed, run ahead, is running or has ended and
+        waits to be settled."""
+        return key in self.executed or key in self.ahead or key in self._running or key in self._finished
 
     def _submit(self) -> None:
         """Start the next plans of :meth:`run_meanwhile` on idle workers (with
@@ -427,7 +428,7 @@ class _Executions:
         ended = time.perf_counter()
         with self._condition:
             del self._running[key]
-            self._finished.append((plan, key, result, limit, ended, ended - begun))
+            self._finished[key] = (plan, result, limit, ended, ended - begun)
             self._submit()
             self._condition.notify_all()
 
@@ -451,8 +452,8 @@ class _Executions:
                 # answers leaves the plan to be executed again when asked.
                 timeout = self.deadline - time.perf_counter() + SETTLE_GRACE if math.isfinite(self.deadline) else None
                 self._condition.wait_for(lambda: key not in self._running, timeout)
-            finished, self._finished = self._finished, []
-        for plan, finished_key, result, limit, ended, seconds in finished:
+            finished, self._finished = self._finished, {}
+        for finished_key, (plan, result, limit, ended, seconds) in finished.items():
             self.simulations += 1
             self._keep(plan, finished_key, result, limit, ended, seconds, asked=False)
 
