@@ -13,8 +13,9 @@ median signed error plus half the median absolute error).
 
 Executions take seconds; ``--journal`` keeps one JSON line per scene (the plan's
 orders and its executed makespan), and ``--from`` refits a grid from such a file
-without executing again. Fit on some seeds, check on others: the shipped terms
-were fitted on seeds 9500 and 9600 and checked on 9800 (docs/benchmarks.md).
+without executing again; ``--keep`` holds grid dimensions at the shipped
+terms (``free`` and ``meeting_cost`` alone decide k = 2). Fit on some seeds,
+check on others (docs/benchmarks.md names the seeds of the shipped terms).
 
 Usage::
 
@@ -22,6 +23,7 @@ Usage::
         --journal out/prediction-9600.jsonl --grid
     python tools/calibrate_prediction.py --from out/prediction-9600.jsonl --grid
     python tools/calibrate_prediction.py --scenes 32 --first-seed 9500 --loop 40   # with the loop
+    python tools/calibrate_prediction.py --from out/loop-9600.jsonl --grid --keep free,meeting_cost
 """
 
 from __future__ import annotations
@@ -47,28 +49,35 @@ from mrcr_ompl.task.schedule import replay_sequences
 
 #: The grid ``--grid`` searches: per robot, growth, free robots, the exponent of
 #: the room's area scale (0: none, 1: ``reference_area / area``), meeting cost (s).
-GRID = {"per_robot": (0.03, 0.04, 0.05, 0.06, 0.07, 0.08), "growth": (0.3, 0.6, 1.0, 1.5),
+GRID = {"per_robot": (0.0, 0.01, 0.02, 0.03, 0.04, 0.05, 0.06, 0.07, 0.08), "growth": (0.0, 0.3, 0.6, 1.0, 1.5),
         "free": (0.5, 0.75, 1.0), "area_exponent": (0.0, 0.5, 1.0), "meeting_cost": (0.0, 1.0, 2.0, 3.0, 4.0)}
+
+#: The shipped terms as grid coordinates: what ``--keep`` holds a dimension at.
+SHIPPED = {"per_robot": PREDICTION.per_robot, "growth": PREDICTION.growth, "free": PREDICTION.free,
+           "area_exponent": PREDICTION.area_exponent, "meeting_cost": PREDICTION.meeting_cost}
 
 
 def _scene(row: dict[str, Any]) -> Any:
     return generate_scene(row["kind"], row["k"], row["n"], row["seed"], feasibility=removable)
 
 
-def _execute(job: tuple[Scenario, str, float]) -> dict[str, Any]:
-    """One scene: plan, execute (with the loop when ``loop`` > 0), and the
-    returned plan's orders, search makespan and executed makespan."""
+def _execute(job: tuple[Scenario, str, float, int]) -> dict[str, Any]:
+    """One scene: plan, execute (with the loop when ``loop`` > 0, in ``workers``
+    processes), and the returned plan's orders, search makespan and executed
+    makespan."""
     from mrcr_ompl.execution.concurrent import execute_concurrently
     from mrcr_ompl.execution.refinement import refine
 
-    (kind, robots, objects, seed), planner, loop = job
-    row: dict[str, Any] = {"kind": kind, "k": robots, "n": objects, "seed": seed, "planner": planner, "loop": loop}
+    (kind, robots, objects, seed), planner, loop, workers = job
+    row: dict[str, Any] = {"kind": kind, "k": robots, "n": objects, "seed": seed, "planner": planner, "loop": loop,
+                           "workers": workers}
     oracle = CostOracle(_scene(row), model="vg-exit")
     plan = TASK_PLANNERS[planner](oracle, lookahead=True, budget=None if planner == "greedy" else 20.0, seed=0)
     if not plan.solved:
         return {**row, "executed": None}
     if loop > 0:
-        refined = refine(oracle, plan, motion_planner="vg-rvo", lookahead=True, seed=0, seconds=loop, workers=1)
+        refined = refine(oracle, plan, motion_planner="vg-rvo", lookahead=True, seed=0, seconds=loop,
+                         workers=workers)
         if refined is None:
             return {**row, "executed": None}
         plan, executed = refined.task_plan, refined.executed
@@ -79,20 +88,22 @@ def _execute(job: tuple[Scenario, str, float]) -> dict[str, Any]:
             "orders": assignment_key(plan.trips, robots)}
 
 
-def _terms(per_robot: float, growth: float, free: float, area_exponent: float, meeting_cost: float,
-           area: float) -> PredictionTerms:
-    """Terms whose area scale is ``(PREDICTION.reference_area / area) ** area_exponent``
-    (folded into ``per_robot``, for a reference area of the scene's own)."""
-    scale = (PREDICTION.reference_area / area) ** area_exponent
-    return PredictionTerms(per_robot * scale, growth, free, area, meeting_cost)
+def _terms(per_robot: float, growth: float, free: float, area_exponent: float, meeting_cost: float) -> PredictionTerms:
+    """The terms at a grid point (the shipped reference area)."""
+    return PredictionTerms(per_robot, growth, free, PREDICTION.reference_area, meeting_cost, area_exponent)
 
 
-def _predict(job: tuple[dict[str, Any], bool]) -> dict[str, Any]:
-    """The row's predictions: under the shipped terms and, with ``grid``, every grid point."""
+def _grid(keep: frozenset[str]) -> list[tuple[float, ...]]:
+    """The grid's points, with the dimensions named in ``keep`` at their shipped value."""
+    axes = [(SHIPPED[name],) if name in keep else values for name, values in GRID.items()]
+    return list(itertools.product(*axes))
+
+
+def _predict(job: tuple[dict[str, Any], list[tuple[float, ...]]]) -> dict[str, Any]:
+    """The row's predictions: under the shipped terms and at every point of ``grid``."""
     row, grid = job
     scene = _scene(row)
     oracle = CostOracle(scene, model="vg-exit")
-    area = scene.workspace.width * scene.workspace.height
     orders = [list(order) for order in row["orders"]]
 
     def predict(terms: PredictionTerms) -> float | None:
@@ -100,9 +111,8 @@ def _predict(job: tuple[dict[str, Any], bool]) -> dict[str, Any]:
         return None if replayed is None else replayed.makespan
 
     predictions: dict[str, float | None] = {"shipped": predict(PREDICTION)}
-    if grid:
-        for point in itertools.product(*GRID.values()):
-            predictions[",".join(map(str, point))] = predict(_terms(*point, area=area))
+    for point in grid:
+        predictions[",".join(map(str, point))] = predict(_terms(*point))
     return {**row, "predictions": predictions}
 
 
@@ -148,24 +158,33 @@ def main() -> None:
     parser.add_argument("--first-seed", type=int, default=9800, help="seed of the first scene; the rest follow")
     parser.add_argument("--planner", default="greedy", choices=sorted(TASK_PLANNERS))
     parser.add_argument("--loop", type=float, default=0.0,
-                        help="seconds of the execution loop per scene (one worker); 0: execute the plan")
+                        help="seconds of the execution loop per scene; 0: execute the plan")
+    parser.add_argument("--workers", type=int, default=1,
+                        help="worker processes of the loop (as mrcr plan --workers)")
     parser.add_argument("--grid", action="store_true", help="also fit the prediction's terms over GRID")
+    parser.add_argument("--keep", default="", help="comma-separated grid dimensions held at the shipped terms "
+                        f"({', '.join(GRID)})")
     parser.add_argument("--journal", type=Path, help="write the executed rows (JSON lines) here")
     parser.add_argument("--from", dest="source", type=Path, help="read executed rows from here, execute none")
     parser.add_argument("--jobs", type=int, default=2)
     arguments = parser.parse_args()
+    unknown = set(filter(None, arguments.keep.split(","))) - set(GRID)
+    if unknown:
+        parser.error(f"--keep: no grid dimension {', '.join(sorted(unknown))} (dimensions: {', '.join(GRID)})")
     with ProcessPoolExecutor(arguments.jobs) as pool:
         if arguments.source is not None:
             rows = [json.loads(line) for line in arguments.source.read_text().splitlines() if line.strip()]
         else:
             scenes = spread_scenes(arguments.scenes, [int(k) for k in arguments.robots.split(",")],
                                    [int(n) for n in arguments.objects.split(",")], arguments.first_seed)
-            rows = list(pool.map(_execute, [(scene, arguments.planner, arguments.loop) for scene in scenes]))
+            rows = list(pool.map(_execute, [(scene, arguments.planner, arguments.loop, arguments.workers)
+                                              for scene in scenes]))
             if arguments.journal is not None:
                 arguments.journal.parent.mkdir(parents=True, exist_ok=True)
                 arguments.journal.write_text("".join(json.dumps(row) + "\n" for row in rows))
         executed = [row for row in rows if row["executed"] is not None]
-        predicted = list(pool.map(_predict, [(row, arguments.grid) for row in executed], chunksize=4))
+        grid = _grid(frozenset(arguments.keep.split(",")) if arguments.keep else frozenset()) if arguments.grid else []
+        predicted = list(pool.map(_predict, [(row, grid) for row in executed], chunksize=4))
     print(f"vg-exit predictions against vg-rvo executions: {len(predicted)} of {len(rows)} scenes executed "
           f"({rows[0]['planner'] if rows else '-'}, loop {rows[0]['loop'] if rows else 0} s)")
     names = ["search", "shipped"]

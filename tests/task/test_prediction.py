@@ -90,7 +90,15 @@ def test_the_predicting_oracle_leaves_the_search_oracle_and_its_file_alone(tmp_p
     oracle.close()
 
 
-@pytest.mark.parametrize("field", ["per_robot", "growth", "free", "meeting_cost", "reference_area"])
+def test_the_area_exponent_decides_how_the_room_scales_the_slow_down():
+    scene = Scene.load(K4)
+    terms = dataclasses.replace(PREDICTION, reference_area=2.0 * _area(scene))
+    assert dataclasses.replace(terms, area_exponent=1.0).scale(scene) == pytest.approx(2.0)
+    assert dataclasses.replace(terms, area_exponent=0.5).scale(scene) == pytest.approx(2.0 ** 0.5)
+    assert dataclasses.replace(terms, area_exponent=0.0).scale(scene) == 1.0
+
+
+@pytest.mark.parametrize("field", ["per_robot", "growth", "free", "meeting_cost", "reference_area", "area_exponent"])
 def test_bad_prediction_terms_are_refused_by_name(field):
     with pytest.raises(ValueError, match=field):
         dataclasses.replace(PREDICTION, **{field: -1.0})
