@@ -29,6 +29,7 @@ Usage::
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import itertools
 import json
 import statistics
@@ -52,9 +53,6 @@ from mrcr_ompl.task.schedule import replay_sequences
 GRID = {"per_robot": (0.0, 0.01, 0.02, 0.03, 0.04, 0.05, 0.06, 0.07, 0.08), "growth": (0.0, 0.3, 0.6, 1.0, 1.5),
         "free": (0.5, 0.75, 1.0), "area_exponent": (0.0, 0.5, 1.0), "meeting_cost": (0.0, 1.0, 2.0, 3.0, 4.0)}
 
-#: The shipped terms as grid coordinates: what ``--keep`` holds a dimension at.
-SHIPPED = {"per_robot": PREDICTION.per_robot, "growth": PREDICTION.growth, "free": PREDICTION.free,
-           "area_exponent": PREDICTION.area_exponent, "meeting_cost": PREDICTION.meeting_cost}
 
 
 def _scene(row: dict[str, Any]) -> Any:
@@ -88,14 +86,15 @@ def _execute(job: tuple[Scenario, str, float, int]) -> dict[str, Any]:
             "orders": assignment_key(plan.trips, robots)}
 
 
-def _terms(per_robot: float, growth: float, free: float, area_exponent: float, meeting_cost: float) -> PredictionTerms:
-    """The terms at a grid point (the shipped reference area)."""
-    return PredictionTerms(per_robot, growth, free, PREDICTION.reference_area, meeting_cost, area_exponent)
+def _terms(point: tuple[float, ...]) -> PredictionTerms:
+    """The terms at a grid point (the dimensions of :data:`GRID` are fields of
+    :class:`PredictionTerms`; the rest as shipped)."""
+    return dataclasses.replace(PREDICTION, **dict(zip(GRID, point)))
 
 
 def _grid(keep: frozenset[str]) -> list[tuple[float, ...]]:
-    """The grid's points, with the dimensions named in ``keep`` at their shipped value."""
-    axes = [(SHIPPED[name],) if name in keep else values for name, values in GRID.items()]
+    """The grid's points, with the dimensions named in ``keep`` at the shipped terms' value."""
+    axes = [(getattr(PREDICTION, name),) if name in keep else values for name, values in GRID.items()]
     return list(itertools.product(*axes))
 
 
@@ -112,7 +111,7 @@ def _predict(job: tuple[dict[str, Any], list[tuple[float, ...]]]) -> dict[str, A
 
     predictions: dict[str, float | None] = {"shipped": predict(PREDICTION)}
     for point in grid:
-        predictions[",".join(map(str, point))] = predict(_terms(*point))
+        predictions[",".join(map(str, point))] = predict(_terms(point))
     return {**row, "predictions": predictions}
 
 
@@ -168,7 +167,8 @@ def main() -> None:
     parser.add_argument("--from", dest="source", type=Path, help="read executed rows from here, execute none")
     parser.add_argument("--jobs", type=int, default=2)
     arguments = parser.parse_args()
-    unknown = set(filter(None, arguments.keep.split(","))) - set(GRID)
+    keep = frozenset(filter(None, arguments.keep.split(",")))
+    unknown = keep - set(GRID)
     if unknown:
         parser.error(f"--keep: no grid dimension {', '.join(sorted(unknown))} (dimensions: {', '.join(GRID)})")
     with ProcessPoolExecutor(arguments.jobs) as pool:
@@ -183,7 +183,7 @@ def main() -> None:
                 arguments.journal.parent.mkdir(parents=True, exist_ok=True)
                 arguments.journal.write_text("".join(json.dumps(row) + "\n" for row in rows))
         executed = [row for row in rows if row["executed"] is not None]
-        grid = _grid(frozenset(arguments.keep.split(",")) if arguments.keep else frozenset()) if arguments.grid else []
+        grid = _grid(keep) if arguments.grid else []
         predicted = list(pool.map(_predict, [(row, grid) for row in executed], chunksize=4))
     print(f"vg-exit predictions against vg-rvo executions: {len(predicted)} of {len(rows)} scenes executed "
           f"({rows[0]['planner'] if rows else '-'}, loop {rows[0]['loop'] if rows else 0} s)")

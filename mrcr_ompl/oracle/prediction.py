@@ -36,12 +36,13 @@ fitted on k = 2, where they alone decide) on greedy's loop over 72 generated
 scenes (k = 3..5, n = 12, 15, 25; seeds 9600-9605 and 9800-9805), disjoint
 from the held-out scenes the benchmarks judge on: median signed error -0.7 %,
 median absolute 1.4 %, every group of robot count and room size within
-+-1.1 %, and an IQR of 2.8 % (the terms fitted before on plans without the loop:
--4.5 %, 4.9 % and 6.9 %; errors as (executed - predicted) / predicted). A plan
-executed without the loop (``--no-refine``) that stalls runs slower than
-predicted by its stalls (greedy's own plans at k = 3..5: +6 % median,
-IQR 13 %); the per-trip breakdown reports them as ``yielding`` (docs/benchmarks.md,
-"The prediction fitted to the loop's plans").
++-1.1 %, and an IQR of 2.8 % (the terms fitted before on plans without the
+loop: -4.5 %, 4.9 % and 6.9 %; errors as (executed - predicted) /
+predicted). A plan executed without the loop (``--no-refine``) that stalls
+runs slower than predicted by its stalls (greedy's own plans at k = 3..5:
++6 % median, IQR 13 %); the per-trip breakdown reports them as
+``yielding`` (docs/benchmarks.md, "The prediction fitted to the loop's
+plans").
 
 Units: seconds, square metres.
 """
