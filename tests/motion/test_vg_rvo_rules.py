@@ -9,15 +9,9 @@ import shapely
 from shapely.ops import substring
 
 from mrcr_ompl.motion.vg_rvo.departures import ExitPassages, departure_clear, pose_clear
-from mrcr_ompl.motion.vg_rvo.guidance import keeper_passed, preferred_velocity, sees_its_path, start_leg
+from mrcr_ompl.motion.vg_rvo.guidance import preferred_velocity, sees_its_path, start_leg
 from mrcr_ompl.motion.vg_rvo.safety import commit_in_order
-from mrcr_ompl.motion.vg_rvo.settings import (
-    KEEPER_PATH_LOOKAHEAD,
-    SPOT_CLEARANCE,
-    YIELD_MIN_SECONDS,
-    YIELD_SPEED_FRACTION,
-    VgRvoSettings,
-)
+from mrcr_ompl.motion.vg_rvo.settings import KEEPER_PATH_LOOKAHEAD, SPOT_CLEARANCE, YIELD_SPEED_FRACTION, VgRvoSettings
 from mrcr_ompl.motion.vg_rvo.stalls import free_spot, priority, resolve_stall
 from mrcr_ompl.motion.vg_rvo.state import Phase, Robot, World, Yield, bounding_box
 from mrcr_ompl.scene import Scene
@@ -66,7 +60,7 @@ def test_a_yield_to_a_free_spot_ends_with_the_robot_rejoining_its_path(room):
     robot = _drive(world, 0, [(1.0, 1.0), (1.0, 4.0), (4.0, 4.0)])
     left_at, spot = np.array([1.0, 2.0]), np.array([1.8, 2.0])
     robot.position = left_at.copy()
-    robot.yielding = Yield(until=1.0, origin=left_at.copy(), retreat=0, spot=spot, keeper=1, began=0.0)
+    robot.yielding = Yield(until=1.0, origin=left_at.copy(), retreat=0, spot=spot)
     # While yielding it drives to the spot, slowly.
     velocity = preferred_velocity(world, robot, 0.5, DT)
     assert np.dot(velocity, spot - left_at) > 0.0
@@ -81,40 +75,11 @@ def test_a_yield_to_a_free_spot_ends_with_the_robot_rejoining_its_path(room):
     assert np.dot(velocity, robot.waypoints[2] - spot) > 0.0
 
 
-def test_a_yield_ends_once_the_keeper_has_passed_and_not_before(room):
-    world = _world(room)
-    keeper = _drive(world, 1, [(2.5, 4.2), (2.5, 0.3)])
-    robot = _drive(world, 0, [(2.5, 2.0), (4.0, 2.0)])
-    origin, spot = np.array([2.5, 2.0]), np.array([1.5, 2.0])
-    robot.position = spot.copy()
-    robot.yielding = Yield(until=10.0, origin=origin, retreat=0, spot=spot, keeper=1, began=0.0)
-    # The keeper's next metres still pass where the robot left its path: it waits.
-    keeper.position = np.array([2.5, 3.5])
-    assert not keeper_passed(world, robot, robot.yielding, 5.0)
-    assert np.linalg.norm(preferred_velocity(world, robot, 5.0, DT)) == 0.0
-    assert robot.yielding is not None
-    # Past it, clear by more than the two radii and the spot clearance ...
-    keeper.position = np.array([2.5, 1.0])
-    needed = robot.radius + keeper.radius + SPOT_CLEARANCE
-    assert 1.0 > needed
-    # ... but not before the yield's shortest time,
-    assert not keeper_passed(world, robot, robot.yielding, YIELD_MIN_SECONDS - DT)
-    # then the yield ends well before its time is up and the robot rejoins its path.
-    assert keeper_passed(world, robot, robot.yielding, YIELD_MIN_SECONDS)
-    velocity = preferred_velocity(world, robot, YIELD_MIN_SECONDS, DT)
-    assert robot.yielding is None and np.linalg.norm(velocity) > 0.0
-    # A keeper that has stopped driving (picking, parked) has passed too.
-    robot.yielding = Yield(until=10.0, origin=origin, retreat=0, spot=spot, keeper=1, began=0.0)
-    keeper.position = np.array([2.5, 3.5])
-    keeper.phase = Phase.PICKING
-    assert keeper_passed(world, robot, robot.yielding, 2.0)
-
-
 def test_a_yield_without_a_free_spot_backs_off_then_resumes_its_path(room):
     world = _world(room)
     robot = _drive(world, 0, [(1.0, 1.0), (1.0, 2.5), (1.0, 4.0)])
     robot.aim, robot.position = 2, np.array([1.0, 2.6])
-    robot.yielding = Yield(until=1.0, origin=robot.position.copy(), retreat=1, spot=None, keeper=1, began=0.0)
+    robot.yielding = Yield(until=1.0, origin=robot.position.copy(), retreat=1, spot=None)
     # Backing off along its own path, towards the waypoint behind it.
     assert preferred_velocity(world, robot, 0.2, DT)[1] < 0.0
     # Once there it backs off to the one before.

@@ -24,11 +24,9 @@ it awaits (another robot is on its way to lift it), until that object is lifted.
 
 A robot told to yield by the stall rule (:mod:`~mrcr_ompl.motion.vg_rvo.stalls`)
 drives to its free spot, or with none backs off along its own path, at a
-fraction of its speed, and waits there until the robot it yields to has passed
-(:func:`keeper_passed`) or the yield's time is up; then it rejoins its path:
-from the waypoint it backed off to, or from the free spot at the furthest
-waypoint in sight, driving back to where it left the path if it sees none of
-it.
+fraction of its speed; when the yield is over it rejoins its path: from the
+waypoint it backed off to, or from the free spot at the furthest waypoint in
+sight, driving back to where it left the path if it sees none of it.
 
 Units: metres, seconds.
 """
@@ -40,25 +38,16 @@ import math
 
 import numpy as np
 
-from mrcr_ompl.geometry import (
-    LOOKAHEAD_CLEARANCE,
-    planar_length,
-    point_segment_gap,
-    polyline_prefix,
-    segment_rectangle_distances,
-)
+from mrcr_ompl.geometry import LOOKAHEAD_CLEARANCE, planar_length, segment_rectangle_distances
 from mrcr_ompl.motion.vg_rvo.settings import (
     CARROT_SPACING,
     CORNER_SWING,
-    KEEPER_PATH_LOOKAHEAD,
     OBJECT_BUFFER,
-    SPOT_CLEARANCE,
     STALL_PROGRESS,
     TRAIL_POINTS,
     TRAIL_SPACING,
     WALL_BUFFER,
     YIELD_DISTANCE,
-    YIELD_MIN_SECONDS,
     YIELD_SPEED_FRACTION,
 )
 from mrcr_ompl.motion.vg_rvo.state import Phase, Robot, World, Yield
@@ -137,7 +126,7 @@ def preferred_velocity(world: World, robot: Robot, now: float, dt: float) -> np.
     last = len(waypoints) - 1
     _record_trail(robot)
     if robot.yielding is not None:
-        if now < robot.yielding.until and not keeper_passed(world, robot, robot.yielding, now):
+        if now < robot.yielding.until:
             return _yield_velocity(robot, robot.yielding, dt)
         _end_yield(robot, robot.yielding)
     if robot.hold == 0:
@@ -262,29 +251,6 @@ def _yield_velocity(robot: Robot, yielding: Yield, dt: float) -> np.ndarray:
         return np.zeros(2)
     speed = min(YIELD_SPEED_FRACTION * robot.max_speed, stopping_speed(distance, accel, dt))
     return offset / distance * speed
-
-
-def keeper_passed(world: World, robot: Robot, yielding: Yield, now: float) -> bool:
-    """Whether a yield may end before its ``until``: it has lasted
-    :data:`YIELD_MIN_SECONDS`, and the keeper has stopped driving or the next
-    :data:`KEEPER_PATH_LOOKAHEAD` metres of its path keep the two radii and
-    :data:`SPOT_CLEARANCE` (m) from both where the robot is and where it left
-    its path (where it rejoins). Held for its whole ``until``, a yield kept
-    the robot waiting after the keeper was through; at five robots that was
-    seconds per trip."""
-    if now - yielding.began < YIELD_MIN_SECONDS:
-        return False
-    keeper = world.robots[yielding.keeper]
-    if not keeper.moving:
-        return True
-    path = polyline_prefix(np.vstack([keeper.position[None, :], keeper.waypoints[keeper.aim:]]),
-                           KEEPER_PATH_LOOKAHEAD).tolist()
-    needed = robot.radius + keeper.radius + SPOT_CLEARANCE
-    for point in (yielding.origin.tolist(), robot.position.tolist()):
-        for (ax, ay), (bx, by) in zip(path[:-1], path[1:]):
-            if point_segment_gap(point[0], point[1], ax, ay, bx, by) < needed:
-                return False
-    return True
 
 
 def _end_yield(robot: Robot, yielding: Yield) -> None:

@@ -55,8 +55,6 @@ KEEPER_PATH_LOOKAHEAD = 3.0
 SPOT_CLEARANCE = 0.1
 #: A yielding robot backs off at most this far (m) from where it started yielding.
 YIELD_DISTANCE = 1.2
-#: A yield lasts at least this long (s) before the keeper's passing ends it.
-YIELD_MIN_SECONDS = 1.0
 #: A robot leaves its parking spot only when no moving robot is within its radius,
 #: the other's and DEPARTURE_CLEARANCE (m) of the first DEPARTURE_LOOKAHEAD (m) of its path.
 DEPARTURE_LOOKAHEAD = 2.0
@@ -120,8 +118,7 @@ class VgRvoSettings:
         closer than that, so that ORCA never starts inside an obstacle.
     stall_seconds
         A robot that does not shorten its remaining path for this many seconds
-        is stalled; also the longest a yielding robot stays off its path (it
-        rejoins sooner once the robot it yields to has passed).
+        is stalled; also how long a yielding robot backs off.
     max_seconds
         Simulated-time limit in seconds; a run that has not finished by then
         ends as ``TIMEOUT``.

@@ -5,9 +5,8 @@
 it are ranked (a robot that others wait for with lookahead, then a robot
 carrying an object, then the lower index); the first keeps going, the others
 yield: each drives to the nearest free spot off the keeper's next metres of
-path (or, with none, backs off along its own path), waits there until the
-keeper has passed (or ``stall_seconds`` at most) and then rejoins its path
-(driving back to where it left it if it sees none of it). When
+path (or, with none, backs off along its own path), waits there and then
+rejoins its path (driving back to where it left it if it sees none of it). When
 the same stall comes back the roles rotate. A stalled robot that sees none of
 its path drives back along its trail until it does (guidance). A robot stalled with nobody to
 yield gets a random sideways push from the seeded generator. Repeated
@@ -143,8 +142,7 @@ def resolve_stall(world: World, robot: Robot, now: float, stall_seconds: float, 
             if member is keeper:
                 continue
             member.yielding = Yield(until=now + stall_seconds, origin=member.position.copy(),
-                                    retreat=max(member.aim - 1, 0), spot=spots.get(member.index),
-                                    keeper=keeper.index, began=now)
+                                    retreat=max(member.aim - 1, 0), spot=spots.get(member.index))
         logger.debug("t=%.2f stall of %s: %s keeps going, %s yield", now, robot.name, keeper.name,
                      [m.name for m in group if m is not keeper])
     for member in group:

@@ -84,26 +84,19 @@ class Yield:
     Attributes
     ----------
     until
-        When (s) the yield is over at the latest; it ends sooner once the
-        keeper has passed (:func:`~mrcr_ompl.motion.vg_rvo.guidance.keeper_passed`).
+        When (s) the yield is over and the robot rejoins its path.
     origin
         Where (m) the robot was when it began to yield.
     retreat
         The waypoint of its path it backs off to (moved back as it reaches it).
     spot
         The free spot (m) it drives to instead; None: it backs off along its path.
-    keeper
-        Index of the robot it yields to.
-    began
-        When (s) the yield began.
     """
 
     until: float
     origin: np.ndarray
     retreat: int
     spot: np.ndarray | None
-    keeper: int
-    began: float
 
 
 @dataclass(frozen=True, eq=False)
