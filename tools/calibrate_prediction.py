@@ -54,7 +54,6 @@ GRID = {"per_robot": (0.0, 0.01, 0.02, 0.03, 0.04, 0.05, 0.06, 0.07, 0.08), "gro
         "free": (0.5, 0.75, 1.0), "area_exponent": (0.0, 0.5, 1.0), "meeting_cost": (0.0, 1.0, 2.0, 3.0, 4.0)}
 
 
-
 def _scene(row: dict[str, Any]) -> Any:
     return generate_scene(row["kind"], row["k"], row["n"], row["seed"], feasibility=removable)
 
@@ -167,6 +166,8 @@ def main() -> None:
     parser.add_argument("--from", dest="source", type=Path, help="read executed rows from here, execute none")
     parser.add_argument("--jobs", type=int, default=2)
     arguments = parser.parse_args()
+    if arguments.workers < 1:
+        parser.error(f"--workers: must be an integer >= 1, got {arguments.workers}")
     keep = frozenset(filter(None, arguments.keep.split(",")))
     unknown = keep - set(GRID)
     if unknown:
